@@ -74,6 +74,9 @@ import pandas as pd
 
 from .exceptions import (ConvergenceWarning, IdentifiabilityError, IdentifiabilityWarning,
                          InputError, ManeuverError, SaturationWarning)
+from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, saturated_samples
+from .mle import MLProblem, minimize_ml
+from .transforms import smooth
 
 __all__ = [
     "estimate_compatibility",
@@ -88,8 +91,8 @@ __all__ = [
 METHOD = "tdoe-compat"
 #: Gyro -> attitude of the linear kinematics (Eqs. 9-11).
 _ATTITUDE_OF = {"p": "phi", "q": "theta", "r": "psi"}
-_GYROS = ("p", "q", "r")
-_ATTITUDES = ("phi", "theta", "psi")
+_GYROS = GYRO_COLUMNS
+_ATTITUDES = ATTITUDE_COLUMNS
 #: Parameter names of the command-line contract, in order.
 GYRO_PARAMS = ("lambda_p", "b_p", "lambda_q", "b_q", "lambda_r", "b_r")
 _MIN_SAMPLES = 100
@@ -213,7 +216,6 @@ class _Segment:
         self.raw = {c: m[c] for c in _GYROS if c in m.data}
         g = {}
         self.gyro_noise = {}
-        from .transforms import smooth
         for c in self.raw:
             res = smooth(self.raw[c], self.dt)
             self.gyro_noise[c] = float(res.noise_std)
@@ -346,8 +348,6 @@ def _fit(problem, max_iter, tol):
     the residuals (n_att, N), ``S`` the output sensitivities (n_att, N, P),
     ``R`` the residual variances and ``M`` the information matrix.
     """
-    from .estimation._newton import MLProblem, minimize_ml
-
     def residuals(TH):
         sims = problem.simulate(TH)
         return np.concatenate([s.measured()[None] - y for s, y in zip(problem.segments, sims)],
@@ -673,17 +673,119 @@ def _validate(m, needed):
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
             raise ManeuverError("NaN or Inf value", file=file, column=c, row=int(bad[0]) + 1)
-    try:
-        from .io import saturated_samples
-        sat = saturated_samples(m)
-    except ImportError:   # pragma: no cover
-        sat = {}
-    sat = {c: k for c, k in sat.items() if k and c in needed}
+    sat = {c: k for c, k in saturated_samples(m).items() if k and c in needed}
     if sat:
         warnings.warn(
             f"{m.name}: saturated gyro samples (at the range limit): "
             + ", ".join(f"{c}: {k}" for c, k in sat.items())
             + "; the compatibility estimates will be biased", SaturationWarning, stacklevel=3)
+
+
+def _check_options(kinematics, covariance, max_iter, tol):
+    """Refuse option values :func:`estimate_compatibility` does not know."""
+    if kinematics not in ("linear", "nonlinear"):
+        raise InputError(f"kinematics must be 'linear' or 'nonlinear', got {kinematics!r}")
+    if covariance not in _COVARIANCES:
+        raise InputError(f"covariance must be one of {_COVARIANCES}, got {covariance!r}")
+    if int(max_iter) < 1:
+        raise InputError(f"max_iter must be at least 1, got {max_iter!r}")
+    if not tol > 0:
+        raise InputError(f"tol must be positive, got {tol!r}")
+
+
+def _channels(first, gyros, kinematics):
+    """Gyros to calibrate, attitudes to fit and every column needed."""
+    if gyros is None:
+        gyros = [c for c in _GYROS if c in first.data.columns]
+        if not gyros:
+            raise ManeuverError("no gyro column (p, q or r) in the record",
+                                file=getattr(first, "path", None), column="p")
+    else:
+        gyros = list(gyros)
+        bad = [c for c in gyros if c not in _GYROS]
+        if bad or not gyros:
+            raise InputError(f"gyros must be a non-empty subset of ('p', 'q', 'r'), got {gyros!r}")
+        gyros = [c for c in _GYROS if c in gyros]
+    if kinematics == "linear":
+        attitudes = [_ATTITUDE_OF[c] for c in gyros]
+        return gyros, attitudes, gyros + attitudes
+    attitudes = [a for a in _ATTITUDES if a in first.data.columns or a != "psi"]
+    return gyros, attitudes, list(_GYROS) + attitudes
+
+
+def _refuse_constant_gyros(mans, gyros):
+    """A gyro that reads a constant in every record has no scale factor to find."""
+    still = [f"lambda_{c}" for c in gyros
+             if all(np.ptp(m[c]) <= 1e-12 + 1e-9 * np.max(np.abs(m[c])) for m in mans)]
+    if still:
+        raise IdentifiabilityError(
+            "singular information matrix: the record does not determine "
+            + ", ".join(still) + " (no motion on that axis: the gyro reads a constant); "
+            "restrict gyros= or use another maneuver", params=still)
+
+
+def _covariances(problem, th, v, S, R, M):
+    """The three covariance estimates of ``covariance=``, by name."""
+    Minv = np.linalg.inv(M)
+    cov_cr = 0.5 * (Minv + Minv.T)
+    covs = {"cramer-rao": cov_cr}
+    Q = {"colored": np.zeros_like(M), "morelli-klein": np.zeros_like(M)}
+    start = 0
+    for sgm in problem.segments:
+        n = sgm.t.size
+        sl = slice(start, start + n)
+        start += n
+        q_dc = _random_walk_intensity(sgm, th, problem)
+        Q["colored"] += _increment_information(S[:, sl], v[:, sl], R, q_dc, sgm.dt,
+                                               2.0 / (n * sgm.dt))
+        Q["morelli-klein"] += _morelli_klein_information(S[:, sl], v[:, sl], R)
+    for key, Qk in Q.items():
+        c = cov_cr @ Qk @ cov_cr
+        covs[key] = 0.5 * (c + c.T)
+    return covs
+
+
+def _check_attitude_errors(problem, cov_all):
+    """Refuse (|r| > 0.999) or warn about (|r| > 0.9) attitude-error correlations."""
+    names = problem.names
+    se_all = np.sqrt(np.diag(cov_all))
+    corr = cov_all / np.outer(se_all, se_all)
+    pairs = [(names[i], names[j], corr[i, j])
+             for i in range(problem.n_gyro, problem.n_main) for j in range(len(names))
+             if j != i and abs(corr[i, j]) > _HIGH_CORR]
+    if not pairs:
+        return
+    worst = sorted(pairs, key=lambda p: -abs(p[2]))
+    text = ", ".join(f"{a}-{b} {r:+.3f}" for a, b, r in worst[:6])
+    if any(abs(r) > _SINGULAR_CORR for *_, r in worst):
+        raise IdentifiabilityError(
+            "attitude error parameters are not separable from the gyro errors / initial "
+            f"attitudes: {text}; use attitude_errors=False",
+            params=sorted({p[0] for p in worst}))
+    warnings.warn("attitude error parameters are highly correlated: " + text
+                  + " (the paper dropped them)", IdentifiabilityWarning, stacklevel=3)
+
+
+def _reconstructions(problem, th, mans, attitudes):
+    """Measured and reconstructed attitudes, and their differences, per segment."""
+    sims = problem.simulate(th[None])
+    segments = problem.segments
+    frames, rframes = [], []
+    for s, y, m in zip(segments, sims, mans):
+        meas = s.measured()
+        d = {}
+        for i, a in enumerate(attitudes):
+            d[f"{a}_measured"] = meas[i]
+            d[f"{a}_reconstructed"] = y[0, i]
+        idx = pd.Index(s.t + m.t[0], name="t")
+        frames.append(pd.DataFrame(d, index=idx))
+        rframes.append(pd.DataFrame({a: meas[i] - y[0, i] for i, a in enumerate(attitudes)},
+                                    index=idx))
+    if len(segments) == 1:
+        return frames[0], rframes[0]
+    keys = [s.name for s in segments]
+    return (pd.concat(frames, keys=keys, names=["segment", "t"]),
+            pd.concat(rframes, keys=keys, names=["segment", "t"]))
 
 
 def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
@@ -774,49 +876,18 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     >>> res.params.round(3).to_dict()
     {'lambda_q': 0.05, 'b_q': 0.002}
     """
-    if kinematics not in ("linear", "nonlinear"):
-        raise InputError(f"kinematics must be 'linear' or 'nonlinear', got {kinematics!r}")
-    if covariance not in _COVARIANCES:
-        raise InputError(f"covariance must be one of {_COVARIANCES}, got {covariance!r}")
-    if int(max_iter) < 1:
-        raise InputError(f"max_iter must be at least 1, got {max_iter!r}")
-    if not tol > 0:
-        raise InputError(f"tol must be positive, got {tol!r}")
+    _check_options(kinematics, covariance, max_iter, tol)
     mans = _as_segments(maneuver)
-    first = mans[0]
-    if gyros is None:
-        gyros = [c for c in _GYROS if c in first.data.columns]
-        if not gyros:
-            raise ManeuverError("no gyro column (p, q or r) in the record",
-                                file=getattr(first, "path", None), column="p")
-    else:
-        gyros = list(gyros)
-        bad = [c for c in gyros if c not in _GYROS]
-        if bad or not gyros:
-            raise InputError(f"gyros must be a non-empty subset of ('p', 'q', 'r'), got {gyros!r}")
-        gyros = [c for c in _GYROS if c in gyros]
-    if kinematics == "linear":
-        attitudes = [_ATTITUDE_OF[c] for c in gyros]
-        needed = gyros + attitudes
-    else:
-        attitudes = [a for a in _ATTITUDES if a in first.data.columns or a != "psi"]
-        needed = list(_GYROS) + attitudes
+    gyros, attitudes, needed = _channels(mans[0], gyros, kinematics)
     for m in mans:
         _validate(m, needed)
-    still = [f"lambda_{c}" for c in gyros
-             if all(np.ptp(m[c]) <= 1e-12 + 1e-9 * np.max(np.abs(m[c])) for m in mans)]
-    if still:
-        raise IdentifiabilityError(
-            "singular information matrix: the record does not determine "
-            + ", ".join(still) + " (no motion on that axis: the gyro reads a constant); "
-            "restrict gyros= or use another maneuver", params=still)
+    _refuse_constant_gyros(mans, gyros)
     names = [m.name for m in mans]
     if len(set(names)) != len(names):
         names = [f"{n}#{i}" for i, n in enumerate(names)]
     segments = [_Segment(m, gyros, attitudes, kinematics, smooth_gyros, n)
                 for m, n in zip(mans, names)]
     problem = _Problem(segments, gyros, attitude_errors)
-
     if attitude_errors and kinematics == "linear":
         att_names = [n for n in problem.names[problem.n_gyro:problem.n_main]]
         raise IdentifiabilityError(
@@ -829,23 +900,9 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     if not converged:
         warnings.warn(f"compatibility check stopped after {iters} iterations without meeting "
                       f"tol={tol:g}", ConvergenceWarning, stacklevel=2)
-    Minv = np.linalg.inv(M)
-    cov_cr = 0.5 * (Minv + Minv.T)
-    covs = {"cramer-rao": cov_cr}
-    Q = {"colored": np.zeros_like(M), "morelli-klein": np.zeros_like(M)}
-    start = 0
-    for sgm in segments:
-        n = sgm.t.size
-        sl = slice(start, start + n)
-        start += n
-        q_dc = _random_walk_intensity(sgm, th, problem)
-        Q["colored"] += _increment_information(S[:, sl], v[:, sl], R, q_dc, sgm.dt,
-                                               2.0 / (n * sgm.dt))
-        Q["morelli-klein"] += _morelli_klein_information(S[:, sl], v[:, sl], R)
-    for key, Qk in Q.items():
-        c = cov_cr @ Qk @ cov_cr
-        covs[key] = 0.5 * (c + c.T)
+    covs = _covariances(problem, th, v, S, R, M)
     cov_all = covs[covariance]
+    cov_cr = covs["cramer-rao"]
     names = problem.names
     k = problem.n_main
     main = names[:k]
@@ -857,42 +914,10 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     se_methods = pd.DataFrame({key: np.sqrt(np.diag(covs[key]))[:k] for key in _COVARIANCES},
                               index=main)
     nuis = pd.DataFrame({"estimate": th[k:], "std_error": se_all[k:]}, index=names[k:])
-
     if attitude_errors:
-        corr = cov_all / np.outer(se_all, se_all)
-        pairs = [(names[i], names[j], corr[i, j])
-                 for i in range(problem.n_gyro, k) for j in range(len(names))
-                 if j != i and abs(corr[i, j]) > _HIGH_CORR]
-        if pairs:
-            worst = sorted(pairs, key=lambda p: -abs(p[2]))
-            text = ", ".join(f"{a}-{b} {r:+.3f}" for a, b, r in worst[:6])
-            if any(abs(r) > _SINGULAR_CORR for *_, r in worst):
-                raise IdentifiabilityError(
-                    "attitude error parameters are not separable from the gyro errors / initial "
-                    f"attitudes: {text}; use attitude_errors=False",
-                    params=sorted({p[0] for p in worst}))
-            warnings.warn("attitude error parameters are highly correlated: " + text
-                          + " (the paper dropped them)", IdentifiabilityWarning, stacklevel=2)
+        _check_attitude_errors(problem, cov_all)
 
-    # reconstructed vs measured attitudes
-    sims = problem.simulate(th[None])
-    frames, rframes = [], []
-    for s, y in zip(segments, sims):
-        meas = s.measured()
-        d = {}
-        for i, a in enumerate(attitudes):
-            d[f"{a}_measured"] = meas[i]
-            d[f"{a}_reconstructed"] = y[0, i]
-        idx = pd.Index(s.t + mans[segments.index(s)].t[0], name="t")
-        f = pd.DataFrame(d, index=idx)
-        r = pd.DataFrame({a: meas[i] - y[0, i] for i, a in enumerate(attitudes)}, index=idx)
-        frames.append(f)
-        rframes.append(r)
-    if len(segments) > 1:
-        att_df = pd.concat(frames, keys=[s.name for s in segments], names=["segment", "t"])
-        res_df = pd.concat(rframes, keys=[s.name for s in segments], names=["segment", "t"])
-    else:
-        att_df, res_df = frames[0], rframes[0]
+    att_df, res_df = _reconstructions(problem, th, mans, attitudes)
     noise = pd.DataFrame({
         "gyro_noise_rad_s": [float(np.sqrt(np.mean([s.gyro_noise[_GYRO_OF[a]] ** 2
                                                      for s in segments])))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from sidlib.estimation import _newton as nr
+from sidlib import mle as nr
 from sidlib.exceptions import (
     ConvergenceWarning,
     IdentifiabilityError,

@@ -1,15 +1,23 @@
 """Parameter estimation: equation error and output error, frequency and time domain.
 
-One estimation core (:mod:`._newton`, modified Newton–Raphson with
-Levenberg–Marquardt safeguarding for the maximum-likelihood cost of Eq. 17,
-S_vv from Eq. 21) is shared by three methods:
+One maximum-likelihood core (:mod:`sidlib.mle`, modified Newton–Raphson
+with Levenberg–Marquardt safeguarding for the cost of Eq. 17, S_vv from
+Eq. 21) is shared by three methods, one module each:
 
-fdee      frequency-domain equation error with per-input delays (Eqs. 18–19)
-fdoe      frequency-domain output error with per-input delays (Eqs. 14–17, 20–23)
-tdoe      time-domain output error for linear and user-written nonlinear models
+fdee      frequency-domain equation error with per-input delays (Eqs. 18–19),
+          module :mod:`.equation_error`
+fdoe      frequency-domain output error with per-input delays (Eqs. 14–17,
+          20–23), module :mod:`.output_error`
+tdoe      time-domain output error for linear and user-written nonlinear
+          models, module :mod:`.tdoe`
 estimate  the front end: a maneuver (or plain arrays) and a model in, an
           :class:`~sidlib.results.EstimationResult` out
 estimate_file  the same from a maneuver file (the ``sidlib estimate`` command)
+
+Data preparation and result assembly shared by the three live in
+:mod:`.common`.  The import graph inside the package runs one way:
+``common`` <- ``equation_error`` <- ``output_error``, ``common`` <- ``tdoe``,
+and this front end imports them all.
 
 Examples
 --------
@@ -28,18 +36,13 @@ error from zero and output error from there, as in the paper:
 
 from __future__ import annotations
 
+from .. import models, transforms
 from ..exceptions import EstimationError
-from ._newton import (  # noqa: F401
-    MLFit,
-    MLProblem,
-    colored_residual_covariance,
-    covariance,
-    information_matrix,
-    minimize_ml,
-)
-from ._prep import prepare_maneuver
-from .fdee import fdee
-from .fdoe import FrequencyData, fdoe, frequency_data
+from ..io import Maneuver, check_band, read_maneuver
+from ..mle import MLProblem, minimize_ml
+from .common import FrequencyData, frequency_data, prepare_maneuver
+from .equation_error import fdee
+from .output_error import fdoe
 from .tdoe import (
     LONGITUDINAL_TRUTH,
     NonlinearModel,
@@ -73,8 +76,6 @@ METHODS = {"fdee": fdee, "fdoe": fdoe, "tdoe": tdoe}
 
 
 def _resolve_model(model, maneuver=None, airspeed_mps=None):
-    from .. import models
-
     if isinstance(model, str):
         kw = {}
         if model in ("pitch", "yaw", "dutch_roll", "heave_pitch"):
@@ -88,8 +89,6 @@ def _resolve_model(model, maneuver=None, airspeed_mps=None):
 
 
 def _references(model, maneuver, reference):
-    from .. import models
-
     refs = {}
     if maneuver is not None and maneuver.truth:
         refs["truth"] = {k: v for k, v in maneuver.truth.items()
@@ -164,9 +163,6 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     IdentifiabilityError
         Parameters the data cannot separate.
     """
-    from .. import transforms
-    from ..io import Maneuver, check_band
-
     if method not in METHODS:
         raise EstimationError(f"unknown method {method!r}; choose from {sorted(METHODS)}")
     maneuver = maneuver_or_data if isinstance(maneuver_or_data, Maneuver) else None
@@ -229,8 +225,6 @@ def estimate_file(csv_path, model_name, method="fdoe", band_hz=None, df_hz=0.02,
     -------
     sidlib.results.EstimationResult
     """
-    from ..io import read_maneuver
-
     m = read_maneuver(csv_path)
     return estimate(m, model_name, method=method, band_hz=band_hz, df_hz=df_hz,
                     compat=compat_path, **kwargs)

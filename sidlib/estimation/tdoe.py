@@ -2,7 +2,7 @@
 
 The model output ``y(t, θ)`` is simulated over the record and the residuals
 ``v = z − y`` of every output are minimised in the maximum-likelihood sense
-by the shared modified Newton–Raphson core (:mod:`._newton`), with the noise
+by the shared modified Newton–Raphson core (:mod:`sidlib.mle`), with the noise
 variances re-estimated from the residuals.  Two kinds of model are accepted:
 
 * a :class:`sidlib.models.LinearModel` (the rig models, transfer functions),
@@ -87,8 +87,8 @@ import scipy.linalg
 
 from ..exceptions import EstimationError, ModelError
 from ..models import delay_inputs
-from . import _newton
-from ._prep import ParamMap, as_record, build_result, start_mapping
+from .. import mle
+from .common import ParamMap, as_record, build_result, start_mapping
 
 __all__ = [
     "LONGITUDINAL_TRUTH",
@@ -655,11 +655,11 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         Also compute the coloured-residual correction of the bounds.
     max_lag : "auto", int or None
         Largest residual-autocorrelation lag in the correction (see
-        :func:`sidlib.estimation._newton.colored_residual_covariance`;
+        :func:`sidlib.mle.colored_residual_covariance`;
         ``None`` for all lags as in Morelli & Klein).
     on_singular : {"raise", "warn"}
         Singular information matrix handling (see
-        :func:`sidlib.estimation._newton.covariance`).
+        :func:`sidlib.estimation.mle.covariance`).
     name : str
         Name of the record (for the result).
     model_name : str, optional
@@ -718,13 +718,13 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     elif sensitivities not in ("linearised", "batch"):
         raise EstimationError(f"sensitivities must be 'linearised' or 'batch', got "
                               f"{sensitivities!r}")
-    mp = _newton.MLProblem(residuals=prob.residuals, jacobian=jac, names=prob.names, lower=lo,
+    mp = mle.MLProblem(residuals=prob.residuals, jacobian=jac, names=prob.names, lower=lo,
                            upper=hi, typical=prob.typ, fd_step=fd_step)
-    fit = _newton.minimize_ml(mp, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
+    fit = mle.minimize_ml(mp, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
                               warn=warn)
     cov_c = None
     if colored and not fit.unidentifiable:
-        cov_c = _newton.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)
+        cov_c = mle.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)
     Y = Z - fit.v
     return build_result(
         fit, prob.names, method="tdoe", model=model, model_name=model_name, maneuver=name,

@@ -6,23 +6,35 @@
 * :func:`prepare_maneuver` — a :class:`sidlib.io.Maneuver` to model inputs
   (commands through the actuator model) and outputs (gyros corrected by the
   compatibility result), as perturbations about the initial trim.
-* :func:`build_result` — an :class:`sidlib.results.EstimationResult` from
-  the core's fit.
+* :class:`FrequencyData` and :func:`frequency_data` — a record on a
+  frequency band (chirp-z transforms of inputs and outputs).
+* :func:`build_result` and :func:`frequency_result` — an
+  :class:`sidlib.results.EstimationResult` from the core's fit.
+
+The one module that every estimator (equation error, output error in the
+frequency and the time domain) imports; it imports none of them.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from .. import mle, transforms
+from ..actuator import surface_deflection
+from ..compat import apply_compatibility
 from ..exceptions import EstimationError, ManeuverError
 from ..results import EstimationResult
 
 __all__ = [
+    "FrequencyData",
     "ParamMap",
     "as_record",
     "build_result",
+    "frequency_data",
+    "frequency_result",
     "prepare_maneuver",
     "start_mapping",
     "trim_window",
@@ -104,7 +116,17 @@ class ParamMap:
 
 
 def start_mapping(start):
-    """Starting values as a dict: from None, a mapping, a Series or an EstimationResult."""
+    """Starting values as a dict: from None, a mapping, a Series or an EstimationResult.
+
+    Parameters
+    ----------
+    start : None, mapping, pandas.Series or EstimationResult
+        Starting values by parameter name (a result gives its estimates).
+
+    Returns
+    -------
+    dict of str to float
+    """
     if start is None:
         return {}
     if hasattr(start, "params") and hasattr(start, "std_errors"):
@@ -172,7 +194,21 @@ def as_record(t_s, u, z, model):
 
 
 def trim_window(maneuver, t):
-    """Samples that lie before the input starts (the trim), as a boolean mask."""
+    """Samples that lie before the input starts (the trim), as a boolean mask.
+
+    Parameters
+    ----------
+    maneuver : sidlib.io.Maneuver or None
+        Its sidecar's ``input.start_s`` [s] marks the start of the input;
+        without it the first 5 % of the record is taken as trim.
+    t : ndarray (N,), s
+        Sample times.
+
+    Returns
+    -------
+    ndarray of bool (N,)
+        True for trim samples (at least two).
+    """
     start = None
     inp = maneuver.meta.get("input") if maneuver is not None else None
     if isinstance(inp, dict) and inp.get("start_s") is not None:
@@ -223,14 +259,12 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
     """
     m = maneuver
     if compat is not None:
-        from ..compat import apply_compatibility
         m = apply_compatibility(m, compat)
     data = m.data
     t = m.t
     inputs = []
     need = [k for k in model.inputs if k not in data.columns and f"{k}_cmd" in data.columns]
     if need:
-        from ..actuator import surface_deflection
         d = surface_deflection(m, servo, hold=hold, surfaces=need)
         defl = {k: d[k].to_numpy(float) for k in need}
     else:
@@ -269,7 +303,58 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
                  reference=None, band_hz=None, t=None, Z=None, Y=None, f_hz=None, Zf=None,
                  Yf=None, Vf=None, output_names=None, noise_names=None, cov_corrected=None,
                  param_map=None, n_model=None, info=None, fixed=None, freq_names=None):
-    """Wrap a core fit as an :class:`~sidlib.results.EstimationResult`."""
+    """Wrap a core fit as an :class:`~sidlib.results.EstimationResult`.
+
+    Parameters
+    ----------
+    fit : sidlib.mle.MLFit
+        The core's fit.
+    names : list of str
+        Names of the fitted parameters, model parameters first.
+    method : str
+        Estimator name (``"fdee"``, ``"fdoe"``, ``"tdoe"`` ...).
+    model : LinearModel or NonlinearModel
+        The model that was fitted.
+    model_name : str, optional
+        Name for the result (default the model's).
+    maneuver : str
+        Name of the record.
+    units : dict of str to str, optional
+        Unit of each parameter (default the model's).
+    reference : dict of str to mapping, optional
+        Reference columns (truth, empirical ...), kept for fitted names.
+    band_hz : (float, float), Hz, optional
+        Band of a frequency-domain fit.
+    t : ndarray (N,), s, optional
+        Sample times of the time-domain record.
+    Z, Y : ndarray (n_outputs, N), optional
+        Measured and modelled outputs (SI) on ``t``.
+    f_hz : ndarray (F,), Hz, optional
+        Frequencies of a frequency-domain fit.
+    Zf, Yf, Vf : complex ndarray (n, F), optional
+        Measured, modelled and residual transforms.
+    output_names : list of str, optional
+        Output names (default the model's).
+    noise_names : list of str, optional
+        Names of the residual channels (default the outputs).
+    cov_corrected : ndarray (n_p, n_p), optional
+        Corrected covariance (coloured or spectral residuals).
+    param_map : ParamMap, optional
+        Free-parameter map of a linear model (gives the fitted model and the
+        fixed values).
+    n_model : int, optional
+        How many of ``names`` are model parameters (default all).
+    info : dict, optional
+        Extra details for ``result.info``.
+    fixed : pandas.Series, optional
+        Values of the parameters held fixed.
+    freq_names : list of str, optional
+        Column names of ``Zf``/``Yf`` when they are not the outputs.
+
+    Returns
+    -------
+    sidlib.results.EstimationResult
+    """
     params = pd.Series(fit.theta, index=list(names), dtype=float)
     if units is None:
         mu = getattr(model, "units", {}) or {}
@@ -316,3 +401,149 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         outputs_f=None if Yf is None else _frame(Yf, f_hz, freq_names or output_names, "f_hz"),
         measured_f=None if Zf is None else _frame(Zf, f_hz, freq_names or output_names, "f_hz"),
         model_object=fitted, info=inf)
+
+
+@dataclass(frozen=True)
+class FrequencyData:
+    """Inputs and outputs of one record on a frequency band.
+
+    Attributes
+    ----------
+    f_hz : ndarray (n_freq,), Hz
+    U : complex ndarray (n_inputs, n_freq)
+        Input transforms (rad·s for surfaces).
+    Z : complex ndarray (n_outputs, n_freq)
+        Output transforms (SI unit times s).
+    duration_s : float, s
+        Record length T = N·dt.
+    df_hz : float, Hz
+        Grid spacing.
+    t, u, z : ndarray, optional
+        The time-domain record (for time responses in the result).
+    """
+
+    f_hz: np.ndarray
+    U: np.ndarray
+    Z: np.ndarray
+    duration_s: float
+    df_hz: float
+    t: np.ndarray = None
+    u: np.ndarray = None
+    z: np.ndarray = None
+
+    @property
+    def omega_rad_s(self):
+        """Frequencies in rad/s."""
+        return 2 * np.pi * self.f_hz
+
+    @property
+    def band_hz(self):
+        """(lowest, highest) frequency, Hz."""
+        return (float(self.f_hz[0]), float(self.f_hz[-1]))
+
+    @property
+    def info_scale(self):
+        """Fraction of statistically independent frequencies, min(1, T·Δf)."""
+        return float(min(1.0, self.duration_s * self.df_hz))
+
+
+def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
+    """Transform a uniformly sampled record for a frequency-domain fit.
+
+    Parameters
+    ----------
+    t_s : array_like (N,), s
+        Uniform sample times.
+    u : array_like (n_inputs, N), DataFrame or dict
+        Inputs (SI), in the model's input order or by name.
+    z : array_like (n_outputs, N), DataFrame or dict
+        Outputs (SI).
+    model : LinearModel
+        Gives the input and output names.
+    band_hz : (float, float), Hz, optional
+        Band; default ``(2/T, 3 Hz)`` on the ``df_hz`` grid.
+    df_hz : float, Hz
+        Resolution (0.02 Hz in the paper).
+
+    Returns
+    -------
+    FrequencyData
+    """
+    t, U, Z = as_record(t_s, u, z, model)
+    dt = float(t[1] - t[0])
+    T = t.size * dt
+    if band_hz is None:
+        band_hz = transforms.default_band(T, df_hz=df_hz)
+    f0, f1 = (float(b) for b in band_hz)
+    if not 0 < f0 < f1 <= 0.5 / dt:
+        raise EstimationError(f"band_hz {band_hz} must satisfy 0 < f0 < f1 <= Nyquist "
+                              f"{0.5 / dt:g} Hz")
+    ft = transforms.FourierTransform(t.size, dt, band_hz=(f0, f1), df_hz=df_hz)
+    XY = ft(np.vstack([U, Z]), axis=-1)
+    m = U.shape[0]
+    return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z)
+
+
+def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
+                     time_response, n_model, noise_names=None, Zf=None, Yf=None):
+    """Wrap a frequency-domain fit (fdee or fdoe) as an EstimationResult.
+
+    Parameters
+    ----------
+    fit : sidlib.mle.MLFit
+        The core's fit.
+    names : list of str
+        Names of the fitted parameters (model parameters first, then any
+        nuisance parameters).
+    pm : ParamMap
+        The model's free-parameter map.
+    data : FrequencyData
+        The transformed record.
+    model : sidlib.models.LinearModel
+        The model.
+    method : str
+        ``"fdee"`` or ``"fdoe"``.
+    name : str
+        Record name.
+    model_name : str or None
+        Model name (default the model's).
+    reference : dict or None
+        Reference columns for ``summary()``.
+    time_response : bool
+        Simulate the fitted model over the record for the time-domain
+        outputs and residuals.
+    n_model : int
+        How many of ``names`` are model parameters.
+    noise_names : list of str, optional
+        Names of the residual channels when they are not the outputs (the
+        state equations of equation error).
+    Zf, Yf : complex ndarray, optional
+        Measured and modelled transforms of those channels.
+
+    Returns
+    -------
+    sidlib.results.EstimationResult
+        With the spectrally corrected covariance (see
+        :func:`sidlib.mle.spectral_residual_covariance`).
+    """
+    t = Y = Z = None
+    cov_c = None
+    if not fit.unidentifiable and np.all(np.isfinite(fit.cov)):
+        cov_c = mle.spectral_residual_covariance(fit.v, fit.dv, fit.s, fit.cov,
+                                                     info_scale=data.info_scale)
+    if time_response and data.t is not None:
+        t, Z = data.t, data.z
+        Y = pm.fitted_model(fit.theta[:n_model]).simulate(t, data.u)
+    freq_names = None
+    if Zf is None:
+        Zf = data.Z
+        Yf = data.Z - fit.v
+    else:
+        freq_names = noise_names
+    return build_result(
+        fit, names, method=method, model=model, model_name=model_name, maneuver=name,
+        reference=reference, band_hz=data.band_hz, t=t, Z=Z, Y=Y, f_hz=data.f_hz,
+        Zf=Zf, Yf=Yf, Vf=fit.v, output_names=list(model.outputs), noise_names=noise_names,
+        param_map=pm, n_model=n_model, freq_names=freq_names, cov_corrected=cov_c,
+        info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
+              "duration_s": data.duration_s, "df_hz": data.df_hz})

@@ -1,6 +1,7 @@
-"""The shared estimation core: modified Newton–Raphson for the ML cost.
+"""Maximum-likelihood core: modified Newton–Raphson for the ML cost.
 
-Every estimator of :mod:`sidlib.estimation` reduces to one problem: find the
+The neutral numerical core below both :mod:`sidlib.compat` and
+:mod:`sidlib.estimation`.  Every estimator there reduces to one problem: find the
 free parameters θ that minimise the maximum-likelihood cost
 
     J(θ) = Σ_k v_k(θ)^H S_vv^{-1} v_k(θ) + N ln|S_vv|          (Eq. 17)
@@ -33,8 +34,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import fftconvolve
 
-from ..exceptions import (
+from scipy.ndimage import uniform_filter1d
+
+from .exceptions import (
     ConvergenceWarning,
+    EstimationError,
     IdentifiabilityError,
     IdentifiabilityWarning,
 )
@@ -44,9 +48,11 @@ __all__ = [
     "MLProblem",
     "colored_residual_covariance",
     "covariance",
+    "estimate_noise",
     "finite_difference_jacobian",
     "information_matrix",
     "minimize_ml",
+    "ml_cost",
     "spectral_residual_covariance",
 ]
 
@@ -159,13 +165,37 @@ def _weighted_normal(v, dv, w):
 
 
 def estimate_noise(v, floor=1e-300):
-    """Diagonal S_vv from residuals: mean |v|² per output (Eq. 21, divided by N)."""
+    """Diagonal S_vv from residuals: mean |v|² per output (Eq. 21, divided by N).
+
+    Parameters
+    ----------
+    v : ndarray (n_out, N), real or complex
+        Residuals.
+    floor : float
+        Smallest variance returned (keeps ``ln|S|`` finite for a perfect fit).
+
+    Returns
+    -------
+    ndarray (n_out,)
+    """
     s = np.mean(np.abs(v) ** 2, axis=-1)
     return np.maximum(s, floor + 1e-14 * max(float(np.max(s)), 0.0))
 
 
 def ml_cost(v, s):
-    """Eq. 17: Σ v^H S^-1 v + N ln|S| for diagonal S (``s`` per output)."""
+    """Eq. 17: Σ v^H S^-1 v + N ln|S| for diagonal S (``s`` per output).
+
+    Parameters
+    ----------
+    v : ndarray (n_out, N), real or complex
+        Residuals.
+    s : ndarray (n_out,)
+        Diagonal of S_vv.
+
+    Returns
+    -------
+    float
+    """
     N = v.shape[-1]
     return float(np.sum(np.abs(v) ** 2 / s[:, None]) + N * np.sum(np.log(s)))
 
@@ -366,7 +396,6 @@ def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None
     -------
     ndarray, shape (n_p, n_p)
     """
-    from scipy.ndimage import uniform_filter1d
 
     if window is None:
         window = int(2 * round(1.0 / max(info_scale, 1e-3))) + 1
@@ -419,6 +448,92 @@ def _project(theta, lo, hi):
     return np.minimum(np.maximum(theta, lo), hi)
 
 
+def _scaled_solve(A, b):
+    """Solve ``A x = b`` after scaling A to unit diagonal (least squares, rcond 1e-13)."""
+    sc = np.sqrt(np.diag(A))
+    return np.linalg.lstsq(A / np.outer(sc, sc), b / sc, rcond=1e-13)[0] / sc
+
+
+def _active_parameters(H, g, theta, problem):
+    """Indices of the parameters a step may move, or ``(None, converged, reason)``.
+
+    A parameter is held for this step when its sensitivity is zero at the
+    current point (e.g. a delay while its control derivative is still zero)
+    or when it sits on a bound and the gradient pushes it outward.
+    """
+    d = np.diag(H)
+    active = d > 1e-14 * max(float(d.max()), 1e-300)
+    at_bound = ((theta <= problem.lower) & (g > 0)) | ((theta >= problem.upper) & (g < 0))
+    active &= ~at_bound
+    if active.any():
+        return np.nonzero(active)[0], False, ""
+    held = [problem.names[i] for i in np.nonzero(at_bound)[0]]
+    if held:
+        return None, True, f"constrained minimum: {', '.join(held)} at their bounds"
+    return None, False, "no parameter has a nonzero sensitivity"
+
+
+def _weighted_cost(v, w):
+    """Σ v^H S⁻¹ v with S held fixed (``w = 1/s``)."""
+    return float(np.sum(np.abs(v) ** 2 * w[:, None]))
+
+
+def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping):
+    """One Levenberg–Marquardt-safeguarded Gauss–Newton step (Eqs. 22–23).
+
+    Starts with the damping ``lam`` (0: a full Gauss–Newton step) and raises
+    it tenfold until the weighted cost does not increase.
+
+    Returns
+    -------
+    accepted : bool
+    trial, v, dv : the new point and its residuals and sensitivities
+    q : float
+        Weighted cost at the new point.
+    lam : float
+        Damping that was used.
+    predicted : float
+        Relative cost decrease the Gauss–Newton model predicted for the first
+        step tried.
+    """
+    da = np.diag(Ha)
+    predicted = None
+    while True:
+        try:
+            step_a = -_scaled_solve(Ha + lam * np.diag(da), ga)
+        except np.linalg.LinAlgError:
+            step_a = np.zeros_like(ga)
+        if predicted is None:
+            predicted = float(-ga @ step_a) / q0 if q0 > 0 else 0.0
+        step = np.zeros(theta.size)
+        step[idx] = step_a
+        trial = _project(theta + step, problem.lower, problem.upper)
+        try:
+            with np.errstate(all="ignore"):
+                vt, dvt = problem.evaluate(trial)
+            ok = bool(np.all(np.isfinite(vt)) and np.all(np.isfinite(dvt)))
+        except (np.linalg.LinAlgError, FloatingPointError, OverflowError):
+            ok, vt, dvt = False, None, None
+        qt = _weighted_cost(vt, w) if ok else np.inf
+        if qt <= q0:
+            return True, trial, vt, dvt, qt, lam, predicted
+        lam = 1e-3 if lam == 0 else lam * 10.0
+        if lam > max_damping:
+            return False, theta, None, None, np.inf, lam, predicted
+
+
+def _finish(problem, theta, v, dv, s, history, it, converged, reason, *, on_singular, warn):
+    """Information matrix, covariance and the :class:`MLFit` at the final point."""
+    if not converged and warn:
+        warnings.warn(f"estimation did not converge: {reason}", ConvergenceWarning, stacklevel=4)
+    M = information_matrix(dv, s, complex_residuals=problem.complex_residuals,
+                           info_scale=problem.info_scale)
+    cov, bad = covariance(M, list(problem.names), on_singular=on_singular)
+    return MLFit(theta=theta, cov=cov, info=M, v=v, dv=dv, s=s, cost=history[-1],
+                 cost_history=history, iterations=it, converged=converged, reason=reason,
+                 unidentifiable=bad)
+
+
 def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singular="raise",
                 max_damping=1e8, warn=True):
     """Minimise the ML cost (Eq. 17) by modified Newton–Raphson with LM safeguard.
@@ -428,7 +543,9 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     problem : MLProblem
         Residual function, names, bounds, sensitivities.
     theta0 : array_like, shape (n_p,)
-        Starting values of the free parameters.
+        Starting values of the free parameters.  They need not satisfy the
+        bounds (e.g. all-zero starting values): every step is projected onto
+        them.
     tol : float
         Stop when the relative change of the cost ``Σ v^H S⁻¹ v`` (S held at
         its current estimate) between iterations falls below ``tol`` — the
@@ -454,19 +571,20 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     -------
     MLFit
 
+    Raises
+    ------
+    EstimationError
+        When the residuals are not finite at the starting values.
+
     Notes
     -----
     Each iteration solves ``(H + λ diag H) Δθ = −g`` with ``H = Re Σ G^H S⁻¹
     G`` and ``g = Re Σ G^H S⁻¹ v`` (Eq. 23 with the Gauss–Newton Hessian),
-    λ = 0 unless the full step fails to lower the cost.  Parameters whose
-    sensitivity is zero at the current point (e.g. a delay while its control
-    derivative is still zero) are held for that step.
+    λ = 0 unless the full step fails to lower the cost
+    (:func:`_damped_step`).  Parameters whose sensitivity is zero at the
+    current point are held for that step (:func:`_active_parameters`).
     """
-    # the start need not satisfy the bounds (e.g. all-zero starting values);
-    # every step is projected onto them
     theta = np.asarray(theta0, dtype=float).copy()
-    names = list(problem.names)
-    n = theta.size
     fixed_s = None if s_vv is None else np.asarray(s_vv, dtype=float)
 
     def noise(v):
@@ -474,7 +592,6 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
 
     v, dv = problem.evaluate(theta)
     if not np.all(np.isfinite(v)):
-        from ..exceptions import EstimationError
         raise EstimationError("the residuals are not finite at the starting values")
     s = noise(v)
     history = [ml_cost(v, s)]
@@ -483,60 +600,21 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     for it in range(1, max_iter + 1):
         w = 1.0 / s
         H, g = _weighted_normal(v, dv, w)
-        q0 = float(np.sum(np.abs(v) ** 2 * w[:, None]))
-        d = np.diag(H).copy()
-        active = d > 1e-14 * max(float(d.max()), 1e-300)
-        # bound-active parameters pushing outward are held too
-        at_lo = (theta <= problem.lower) & (g > 0)
-        at_hi = (theta >= problem.upper) & (g < 0)
-        active &= ~(at_lo | at_hi)
-        if not active.any():
-            held = [names[i] for i in np.nonzero(at_lo | at_hi)[0]]
-            if held:
-                converged = True
-                reason = f"constrained minimum: {', '.join(held)} at their bounds"
-            else:
-                reason = "no parameter has a nonzero sensitivity"
+        q0 = _weighted_cost(v, w)
+        idx, converged, reason = _active_parameters(H, g, theta, problem)
+        if idx is None:
             break
-        idx = np.nonzero(active)[0]
-        Ha, ga, da = H[np.ix_(idx, idx)], g[idx], d[idx]
-        accepted = False
-        predicted = None
+        Ha, ga = H[np.ix_(idx, idx)], g[idx]
         if lam == 0.0 and it > 1:
             # Gauss-Newton model of the next step: stop when it promises less than tol
-            sc = np.sqrt(da)
-            gn = -np.linalg.lstsq(Ha / np.outer(sc, sc), ga / sc, rcond=1e-13)[0] / sc
-            pred = float(-ga @ gn) / q0 if q0 > 0 else 0.0
+            pred = float(ga @ _scaled_solve(Ha, ga)) / q0 if q0 > 0 else 0.0
             if 0.0 <= pred < 0.5 * tol:
                 converged = True
                 reason = (f"predicted relative cost change {pred:.2e} of the next step "
                           f"below tol {tol:g}")
                 break
-        while True:
-            A = Ha + lam * np.diag(da)
-            sc = np.sqrt(np.diag(A))
-            try:
-                step_a = -np.linalg.lstsq(A / np.outer(sc, sc), ga / sc, rcond=1e-13)[0] / sc
-            except np.linalg.LinAlgError:
-                step_a = np.zeros_like(ga)
-            if predicted is None:
-                predicted = float(-ga @ step_a) / q0 if q0 > 0 else 0.0
-            step = np.zeros(n)
-            step[idx] = step_a
-            trial = _project(theta + step, problem.lower, problem.upper)
-            try:
-                with np.errstate(all="ignore"):
-                    vt, dvt = problem.evaluate(trial)
-                ok = bool(np.all(np.isfinite(vt)) and np.all(np.isfinite(dvt)))
-            except (np.linalg.LinAlgError, FloatingPointError, OverflowError):
-                ok = False
-            qt = float(np.sum(np.abs(vt) ** 2 * w[:, None])) if ok else np.inf
-            if qt <= q0:
-                accepted = True
-                break
-            lam = 1e-3 if lam == 0 else lam * 10.0
-            if lam > max_damping:
-                break
+        accepted, trial, vt, dvt, qt, lam, predicted = _damped_step(
+            problem, theta, idx, Ha, ga, w, q0, lam, max_damping)
         if not accepted:
             if predicted is not None and predicted < max(tol, 1e-10):
                 # the model predicts no worthwhile decrease: the minimum, to precision
@@ -560,11 +638,5 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
             break
     else:
         reason = f"max_iter={max_iter} reached before the relative cost change fell below {tol:g}"
-    if not converged and warn:
-        warnings.warn(f"estimation did not converge: {reason}", ConvergenceWarning, stacklevel=3)
-    M = information_matrix(dv, s, complex_residuals=problem.complex_residuals,
-                           info_scale=problem.info_scale)
-    cov, bad = covariance(M, names, on_singular=on_singular)
-    return MLFit(theta=theta, cov=cov, info=M, v=v, dv=dv, s=s, cost=history[-1],
-                 cost_history=history, iterations=it, converged=converged, reason=reason,
-                 unidentifiable=bad)
+    return _finish(problem, theta, v, dv, s, history, it, converged, reason,
+                   on_singular=on_singular, warn=warn)

@@ -34,7 +34,7 @@ Standard errors
 ---------------
 Two sets are reported: ``std_errors`` (Cramér–Rao) and
 ``std_errors_corrected``, a sandwich that accounts for residual power that
-varies over the band (:func:`._newton.spectral_residual_covariance`, the
+varies over the band (:func:`.mle.spectral_residual_covariance`, the
 frequency-domain counterpart of the coloured-residual correction).  For
 white time-domain noise the transformed residuals are circular complex
 Gaussian, so the information matrix is ``2 Re Σ_k G_k^H S_vv⁻¹ G_k``.  On a
@@ -53,98 +53,16 @@ Klein & Morelli, *Aircraft System Identification*, ch. 7; Morelli, E. A.,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
 
 import numpy as np
 
+from .. import mle
 from ..exceptions import EstimationError
-from . import _newton
-from ._prep import ParamMap, as_record, build_result
+from .common import ParamMap, frequency_data, frequency_result
+from .equation_error import equation_error_fit
 
-__all__ = ["FrequencyData", "fdoe", "frequency_data"]
-
-
-@dataclass(frozen=True)
-class FrequencyData:
-    """Inputs and outputs of one record on a frequency band.
-
-    Attributes
-    ----------
-    f_hz : ndarray (n_freq,), Hz
-    U : complex ndarray (n_inputs, n_freq)
-        Input transforms (rad·s for surfaces).
-    Z : complex ndarray (n_outputs, n_freq)
-        Output transforms (SI unit times s).
-    duration_s : float, s
-        Record length T = N·dt.
-    df_hz : float, Hz
-        Grid spacing.
-    t, u, z : ndarray, optional
-        The time-domain record (for time responses in the result).
-    """
-
-    f_hz: np.ndarray
-    U: np.ndarray
-    Z: np.ndarray
-    duration_s: float
-    df_hz: float
-    t: np.ndarray = None
-    u: np.ndarray = None
-    z: np.ndarray = None
-
-    @property
-    def omega_rad_s(self):
-        """Frequencies in rad/s."""
-        return 2 * np.pi * self.f_hz
-
-    @property
-    def band_hz(self):
-        """(lowest, highest) frequency, Hz."""
-        return (float(self.f_hz[0]), float(self.f_hz[-1]))
-
-    @property
-    def info_scale(self):
-        """Fraction of statistically independent frequencies, min(1, T·Δf)."""
-        return float(min(1.0, self.duration_s * self.df_hz))
-
-
-def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
-    """Transform a uniformly sampled record for a frequency-domain fit.
-
-    Parameters
-    ----------
-    t_s : array_like (N,), s
-        Uniform sample times.
-    u : array_like (n_inputs, N), DataFrame or dict
-        Inputs (SI), in the model's input order or by name.
-    z : array_like (n_outputs, N), DataFrame or dict
-        Outputs (SI).
-    model : LinearModel
-        Gives the input and output names.
-    band_hz : (float, float), Hz, optional
-        Band; default ``(2/T, 3 Hz)`` on the ``df_hz`` grid.
-    df_hz : float, Hz
-        Resolution (0.02 Hz in the paper).
-
-    Returns
-    -------
-    FrequencyData
-    """
-    from .. import transforms
-
-    t, U, Z = as_record(t_s, u, z, model)
-    dt = float(t[1] - t[0])
-    T = t.size * dt
-    if band_hz is None:
-        band_hz = transforms.default_band(T, df_hz=df_hz)
-    f0, f1 = (float(b) for b in band_hz)
-    if not 0 < f0 < f1 <= 0.5 / dt:
-        raise EstimationError(f"band_hz {band_hz} must satisfy 0 < f0 < f1 <= Nyquist "
-                              f"{0.5 / dt:g} Hz")
-    ft = transforms.FourierTransform(t.size, dt, band_hz=(f0, f1), df_hz=df_hz)
-    XY = ft(np.vstack([U, Z]), axis=-1)
-    m = U.shape[0]
-    return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z)
+__all__ = ["fdoe"]
 
 
 class _FreqResponse:
@@ -303,12 +221,9 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
     if start is None:
-        import warnings
-
-        from .fdee import _fdee_fit
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            ee_fit, _ = _fdee_fit(pm, data, on_singular="warn", warn=False)
+            ee_fit, _ = equation_error_fit(pm, data, on_singular="warn", warn=False)
         start = dict(zip(pm.names, ee_fit.theta))
     elif isinstance(start, str) and start == "nominal":
         start = None
@@ -325,35 +240,10 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         lo = np.concatenate([lo, np.full(2 * n, -np.inf)])
         hi = np.concatenate([hi, np.full(2 * n, np.inf)])
     jacobian, residuals = _fdoe_problem(pm, data, boundary)
-    prob = _newton.MLProblem(residuals=residuals, jacobian=jacobian, names=names, lower=lo,
+    prob = mle.MLProblem(residuals=residuals, jacobian=jacobian, names=names, lower=lo,
                              upper=hi, complex_residuals=True, info_scale=data.info_scale)
-    fit = _newton.minimize_ml(prob, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
+    fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
                               warn=warn)
-    return _freq_result(fit, names, pm, data, model, method="fdoe", name=name,
+    return frequency_result(fit, names, pm, data, model, method="fdoe", name=name,
                         model_name=model_name, reference=reference,
                         time_response=time_response, n_model=len(pm.names))
-
-
-def _freq_result(fit, names, pm, data, model, *, method, name, model_name, reference,
-                 time_response, n_model, noise_names=None, Zf=None, Yf=None):
-    t = Y = Z = None
-    cov_c = None
-    if not fit.unidentifiable and np.all(np.isfinite(fit.cov)):
-        cov_c = _newton.spectral_residual_covariance(fit.v, fit.dv, fit.s, fit.cov,
-                                                     info_scale=data.info_scale)
-    if time_response and data.t is not None:
-        t, Z = data.t, data.z
-        Y = pm.fitted_model(fit.theta[:n_model]).simulate(t, data.u)
-    freq_names = None
-    if Zf is None:
-        Zf = data.Z
-        Yf = data.Z - fit.v
-    else:
-        freq_names = noise_names
-    return build_result(
-        fit, names, method=method, model=model, model_name=model_name, maneuver=name,
-        reference=reference, band_hz=data.band_hz, t=t, Z=Z, Y=Y, f_hz=data.f_hz,
-        Zf=Zf, Yf=Yf, Vf=fit.v, output_names=list(model.outputs), noise_names=noise_names,
-        param_map=pm, n_model=n_model, freq_names=freq_names, cov_corrected=cov_c,
-        info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
-              "duration_s": data.duration_s, "df_hz": data.df_hz})

@@ -36,14 +36,15 @@ in the frequency domain); Levy, E. C., IRE Trans. Automatic Control, 1959.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from .. import mle
 from ..exceptions import EstimationError
-from . import _newton
-from ._prep import ParamMap
-from .fdoe import _freq_result, frequency_data
+from .common import ParamMap, frequency_data, frequency_result
 
-__all__ = ["fdee"]
+__all__ = ["equation_error_fit", "fdee"]
 
 
 class _StateEE:
@@ -149,7 +150,7 @@ def _affine_solve(jac, th0, idx, n_pass=2):
     J = dv[..., idx]                                      # (r, F, q)
     H0 = np.real(np.einsum("rfp,rfq->rpq", J.conj(), J))  # per-output normal pieces
     g0 = np.real(np.einsum("rfp,rf->rp", J.conj(), v0))
-    s = _newton.estimate_noise(v0)
+    s = mle.estimate_noise(v0)
     delta = np.zeros(len(idx))
     for _ in range(n_pass):
         w = 1.0 / s
@@ -159,7 +160,7 @@ def _affine_solve(jac, th0, idx, n_pass=2):
         d[d == 0] = 1.0
         delta = -np.linalg.lstsq(H / np.outer(d, d), g / d, rcond=1e-13)[0] / d
         v = v0 + J @ delta
-        s = _newton.estimate_noise(v)
+        s = mle.estimate_noise(v)
     th = th0.copy()
     th[idx] = th0[idx] + delta
     return th, float(np.sum(np.log(s)))
@@ -188,8 +189,6 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
     are evaluated once and every grid point is a small batched weighted
     least-squares problem.  One coordinate pass over the delays.
     """
-    import dataclasses
-
     th = th0.copy()
     base = th.copy()
     base[delay_idx] = 0.0
@@ -315,18 +314,46 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
-    fit, ee = _fdee_fit(pm, data, start=start, delay_start=delay_start,
+    fit, ee = equation_error_fit(pm, data, start=start, delay_start=delay_start,
                         delay_grid_s=delay_grid_s, tol=tol, max_iter=max_iter,
                         on_singular=on_singular, warn=warn)
-    return _freq_result(fit, list(pm.names), pm, data, model, method="fdee", name=name,
+    return frequency_result(fit, list(pm.names), pm, data, model, method="fdee", name=name,
                         model_name=model_name, reference=reference,
                         time_response=time_response, n_model=len(pm.names),
                         noise_names=ee.names, Zf=ee.measured, Yf=ee.measured - fit.v)
 
 
-def _fdee_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,
+def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,
               max_iter=100, on_singular="raise", warn=True):
-    """The equation-error fit itself: (MLFit, residual object)."""
+    """The equation-error fit itself, without the result assembly.
+
+    Parameters
+    ----------
+    pm : ParamMap
+        The model's free-parameter map.
+    data : FrequencyData
+        The transformed record.
+    start : mapping or EstimationResult, optional
+        Starting values (default zero for every free parameter).
+    delay_start : {"grid", "zero"}
+        Starting value of free delays (see :func:`fdee`).
+    delay_grid_s : array_like, s, optional
+        Grid for the delay search.
+    tol : float
+        Relative cost change for convergence.
+    max_iter : int
+        Iteration limit.
+    on_singular : {"raise", "warn"}
+        Singular information matrix handling.
+    warn : bool
+        Warn when not converged.
+
+    Returns
+    -------
+    fit : sidlib.mle.MLFit
+    residuals : callable
+        The equation-error residual object (its ``names``, ``measured``).
+    """
     try:
         ee = _StateEE(pm, data)
         kind = _StateEE
@@ -351,18 +378,18 @@ def _fdee_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, to
         affine = pm.is_affine(th0)
     else:
         affine = _is_affine(ee, th0, lin_idx)
-    prob = _newton.MLProblem(residuals=lambda ths: np.stack([ee(th)[0] for th in ths]),
+    prob = mle.MLProblem(residuals=lambda ths: np.stack([ee(th)[0] for th in ths]),
                              jacobian=ee, names=names, lower=pm.lower, upper=pm.upper,
                              complex_residuals=True, info_scale=data.info_scale)
     if affine and not delay_idx:
         th, _ = _affine_solve(ee, th0, lin_idx, n_pass=3)
         v, dv = ee(th)
-        s = _newton.estimate_noise(v)
-        M = _newton.information_matrix(dv, s, complex_residuals=True, info_scale=data.info_scale)
-        cov, bad = _newton.covariance(M, names, on_singular=on_singular)
-        cost = _newton.ml_cost(v, s)
-        fit = _newton.MLFit(theta=th, cov=cov, info=M, v=v, dv=dv, s=s, cost=cost,
-                            cost_history=[_newton.ml_cost(*_first(ee, th0)), cost],
+        s = mle.estimate_noise(v)
+        M = mle.information_matrix(dv, s, complex_residuals=True, info_scale=data.info_scale)
+        cov, bad = mle.covariance(M, names, on_singular=on_singular)
+        cost = mle.ml_cost(v, s)
+        fit = mle.MLFit(theta=th, cov=cov, info=M, v=v, dv=dv, s=s, cost=cost,
+                            cost_history=[mle.ml_cost(*_first(ee, th0)), cost],
                             iterations=1, converged=True,
                             reason="closed-form weighted least squares (linear in the parameters)",
                             unidentifiable=bad)
@@ -372,7 +399,7 @@ def _fdee_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, to
                                     delay_grid_s)
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
-        fit = _newton.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
+        fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
                                   on_singular=on_singular, warn=warn)
     ee(fit.theta)
     return fit, ee
@@ -382,4 +409,4 @@ def _fdee_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, to
 
 def _first(ee, th0):
     v, _ = ee(th0)
-    return v, _newton.estimate_noise(v)
+    return v, mle.estimate_noise(v)
