@@ -14,6 +14,7 @@ rig          the virtual wind-tunnel rig: dynamics, IMU, vibration, turbulence
 transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
 compat       data compatibility check of gyros and attitudes (Sec. VI.B)
 estimation   equation error and output error, frequency and time domain
+validation   prediction of other maneuvers with an identified model (Figs. 12-13)
 results      result types: estimates, standard errors, correlations, summaries
 plotting     the paper's figures as functions returning matplotlib Figures
 cli          the ``sidlib`` command line
@@ -25,7 +26,7 @@ __version__ = "0.1.0"
 
 _SUBMODULES = (
     "exceptions", "io", "datasets", "scaling", "inputs", "models", "actuator",
-    "rig", "transforms", "compat", "estimation", "results", "book",
+    "rig", "transforms", "compat", "estimation", "validation", "results", "book",
 )
 
 from .exceptions import *  # noqa: F401,F403,E402

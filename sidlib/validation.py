@@ -1,0 +1,529 @@
+"""Validation: predict a different maneuver with the identified model (Figs. 12–13).
+
+The paper's last step (Sec. VI, Figs. 12–13): the model identified from one
+maneuver predicts the response to a *different* input (a 1-1-2 on each
+surface), its parameters fixed.  The prediction goes through the same path as
+the estimate — actuator model, time delays, gyro corrections and removal of
+the trim — so that what differs is only the input.  As in flight-test
+practice, only output biases (and, optionally, initial states) are estimated
+on the new record; everything the model says is held.
+
+Metrics per output, on the prediction and side by side on the identification
+record (its residuals treated the same way):
+
+* residual RMS ``sqrt(mean(v²))`` (SI unit of the output);
+* normalised RMS ``rms / (max z − min z)``;
+* coefficient of determination ``R² = 1 − Σv² / Σ(z − z̄)²``;
+* Theil inequality coefficient ``TIC = rms(v) / (rms(z) + rms(y))`` (0 is a
+  perfect prediction, 1 no predictive value; below about 0.25–0.3 is taken
+  as good agreement, Jategaonkar 2015, sec. 11.3);
+* residual power spectral density (:func:`scipy.signal.welch`) and the
+  fraction of residual power inside the identification band;
+* the ratio of prediction to identification RMS (the paper: "of roughly the
+  same magnitude").
+
+A prediction is *flagged* when an output's RMS ratio exceeds
+:data:`RMS_RATIO_LIMIT` or its R² falls below :data:`R2_LIMIT`: a model that
+fits its own record but not another is not to be trusted.
+
+References
+----------
+Klein, V. and Morelli, E. A., *Aircraft System Identification*, AIAA, 2006,
+sec. 11.2 (model validation by prediction).  Jategaonkar, R. V., *Flight
+Vehicle System Identification*, 2nd ed., AIAA, 2015, ch. 11 (model
+validation, Theil's inequality coefficient).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+import scipy.integrate
+import scipy.signal
+
+from .estimation import prepare_maneuver
+from .exceptions import EstimationError, InputError
+from .mle import colored_residual_covariance
+
+__all__ = [
+    "R2_LIMIT",
+    "RMS_RATIO_LIMIT",
+    "ValidationResult",
+    "fit_metrics",
+    "predict",
+    "residual_spectrum",
+    "validate",
+]
+
+#: An output whose prediction RMS exceeds this many times its identification RMS is flagged.
+RMS_RATIO_LIMIT = 2.0
+#: An output whose prediction explains less than this fraction of its variance is flagged.
+R2_LIMIT = 0.5
+
+_METRICS = ("rms", "nrmse", "r2", "tic")
+
+
+def fit_metrics(z, y):
+    """Residual RMS, normalised RMS, R² and Theil inequality coefficient per output.
+
+    Parameters
+    ----------
+    z : array_like (n_outputs, N) or (N,)
+        Measured outputs (any unit; the RMS comes out in it).
+    y : array_like, same shape
+        Model outputs.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per output (``0, 1, ...``), columns ``rms``, ``nrmse``,
+        ``r2``, ``tic``.  ``nrmse`` and ``r2`` are NaN for an output with no
+        range or variance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([0.0, 1.0, 2.0, 3.0])
+    >>> fit_metrics(z, z + 0.5).round(3).iloc[0].to_dict()
+    {'rms': 0.5, 'nrmse': 0.167, 'r2': 0.8, 'tic': 0.12}
+    """
+    z = np.atleast_2d(np.asarray(z, dtype=float))
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    if z.shape != y.shape:
+        raise InputError(f"z and y must have the same shape, got {z.shape} and {y.shape}")
+    v = z - y
+    rms = np.sqrt(np.mean(v ** 2, axis=-1))
+    rng = np.ptp(z, axis=-1)
+    ss_tot = np.sum((z - z.mean(axis=-1, keepdims=True)) ** 2, axis=-1)
+    denom = np.sqrt(np.mean(z ** 2, axis=-1)) + np.sqrt(np.mean(y ** 2, axis=-1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nrmse = np.where(rng > 0, rms / rng, np.nan)
+        r2 = np.where(ss_tot > 0, 1.0 - np.sum(v ** 2, axis=-1) / ss_tot, np.nan)
+        tic = np.where(denom > 0, rms / denom, np.nan)
+    return pd.DataFrame({"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic})
+
+
+def residual_spectrum(v, dt_s, *, band_hz=None, segment_s=None):
+    """Power spectral density of residuals and the fraction of power in a band.
+
+    Parameters
+    ----------
+    v : array_like (n_outputs, N)
+        Residuals.
+    dt_s : float, s
+        Sample interval.
+    band_hz : (float, float), Hz, optional
+        Band whose share of the residual power is returned (the
+        identification band).
+    segment_s : float, s, optional
+        Welch segment length (default a quarter of the record, at least
+        64 samples).
+
+    Returns
+    -------
+    f_hz : ndarray (F,), Hz
+    psd : ndarray (n_outputs, F)
+        One-sided PSD, unit² / Hz.
+    fraction : ndarray (n_outputs,)
+        Power in ``band_hz`` over total power (NaN without a band).
+    """
+    v = np.atleast_2d(np.asarray(v, dtype=float))
+    n = v.shape[-1]
+    nper = min(n, max(64, n // 4)) if segment_s is None else min(n, int(round(segment_s / dt_s)))
+    f, P = scipy.signal.welch(v, fs=1.0 / dt_s, nperseg=nper, axis=-1)
+    frac = np.full(v.shape[0], np.nan)
+    if band_hz is not None:
+        inside = (f >= band_hz[0]) & (f <= band_hz[1])
+        total = scipy.integrate.trapezoid(P, f, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = scipy.integrate.trapezoid(np.where(inside, P, 0.0), f, axis=-1) / total
+    return f, P, frac
+
+
+def _model_of(result):
+    model = getattr(result, "model_object", None)
+    if model is None:
+        raise EstimationError(
+            "the result carries no model to predict with (model_object is None); validate "
+            "a result returned by sidlib.estimate, or one read from a JSON file that "
+            "records its model")
+    return model
+
+
+def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x0=False,
+            detrend=True):
+    """Predict a maneuver's outputs with a model whose parameters are held fixed.
+
+    Parameters
+    ----------
+    model : LinearModel, NonlinearModel or EstimationResult
+        The identified model (a result gives its ``model_object``, the model
+        with the estimates as nominal values).
+    maneuver : sidlib.io.Maneuver
+        The new record.
+    compat : CompatibilityResult, dict or path, optional
+        Gyro corrections, applied as for the estimate.
+    servo : sidlib.actuator.Servo, optional
+        Actuator model for command columns (as for the estimate).
+    biases : bool
+        Estimate one output bias per output on the new record (least squares).
+    estimate_x0 : bool
+        Also estimate the initial state (linear models only), for records that
+        do not start at rest.
+    detrend : bool
+        Remove the trim (the mean before the input starts), as the estimate did.
+
+    Returns
+    -------
+    t : ndarray (N,), s
+    Z : ndarray (n_outputs, N)
+        Measured outputs, SI.
+    Y : ndarray (n_outputs, N)
+        Predicted outputs, SI, biases (and initial-state response) included.
+    nuisance : pandas.Series
+        The re-estimated biases (``bias_<output>``) and initial states
+        (``x0_<state>``), SI.
+    """
+    if hasattr(model, "params") and hasattr(model, "std_errors"):
+        model = _model_of(model)
+    t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
+    Y = np.asarray(model.simulate(t, U), dtype=float)
+    names, cols = [], []
+    n_out = Y.shape[0]
+    if estimate_x0:
+        if not hasattr(model, "states") or not hasattr(model, "matrices"):
+            raise EstimationError("estimate_x0 needs a linear model")
+        zero = np.zeros_like(U)
+        for i, s in enumerate(model.states):
+            e = np.zeros(len(model.states))
+            e[i] = 1.0
+            cols.append(np.asarray(model.simulate(t, zero, x0=e)))
+            names.append(f"x0_{s}")
+    if biases:
+        for o in range(n_out):
+            b = np.zeros((n_out, t.size))
+            b[o] = 1.0
+            cols.append(b)
+            names.append(f"bias_{model.outputs[o]}")
+    values = np.zeros(len(cols))
+    if cols:
+        X = np.stack([c.reshape(-1) for c in cols], axis=1)
+        r = (Z - Y).reshape(-1)
+        # outputs of different size and unit: weight each by its residual scale
+        w = np.repeat(1.0 / np.maximum(np.std(Z - Y, axis=1), 1e-300), t.size)
+        values = np.linalg.lstsq(X * w[:, None], r * w, rcond=None)[0]
+        Y = Y + (X @ values).reshape(Y.shape)
+    return t, Z, Y, pd.Series(values, index=names, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class ValidationResult:
+    """Prediction of a record by an identified model, and how well it did.
+
+    Parameters
+    ----------
+    metrics : pandas.DataFrame
+        Index ``output``; columns ``rms``, ``nrmse``, ``r2``, ``tic``,
+        ``power_in_band`` (prediction), the same with suffix
+        ``_identification`` (the identification record), and ``rms_ratio``.
+    biases : pandas.Series
+        Re-estimated output biases and initial states, SI.
+    bias_std_errors : pandas.Series
+        Their standard errors (coloured-residual corrected), SI.
+    measured, predicted, residuals : pandas.DataFrame
+        Time series of the new record, index ``t`` [s], one column per output
+        (SI).
+    psd : pandas.DataFrame
+        Residual PSD of the prediction, index ``f_hz``, one column per output.
+    psd_identification : pandas.DataFrame or None
+        Residual PSD of the identification record.
+    band_hz : (float, float) or None, Hz
+        Identification band.
+    model : str
+        Name of the model.
+    record : str
+        Name of the predicted record.
+    identification_record : str
+        Name of the record the model was identified from.
+    units : dict of str to str
+        SI unit of each output.
+    estimated : tuple of str
+        What was re-estimated on the new record (``"output biases"``,
+        ``"initial states"``); the model parameters never are.
+    """
+
+    metrics: pd.DataFrame
+    biases: pd.Series
+    bias_std_errors: pd.Series
+    measured: pd.DataFrame
+    predicted: pd.DataFrame
+    residuals: pd.DataFrame
+    psd: pd.DataFrame
+    psd_identification: pd.DataFrame | None = None
+    band_hz: tuple | None = None
+    model: str = ""
+    record: str = ""
+    identification_record: str = ""
+    units: dict = field(default_factory=dict)
+    estimated: tuple = ()
+
+    @property
+    def flagged(self):
+        """Outputs the prediction does not support, with the reason.
+
+        Returns
+        -------
+        dict of str to str
+            ``{output: reason}`` for each output whose RMS ratio exceeds
+            :data:`RMS_RATIO_LIMIT` or whose R² is below :data:`R2_LIMIT`.
+        """
+        out = {}
+        for o, row in self.metrics.iterrows():
+            why = []
+            if np.isfinite(row["rms_ratio"]) and row["rms_ratio"] > RMS_RATIO_LIMIT:
+                why.append(f"prediction RMS {row['rms_ratio']:.2f} times the identification RMS "
+                           f"(limit {RMS_RATIO_LIMIT:g})")
+            if np.isfinite(row["r2"]) and row["r2"] < R2_LIMIT:
+                why.append(f"R² {row['r2']:.2f} below {R2_LIMIT:g}")
+            if why:
+                out[o] = "; ".join(why)
+        return out
+
+    def summary(self):
+        """The metrics table, one row per output (like the paper's comparison).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``output``: ``unit``, prediction and identification RMS,
+            their ratio, R², TIC and the share of residual power in the band.
+        """
+        m = self.metrics
+        df = pd.DataFrame({
+            "unit": pd.Series(self.units).reindex(m.index),
+            "rms": m["rms"], "rms_identification": m["rms_identification"],
+            "rms_ratio": m["rms_ratio"], "nrmse": m["nrmse"], "r2": m["r2"],
+            "r2_identification": m["r2_identification"], "tic": m["tic"],
+            "tic_identification": m["tic_identification"],
+            "power_in_band": m["power_in_band"],
+        })
+        df.index.name = "output"
+        return df
+
+    def to_dict(self):
+        """The ``sidlib validate --json`` document.
+
+        Returns
+        -------
+        dict
+            ``{"model", "record", "identification_record", "outputs": {NAME:
+            {"rms", "nrmse", "r2", "tic", "rms_identification", "rms_ratio",
+            "power_in_band", "unit"}}, "biases": {NAME: {"estimate",
+            "std_error"}}, "estimated", "band_hz", "flagged"}`` in SI units;
+            NaN is written as null.
+        """
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        outs = {}
+        for o, row in self.metrics.iterrows():
+            outs[o] = {k: num(row[k]) for k in ("rms", "nrmse", "r2", "tic",
+                                                 "rms_identification", "rms_ratio",
+                                                 "power_in_band")}
+            outs[o]["unit"] = self.units.get(o, "")
+        return {
+            "model": self.model, "record": self.record,
+            "identification_record": self.identification_record,
+            "outputs": outs,
+            "biases": {k: {"estimate": num(v), "std_error": num(self.bias_std_errors.get(k))}
+                       for k, v in self.biases.items()},
+            "estimated": list(self.estimated),
+            "band_hz": None if self.band_hz is None else [float(b) for b in self.band_hz],
+            "flagged": self.flagged,
+        }
+
+    def to_json(self, path=None, *, overwrite=False, indent=2):
+        """Write (or return) :meth:`to_dict` as JSON.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            File to write; when None the text is returned.
+        overwrite : bool
+            Replace an existing file (refused otherwise).
+        indent : int
+            JSON indentation.
+
+        Returns
+        -------
+        str or pathlib.Path
+            The text, or the path written.
+        """
+        text = json.dumps(self.to_dict(), indent=indent)
+        if path is None:
+            return text
+        p = pathlib.Path(path)
+        if p.exists() and not overwrite:
+            raise FileExistsError(f"{p}: exists (pass overwrite=True to replace it)")
+        p.write_text(text + "\n", encoding="utf-8")
+        return p
+
+    def plot(self, **kwargs):
+        """Measured vs predicted responses and the residual spectra (Figs. 12–13).
+
+        Parameters
+        ----------
+        **kwargs
+            Passed to :func:`sidlib.plotting.plot_validation`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plotting.validation import plot_validation  # matplotlib: loaded only to plot
+        return plot_validation(self, **kwargs)
+
+    def __repr__(self):
+        flagged = self.flagged
+        return (f"<ValidationResult: {self.model or 'model'} predicting {self.record or 'record'}, "
+                f"{len(self.metrics)} outputs, "
+                + (f"flagged: {', '.join(flagged)}" if flagged else "nothing flagged")
+                + "; see .summary()>")
+
+    def _repr_html_(self):
+        return (f"<p>{self.model or 'model'} predicting {self.record or 'record'}</p>"
+                + self.summary().to_html(float_format=lambda v: f"{v:.4g}"))
+
+
+def _identification_metrics(result, outputs, biases):
+    """Metrics of the identification record, residual biases removed the same way."""
+    meas, outp = getattr(result, "measured", None), getattr(result, "outputs", None)
+    if meas is not None and outp is not None:
+        Z = meas[outputs].to_numpy().T
+        Y = outp[outputs].to_numpy().T
+        if biases:
+            Y = Y + (Z - Y).mean(axis=1, keepdims=True)
+        t = meas.index.to_numpy()
+        return fit_metrics(Z, Y), Z - Y, float(t[1] - t[0])
+    fit = (getattr(result, "info", None) or {}).get("fit") or getattr(result, "fit", None)
+    if fit:
+        df = pd.DataFrame({o: fit[o] for o in outputs if o in fit}).T.reindex(outputs)
+        return df.reset_index(drop=True), None, None
+    nan = pd.DataFrame(np.nan, index=range(len(outputs)), columns=list(_METRICS))
+    return nan, None, None
+
+
+def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate_x0=False,
+             detrend=True):
+    """Predict a record with an identified model and compare with its identification.
+
+    Parameters
+    ----------
+    result : EstimationResult
+        The estimate (from :func:`sidlib.estimate`, or read back with
+        ``EstimationResult.from_json``); its model, with the estimates as
+        values, makes the prediction.
+    maneuver : sidlib.io.Maneuver
+        The record to predict (e.g. a 1-1-2 run).
+    compat : CompatibilityResult, dict or path, optional
+        Gyro corrections for the new record (as for the estimate).
+    servo : sidlib.actuator.Servo, optional
+        Actuator model for command columns.
+    biases : bool
+        Re-estimate one bias per output on the new record.
+    estimate_x0 : bool
+        Also re-estimate the initial state (linear models).
+    detrend : bool
+        Remove the trim as the estimate did.
+
+    Returns
+    -------
+    ValidationResult
+
+    Raises
+    ------
+    ManeuverError
+        The record lacks a column the model needs.
+    EstimationError
+        The result carries no model.
+
+    Examples
+    --------
+    Identify the pitch model from the campaign's 3-2-1-1 and predict its 1-1-2:
+
+    >>> import sidlib as sid
+    >>> ident = sid.datasets.load_maneuver("hawk", "pitch_3211")
+    >>> other = sid.datasets.load_maneuver("hawk", "pitch_112")
+    >>> gyro = {k: ident.truth[k] for k in ("lambda_q", "b_q")}
+    >>> r = sid.estimate(ident, "pitch", compat=gyro)
+    >>> v = validate(r, other, compat=gyro)
+    >>> bool((v.metrics["rms_ratio"] < 2).all()), v.flagged
+    (True, {})
+    """
+    model = _model_of(result)
+    t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
+                            estimate_x0=estimate_x0, detrend=detrend)
+    outputs = list(model.outputs)
+    dt = float(t[1] - t[0])
+    band = getattr(result, "band_hz", None)
+    V = Z - Y
+    pred = fit_metrics(Z, Y)
+    f, P, frac = residual_spectrum(V, dt, band_hz=band)
+    ident, V_id, dt_id = _identification_metrics(result, outputs, biases)
+    psd_id = None
+    frac_id = np.full(len(outputs), np.nan)
+    if V_id is not None:
+        f_id, P_id, frac_id = residual_spectrum(V_id, dt_id, band_hz=band)
+        psd_id = pd.DataFrame(P_id.T, index=pd.Index(f_id, name="f_hz"), columns=outputs)
+    metrics = pred.copy()
+    metrics["power_in_band"] = frac
+    for k in _METRICS:
+        metrics[f"{k}_identification"] = ident[k].to_numpy()
+    metrics["power_in_band_identification"] = frac_id
+    with np.errstate(divide="ignore", invalid="ignore"):
+        metrics["rms_ratio"] = metrics["rms"] / metrics["rms_identification"]
+    metrics.index = pd.Index(outputs, name="output")
+    # standard errors of the nuisance values: the residuals are coloured, so the
+    # plain least-squares bound would be optimistic (Morelli & Klein 1997)
+    se = pd.Series(np.nan, index=nuis.index, dtype=float)
+    if len(nuis):
+        s = np.maximum(np.var(V, axis=1), 1e-300)
+        dv = np.zeros((len(outputs), t.size, len(nuis)))
+        for j, name in enumerate(nuis.index):
+            if name.startswith("bias_"):
+                dv[outputs.index(name[5:]), :, j] = -1.0
+        if np.all(dv.any(axis=(0, 1))):
+            M = np.einsum("onp,onq->pq", dv / s[:, None, None], dv)
+            cov = colored_residual_covariance(V, dv, s, np.linalg.inv(M))
+            se[:] = np.sqrt(np.clip(np.diag(cov), 0, None))
+    idx = pd.Index(t, name="t")
+    estimated = tuple(x for x, on in (("output biases", biases), ("initial states", estimate_x0))
+                      if on)
+    units = {o: _si_unit(o, maneuver) for o in outputs}
+    return ValidationResult(
+        metrics=metrics, biases=nuis, bias_std_errors=se,
+        measured=pd.DataFrame(Z.T, index=idx, columns=outputs),
+        predicted=pd.DataFrame(Y.T, index=idx, columns=outputs),
+        residuals=pd.DataFrame(V.T, index=idx, columns=outputs),
+        psd=pd.DataFrame(P.T, index=pd.Index(f, name="f_hz"), columns=outputs),
+        psd_identification=psd_id, band_hz=None if band is None else tuple(band),
+        model=getattr(result, "model", "") or getattr(model, "name", ""),
+        record=getattr(maneuver, "name", ""),
+        identification_record=getattr(result, "maneuver", ""), units=units,
+        estimated=estimated)
+
+
+_SI = {"angle": "rad", "rate": "rad/s", "angular acceleration": "rad/s^2", "time": "s"}
+
+
+def _si_unit(column, maneuver):
+    """SI unit the reader converted a column to (or the unit it kept)."""
+    u = (getattr(maneuver, "units", None) or {}).get(column, "")
+    return {"deg": "rad", "rad": "rad", "deg/s": "rad/s", "rad/s": "rad/s",
+            "deg/s^2": "rad/s^2", "deg/s²": "rad/s^2"}.get(u, u)
