@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -49,6 +48,7 @@ import scipy.signal
 
 from .exceptions import EstimationError, ManeuverError, ModelError
 from .models import _propagate
+from .results import FitResult, _num, _with_fit_fields_doc
 
 __all__ = [
     "Servo",
@@ -770,51 +770,44 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
                                      float(sample_rate_hz), nperseg, Gxx, Gyy, Gxy)
 
 
-@dataclass(frozen=True)
-class ServoFit:
+#: Units of the servo fit's parameters and of the Eq. 13 coefficients.
+_SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
+                "wn2": "rad^2/s^2", "two_zeta_wn": "rad/s"}
+
+
+@_with_fit_fields_doc
+@dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class ServoFit(FitResult):
     """Result of a servo transfer-function fit (:func:`fit_servo`).
+
+    ``params`` are ``wn_rad_s`` [rad/s], ``zeta`` [-], and if fitted
+    ``gain`` [-] and ``delay_s`` [s]; ``cost`` is the weighted sum of
+    squared residuals at the optimum [-]; ``converged`` whether
+    :func:`scipy.optimize.least_squares` reported success.
 
     Parameters
     ----------
-    params : pandas.Series
-        Estimates: ``wn_rad_s`` [rad/s], ``zeta`` [-], and if fitted
-        ``gain`` [-] and ``delay_s`` [s].
-    std_errors : pandas.Series
-        Standard errors, same index.
-    cov : pandas.DataFrame
-        Covariance of the estimates.
-    band_hz : tuple of float
-        Fitted band [Hz].
-    cost : float
-        Weighted sum of squared residuals at the optimum [-].
     n_freq : int
         Number of frequencies used.
-    converged : bool
-        Whether :func:`scipy.optimize.least_squares` reported success.
-    freq_response : FrequencyResponseEstimate
-        The data fitted (whole range).
+    freq_response : FrequencyResponseEstimate, optional
+        The data fitted (whole range); not written to JSON (None when read
+        back).
+
+    Notes
+    -----
+    The JSON document adds ``n_freq`` and ``servo`` (the fitted servo as a
+    sidecar ``actuator`` entry, :meth:`Servo.to_metadata`) and ``delay_s``.
     """
 
-    params: pd.Series
-    std_errors: pd.Series
-    cov: pd.DataFrame
-    band_hz: tuple
-    cost: float
-    n_freq: int
-    converged: bool
-    freq_response: FrequencyResponseEstimate = field(repr=False)
-
-    @cached_property
-    def corr(self) -> pd.DataFrame:
-        """Correlation matrix of the estimates."""
-        s = np.sqrt(np.diag(self.cov.to_numpy()))
-        return self.cov / np.outer(s, s)
+    method: str = "servo-fit"
+    n_freq: int = 0
+    freq_response: FrequencyResponseEstimate | None = field(default=None, repr=False)
 
     @property
     def servo(self) -> Servo:
         """The fitted servo (no limits; see :func:`measured_rate_limit`)."""
-        return Servo(self.params["wn_rad_s"], self.params["zeta"],
-                     gain=self.params.get("gain", 1.0))
+        return Servo(float(self.params["wn_rad_s"]), float(self.params["zeta"]),
+                     gain=float(self.params.get("gain", 1.0)))
 
     @property
     def delay_s(self) -> float:
@@ -822,7 +815,17 @@ class ServoFit:
         return float(self.params.get("delay_s", 0.0))
 
     def frequency_response(self, f_hz) -> np.ndarray:
-        """Fitted model's complex response at ``f_hz`` [Hz], delay included."""
+        """Fitted model's complex response at ``f_hz`` [Hz], delay included.
+
+        Parameters
+        ----------
+        f_hz : array_like, Hz
+            Frequencies.
+
+        Returns
+        -------
+        ndarray of complex
+        """
         f = np.asarray(f_hz, dtype=float)
         return self.servo.frequency_response(f) * np.exp(-2j * np.pi * f * self.delay_s)
 
@@ -831,9 +834,14 @@ class ServoFit:
         return self.servo.transfer_function()
 
     def coefficients(self) -> pd.DataFrame:
-        """Eq. 13 coefficients ``wn²`` and ``2 zeta wn`` with standard errors.
+        """Eq. 13 coefficients ``wn2`` = wn² [rad²/s²] and ``two_zeta_wn`` [rad/s].
 
         Standard errors by the delta method from :attr:`cov`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``parameter``; columns ``estimate``, ``std_error``.
         """
         wn, z = self.params["wn_rad_s"], self.params["zeta"]
         J = np.zeros((2, len(self.params)))
@@ -842,36 +850,50 @@ class ServoFit:
         C = J @ self.cov.to_numpy() @ J.T
         return pd.DataFrame({"estimate": [wn ** 2, 2 * z * wn],
                              "std_error": np.sqrt(np.diag(C))},
-                            index=pd.Index(["wn2", "two_zeta_wn"], name="param"))
+                            index=pd.Index(["wn2", "two_zeta_wn"], name="parameter"))
 
-    def summary(self, truth: Servo | None = None) -> pd.DataFrame:
-        """Estimates, standard errors, percent errors, (truth and error).
+    def _summary_rows(self):
+        rows = pd.concat([pd.DataFrame({"estimate": self.params,
+                                        "std_error": self.std_errors}), self.coefficients()])
+        units = _SERVO_UNITS | dict(self.units)
+        rows["unit"] = [units.get(n, "") for n in rows.index]
+        return rows
+
+    def summary(self, truth: Servo | None = None, reference=None) -> pd.DataFrame:
+        """Estimates and the Eq. 13 coefficients, like :meth:`FitResult.summary`.
 
         Parameters
         ----------
         truth : Servo, optional
-            Adds columns ``truth`` and ``error_pct`` (100 (estimate - truth) /
-            truth) for ``wn_rad_s``, ``zeta``, ``gain``, ``wn2``,
-            ``two_zeta_wn``.
+            The true servo: adds columns ``truth`` and ``error_in_se`` for
+            ``wn_rad_s``, ``zeta``, ``gain``, ``wn2``, ``two_zeta_wn``.
+        reference : mapping, pandas.Series, pandas.DataFrame or str, optional
+            Further reference columns, as in :meth:`FitResult.summary`.
 
         Returns
         -------
         pandas.DataFrame
-            Index: the parameters then ``wn2`` and ``two_zeta_wn`` (Eq. 13's
-            482.657 and 29.432); columns ``estimate, std_error, pct_error``
-            (100 s / |estimate|).
+            Index ``parameter``: the parameters then ``wn2`` and
+            ``two_zeta_wn`` (Eq. 13's 482.657 and 29.432); columns
+            ``estimate, std_error, pct_error, unit`` and the references.
         """
-        df = pd.DataFrame({"estimate": self.params, "std_error": self.std_errors})
-        df = pd.concat([df, self.coefficients()])
-        df.index.name = "param"
-        df["pct_error"] = 100 * df["std_error"] / df["estimate"].abs()
+        refs = self._references(reference)
         if truth is not None:
             w2, a1 = truth.coefficients
-            tv = {"wn_rad_s": truth.wn_rad_s, "zeta": truth.zeta, "gain": truth.gain,
-                  "wn2": w2, "two_zeta_wn": a1}
-            df["truth"] = [tv.get(k, np.nan) for k in df.index]
-            df["error_pct"] = 100 * (df["estimate"] - df["truth"]) / df["truth"]
-        return df
+            refs["truth"] = pd.Series({"wn_rad_s": truth.wn_rad_s, "zeta": truth.zeta,
+                                       "gain": truth.gain, "wn2": w2, "two_zeta_wn": a1})
+        return super().summary(reference=refs)
+
+    def _subject(self):
+        return f"of {self.n_freq} frequencies"
+
+    def _extra_dict(self):
+        servo = {k: v if v is None else _num(v) for k, v in self.servo.to_metadata().items()}
+        return {"n_freq": int(self.n_freq), "servo": servo, "delay_s": _num(self.delay_s)}
+
+    @classmethod
+    def _extra_kwargs(cls, d):
+        return {"n_freq": int(d.get("n_freq", 0))}
 
 
 def _servo_model(theta, names, s):
@@ -934,7 +956,8 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     >>> runs = sid.actuator.bench_sweep(repeats=3, seed=0)
     >>> fit = sid.actuator.fit_servo(sid.actuator.frequency_response_estimate(runs))
     >>> s = fit.summary(truth=sid.actuator.PAPER_SERVO)
-    >>> bool(abs(s.loc["wn_rad_s", "error_pct"]) < 1), bool(abs(s.loc["zeta", "error_pct"]) < 2)
+    >>> rel = (s["estimate"] / s["truth"] - 1).abs()
+    >>> bool(rel["wn_rad_s"] < 0.01), bool(rel["zeta"] < 0.02)
     (True, True)
     """
     fr = freq_response.band(band_hz)
@@ -981,13 +1004,13 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
         cov = np.linalg.inv(J.T @ J) * s2
     except np.linalg.LinAlgError:
         cov = np.linalg.pinv(J.T @ J) * s2
-    idx = pd.Index(names, name="param")
+    idx = pd.Index(names, name="parameter")
     return ServoFit(
         params=pd.Series(res.x, index=idx, name="estimate"),
         std_errors=pd.Series(np.sqrt(np.diag(cov)), index=idx, name="std_error"),
         cov=pd.DataFrame(cov, index=idx, columns=idx),
         band_hz=(float(band_hz[0]), float(band_hz[1])),
-        cost=float(res.fun @ res.fun), n_freq=int(f.size),
+        cost=float(res.fun @ res.fun), n_freq=int(f.size), units={n: _SERVO_UNITS[n] for n in names},
         converged=bool(res.success), freq_response=freq_response)
 
 

@@ -62,18 +62,19 @@ References
 
 from __future__ import annotations
 
-import functools
 import json
 import math
+import os
 import pathlib
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from .exceptions import (ConvergenceWarning, IdentifiabilityError, IdentifiabilityWarning,
                          InputError, ManeuverError, SaturationWarning)
+from .results import FitResult, _frame_from_dict, _frame_to_dict, _num, _with_fit_fields_doc
 
 __all__ = [
     "estimate_compatibility",
@@ -450,166 +451,103 @@ def _random_walk_intensity(segment, th, problem):
 
 # -- the result ----------------------------------------------------------------
 
-@dataclass(frozen=True)
-class CompatibilityResult:
+def _param_units(names):
+    """Units of the compatibility parameters: lambda dimensionless, b in rad/s or rad."""
+    return {n: "-" if n.startswith("lambda_") else
+            ("rad/s" if n[2:] in _GYROS else "rad") for n in names}
+
+
+@_with_fit_fields_doc
+@dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class CompatibilityResult(FitResult):
     """Gyro scale factors and biases estimated by the compatibility check.
+
+    ``params`` are ``lambda_<g>`` (dimensionless) and ``b_<g>`` [rad/s] for
+    each gyro estimated, then ``lambda_<att>``/``b_<att>`` [rad] when the
+    attitude error model was on; ``std_errors`` and ``cov`` are the
+    coloured-residual corrected Cramér-Rao bounds by default (see
+    ``covariance``); ``reference["truth"]`` holds the true values of a
+    simulated record.
 
     Attributes
     ----------
-    params : pandas.Series
-        Estimates: ``lambda_<g>`` (dimensionless) and ``b_<g>`` [rad/s] for
-        each gyro estimated, then ``lambda_<att>``/``b_<att>`` [rad] when the
-        attitude error model was on.
-    std_errors : pandas.Series
-        Standard errors of ``params`` (coloured-residual corrected Cramér-Rao
-        bounds by default, see ``covariance``).
-    cov : pandas.DataFrame
-        Covariance matrix of ``params`` (same choice).
-    cr_std_errors : pandas.Series
+    cr_std_errors : pandas.Series, optional
         Plain Cramér-Rao bounds (white residuals assumed, as in the paper).
-    std_errors_by_method : pandas.DataFrame
+    std_errors_by_method : pandas.DataFrame, optional
         Standard errors by each ``covariance`` choice (columns
         ``colored``, ``morelli-klein``, ``cramer-rao``), for comparison.
-    nuisance : pandas.DataFrame
+    nuisance : pandas.DataFrame, optional
         Initial attitudes [rad]: estimate and std_error.
-    converged : bool
-        Relative cost change below ``tol``.
-    iterations : int
-        Gauss-Newton iterations taken.
-    cost : float
-        Negative log-likelihood ½ Σ vᵀR⁻¹v + (N/2) ln|R| at the estimate.
     kinematics : str
         ``"linear"`` (Eqs. 9-11) or ``"nonlinear"`` (Eqs. 6-8).
     covariance : str
         ``"colored"``, ``"morelli-klein"`` or ``"cramer-rao"``: what
         ``std_errors`` are.
-    attitudes : pandas.DataFrame
+    attitudes : pandas.DataFrame, optional
         Index t [s] (concatenated segments carry a ``segment`` level);
-        columns ``<att>_measured`` and ``<att>_reconstructed`` [rad].
-    residuals : pandas.DataFrame
-        Measured minus reconstructed attitudes [rad].
-    noise : pandas.DataFrame
+        columns ``<att>_measured`` and ``<att>_reconstructed`` [rad].  Not
+        written to JSON (None when read back).
+    residuals : pandas.DataFrame, optional
+        Measured minus reconstructed attitudes [rad] (not written to JSON).
+    noise : pandas.DataFrame, optional
         Per axis: ``gyro_noise_rad_s`` (white noise floor of the gyro from
         its Fourier sine coefficients), ``residual_rms_rad``.
-    truth : dict
-        True values from the sidecar (simulated data), {} when unknown.
     smooth_gyros : bool
         Whether the gyros were Fourier-smoothed before the estimation.
     maneuvers : tuple of str
         Names of the maneuvers used.
-    method : str
-        ``"tdoe-compat"``.
+
+    Notes
+    -----
+    The JSON document (:meth:`to_json`) has the shape of ``sidlib estimate
+    --json`` and adds ``corrections`` (the gyro corrections
+    :func:`apply_compatibility` reads), ``kinematics``,
+    ``covariance_method``, ``std_errors_by_method``, ``nuisance``,
+    ``noise``, ``smooth_gyros`` and ``maneuvers``.
     """
 
-    params: pd.Series
-    std_errors: pd.Series
-    cov: pd.DataFrame
-    cr_std_errors: pd.Series
-    std_errors_by_method: pd.DataFrame
-    nuisance: pd.DataFrame
-    converged: bool
-    iterations: int
-    cost: float
-    kinematics: str
-    covariance: str
-    attitudes: pd.DataFrame
-    residuals: pd.DataFrame
-    noise: pd.DataFrame
-    truth: dict = field(default_factory=dict)
+    method: str = METHOD
+    cr_std_errors: pd.Series | None = None
+    std_errors_by_method: pd.DataFrame | None = None
+    nuisance: pd.DataFrame | None = None
+    kinematics: str = "linear"
+    covariance: str = "colored"
+    attitudes: pd.DataFrame | None = None
+    residuals: pd.DataFrame | None = None
+    noise: pd.DataFrame | None = None
     smooth_gyros: bool = False
     maneuvers: tuple = ()
-    method: str = METHOD
 
-    @functools.cached_property
-    def corr(self):
-        """Correlation matrix of ``params`` (pandas.DataFrame)."""
-        s = np.sqrt(np.diag(self.cov.to_numpy()))
-        c = self.cov.to_numpy() / np.outer(s, s)
-        return pd.DataFrame(np.clip(c, -1, 1), index=self.cov.index, columns=self.cov.columns)
+    def _subject(self):
+        return f"({self.kinematics} kinematics) of {', '.join(self.maneuvers) or 'data'}"
 
-    @property
-    def pct_errors(self):
-        """100 s/|estimate| (pandas.Series), the last column of Table 1."""
-        return 100.0 * self.std_errors / self.params.abs()
+    def _extra_dict(self):
+        def table(df):
+            return None if df is None else _frame_to_dict(df)
 
-    def correlated(self, threshold=_HIGH_CORR):
-        """Pairs of parameters with |correlation| above ``threshold``.
+        return {"corrections": {k: _num(v) for k, v in self.params.items() if k in GYRO_PARAMS},
+                "kinematics": self.kinematics, "covariance_method": self.covariance,
+                "std_errors_by_method": table(self.std_errors_by_method),
+                "nuisance": table(self.nuisance), "noise": table(self.noise),
+                "smooth_gyros": bool(self.smooth_gyros), "maneuvers": list(self.maneuvers)}
 
-        Parameters
-        ----------
-        threshold : float
-            0.9 by default (Klein & Morelli).
+    @classmethod
+    def _extra_kwargs(cls, d):
+        def table(key):
+            return None if d.get(key) is None else _frame_from_dict(d[key], key)
 
-        Returns
-        -------
-        list of (str, str, float)
-        """
-        c = self.corr
-        names = list(c.index)
-        return [(a, b, float(c.loc[a, b])) for i, a in enumerate(names)
-                for b in names[i + 1:] if abs(c.loc[a, b]) > threshold]
-
-    def summary(self):
-        """Table 1: estimate, std_error, pct_error (and truth when known).
-
-        Returns
-        -------
-        pandas.DataFrame
-            Indexed by parameter name; ``truth`` and ``error_in_se`` (the
-            estimation error in standard errors) columns when the sidecar
-            held the true values.
-        """
-        df = pd.DataFrame({"estimate": self.params, "std_error": self.std_errors,
-                           "pct_error": self.pct_errors})
-        tr = {k: self.truth[k] for k in self.params.index if k in self.truth}
-        if tr:
-            df["truth"] = pd.Series(tr, dtype=float)
-            df["error_in_se"] = (df["estimate"] - df["truth"]) / df["std_error"]
-        df.index.name = "parameter"
-        return df
-
-    def to_dict(self):
-        """The ``sidlib compat --json`` document (the brief's estimate schema).
-
-        Returns
-        -------
-        dict
-            ``params`` {name: {estimate, std_error}} (b in rad/s),
-            ``correlation``, ``converged``, ``iterations``, ``cost``,
-            ``method`` ("tdoe-compat"), ``band_hz`` (None: time domain).
-        """
-        names = list(self.params.index)
-        return {
-            "params": {n: {"estimate": float(self.params[n]),
-                           "std_error": float(self.std_errors[n])} for n in names},
-            "correlation": {a: {b: float(self.corr.loc[a, b]) for b in names} for a in names},
-            "converged": bool(self.converged),
-            "iterations": int(self.iterations),
-            "cost": float(self.cost),
-            "method": self.method,
-            "band_hz": None,
-        }
-
-    def to_json(self, path=None, *, indent=2):
-        """Write (or return) :meth:`to_dict` as JSON.
-
-        Parameters
-        ----------
-        path : str or path-like, optional
-            File to write; the JSON string is returned when None.
-        indent : int
-            JSON indentation.
-
-        Returns
-        -------
-        str or pathlib.Path
-        """
-        text = json.dumps(self.to_dict(), indent=indent)
-        if path is None:
-            return text
-        p = pathlib.Path(path)
-        p.write_text(text + "\n")
-        return p
+        by_method = table("std_errors_by_method")
+        noise = table("noise")
+        if noise is not None:
+            noise.index.name = "attitude"
+        return {"kinematics": str(d.get("kinematics", "linear")),
+                "covariance": str(d.get("covariance_method", "colored")),
+                "std_errors_by_method": by_method, "nuisance": table("nuisance"),
+                "noise": noise,
+                "cr_std_errors": None if by_method is None or "cramer-rao" not in by_method
+                else by_method["cramer-rao"].rename(None),
+                "smooth_gyros": bool(d.get("smooth_gyros", False)),
+                "maneuvers": tuple(str(m) for m in d.get("maneuvers") or ())}
 
     def corrected(self, maneuver):
         """The maneuver with its gyros corrected: (y_m - b)/(1 + lambda).
@@ -639,11 +577,11 @@ class CompatibilityResult:
         -------
         matplotlib.figure.Figure
         """
+        if self.attitudes is None:
+            raise InputError("this result holds no attitude reconstruction (read from JSON?); "
+                             "re-run estimate_compatibility to plot it")
         from .plotting.compat import plot_compatibility
         return plot_compatibility(self, attitude=attitude, **kwargs)
-
-    def _repr_html_(self):
-        return self.summary()._repr_html_()
 
 
 # -- public functions ---------------------------------------------------------------
@@ -914,47 +852,81 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
         std_errors_by_method=se_methods, nuisance=nuis,
         converged=bool(converged), iterations=int(iters), cost=float(cost),
         kinematics=kinematics, covariance=covariance, attitudes=att_df, residuals=res_df,
-        noise=noise, truth=truth, smooth_gyros=bool(smooth_gyros),
+        noise=noise, reference={"truth": pd.Series(truth, dtype=float)} if truth else {},
+        units=_param_units(main), smooth_gyros=bool(smooth_gyros),
         maneuvers=tuple(m.name for m in mans))
 
 
+#: Parameters a compatibility document may hold besides the gyro corrections
+#: (the attitude error model): known, but not applied to the gyros.
+_ATTITUDE_PARAMS = tuple(f"{k}_{a}" for a in _ATTITUDES for k in ("lambda", "b"))
+
+
+def _correction_value(key, v, where):
+    val = v.get("estimate") if isinstance(v, dict) else v
+    if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(float(val)):
+        raise ManeuverError(f"gyro correction {key!r} is not a finite number: {v!r}",
+                            file=where, column=key)
+    return float(val)
+
+
 def _read_corrections(source):
+    """Gyro corrections ``{lambda_<g>, b_<g>: value}`` from any compat source.
+
+    ``source``: a :class:`CompatibilityResult`, a pandas Series or dict (a
+    ``sidlib compat --json`` document or a plain ``{name: value}`` map), that
+    JSON as text, or the path of such a file.  A file or text must be a JSON
+    object; a document's unknown parameters, a plain map's unknown keys and
+    non-numeric values are :class:`ManeuverError` naming the file and key.
+    """
     if isinstance(source, CompatibilityResult):
-        return {k: float(v) for k, v in source.params.items()}
-    where = str(source) if isinstance(source, pathlib.Path) or (
-        isinstance(source, str) and not source.lstrip().startswith("{")) else None
-    if isinstance(source, str) and source.lstrip().startswith("{"):
+        return {k: float(v) for k, v in source.params.items() if k in GYRO_PARAMS}
+    where = None
+    text = isinstance(source, str) and source.lstrip()[:1] in ("{", "[")
+    if isinstance(source, (str, os.PathLike)) and not text:
+        where = pathlib.Path(source)
+        try:
+            source = where.read_bytes().decode("utf-8")
+        except FileNotFoundError:
+            raise ManeuverError("compatibility file not found", file=where) from None
+        except IsADirectoryError:
+            raise ManeuverError("is a folder, not a compatibility JSON file", file=where) from None
+        except UnicodeDecodeError as e:
+            raise ManeuverError(f"not a UTF-8 text file (byte {e.start}): a compatibility "
+                                "JSON file expected", file=where) from None
+    if isinstance(source, str):
         try:
             source = json.loads(source)
         except json.JSONDecodeError as e:
-            raise ManeuverError(f"compatibility JSON text not valid ({e.msg})") from None
-    if isinstance(source, (str, pathlib.Path)):
-        p = pathlib.Path(source)
-        try:
-            source = json.loads(p.read_text())
-        except FileNotFoundError:
-            raise ManeuverError("compatibility file not found", file=p) from None
-        except json.JSONDecodeError as e:
-            raise ManeuverError(f"not valid JSON ({e.msg}, line {e.lineno})", file=p) from None
+            raise ManeuverError(f"not valid JSON ({e.msg}, line {e.lineno})", file=where,
+                                ) from None
+        if not isinstance(source, dict):
+            raise ManeuverError("a compatibility file must be a JSON object of gyro "
+                                "corrections (e.g. the output of 'sidlib compat --json'), "
+                                f"got a JSON {type(source).__name__}", file=where)
     if isinstance(source, pd.Series):
         source = source.to_dict()
     if not isinstance(source, dict):
         raise TypeError("compat must be a CompatibilityResult, a dict, a pandas Series or a "
                         f"path to a JSON file, got {type(source).__name__}")
-    params = source.get("params", source)
-    if not isinstance(params, dict):
-        raise ManeuverError("'params' must be a map of parameter name to "
-                            "{estimate, std_error}", file=where, column="params")
+    if "corrections" in source or "params" in source:
+        key = "corrections" if "corrections" in source else "params"
+        known = GYRO_PARAMS + (() if key == "corrections" else _ATTITUDE_PARAMS)
+        params = source[key]
+        if not isinstance(params, dict):
+            raise ManeuverError(f"{key!r} must be a map of parameter name to value",
+                                file=where, column=key)
+    else:
+        known, params = GYRO_PARAMS, source
     out = {}
     for k, v in params.items():
-        if k not in GYRO_PARAMS:
-            continue
-        val = v.get("estimate") if isinstance(v, dict) else v
-        try:
-            out[k] = float(val)
-        except (TypeError, ValueError):
-            raise ManeuverError(f"parameter {k!r} has no numeric estimate: {v!r}",
-                                file=where, column=k) from None
+        if k not in known:
+            raise ManeuverError(f"{k!r} is not a gyro correction (expected "
+                                f"{', '.join(GYRO_PARAMS)}): not a compatibility result?",
+                                file=where, column=k)
+        if k in GYRO_PARAMS:
+            out[k] = _correction_value(k, v, where)
     if not out:
         raise ManeuverError("no gyro parameters (lambda_p, b_p, ...) in the compatibility data",
                             file=where)

@@ -1,10 +1,15 @@
-"""Result types of the estimators: estimates, standard errors, correlations.
+"""Result types of every fit: estimates, standard errors, correlations, JSON.
 
-Every estimator of :mod:`sidlib.estimation` returns one
-:class:`EstimationResult`: parameter estimates with their Cramér–Rao
-standard errors, the covariance and correlation matrices, the convergence
-record, the residuals and model outputs, and tables laid out like Tables 2–5
-of the paper.  :func:`compare` puts several results side by side.
+:class:`FitResult` is the one base of every fitted thing in sidlib: the
+estimates with their standard errors and covariance, the correlation
+matrix, percent errors, a table laid out like Tables 1–2 of the paper
+(:meth:`FitResult.summary`) and an exact JSON round trip
+(:meth:`FitResult.to_json`, :meth:`FitResult.from_json`).  Every estimator of
+:mod:`sidlib.estimation` returns an :class:`EstimationResult` (adding the
+convergence record, residuals and model outputs); the compatibility check
+returns a :class:`sidlib.compat.CompatibilityResult` and the servo fit a
+:class:`sidlib.actuator.ServoFit`.  :func:`compare` puts several results side
+by side.
 
 Examples
 --------
@@ -13,29 +18,32 @@ Examples
 >>> cov = pd.DataFrame([[0.01, 0.002], [0.002, 0.04]], index=["a", "b"],
 ...                    columns=["a", "b"])
 >>> r = EstimationResult.from_covariance(pd.Series({"a": -1.0, "b": 2.0}), cov,
-...                                      method="fdoe", band_hz=(0.1, 3.0))
+...                                      method="fdoe", band_hz=(0.1, 3.0),
+...                                      units={"a": "1/s", "b": "1/(s deg)"})
 >>> r.summary().round(2)  # doctest: +NORMALIZE_WHITESPACE
-           estimate  std_error  pct_error
+           estimate  std_error  pct_error       unit
 parameter
-a              -1.0        0.1       10.0
-b               2.0        0.2       10.0
+a              -1.0        0.1       10.0        1/s
+b               2.0        0.2       10.0  1/(s deg)
 >>> round(float(r.corr.loc["a", "b"]), 3)
 0.1
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
-from dataclasses import dataclass, field
+import pathlib
+from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 
 import numpy as np
 import pandas as pd
 
-from .exceptions import InputError
+from .exceptions import InputError, ManeuverError
 
-__all__ = ["EstimationResult", "compare"]
+__all__ = ["FitResult", "EstimationResult", "compare"]
 
 
 def _series(x, name=None):
@@ -46,98 +54,146 @@ def _series(x, name=None):
     return pd.Series(dict(x), dtype=float, name=name)
 
 
-@dataclass(frozen=True, eq=False)
-class EstimationResult:
-    """Estimates, Cramér–Rao standard errors and the fit record of one estimation.
+def _num(x):
+    """A float for JSON: NaN and Inf become None (JSON has no such numbers)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _unnum(x):
+    return float("nan") if x is None else float(x)
+
+
+def _matrix_to_dict(df):
+    names = list(df.index)
+    return {a: {b: _num(df.loc[a, b]) for b in names} for a in names}
+
+
+def _matrix_from_dict(d, names, key):
+    try:
+        return pd.DataFrame([[_unnum(d[a][b]) for b in names] for a in names],
+                            index=names, columns=names, dtype=float)
+    except (KeyError, TypeError, ValueError) as e:
+        raise InputError(f"result JSON: {key!r} must be a map NAME -> NAME -> number "
+                         f"over the parameters ({type(e).__name__}: {e})") from None
+
+
+def _series_to_dict(s):
+    return {str(k): _num(v) for k, v in s.items()}
+
+
+def _series_from_dict(d, key, name=None):
+    if not isinstance(d, dict):
+        raise InputError(f"result JSON: {key!r} must be a map of name to number")
+    try:
+        return pd.Series({k: _unnum(v) for k, v in d.items()}, dtype=float, name=name)
+    except (TypeError, ValueError):
+        raise InputError(f"result JSON: {key!r} holds a value that is not a number") from None
+
+
+def _frame_to_dict(df):
+    """A small table as {column: {row: value}} (NaN -> None)."""
+    return {str(c): _series_to_dict(df[c]) for c in df.columns}
+
+
+def _frame_from_dict(d, key):
+    if not isinstance(d, dict):
+        raise InputError(f"result JSON: {key!r} must be a map of column to {{row: number}}")
+    return pd.DataFrame({c: _series_from_dict(v, f"{key}.{c}") for c, v in d.items()})
+
+
+#: The fields every :class:`FitResult` has, documented once and appended to the
+#: docstring of each subclass (so that each documents all its fields).
+_FIT_FIELDS_DOC = """\
+params : pandas.Series
+    Estimates of the free parameters, indexed by name, in the units given
+    by ``units``.
+std_errors : pandas.Series
+    Standard errors of ``params`` (same index and units).
+cov : pandas.DataFrame
+    Covariance matrix of ``params``.
+converged : bool
+    Whether the estimator's convergence test was met.
+iterations : int
+    Number of iterations taken.
+cost : float
+    Final value of the estimator's cost function.
+method : str
+    Name of the estimator (``"fdoe"``, ``"tdoe-compat"``, ``"servo-fit"`` ...).
+band_hz : (float, float) or None, Hz
+    Frequency band of a frequency-domain fit; None in the time domain.
+units : dict of str to str
+    Unit of each parameter (``"-"`` dimensionless, ``""`` unknown).
+reference : dict of str to pandas.Series
+    Reference values shown by :meth:`summary`, e.g. ``{"truth": ...,
+    "empirical": ...}``.
+std_errors_corrected : pandas.Series, optional
+    Standard errors corrected for coloured residuals (Morelli & Klein 1997).
+cov_corrected : pandas.DataFrame, optional
+    The corrected covariance matrix.
+"""
+
+
+def _with_fit_fields_doc(cls):
+    """Class decorator: insert :data:`_FIT_FIELDS_DOC` in the field section."""
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    for header in ("Parameters\n----------\n", "Attributes\n----------\n"):
+        if header in doc:
+            cls.__doc__ = doc.replace(header, header + _FIT_FIELDS_DOC, 1)
+            return cls
+    raise TypeError(f"{cls.__name__}: docstring has no Parameters/Attributes section")
+
+
+@_with_fit_fields_doc
+@dataclass(frozen=True, eq=False, repr=False)
+class FitResult:
+    """Estimates, standard errors, covariance and fit record of one fit.
+
+    The base of every fitted thing of sidlib (:class:`EstimationResult`,
+    :class:`sidlib.compat.CompatibilityResult`,
+    :class:`sidlib.actuator.ServoFit`): it owns the correlation matrix,
+    the percent errors, the Table 2 style :meth:`summary` and the JSON
+    interchange (:meth:`to_json`/:meth:`from_json`), once.
 
     Parameters
     ----------
-    params : pandas.Series
-        Estimates of the free parameters, indexed by name (``m_w``, ``tau_eta``
-        ...), in the units given by ``units``.
-    std_errors : pandas.Series
-        Cramér–Rao standard errors (square roots of the diagonal of ``cov``),
-        same units as ``params``.
-    cov : pandas.DataFrame
-        Parameter covariance matrix (the inverse information matrix).
-    converged : bool
-        Whether the convergence test was met.
-    iterations : int
-        Number of modified Newton–Raphson iterations.
-    cost : float
-        Final value of the maximum-likelihood cost (Eq. 17).
-    method : str
-        ``"fdee"``, ``"fdoe"`` or ``"tdoe"`` (or another estimator's name).
-    band_hz : (float, float) or None, Hz
-        Frequency band of a frequency-domain fit.
-    model : str
-        Name of the model.
-    maneuver : str
-        Name of the maneuver (record) the model was fitted to.
-    units : dict of str to str
-        Unit of each parameter (control derivatives are per degree).
-    cost_history : tuple of float
-        Cost after each iteration, starting with the starting values.
-    reason : str
-        Why the iteration stopped.
-    std_errors_corrected : pandas.Series, optional
-        Standard errors corrected for coloured residuals (time-domain output
-        error, Morelli & Klein 1997).
-    cov_corrected : pandas.DataFrame, optional
-        The corrected covariance matrix.
-    reference : dict of str to pandas.Series
-        Reference values shown by :meth:`summary`, e.g. ``{"truth": ...,
-        "empirical": ...}``.
-    fixed : pandas.Series
-        Values of the parameters held fixed.
-    noise : pandas.Series
-        Estimated residual variance (time domain) or power spectral density
-        (frequency domain, Eq. 21) of each output or equation.
-    residuals, outputs, measured : pandas.DataFrame, optional
-        Time-domain residuals, model outputs and measurements, indexed by
-        time ``t`` [s], one column per output (SI units).
-    residuals_f, outputs_f, measured_f : pandas.DataFrame, optional
-        Their finite Fourier transforms (complex, unit of signal times s),
-        indexed by frequency ``f_hz``.
-    model_object : object, optional
-        The fitted model itself (e.g. a :class:`sidlib.models.LinearModel`
-        with the estimates as nominal values), for plots and predictions.
-    info : dict
-        Further details (information matrix condition, timings ...).
 
     Notes
     -----
-    Implements the reporting of Sec. VII: estimates with their standard
-    errors ``s`` and ``100 s / |θ|`` (Table 2) and the pairwise correlation
-    coefficients (Tables 3–5), flagged when ``|r| > 0.9``.
+    :meth:`to_dict` writes the brief's ``--json`` schema (``params``,
+    ``correlation``, ``converged``, ``iterations``, ``cost``, ``method``,
+    ``band_hz``) plus ``covariance`` (the matrix itself, so that
+    :meth:`from_dict` loses no precision), ``units``, ``reference`` and,
+    when present, ``std_error_corrected`` in each ``params`` entry and
+    ``covariance_corrected``.  Non-finite numbers are written as null.
+    Subclasses add their own keys through ``_extra_dict``/``_extra_kwargs``.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> r = FitResult.from_covariance(pd.Series({"k": 2.0}), [[0.01]],
+    ...                               units={"k": "1/s"}, method="demo")
+    >>> r
+    <FitResult demo: 1 parameter, converged=True (see .summary())>
+    >>> FitResult.from_json(r.to_json()).summary()  # doctest: +NORMALIZE_WHITESPACE
+               estimate  std_error  pct_error unit
+    parameter
+    k               2.0        0.1        5.0  1/s
     """
 
     params: pd.Series
     std_errors: pd.Series
     cov: pd.DataFrame
+    _: KW_ONLY
     converged: bool = True
     iterations: int = 0
     cost: float = float("nan")
     method: str = ""
     band_hz: tuple | None = None
-    model: str = ""
-    maneuver: str = ""
     units: dict = field(default_factory=dict)
-    cost_history: tuple = ()
-    reason: str = ""
+    reference: dict = field(default_factory=dict)
     std_errors_corrected: pd.Series | None = None
     cov_corrected: pd.DataFrame | None = None
-    reference: dict = field(default_factory=dict)
-    fixed: pd.Series = field(default_factory=lambda: pd.Series(dtype=float))
-    noise: pd.Series = field(default_factory=lambda: pd.Series(dtype=float))
-    residuals: pd.DataFrame | None = None
-    outputs: pd.DataFrame | None = None
-    measured: pd.DataFrame | None = None
-    residuals_f: pd.DataFrame | None = None
-    outputs_f: pd.DataFrame | None = None
-    measured_f: pd.DataFrame | None = None
-    model_object: object = field(default=None, repr=False)
-    info: dict = field(default_factory=dict, repr=False)
 
     # -- construction -----------------------------------------------------
     @classmethod
@@ -151,11 +207,13 @@ class EstimationResult:
         cov : pandas.DataFrame or array_like, shape (n, n)
             Covariance in the order of ``params``.
         **kwargs
-            Further fields of :class:`EstimationResult`.
+            Further fields of the class; ``cov_corrected`` (array_like) also
+            sets ``std_errors_corrected``.
 
         Returns
         -------
-        EstimationResult
+        FitResult
+            An instance of the class it is called on.
         """
         params = _series(params)
         names = list(params.index)
@@ -177,59 +235,37 @@ class EstimationResult:
     @cached_property
     def corr(self):
         """Correlation matrix of the estimates (pandas.DataFrame)."""
-        c = self.cov.to_numpy()
+        c = self.cov.to_numpy(dtype=float)
         d = np.sqrt(np.diag(c))
         with np.errstate(invalid="ignore", divide="ignore"):
-            r = c / np.outer(d, d)
+            r = np.clip(c / np.outer(d, d), -1.0, 1.0)
         np.fill_diagonal(r, 1.0)
         return pd.DataFrame(r, index=self.cov.index, columns=self.cov.columns)
 
     @property
     def pct_errors(self):
-        """Standard errors in percent of the estimates, 100 s / |θ|."""
+        """Standard errors in percent of the estimates, 100 s / |θ| (pandas.Series)."""
         with np.errstate(divide="ignore", invalid="ignore"):
             return 100.0 * self.std_errors / self.params.abs()
 
-    def summary(self, reference=None):
-        """Table of estimates laid out like Table 2.
+    def correlated(self, threshold=0.9):
+        """Pairs of parameters whose correlation exceeds ``threshold`` in magnitude.
 
         Parameters
         ----------
-        reference : mapping, pandas.Series, pandas.DataFrame or str, optional
-            Extra columns: a Series (named by its ``name`` or ``"reference"``),
-            a dict of name to Series/mapping, a DataFrame, or the key of a
-            stored reference.  By default every stored reference (e.g. truth,
-            empirical) is shown.
+        threshold : float
+            Flag ``|r| > threshold`` (0.9 as in Klein & Morelli).
 
         Returns
         -------
-        pandas.DataFrame
-            Index: parameter names. Columns ``estimate``, ``std_error``,
-            ``pct_error`` (= 100 s/|θ|), ``std_error_corrected`` when
-            available, then the reference columns.
+        list of (str, str, float)
+            ``(name_a, name_b, r)`` for each flagged pair.
         """
-        df = pd.DataFrame({"estimate": self.params, "std_error": self.std_errors,
-                           "pct_error": self.pct_errors})
-        if self.std_errors_corrected is not None:
-            df["std_error_corrected"] = self.std_errors_corrected
-        refs = {}
-        if reference is None:
-            refs = dict(self.reference)
-        elif isinstance(reference, str):
-            refs = {reference: self.reference[reference]}
-        elif isinstance(reference, pd.DataFrame):
-            refs = {c: reference[c] for c in reference.columns}
-        elif isinstance(reference, pd.Series):
-            refs = {reference.name or "reference": reference}
-        else:
-            refs = {k: v for k, v in dict(reference).items()}
-            if refs and not all(isinstance(v, (pd.Series, dict)) for v in refs.values()):
-                refs = {"reference": pd.Series(refs, dtype=float)}
-        for k, v in refs.items():
-            v = _series(v)
-            df[k] = v.reindex(df.index)
-        df.index.name = "parameter"
-        return df
+        names = list(self.corr.index)
+        r = self.corr.to_numpy()
+        return [(names[i], names[j], float(r[i, j]))
+                for i in range(len(names)) for j in range(i + 1, len(names))
+                if np.isfinite(r[i, j]) and abs(r[i, j]) > threshold]
 
     def correlation_table(self, *, decimals=None):
         """Upper triangle of the correlation matrix, like Tables 3–5.
@@ -249,137 +285,342 @@ class EstimationResult:
         df = pd.DataFrame(r, index=self.corr.index, columns=self.corr.columns)
         return df.round(decimals) if decimals is not None else df
 
-    def correlated(self, threshold=0.9):
-        """Pairs of parameters whose correlation exceeds ``threshold`` in magnitude.
+    def _summary_rows(self):
+        """Rows of :meth:`summary` before the percent and reference columns."""
+        df = pd.DataFrame({"estimate": self.params, "std_error": self.std_errors})
+        if self.std_errors_corrected is not None:
+            df["std_error_corrected"] = self.std_errors_corrected
+        df["unit"] = [self.units.get(n, "") for n in df.index]
+        return df
+
+    def _references(self, reference):
+        if reference is None:
+            return dict(self.reference)
+        if isinstance(reference, str):
+            if reference not in self.reference:
+                raise InputError(f"no stored reference {reference!r} "
+                                 f"(have: {', '.join(self.reference) or 'none'})")
+            return {reference: self.reference[reference]}
+        if isinstance(reference, pd.DataFrame):
+            return {c: reference[c] for c in reference.columns}
+        if isinstance(reference, pd.Series):
+            return {reference.name or "reference": reference}
+        refs = dict(reference)
+        if refs and not all(isinstance(v, (pd.Series, dict)) for v in refs.values()):
+            refs = {"reference": pd.Series(refs, dtype=float)}
+        return refs
+
+    def summary(self, reference=None):
+        """Table of estimates laid out like Tables 1 and 2 of the paper.
 
         Parameters
         ----------
-        threshold : float
-            Flag ``|r| > threshold`` (0.9 as in Klein & Morelli).
+        reference : mapping, pandas.Series, pandas.DataFrame or str, optional
+            Extra columns: a Series (named by its ``name`` or ``"reference"``),
+            a dict of name to Series/mapping, a DataFrame, or the key of a
+            stored reference.  By default every stored reference (e.g. truth,
+            empirical) is shown.
 
         Returns
         -------
-        list of (str, str, float)
-            ``(name_a, name_b, r)`` for each flagged pair.
+        pandas.DataFrame
+            Index ``parameter``; columns ``estimate``, ``std_error``,
+            ``pct_error`` (= 100 s/|θ|), ``std_error_corrected`` when
+            available, ``unit``, the reference columns, and with a ``truth``
+            reference ``error_in_se`` = (estimate - truth) / std_error.
         """
-        names = list(self.corr.index)
-        r = self.corr.to_numpy()
-        out = []
-        for i in range(len(names)):
-            for j in range(i + 1, len(names)):
-                if np.isfinite(r[i, j]) and abs(r[i, j]) > threshold:
-                    out.append((names[i], names[j], float(r[i, j])))
-        return out
+        rows = self._summary_rows()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pct = 100.0 * rows["std_error"] / rows["estimate"].abs()
+        rows.insert(2, "pct_error", pct)
+        for k, v in self._references(reference).items():
+            rows[k] = _series(v).reindex(rows.index)
+        if "truth" in rows.columns:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                rows["error_in_se"] = (rows["estimate"] - rows["truth"]) / rows["std_error"]
+        rows.index.name = "parameter"
+        return rows
 
     # -- interchange ------------------------------------------------------
     def to_dict(self):
-        """The brief's ``--json`` schema as a dict.
+        """The brief's ``--json`` document as a dict of plain JSON types.
 
         Returns
         -------
         dict
             ``{"params": {NAME: {"estimate", "std_error"}}, "correlation":
             {NAME: {NAME: r}}, "converged", "iterations", "cost", "method",
-            "band_hz": [f0, f1]}`` (``band_hz`` is ``None`` in the time
-            domain).
+            "band_hz": [f0, f1] or None}`` plus ``covariance``, ``units``,
+            ``reference`` (see Notes of :class:`FitResult`) and the keys of
+            the subclass.  NaN and Inf are None.
         """
-        def num(x):
-            x = float(x)
-            return x if math.isfinite(x) else None
-
         names = list(self.params.index)
-        corr = self.corr
-        return {
-            "params": {n: {"estimate": num(self.params[n]), "std_error": num(self.std_errors[n])}
-                       for n in names},
-            "correlation": {a: {b: num(corr.loc[a, b]) for b in names} for a in names},
+        params = {}
+        for n in names:
+            params[n] = {"estimate": _num(self.params[n]), "std_error": _num(self.std_errors[n])}
+            if self.std_errors_corrected is not None:
+                params[n]["std_error_corrected"] = _num(self.std_errors_corrected[n])
+        d = {
+            "params": params,
+            "correlation": _matrix_to_dict(self.corr),
             "converged": bool(self.converged),
             "iterations": int(self.iterations),
-            "cost": num(self.cost),
+            "cost": _num(self.cost),
             "method": str(self.method),
-            "band_hz": None if self.band_hz is None else [float(b) for b in self.band_hz],
+            "band_hz": None if self.band_hz is None else [_num(b) for b in self.band_hz],
+            "covariance": _matrix_to_dict(self.cov),
+            "units": {str(k): str(v) for k, v in self.units.items()},
+            "reference": {str(k): _series_to_dict(_series(v)) for k, v in self.reference.items()},
         }
+        if self.cov_corrected is not None:
+            d["covariance_corrected"] = _matrix_to_dict(self.cov_corrected)
+        d.update(self._extra_dict())
+        return d
 
-    def to_json(self, path=None, *, indent=2):
-        """Write (or return) :meth:`to_dict` as JSON text.
+    def _extra_dict(self):
+        """Keys a subclass adds to :meth:`to_dict`."""
+        return {}
+
+    @classmethod
+    def _extra_kwargs(cls, d):
+        """Fields of a subclass read back from its :meth:`to_dict` keys."""
+        return {}
+
+    @classmethod
+    def from_dict(cls, d):
+        """Rebuild a result from its :meth:`to_dict` document.
+
+        Parameters
+        ----------
+        d : dict
+            The document.  Without ``covariance`` (e.g. a file of another
+            program with only the brief's keys) the covariance is rebuilt
+            from the standard errors and the correlations.
+
+        Returns
+        -------
+        FitResult
+            An instance of the class it is called on.
+
+        Raises
+        ------
+        InputError
+            A document that is not a result (missing ``params``, values
+            that are not numbers), naming the key.
+        """
+        if not isinstance(d, dict) or not isinstance(d.get("params"), dict):
+            raise InputError("result JSON: not a result document (needs an object 'params' "
+                             "of NAME -> {estimate, std_error})")
+        names = list(d["params"])
+        try:
+            est = pd.Series({n: _unnum(d["params"][n]["estimate"]) for n in names}, dtype=float)
+            se = pd.Series({n: _unnum(d["params"][n].get("std_error")) for n in names},
+                           dtype=float)
+            sec = None
+            if names and all("std_error_corrected" in d["params"][n] for n in names):
+                sec = pd.Series({n: _unnum(d["params"][n]["std_error_corrected"])
+                                 for n in names}, dtype=float)
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise InputError(f"result JSON: 'params' entries must be {{estimate, std_error}} "
+                             f"numbers ({type(e).__name__}: {e})") from None
+        if d.get("covariance") is not None:
+            cov = _matrix_from_dict(d["covariance"], names, "covariance")
+        else:
+            corr = d.get("correlation") or {}
+            r = (_matrix_from_dict(corr, names, "correlation").to_numpy() if corr
+                 else np.eye(len(names)))
+            cov = pd.DataFrame(r * np.outer(se, se), index=names, columns=names)
+        cc = d.get("covariance_corrected")
+        cc = None if cc is None else _matrix_from_dict(cc, names, "covariance_corrected")
+        band = d.get("band_hz")
+        units = d.get("units") or {}
+        refs = d.get("reference") or {}
+        if not isinstance(units, dict) or not isinstance(refs, dict):
+            raise InputError("result JSON: 'units' and 'reference' must be objects")
+        kwargs = dict(
+            converged=bool(d.get("converged", True)), iterations=int(d.get("iterations", 0)),
+            cost=_unnum(d.get("cost")), method=str(d.get("method", "")),
+            band_hz=None if band is None else tuple(_unnum(b) for b in band),
+            units={str(k): str(v) for k, v in units.items()},
+            reference={k: _series_from_dict(v, f"reference.{k}", name=k)
+                       for k, v in refs.items()},
+            std_errors_corrected=sec, cov_corrected=cc)
+        kwargs.update(cls._extra_kwargs(d))
+        return cls(params=est, std_errors=se, cov=cov, **kwargs)
+
+    def to_json(self, path=None, *, overwrite=False, indent=2):
+        """:meth:`to_dict` as JSON text, returned or written to a file.
 
         Parameters
         ----------
         path : str or path-like, optional
             File to write; when None the text is returned.
+        overwrite : bool
+            Replace an existing file (by default refuse).
         indent : int
             JSON indentation.
 
         Returns
         -------
-        str or None
+        str or pathlib.Path
+            The text when ``path`` is None, else the path written.
+
+        Raises
+        ------
+        FileExistsError
+            ``path`` exists and ``overwrite`` is False.
         """
-        text = json.dumps(self.to_dict(), indent=indent)
+        text = json.dumps(self.to_dict(), indent=indent, allow_nan=False)
         if path is None:
             return text
-        with open(path, "w", encoding="utf-8") as fh:
+        p = pathlib.Path(path)
+        with open(p, "w" if overwrite else "x", encoding="utf-8") as fh:
             fh.write(text + "\n")
-        return None
-
-    @classmethod
-    def from_dict(cls, d):
-        """Rebuild a result from :meth:`to_dict` output.
-
-        Parameters
-        ----------
-        d : dict
-            The ``--json`` schema.
-
-        Returns
-        -------
-        EstimationResult
-            Estimates, standard errors, covariance (from the standard errors
-            and the correlations) and the convergence record.
-        """
-        names = list(d["params"])
-        est = pd.Series({n: d["params"][n]["estimate"] for n in names}, dtype=float)
-        se = pd.Series({n: d["params"][n]["std_error"] for n in names}, dtype=float)
-        corr = d.get("correlation") or {}
-        r = np.array([[np.nan if corr.get(a, {}).get(b) is None else corr[a][b]
-                       for b in names] for a in names], dtype=float).reshape(len(names), -1)
-        if r.size == 0:
-            r = np.eye(len(names))
-        cov = r * np.outer(se, se)
-        cost = d.get("cost")
-        return cls.from_covariance(
-            est, cov, converged=bool(d.get("converged", True)),
-            iterations=int(d.get("iterations", 0)),
-            cost=float("nan") if cost is None else float(cost),
-            method=d.get("method", ""), band_hz=d.get("band_hz"))
+        return p
 
     @classmethod
     def from_json(cls, path_or_text):
-        """Read a result written by :meth:`to_json` (a path or the JSON text)."""
-        s = str(path_or_text)
-        if s.lstrip().startswith("{"):
-            return cls.from_dict(json.loads(s))
-        with open(s, encoding="utf-8") as fh:
-            return cls.from_dict(json.load(fh))
+        """Read a result written by :meth:`to_json`.
+
+        Parameters
+        ----------
+        path_or_text : str or path-like
+            A file name or the JSON text itself.
+
+        Returns
+        -------
+        FitResult
+            An instance of the class it is called on.
+
+        Raises
+        ------
+        ManeuverError
+            A file that cannot be read or is not valid JSON (naming it).
+        InputError
+            A document that is not a result.
+        """
+        s = path_or_text if isinstance(path_or_text, str) else None
+        if s is not None and s.lstrip()[:1] in ("{", "["):
+            try:
+                return cls.from_dict(json.loads(s))
+            except json.JSONDecodeError as e:
+                raise InputError(f"result JSON text not valid ({e.msg})") from None
+        p = pathlib.Path(path_or_text)
+        try:
+            d = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ManeuverError("result file not found", file=p) from None
+        except UnicodeDecodeError:
+            raise ManeuverError("not a UTF-8 text file", file=p) from None
+        except json.JSONDecodeError as e:
+            raise ManeuverError(f"not valid JSON ({e.msg}, line {e.lineno})", file=p) from None
+        try:
+            return cls.from_dict(d)
+        except InputError as e:
+            raise ManeuverError(str(e), file=p) from None
 
     # -- display ------------------------------------------------------------
+    def _subject(self):
+        """What was fitted to what, for :meth:`__repr__` ('' when unknown)."""
+        return ""
+
     def _status_line(self):
+        n = len(self.params)
+        subject = self._subject()
         band = ("" if self.band_hz is None
                 else f", band {self.band_hz[0]:.3g}–{self.band_hz[1]:.3g} Hz")
-        return (f"{self.method} fit of {self.model or 'model'} to {self.maneuver or 'data'}"
-                f"{band}: converged={self.converged}, iterations={self.iterations}, "
-                f"cost={self.cost:.6g}")
+        its = f", {self.iterations} iterations" if self.iterations else ""
+        return (f"{self.method or 'fit'}{' ' + subject if subject else ''}{band}: "
+                f"{n} parameter{'s' if n != 1 else ''}, converged={self.converged}{its}")
 
     def __repr__(self):
-        return (f"<EstimationResult {self._status_line()}>\n"
-                + self.summary().to_string(float_format=lambda v: f"{v:.4g}"))
+        return f"<{type(self).__name__} {self._status_line()} (see .summary())>"
 
     def _repr_html_(self):
         flagged = self.correlated()
         extra = ""
         if flagged:
-            extra = "<p>|r| &gt; 0.9: " + ", ".join(f"{a}–{b} {r:+.2f}" for a, b, r in flagged) + "</p>"
-        return (f"<p>{self._status_line()}</p>"
+            extra = ("<p>|r| &gt; 0.9: "
+                     + ", ".join(f"{a}–{b} {r:+.2f}" for a, b, r in flagged) + "</p>")
+        return (f"<p>{type(self).__name__} {self._status_line()}</p>"
                 + self.summary().to_html(float_format=lambda v: f"{v:.4g}") + extra)
+
+
+@_with_fit_fields_doc
+@dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class EstimationResult(FitResult):
+    """Estimates, Cramér–Rao standard errors and the fit record of one estimation.
+
+    Parameters
+    ----------
+    model : str
+        Name of the model.
+    maneuver : str
+        Name of the maneuver (record) the model was fitted to.
+    cost_history : tuple of float
+        Cost after each iteration, starting with the starting values.
+    reason : str
+        Why the iteration stopped.
+    fixed : pandas.Series
+        Values of the parameters held fixed.
+    noise : pandas.Series
+        Estimated residual variance (time domain) or power spectral density
+        (frequency domain, Eq. 21) of each output or equation.
+    residuals, outputs, measured : pandas.DataFrame, optional
+        Time-domain residuals, model outputs and measurements, indexed by
+        time ``t`` [s], one column per output (SI units).
+    residuals_f, outputs_f, measured_f : pandas.DataFrame, optional
+        Their finite Fourier transforms (complex, unit of signal times s),
+        indexed by frequency ``f_hz``.
+    model_object : object, optional
+        The fitted model itself (e.g. a :class:`sidlib.models.LinearModel`
+        with the estimates as nominal values), for plots and predictions.
+    info : dict
+        Further details (information matrix condition, timings ...).
+
+    Notes
+    -----
+    Implements the reporting of Sec. VII: estimates with their Cramér–Rao
+    standard errors ``s`` and ``100 s / |θ|`` (Table 2) and the pairwise
+    correlation coefficients (Tables 3–5), flagged when ``|r| > 0.9``.
+    ``cov`` is the inverse information matrix; control derivatives are per
+    degree in ``units``.  The JSON document adds ``model``, ``record``,
+    ``cost_history``, ``reason``, ``fixed`` and ``noise``; the time series
+    and the model object are not written.
+    """
+
+    model: str = ""
+    maneuver: str = ""
+    cost_history: tuple = ()
+    reason: str = ""
+    fixed: pd.Series = field(default_factory=lambda: pd.Series(dtype=float))
+    noise: pd.Series = field(default_factory=lambda: pd.Series(dtype=float))
+    residuals: pd.DataFrame | None = None
+    outputs: pd.DataFrame | None = None
+    measured: pd.DataFrame | None = None
+    residuals_f: pd.DataFrame | None = None
+    outputs_f: pd.DataFrame | None = None
+    measured_f: pd.DataFrame | None = None
+    model_object: object = field(default=None, repr=False)
+    info: dict = field(default_factory=dict, repr=False)
+
+    def _subject(self):
+        return f"fit of {self.model or 'model'} to {self.maneuver or 'data'}"
+
+    def _extra_dict(self):
+        return {"model": str(self.model), "record": str(self.maneuver),
+                "cost_history": [_num(c) for c in self.cost_history],
+                "reason": str(self.reason), "fixed": _series_to_dict(self.fixed),
+                "noise": _series_to_dict(self.noise)}
+
+    @classmethod
+    def _extra_kwargs(cls, d):
+        return {"model": str(d.get("model", "")), "maneuver": str(d.get("record", "")),
+                "cost_history": tuple(_unnum(c) for c in d.get("cost_history") or ()),
+                "reason": str(d.get("reason", "")),
+                "fixed": _series_from_dict(d.get("fixed") or {}, "fixed"),
+                "noise": _series_from_dict(d.get("noise") or {}, "noise")}
+
 
     def plot(self, kind="fit", **kwargs):
         """Plot the fit (Fig. 10), the residuals (Fig. 11) or the frequency fit.
@@ -402,6 +643,8 @@ class EstimationResult:
         if kind not in funcs:
             raise InputError(f"kind must be one of {sorted(funcs)}, got {kind!r}")
         return funcs[kind](self, **kwargs)
+
+
 
 
 def compare(results, names=None, *, columns=("estimate", "std_error")):

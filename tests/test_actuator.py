@@ -217,14 +217,19 @@ def test_fit_recovers_eq_13_within_the_issue_tolerances(paper_bench):
     fit = fit_servo(frequency_response_estimate(paper_bench), band_hz=(0.2, 8.0))
     s = fit.summary(truth=PAPER_SERVO)
     assert fit.converged
-    assert abs(s.loc["wn_rad_s", "error_pct"]) < 1.0
-    assert abs(s.loc["zeta", "error_pct"]) < 2.0
-    assert abs(s.loc["wn2", "error_pct"]) < 2.0
-    assert abs(s.loc["two_zeta_wn", "error_pct"]) < 2.0
+    error_pct = 100 * (s["estimate"] - s["truth"]) / s["truth"]
+    assert abs(error_pct["wn_rad_s"]) < 1.0
+    assert abs(error_pct["zeta"]) < 2.0
+    assert abs(error_pct["wn2"]) < 2.0
+    assert abs(error_pct["two_zeta_wn"]) < 2.0
     # the estimate is honest: truth within 4 standard errors
     for k in ("wn_rad_s", "zeta"):
-        assert abs(s.loc[k, "estimate"] - s.loc[k, "truth"]) < 4 * s.loc[k, "std_error"]
-    assert list(s.columns) == ["estimate", "std_error", "pct_error", "truth", "error_pct"]
+        assert abs(s.loc[k, "error_in_se"]) < 4
+    assert_allclose(s["error_in_se"], (s["estimate"] - s["truth"]) / s["std_error"])
+    assert list(s.columns) == ["estimate", "std_error", "pct_error", "unit", "truth",
+                               "error_in_se"]
+    assert s.index.name == "parameter"
+    assert list(s["unit"]) == ["rad/s", "-", "rad^2/s^2", "rad/s"]
     assert fit.servo == Servo(fit.params["wn_rad_s"], fit.params["zeta"])
 
 

@@ -153,7 +153,9 @@ def test_result_summary_is_table1():
     res = estimate_compatibility(m)
     s = res.summary()
     assert list(s.index) == list(GYRO_PARAMS)
-    assert list(s.columns) == ["estimate", "std_error", "pct_error", "truth", "error_in_se"]
+    assert list(s.columns) == ["estimate", "std_error", "pct_error", "unit", "truth",
+                               "error_in_se"]
+    assert list(s["unit"]) == ["-", "rad/s"] * 3
     assert_allclose(s["pct_error"], 100 * s["std_error"] / s["estimate"].abs())
     assert_allclose(s["truth"], [TABLE1[n] for n in GYRO_PARAMS])
     assert_allclose(res.corr.to_numpy(), res.corr.to_numpy().T)
@@ -170,14 +172,17 @@ def test_json_document_has_exactly_the_cli_schema(tmp_path):
     m, _ = synthetic_record(nonlinear=False, gyro_noise_dps=0.3, seed=9)
     res = estimate_compatibility(m, gyros=["q", "r"])
     d = res.to_dict()
-    assert set(d) == {"params", "correlation", "converged", "iterations", "cost", "method",
+    assert set(d) >= {"params", "correlation", "converged", "iterations", "cost", "method",
                       "band_hz"}
+    assert d["corrections"] == {k: d["params"][k]["estimate"] for k in d["params"]}
     assert list(d["params"]) == ["lambda_q", "b_q", "lambda_r", "b_r"]
     assert set(d["params"]["b_q"]) == {"estimate", "std_error"}
     assert d["method"] == "tdoe-compat" and d["band_hz"] is None
     assert d["correlation"]["b_q"]["b_q"] == pytest.approx(1.0)
     path = res.to_json(tmp_path / "compat.json")
     assert json.loads(path.read_text()) == json.loads(json.dumps(d))
+    with pytest.raises(FileExistsError):
+        res.to_json(path)
     # the file corrects a maneuver like the result does
     a = apply_compatibility(m, path)
     b = apply_compatibility(m, res)
@@ -195,8 +200,11 @@ def test_apply_compatibility_rejects_bad_sources(tmp_path):
     bad.write_text("{")
     with pytest.raises(ManeuverError, match="JSON"):
         apply_compatibility(m, bad)
-    with pytest.raises(ManeuverError, match="no gyro parameters"):
+    with pytest.raises(ManeuverError, match="'m_w' is not a gyro correction") as e:
         apply_compatibility(m, {"params": {"m_w": {"estimate": 1.0}}})
+    assert e.value.column == "m_w"
+    with pytest.raises(ManeuverError, match="no gyro parameters"):
+        apply_compatibility(m, {"params": {}})
     with pytest.raises(TypeError):
         apply_compatibility(m, 3.0)
 
@@ -400,3 +408,49 @@ def test_monte_carlo_with_independent_attitude_noise():
         se.append(res.std_errors_by_method["colored"].to_numpy())
     ratio = np.array(est).std(axis=0, ddof=1) / np.array(se).mean(axis=0)
     assert np.all(np.abs(ratio - 1) < 0.25), ratio
+
+
+# -- --compat files that are not corrections ------------------------------------------------
+
+BAD_COMPAT_FILES = {
+    "list": (b'[{"lambda_q": 0.1}]', None, "JSON object"),
+    "number": (b"0.1", None, "JSON object"),
+    "not utf-8": (b'{"lambda_q": 0.1, "b_q": "\xff\xfe"}', None, "UTF-8"),
+    "unknown key": (b'{"lambda_q": 0.1, "m_w": -1.8}', "m_w", "not a gyro correction"),
+    "text value": (b'{"lambda_q": "0.1"}', "lambda_q", "not a finite number"),
+    "null value": (b'{"params": {"b_q": {"estimate": null, "std_error": 1}}}', "b_q",
+                   "not a finite number"),
+    "true value": (b'{"corrections": {"b_q": true}}', "b_q", "not a finite number"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_COMPAT_FILES))
+def test_bad_compat_file_is_named_with_its_key(tmp_path, case):
+    content, key, words = BAD_COMPAT_FILES[case]
+    m, _ = synthetic_record(nonlinear=False)
+    p = tmp_path / "bad.json"
+    p.write_bytes(content)
+    with pytest.raises(ManeuverError, match=words) as e:
+        apply_compatibility(m, p)
+    assert e.value.file == str(p) and e.value.column == key
+
+
+@pytest.fixture(scope="module")
+def pitch_csv(tmp_path_factory):
+    path = tmp_path_factory.mktemp("pitch") / "pitch.csv"
+    sid.io.write_maneuver(sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0), path)
+    return path
+
+
+@pytest.mark.parametrize("case", sorted(BAD_COMPAT_FILES))
+def test_estimate_with_a_bad_compat_file_is_status_2_and_one_line(tmp_path, capsys, pitch_csv,
+                                                                  case):
+    from sidlib.cli import main
+
+    p = tmp_path / "bad.json"
+    p.write_bytes(BAD_COMPAT_FILES[case][0])
+    assert main(["estimate", str(pitch_csv), "--model", "pitch", "--method", "fdee",
+                 "--compat", str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert str(p) in err and BAD_COMPAT_FILES[case][2] in err

@@ -23,7 +23,7 @@ error from zero and output error from there, as in the paper:
 >>> r.converged, r.band_hz
 (True, (0.18, 3.0))
 >>> list(r.summary().columns)
-['estimate', 'std_error', 'pct_error', 'std_error_corrected', 'truth', 'empirical']
+['estimate', 'std_error', 'pct_error', 'std_error_corrected', 'unit', 'truth', 'empirical', 'error_in_se']
 """
 
 from __future__ import annotations
