@@ -36,9 +36,6 @@ validation, Theil's inequality coefficient).
 
 from __future__ import annotations
 
-import json
-import math
-import pathlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +46,7 @@ import scipy.signal
 from .estimation import prepare_maneuver
 from .exceptions import EstimationError, InputError
 from .mle import colored_residual_covariance
+from .results import FitResult, json_number, with_fit_fields_doc
 
 __all__ = [
     "R2_LIMIT",
@@ -66,6 +64,7 @@ RMS_RATIO_LIMIT = 2.0
 R2_LIMIT = 0.5
 
 _METRICS = ("rms", "nrmse", "r2", "tic")
+_JSON_METRICS = _METRICS + ("rms_identification", "rms_ratio", "power_in_band")
 
 
 def fit_metrics(z, y):
@@ -221,9 +220,15 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
     return t, Z, Y, pd.Series(values, index=names, dtype=float)
 
 
-@dataclass(frozen=True, eq=False)
-class ValidationResult:
+@with_fit_fields_doc
+@dataclass(frozen=True, eq=False, repr=False)
+class ValidationResult(FitResult):
     """Prediction of a record by an identified model, and how well it did.
+
+    A :class:`~sidlib.results.FitResult` whose parameters are what was
+    re-estimated on the new record (output biases ``bias_<output>``, initial
+    states ``x0_<state>``; SI), with coloured-residual standard errors; the
+    model's own parameters are held.  :meth:`summary` is the metrics table.
 
     Parameters
     ----------
@@ -231,10 +236,6 @@ class ValidationResult:
         Index ``output``; columns ``rms``, ``nrmse``, ``r2``, ``tic``,
         ``power_in_band`` (prediction), the same with suffix
         ``_identification`` (the identification record), and ``rms_ratio``.
-    biases : pandas.Series
-        Re-estimated output biases and initial states, SI.
-    bias_std_errors : pandas.Series
-        Their standard errors (coloured-residual corrected), SI.
     measured, predicted, residuals : pandas.DataFrame
         Time series of the new record, index ``t`` [s], one column per output
         (SI).
@@ -242,35 +243,35 @@ class ValidationResult:
         Residual PSD of the prediction, index ``f_hz``, one column per output.
     psd_identification : pandas.DataFrame or None
         Residual PSD of the identification record.
-    band_hz : (float, float) or None, Hz
-        Identification band.
     model : str
         Name of the model.
     record : str
         Name of the predicted record.
     identification_record : str
         Name of the record the model was identified from.
-    units : dict of str to str
+    output_units : dict of str to str
         SI unit of each output.
     estimated : tuple of str
         What was re-estimated on the new record (``"output biases"``,
         ``"initial states"``); the model parameters never are.
     """
 
-    metrics: pd.DataFrame
-    biases: pd.Series
-    bias_std_errors: pd.Series
-    measured: pd.DataFrame
-    predicted: pd.DataFrame
-    residuals: pd.DataFrame
-    psd: pd.DataFrame
+    metrics: pd.DataFrame = None
+    measured: pd.DataFrame = None
+    predicted: pd.DataFrame = None
+    residuals: pd.DataFrame = None
+    psd: pd.DataFrame = None
     psd_identification: pd.DataFrame | None = None
-    band_hz: tuple | None = None
     model: str = ""
     record: str = ""
     identification_record: str = ""
-    units: dict = field(default_factory=dict)
+    output_units: dict = field(default_factory=dict)
     estimated: tuple = ()
+
+    @property
+    def biases(self):
+        """The re-estimated output biases and initial states, SI (pandas.Series)."""
+        return self.params
 
     @property
     def flagged(self):
@@ -294,18 +295,25 @@ class ValidationResult:
                 out[o] = "; ".join(why)
         return out
 
-    def summary(self):
-        """The metrics table, one row per output (like the paper's comparison).
+    def summary(self, reference=None):
+        """The metrics table, one row per output.
+
+        Parameters
+        ----------
+        reference : None
+            Not used (a validation has no reference values); kept so that
+            every result's ``summary()`` is called alike.
 
         Returns
         -------
         pandas.DataFrame
             Index ``output``: ``unit``, prediction and identification RMS,
-            their ratio, R², TIC and the share of residual power in the band.
+            their ratio, normalised RMS, R², TIC and the share of residual
+            power in the identification band.
         """
         m = self.metrics
         df = pd.DataFrame({
-            "unit": pd.Series(self.units).reindex(m.index),
+            "unit": pd.Series(self.output_units, dtype=object).reindex(m.index),
             "rms": m["rms"], "rms_identification": m["rms_identification"],
             "rms_ratio": m["rms_ratio"], "nrmse": m["nrmse"], "r2": m["r2"],
             "r2_identification": m["r2_identification"], "tic": m["tic"],
@@ -315,64 +323,36 @@ class ValidationResult:
         df.index.name = "output"
         return df
 
-    def to_dict(self):
-        """The ``sidlib validate --json`` document.
-
-        Returns
-        -------
-        dict
-            ``{"model", "record", "identification_record", "outputs": {NAME:
-            {"rms", "nrmse", "r2", "tic", "rms_identification", "rms_ratio",
-            "power_in_band", "unit"}}, "biases": {NAME: {"estimate",
-            "std_error"}}, "estimated", "band_hz", "flagged"}`` in SI units;
-            NaN is written as null.
-        """
-        def num(x):
-            x = float(x)
-            return x if math.isfinite(x) else None
-
+    def _extra_dict(self):
         outs = {}
         for o, row in self.metrics.iterrows():
-            outs[o] = {k: num(row[k]) for k in ("rms", "nrmse", "r2", "tic",
-                                                 "rms_identification", "rms_ratio",
-                                                 "power_in_band")}
-            outs[o]["unit"] = self.units.get(o, "")
+            outs[o] = {k: json_number(row[k]) for k in _JSON_METRICS}
+            outs[o]["unit"] = self.output_units.get(o, "")
         return {
             "model": self.model, "record": self.record,
             "identification_record": self.identification_record,
             "outputs": outs,
-            "biases": {k: {"estimate": num(v), "std_error": num(self.bias_std_errors.get(k))}
-                       for k, v in self.biases.items()},
+            "biases": {k: {"estimate": json_number(v),
+                           "std_error": json_number(self.std_errors.get(k))}
+                       for k, v in self.params.items()},
             "estimated": list(self.estimated),
-            "band_hz": None if self.band_hz is None else [float(b) for b in self.band_hz],
             "flagged": self.flagged,
         }
 
-    def to_json(self, path=None, *, overwrite=False, indent=2):
-        """Write (or return) :meth:`to_dict` as JSON.
-
-        Parameters
-        ----------
-        path : str or path-like, optional
-            File to write; when None the text is returned.
-        overwrite : bool
-            Replace an existing file (refused otherwise).
-        indent : int
-            JSON indentation.
-
-        Returns
-        -------
-        str or pathlib.Path
-            The text, or the path written.
-        """
-        text = json.dumps(self.to_dict(), indent=indent)
-        if path is None:
-            return text
-        p = pathlib.Path(path)
-        if p.exists() and not overwrite:
-            raise FileExistsError(f"{p}: exists (pass overwrite=True to replace it)")
-        p.write_text(text + "\n", encoding="utf-8")
-        return p
+    @classmethod
+    def _extra_kwargs(cls, d):
+        outs = d.get("outputs") or {}
+        metrics = pd.DataFrame({o: {k: (np.nan if v.get(k) is None else float(v[k]))
+                                    for k in _JSON_METRICS} for o, v in outs.items()}).T
+        metrics.index.name = "output"
+        for k in _METRICS:
+            if f"{k}_identification" not in metrics:
+                metrics[f"{k}_identification"] = np.nan
+        return dict(metrics=metrics, model=str(d.get("model", "")),
+                    record=str(d.get("record", "")),
+                    identification_record=str(d.get("identification_record", "")),
+                    output_units={o: str(v.get("unit", "")) for o, v in outs.items()},
+                    estimated=tuple(d.get("estimated", ())))
 
     def plot(self, **kwargs):
         """Measured vs predicted responses and the residual spectra (Figs. 12–13).
@@ -394,7 +374,7 @@ class ValidationResult:
         return (f"<ValidationResult: {self.model or 'model'} predicting {self.record or 'record'}, "
                 f"{len(self.metrics)} outputs, "
                 + (f"flagged: {', '.join(flagged)}" if flagged else "nothing flagged")
-                + "; see .summary()>")
+                + " (see .summary())>")
 
     def _repr_html_(self):
         return (f"<p>{self.model or 'model'} predicting {self.record or 'record'}</p>"
@@ -506,20 +486,21 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     estimated = tuple(x for x, on in (("output biases", biases), ("initial states", estimate_x0))
                       if on)
     units = {o: _si_unit(o, maneuver) for o in outputs}
+    cov = pd.DataFrame(np.diag(se.to_numpy() ** 2), index=nuis.index, columns=nuis.index)
     return ValidationResult(
-        metrics=metrics, biases=nuis, bias_std_errors=se,
+        params=nuis, std_errors=se, cov=cov, method="validation",
+        band_hz=None if band is None else tuple(float(b) for b in band),
+        units={k: units.get(k.split("_", 1)[1], "") for k in nuis.index},
+        metrics=metrics,
         measured=pd.DataFrame(Z.T, index=idx, columns=outputs),
         predicted=pd.DataFrame(Y.T, index=idx, columns=outputs),
         residuals=pd.DataFrame(V.T, index=idx, columns=outputs),
         psd=pd.DataFrame(P.T, index=pd.Index(f, name="f_hz"), columns=outputs),
-        psd_identification=psd_id, band_hz=None if band is None else tuple(band),
+        psd_identification=psd_id,
         model=getattr(result, "model", "") or getattr(model, "name", ""),
         record=getattr(maneuver, "name", ""),
-        identification_record=getattr(result, "maneuver", ""), units=units,
+        identification_record=getattr(result, "maneuver", ""), output_units=units,
         estimated=estimated)
-
-
-_SI = {"angle": "rad", "rate": "rad/s", "angular acceleration": "rad/s^2", "time": "s"}
 
 
 def _si_unit(column, maneuver):

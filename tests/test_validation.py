@@ -144,12 +144,16 @@ def test_validation_json_is_valid_and_names_its_units(campaign_validations, tmp_
     path = v.to_json(tmp_path / "v.json")
     with pytest.raises(FileExistsError):
         v.to_json(path)
+    back = type(v).from_json(path)
+    assert_allclose(back.metrics["rms_ratio"], v.metrics["rms_ratio"], rtol=1e-15)
+    assert back.record == "pitch_112" and back.flagged == v.flagged
+    assert isinstance(v, sid.results.FitResult)
 
 
 def test_bias_standard_errors_are_finite_and_small(campaign_validations):
     v, _ = campaign_validations["yaw"]
-    assert np.all(np.isfinite(v.bias_std_errors))
-    assert np.all(v.bias_std_errors < v.metrics["rms"].max())
+    assert np.all(np.isfinite(v.std_errors))
+    assert np.all(v.std_errors < v.metrics["rms"].max())
 
 
 def test_validation_summary_and_figures(campaign_validations):

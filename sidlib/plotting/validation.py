@@ -22,7 +22,7 @@ _DISPLAY = {"rad": ("deg", 180.0 / np.pi), "rad/s": ("deg/s", 180.0 / np.pi),
 
 
 def _display(result, name):
-    u = result.units.get(name, "")
+    u = result.output_units.get(name, "")
     return _DISPLAY.get(u, (u, 1.0))
 
 
@@ -108,8 +108,9 @@ def plot_validation(results, *, kind="prediction", ax=None, **kwargs):
     >>> z = pd.DataFrame({"q": np.sin(3 * t)}, index=t)
     >>> f = pd.DataFrame({"q": np.ones(5)}, index=pd.Index(np.arange(5.0), name="f_hz"))
     >>> m = pd.DataFrame({"rms": [0.0]}, index=pd.Index(["q"], name="output"))
-    >>> v = ValidationResult(m, pd.Series(dtype=float), pd.Series(dtype=float), z, z, 0 * z, f,
-    ...                      record="demo", units={"q": "rad/s"})
+    >>> none = pd.Series(dtype=float)
+    >>> v = ValidationResult(none, none, pd.DataFrame(), metrics=m, measured=z, predicted=z,
+    ...                      residuals=0 * z, psd=f, record="demo", output_units={"q": "rad/s"})
     >>> len(plot_validation(v).axes), len(plot_validation(v, kind="residuals").axes)
     (1, 2)
     """
