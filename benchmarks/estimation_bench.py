@@ -108,14 +108,14 @@ def main(repeat=5):
               f"{r_ee.params[k]:>9.4f}  tdoe {r_td.params[k]:>9.4f}  baseline {p_base[k]:>9.4f}")
 
     # nonlinear longitudinal aircraft: 4 states, 11 aerodynamic parameters, 600 samples, 10 Hz
-    lon, trim = sid.estimation.longitudinal_model()
+    lon, trim = sid.models.longitudinal_model()
     tl = np.arange(600) * 0.1
     de = trim["de"] + np.deg2rad(sid.inputs.multistep("3-2-1-1", tl, pulse_width_s=1.0,
                                                       amplitude=2.0, start_s=2.0))
     y = lon.simulate(tl, de[None])
     sig = np.array([0.1, np.deg2rad(0.1), np.deg2rad(0.1), np.deg2rad(0.2)])
     z = y + np.random.default_rng(0).normal(size=y.shape) * sig[:, None]
-    lstart = {k: 1.1 * v for k, v in sid.estimation.LONGITUDINAL_TRUTH.items()}
+    lstart = {k: 1.1 * v for k, v in sid.models.LONGITUDINAL_TRUTH.items()}
     t_lon, r_lon = _timeit(lambda: sid.estimation.tdoe(tl, de[None], z, lon, start=lstart),
                            max(1, repeat // 2))
     print(f"\nnonlinear longitudinal model by tdoe ({len(r_lon.params)} parameters, "

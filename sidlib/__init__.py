@@ -4,11 +4,12 @@ Import convention: ``import sidlib as sid``.
 
 Pipeline stages, one module each
 --------------------------------
+hawk         the paper's numbers: Tables 1-2, Eq. 13 servo, rig, tunnel, IMU
 io           maneuver files (CSV + JSON sidecar): read, validate, write
 datasets     the campaigns shipped in ``data/``
 scaling      dynamic scaling laws and similarity parameters (Sec. IV)
 inputs       multistep inputs, sweeps, multisines, energy spectra (Sec. VI.A)
-models       parameterised linear state-space models with time delays (Sec. V)
+models       linear (with delays), rig (Sec. V) and nonlinear models; discretisation
 actuator     servo model, limits, bench-test identification (Eq. 13)
 rig          the virtual wind-tunnel rig: dynamics, IMU, vibration, turbulence
 transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
@@ -24,7 +25,7 @@ from importlib import import_module as _import_module
 __version__ = "0.1.0"
 
 _SUBMODULES = (
-    "exceptions", "io", "datasets", "scaling", "inputs", "models", "actuator",
+    "exceptions", "hawk", "io", "datasets", "scaling", "inputs", "models", "actuator",
     "rig", "transforms", "compat", "estimation", "results", "book",
 )
 

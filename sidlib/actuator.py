@@ -47,8 +47,10 @@ import pandas as pd
 import scipy.optimize
 import scipy.signal
 
+from . import hawk
 from .exceptions import EstimationError, ManeuverError, ModelError
-from .models import _propagate
+from .io import SURFACE_COLUMNS
+from .models import discretise, simulate_states
 
 __all__ = [
     "Servo",
@@ -64,9 +66,6 @@ __all__ = [
     "RateLimitEstimate",
 ]
 
-_PAPER_NUM = 482.657
-_PAPER_A1 = 29.432
-_SURFACES = ("eta", "zeta", "xi")
 
 
 @dataclass(frozen=True)
@@ -103,8 +102,8 @@ class Servo:
     [1.0, 29.432, 482.657]
     """
 
-    wn_rad_s: float = math.sqrt(_PAPER_NUM)
-    zeta: float = _PAPER_A1 / (2.0 * math.sqrt(_PAPER_NUM))
+    wn_rad_s: float = math.sqrt(hawk.SERVO_WN2_RAD2_S2)
+    zeta: float = hawk.SERVO_2ZETA_WN_RAD_S / (2.0 * math.sqrt(hawk.SERVO_WN2_RAD2_S2))
     gain: float = 1.0
     rate_limit_dps: float | None = None
     position_limit_deg: float | None = None
@@ -244,7 +243,7 @@ class Servo:
         out = np.empty_like(flat)
         for i, row in enumerate(flat):
             out[i] = (self._simulate_limited(dt[0], row, max_step_s) if self.limited
-                      else self._simulate_linear(dt[0], row))
+                      else self._simulate_linear(t, row))
         return out.reshape(c.shape)
 
     def _matrices(self):
@@ -253,27 +252,18 @@ class Servo:
         B = np.array([[0.0], [w2 * self.gain]])
         return A, B
 
-    def _simulate_linear(self, dt, cmd):
+    def _simulate_linear(self, t, cmd):
         A, B = self._matrices()
-        x0 = np.array([self.gain * cmd[0], 0.0])
         # offset so the rest state at cmd[0] is the origin
-        X = _propagate(A, B, dt, (cmd - cmd[0])[None, :], np.zeros(2), "foh")
-        return X[0] + x0[0]
+        X = simulate_states(A, B, t, (cmd - cmd[0])[None, :], method="foh")
+        return X[0] + self.gain * cmd[0]
 
     def _simulate_limited(self, dt, cmd, max_step_s):
-        import scipy.linalg
-
         n_sub = max(1, int(math.ceil(dt / max_step_s - 1e-9)))
         h = dt / n_sub
         A, B = self._matrices()
-        M = np.zeros((4, 4))
-        M[:2, :2] = A * h
-        M[:2, 2:3] = B * h
-        M[2, 3] = 1.0
-        E = scipy.linalg.expm(M)
-        P = E[:2, :2]
-        G1 = E[:2, 3]
-        G0 = E[:2, 2] - G1
+        P, G0, G1 = discretise(A, B, h, "foh")
+        G0, G1 = G0[:, 0], G1[:, 0]
         p00, p01, p10, p11 = (float(v) for v in P.ravel())
         g00, g01 = float(G0[0]), float(G0[1])
         g10, g11 = float(G1[0]), float(G1[1])
@@ -377,7 +367,7 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
     >>> round(float(np.rad2deg(d["eta"].iloc[-1])), 3)
     2.0
     """
-    cols = [s for s in _SURFACES if f"{s}_cmd" in maneuver.data.columns
+    cols = [s for s in SURFACE_COLUMNS if f"{s}_cmd" in maneuver.data.columns
             and (surfaces is None or s in surfaces)]
     if not cols:
         raise ManeuverError("no command column (eta_cmd, zeta_cmd, xi_cmd)",
@@ -497,8 +487,8 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     """
     from .io import Maneuver
 
-    if surface not in _SURFACES:
-        raise ModelError(f"surface must be one of {_SURFACES}, got {surface!r}")
+    if surface not in SURFACE_COLUMNS:
+        raise ModelError(f"surface must be one of {SURFACE_COLUMNS}, got {surface!r}")
     if not (0 < f0_hz < f1_hz < sample_rate_hz / 2):
         raise ModelError(f"need 0 < f0_hz < f1_hz < Nyquist ({sample_rate_hz / 2} Hz);"
                          f" got f0_hz={f0_hz}, f1_hz={f1_hz}")
@@ -564,7 +554,7 @@ def bench_signals(runs, surface: str | None = None):
         raise ManeuverError("no bench runs given")
     cols = runs[0].data.columns
     if surface is None:
-        found = [s for s in _SURFACES if s in cols and f"{s}_cmd" in cols]
+        found = [s for s in SURFACE_COLUMNS if s in cols and f"{s}_cmd" in cols]
         if not found:
             raise ManeuverError("bench run needs <surface>_cmd and <surface> columns",
                                 file=runs[0].path, column="eta")

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from . import hawk
 from .exceptions import ManeuverError, SaturationWarning
 
 __all__ = [
@@ -74,7 +75,7 @@ KNOWN_COLUMNS = (COMMAND_COLUMNS + GYRO_COLUMNS + ATTITUDE_COLUMNS
                  + ACCEL_COLUMNS + SURFACE_COLUMNS)
 
 #: Range of the paper's MEMS gyros, ±150 deg/s, in rad/s.
-GYRO_RANGE_RAD_S = float(np.deg2rad(150.0))
+GYRO_RANGE_RAD_S = float(np.deg2rad(hawk.IMU_GYRO_RANGE_DPS))
 
 _KIND = {"t": "time"}
 _KIND.update({c: "angle" for c in COMMAND_COLUMNS + SURFACE_COLUMNS + ATTITUDE_COLUMNS})

@@ -19,8 +19,8 @@ Modelling choices (documented here once, recorded in every sidecar)
 * **Dynamics.** The three axes are decoupled, as in the paper (Sec. V): the
   truth models are :func:`sidlib.models.pitch_model`, ``yaw_model`` and
   ``roll_model`` with the Table 2 estimates as true values. Each is
-  integrated with the matrix exponential (``scipy.linalg.expm``, the smooth
-  servo output taken at mid-step) at a fine step of one tenth of the sample
+  integrated exactly (:func:`sidlib.models.discretise`, zero-order hold of the
+  smooth servo output taken at mid-step) at a fine step of one tenth of the sample
   interval (1 kHz for 100 Hz data) and sampled.
   The linear kinematics (Eqs. 9-11) hold exactly for the true signals.
 * **Delay.** The delay acts between the logged command and the surface. A
@@ -99,19 +99,16 @@ import numpy as np
 from scipy import linalg as _la
 from scipy import signal as _signal
 
+from . import actuator, hawk, models
 from .exceptions import ModelError, SaturationWarning, SidlibError
+from .inputs import multistep, multistep_duration_s
+from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, Maneuver, write_maneuver
 
 __all__ = [
-    "TABLE1_GYRO_ERRORS",
-    "TABLE1_STD_ERRORS",
     "RIG_AXES",
     "SURFACES",
-    "DEFAULT_PULSE_WIDTH_S",
     "DEFAULT_AMPLITUDE_DEG",
     "DEFAULT_DURATION_S",
-    "RIG_LIMIT_DEG",
-    "AIRSPEED_MPS",
-    "VIBRATION_FREQUENCY_HZ",
     "VIBRATION_RMS_DEG",
     "BACKGROUND_RMS_DEG",
     "TURBULENCE_SCALE_M",
@@ -132,20 +129,6 @@ __all__ = [
     "shape_stem",
 ]
 
-#: Gyro scale factor and bias errors of Table 1 (Eq. 12; b in rad/s).
-TABLE1_GYRO_ERRORS = {
-    "lambda_p": 0.1254, "b_p": 0.0048,
-    "lambda_q": 0.0273, "b_q": -0.0030,
-    "lambda_r": -0.0723, "b_r": -0.0088,
-}
-
-#: The paper's standard errors of Table 1 (same keys; b in rad/s).
-TABLE1_STD_ERRORS = {
-    "lambda_p": 1.34e-3, "b_p": 3.37e-4,
-    "lambda_q": 2.49e-3, "b_q": 2.46e-4,
-    "lambda_r": 5.41e-3, "b_r": 1.52e-4,
-}
-
 #: Axes the rig flies, with their surface, rate and attitude.
 RIG_AXES = {
     "pitch": {"surface": "eta", "rate": "q", "attitude": "theta", "name": "elevator"},
@@ -154,9 +137,6 @@ RIG_AXES = {
 }
 #: Surface of each axis.
 SURFACES = {a: v["surface"] for a, v in RIG_AXES.items()}
-
-#: Pulse widths of the paper (Sec. VI.A): elevator and rudder 0.3 s, aileron 0.15 s.
-DEFAULT_PULSE_WIDTH_S = {"pitch": 0.3, "yaw": 0.3, "roll": 0.15}
 
 #: Default command amplitudes, deg. Chosen for responses of the paper's size:
 #: pitch and yaw of several degrees, roll approaching but inside +-30 deg; the
@@ -170,12 +150,6 @@ DEFAULT_AMPLITUDE_DEG = {
 
 #: Default record length, s (with the input starting at ``start_s``).
 DEFAULT_DURATION_S = 12.0
-#: Rig stops in roll and pitch, deg (Sec. II); yaw is free (360 deg).
-RIG_LIMIT_DEG = 30.0
-#: Tunnel speed of the paper's tests, m/s.
-AIRSPEED_MPS = 30.0
-#: Rig structural vibration frequency, Hz (Fig. 6).
-VIBRATION_FREQUENCY_HZ = 8.0
 #: Damping ratio of the vibration mode.
 VIBRATION_DAMPING = 0.02
 #: Rms angular vibration per axis, deg (rates are ~2*pi*8 times larger, deg/s).
@@ -207,8 +181,6 @@ _N_BENCH = 3
 #: Decimals written to the campaign CSVs (deg, deg/s, s).
 _FLOAT_FORMAT = "%.6f"
 
-_GYROS = ("p", "q", "r")
-_ATTS = ("phi", "theta", "psi")
 _AXIS_ORDER = ("roll", "pitch", "yaw")  # rows p/phi, q/theta, r/psi
 
 
@@ -253,14 +225,14 @@ class IMU:
     [ 0.275 -0.174 -0.504]
     """
 
-    gyro_errors: dict = field(default_factory=lambda: dict(TABLE1_GYRO_ERRORS))
+    gyro_errors: dict = field(default_factory=lambda: dict(hawk.TABLE1_GYRO_ERRORS))
     gyro_noise_dps: float = 0.35
-    gyro_range_dps: float = 150.0
-    adc_bits: int = 16
+    gyro_range_dps: float = hawk.IMU_GYRO_RANGE_DPS
+    adc_bits: int = hawk.IMU_ADC_BITS
     attitude_reference_noise_deg: float = 0.5
     attitude_time_constant_s: float = 1.0
     attitude_range_deg: float = 180.0
-    sample_rate_hz: float = 100.0
+    sample_rate_hz: float = hawk.IMU_SAMPLE_RATE_HZ
 
     @property
     def lsb_dps(self):
@@ -270,12 +242,12 @@ class IMU:
     @property
     def scale_factors(self):
         """``(lambda_p, lambda_q, lambda_r)``, ndarray (3,)."""
-        return np.array([float(self.gyro_errors.get(f"lambda_{g}", 0.0)) for g in _GYROS])
+        return np.array([float(self.gyro_errors.get(f"lambda_{g}", 0.0)) for g in GYRO_COLUMNS])
 
     @property
     def biases_rad_s(self):
         """``(b_p, b_q, b_r)``, rad/s, ndarray (3,)."""
-        return np.array([float(self.gyro_errors.get(f"b_{g}", 0.0)) for g in _GYROS])
+        return np.array([float(self.gyro_errors.get(f"b_{g}", 0.0)) for g in GYRO_COLUMNS])
 
     def gyro_noise(self, n, rng):
         """White gyro noise, rad/s, ndarray (3, n)."""
@@ -426,21 +398,7 @@ def complementary_filter(delta_angle_rad, reference_rad, *, dt_s, time_constant_
     return est
 
 
-def _discrete_gauss_markov(A, G, dt):
-    """Exact discretisation ``(Phi, cholesky(Qd))`` of ``x' = A x + G w``, w unit white."""
-    n = A.shape[0]
-    M = np.zeros((2 * n, 2 * n))
-    M[:n, :n] = -A
-    M[:n, n:] = G @ G.T
-    M[n:, n:] = A.T
-    E = _la.expm(M * dt)
-    phi = E[n:, n:].T
-    qd = phi @ E[:n, n:]
-    qd = 0.5 * (qd + qd.T)
-    return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(n))
-
-
-def rig_vibration(n, dt_s, *, rms_rad, frequency_hz=VIBRATION_FREQUENCY_HZ,
+def rig_vibration(n, dt_s, *, rms_rad, frequency_hz=hawk.VIBRATION_FREQUENCY_HZ,
                   damping=VIBRATION_DAMPING, rng=None):
     """The rig's structural vibration: a noise-driven resonance.
 
@@ -471,7 +429,7 @@ def rig_vibration(n, dt_s, *, rms_rad, frequency_hz=VIBRATION_FREQUENCY_HZ,
     w = 2.0 * math.pi * frequency_hz
     A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
     G = np.array([[0.0], [1.0]])
-    phi, L = _discrete_gauss_markov(A, G, dt_s)
+    phi, L = models.discretise_noise(A, G, dt_s)
     P = _la.solve_continuous_lyapunov(A, -G @ G.T)
     e = rng.standard_normal((n, 2))
     x = np.empty((n, 2))
@@ -512,7 +470,7 @@ def gauss_markov(n, dt_s, *, rms, time_constant_s, rng=None):
     return x
 
 
-def turbulence(n, dt_s, *, intensity, airspeed_mps=AIRSPEED_MPS,
+def turbulence(n, dt_s, *, intensity, airspeed_mps=hawk.AIRSPEED_MPS,
                length_scale_m=TURBULENCE_SCALE_M, span_m=SPAN_M, rng=None):
     """Tunnel turbulence: Dryden-like gusts ``p_g``, ``w_g``, ``v_g``.
 
@@ -570,9 +528,9 @@ def rig_servo():
     -------
     sidlib.actuator.Servo
     """
-    from .actuator import PAPER_SERVO, Servo
-    return Servo(wn_rad_s=PAPER_SERVO.wn_rad_s, zeta=PAPER_SERVO.zeta, gain=1.0,
-                 rate_limit_dps=300.0, position_limit_deg=25.0)
+    return actuator.Servo(wn_rad_s=actuator.PAPER_SERVO.wn_rad_s,
+                          zeta=actuator.PAPER_SERVO.zeta, gain=1.0,
+                          rate_limit_dps=300.0, position_limit_deg=25.0)
 
 
 def truth_model(axis, airspeed_mps=None):
@@ -598,9 +556,8 @@ def truth_model(axis, airspeed_mps=None):
     -------
     sidlib.models.LinearModel
     """
-    from . import models
     _check_axis(axis)
-    values = dict(models.HAWK_TRUTH[axis])
+    values = dict(hawk.TABLE2_ESTIMATES[axis])
     if axis == "roll":
         return models.rig_model("roll").with_values(**values)
     if airspeed_mps is None:
@@ -629,7 +586,7 @@ def _run_models(axis, truth):
         given = {}
     driven = given.get(axis)
     driven = truth_model(axis) if driven is None else driven
-    v = AIRSPEED_MPS if axis == "roll" else float(f"{_model_airspeed(driven, axis):.10g}")
+    v = hawk.AIRSPEED_MPS if axis == "roll" else float(f"{_model_airspeed(driven, axis):.10g}")
     out = {}
     for a in RIG_AXES:
         if a == axis:
@@ -745,11 +702,7 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis):
     nx = A.shape[0]
     g = _gust_column(model, axis, A)
     Bu = np.column_stack([B[:, 0], g])
-    M = np.zeros((nx + 2, nx + 2))
-    M[:nx, :nx] = A
-    M[:nx, nx:] = Bu
-    E = _la.expm(M * dtf)
-    Ad, Bd = E[:nx, :nx], E[:nx, nx:]
+    Ad, Bd, _ = models.discretise(A, Bu, dtf, "zoh")
     U = np.vstack([u_fine, gust_fine])
     U = np.concatenate([0.5 * (U[:, :-1] + U[:, 1:]), U[:, -1:]], axis=1)
     drive = Bd @ U                                   # (nx, N): step k -> k + 1
@@ -779,7 +732,8 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis):
 
 
 def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibration=True,
-        turbulence_intensity=0.0, background=True, sample_rate_hz=100.0):
+        turbulence_intensity=0.0, background=True,
+        sample_rate_hz=hawk.IMU_SAMPLE_RATE_HZ):
     """Fly the virtual rig with a logged command sequence.
 
     Parameters
@@ -858,21 +812,21 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
             u = np.zeros(nf)
         gust = (np.zeros(nf) if gusts is None
                 else gusts[{"pitch": "w_g", "yaw": "v_g", "roll": "p_g"}[a]])
-        limit = None if a == "yaw" else math.radians(RIG_LIMIT_DEG)
+        limit = None if a == "yaw" else math.radians(hawk.RIG_LIMIT_DEG)
         rate, att, n_stop = _simulate_axis(models[a], u, gust, dtf, limit_rad=limit, axis=a)
         rates[row] = rate[::_OVERSAMPLE]
         atts[row] = att[::_OVERSAMPLE]
         if n_stop:
             stops[a] = int(np.count_nonzero(
-                np.abs(atts[row]) >= math.radians(RIG_LIMIT_DEG) * (1 - 1e-9)))
-            warnings.warn(f"rig stop: the model reached ±{RIG_LIMIT_DEG:g} deg in {a} "
+                np.abs(atts[row]) >= math.radians(hawk.RIG_LIMIT_DEG) * (1 - 1e-9)))
+            warnings.warn(f"rig stop: the model reached ±{hawk.RIG_LIMIT_DEG:g} deg in {a} "
                           f"({stops[a]} samples held at the stop); reduce the amplitude",
                           SaturationWarning, stacklevel=2)
 
     if vibration:
         scale = 1.0 if vibration is True else float(vibration)
         vib_rngs = rng_vib.spawn(3)
-        for row, att_name in enumerate(_ATTS):
+        for row, att_name in enumerate(ATTITUDE_COLUMNS):
             ang, rate = rig_vibration(n, dt, rms_rad=scale * math.radians(
                 VIBRATION_RMS_DEG[att_name]), rng=vib_rngs[row])
             atts[row] += ang
@@ -926,7 +880,7 @@ def _default_amplitude(axis, shape):
 def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
                       duration_s=None, seed=0, imu=None, servo=None, truth=None,
                       vibration=True, turbulence_intensity=0.0, background=True,
-                      sample_rate_hz=100.0, start_s=1.0, name=None):
+                      sample_rate_hz=hawk.IMU_SAMPLE_RATE_HZ, start_s=1.0, name=None):
     """Fly one multistep maneuver on the virtual rig.
 
     Parameters
@@ -970,12 +924,10 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
     >>> print(f"{np.rad2deg(np.abs(m['theta']).max()):.1f} deg")
     4.2 deg
     """
-    from .inputs import multistep, multistep_duration_s
-    from .io import Maneuver
 
     _check_axis(axis)
     info = RIG_AXES[axis]
-    pw = DEFAULT_PULSE_WIDTH_S[axis] if pulse_width_s is None else float(pulse_width_s)
+    pw = hawk.PULSE_WIDTH_S[axis] if pulse_width_s is None else float(pulse_width_s)
     amp = _default_amplitude(axis, shape) if amplitude_deg is None else float(amplitude_deg)
     if pw <= 0:
         raise ModelError(f"pulse_width_s must be positive, got {pw}")
@@ -992,14 +944,14 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
                  vibration=vibration, turbulence_intensity=turbulence_intensity,
                  background=background, sample_rate_hz=sample_rate_hz)
     cols = {f"{info['surface']}_cmd": cmd}
-    for i, g in enumerate(_GYROS):
+    for i, g in enumerate(GYRO_COLUMNS):
         cols[g] = flight.rates_rad_s[i]
-    for i, a in enumerate(_ATTS):
+    for i, a in enumerate(ATTITUDE_COLUMNS):
         cols[a] = flight.attitudes_rad[i]
 
     params = {k: float(v) for k, v in models[axis].nominal.items()}
     truth_meta = dict(params)
-    truth_meta.update({k: float(imu.gyro_errors.get(k, 0.0)) for k in TABLE1_GYRO_ERRORS})
+    truth_meta.update({k: float(imu.gyro_errors.get(k, 0.0)) for k in hawk.TABLE1_GYRO_ERRORS})
     vib = 0.0 if not vibration else (1.0 if vibration is True else float(vibration))
     truth_meta.update({
         "model": axis,
@@ -1008,7 +960,7 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
                      for a in RIG_AXES if a != axis},
         "sensor": imu.to_metadata(),
         "rig": {
-            "vibration_frequency_hz": VIBRATION_FREQUENCY_HZ if vib else None,
+            "vibration_frequency_hz": hawk.VIBRATION_FREQUENCY_HZ if vib else None,
             "vibration_damping": VIBRATION_DAMPING,
             "vibration_rms_deg": {k: v * vib for k, v in VIBRATION_RMS_DEG.items()},
             "turbulence_intensity": float(turbulence_intensity),
@@ -1016,7 +968,7 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
             "background_rms_deg": ({a: BACKGROUND_RMS_DEG[a] for a in RIG_AXES if a != axis}
                                    if background else {}),
             "background_time_s": BACKGROUND_TIME_S,
-            "rig_limit_deg": RIG_LIMIT_DEG,
+            "rig_limit_deg": hawk.RIG_LIMIT_DEG,
             "rig_stop_samples": dict(flight.rig_stop),
             "integration_step_s": 1.0 / (sample_rate_hz * _OVERSAMPLE),
         },
@@ -1025,7 +977,7 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
     input_meta = {"shape": _shape_label(shape), "pulse_width_s": pw, "amplitude_deg": amp,
                   "surface": info["surface"], "start_s": float(start_s)}
     return Maneuver.from_arrays(
-        t, cols, axis=axis, airspeed_mps=airspeed, airspeed_nominal_mps=AIRSPEED_MPS,
+        t, cols, axis=axis, airspeed_mps=airspeed, airspeed_nominal_mps=hawk.AIRSPEED_MPS,
         name=name or f"{axis}_{shape_stem(shape)}",
         gyro_range_dps=float(imu.gyro_range_dps), actuator=_servo_meta(servo),
         input=input_meta, truth=truth_meta)
@@ -1065,7 +1017,6 @@ def simulate_bench_sweeps(n_runs=_N_BENCH, *, seed=0, servo=None, **kwargs):
         Axis ``bench``: columns ``eta_cmd`` (command) and ``eta`` (measured
         servo position), named ``bench_sweep_1`` ...
     """
-    from . import actuator
     servo = rig_servo() if servo is None else servo
     runs = actuator.bench_sweep(servo, seed=1000 * int(seed) + 100, repeats=int(n_runs),
                                 **kwargs)
@@ -1105,7 +1056,6 @@ def simulate_campaign(name="hawk", out_dir="data/hawk", *, seed=0, overwrite=Fal
     SidlibError
         For an unknown campaign name.
     """
-    from .io import write_maneuver
     if name not in _CAMPAIGNS:
         raise SidlibError(f"unknown campaign {name!r} (known: {', '.join(_CAMPAIGNS)})")
     out = pathlib.Path(out_dir)

@@ -13,7 +13,7 @@ from sidlib.compat import (GYRO_PARAMS, apply_compatibility, estimate_compatibil
 from sidlib.exceptions import (IdentifiabilityError, IdentifiabilityWarning, ManeuverError,
                                SaturationWarning)
 
-TABLE1 = sid.rig.TABLE1_GYRO_ERRORS
+TABLE1 = sid.hawk.TABLE1_GYRO_ERRORS
 DT = 0.01
 
 

@@ -9,7 +9,9 @@ from numpy.testing import assert_allclose
 
 import sidlib as sid
 from sidlib.exceptions import ModelError
-from sidlib.models import (HAWK_EMPIRICAL, HAWK_TRUTH, LinearModel, Parameter,
+from sidlib.hawk import TABLE2_EMPIRICAL as HAWK_EMPIRICAL
+from sidlib.hawk import TABLE2_ESTIMATES as HAWK_TRUTH
+from sidlib.models import (LinearModel, Parameter,
                            heave_pitch_model, pitch_model, rig_model, roll_model,
                            transfer_function_model, yaw_model)
 

@@ -12,7 +12,7 @@ from scipy.integrate import cumulative_trapezoid
 import sidlib as sid
 from sidlib import rig
 from sidlib.exceptions import ModelError, SaturationWarning, SidlibError
-from sidlib.models import HAWK_TRUTH
+from sidlib.hawk import TABLE2_ESTIMATES as HAWK_TRUTH
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data" / "hawk"
 LSB_DPS = 300.0 / 2 ** 16
@@ -52,9 +52,9 @@ def pitch_3211():
 # -- IMU ----------------------------------------------------------------------
 
 def test_table1_defaults_are_the_papers():
-    assert rig.TABLE1_GYRO_ERRORS == {"lambda_p": 0.1254, "b_p": 0.0048, "lambda_q": 0.0273,
+    assert sid.hawk.TABLE1_GYRO_ERRORS == {"lambda_p": 0.1254, "b_p": 0.0048, "lambda_q": 0.0273,
                                       "b_q": -0.0030, "lambda_r": -0.0723, "b_r": -0.0088}
-    assert rig.IMU().gyro_errors == rig.TABLE1_GYRO_ERRORS
+    assert rig.IMU().gyro_errors == sid.hawk.TABLE1_GYRO_ERRORS
 
 
 def test_gyro_applies_eq12_scale_factor_and_bias_to_within_one_lsb():
@@ -131,8 +131,8 @@ def test_attitudes_are_consistent_with_true_scale_rates_so_table1_is_recoverable
         axis, shape, gyro, att):
     m = rig.simulate_maneuver(axis, shape, seed=5)
     lam, b = _fit_gyro(m[gyro], m[att], m.t)
-    assert_allclose(lam, rig.TABLE1_GYRO_ERRORS[f"lambda_{gyro}"], atol=0.012)
-    assert_allclose(b, rig.TABLE1_GYRO_ERRORS[f"b_{gyro}"], atol=6e-4)
+    assert_allclose(lam, sid.hawk.TABLE1_GYRO_ERRORS[f"lambda_{gyro}"], atol=0.012)
+    assert_allclose(b, sid.hawk.TABLE1_GYRO_ERRORS[f"b_{gyro}"], atol=6e-4)
 
 
 # -- dynamics ---------------------------------------------------------------
@@ -304,7 +304,7 @@ def test_sidecar_records_truth_input_actuator_and_airspeed(pitch_3211):
     truth = pitch_3211.truth
     for k, v in HAWK_TRUTH["pitch"].items():
         assert truth[k] == v
-    for k, v in rig.TABLE1_GYRO_ERRORS.items():
+    for k, v in sid.hawk.TABLE1_GYRO_ERRORS.items():
         assert truth[k] == v
     assert truth["seed"] == 0 and truth["sensor"]["gyro_noise_dps"] == 0.35
     assert truth["off_axis"]["roll"] == HAWK_TRUTH["roll"]

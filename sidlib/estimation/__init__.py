@@ -28,6 +28,7 @@ error from zero and output error from there, as in the paper:
 
 from __future__ import annotations
 
+from .. import hawk
 from ..exceptions import EstimationError
 from ._newton import (  # noqa: F401
     MLFit,
@@ -40,13 +41,13 @@ from ._newton import (  # noqa: F401
 from ._prep import prepare_maneuver
 from .fdee import fdee
 from .fdoe import FrequencyData, fdoe, frequency_data
-from .tdoe import (
+from .tdoe import tdoe
+from ..models import (  # re-exported: these live in sidlib.models
     LONGITUDINAL_TRUTH,
     NonlinearModel,
     longitudinal_model,
     rk4_simulate,
     simulate_linear_batch,
-    tdoe,
 )
 
 __all__ = [
@@ -88,13 +89,11 @@ def _resolve_model(model, maneuver=None, airspeed_mps=None):
 
 
 def _references(model, maneuver, reference):
-    from .. import models
-
     refs = {}
     if maneuver is not None and maneuver.truth:
         refs["truth"] = {k: v for k, v in maneuver.truth.items()
                          if k in getattr(model, "param_names", []) and isinstance(v, (int, float))}
-    emp = getattr(models, "HAWK_EMPIRICAL", {}).get(getattr(model, "name", None))
+    emp = hawk.TABLE2_EMPIRICAL.get(getattr(model, "name", None))
     if emp:
         refs["empirical"] = dict(emp)
     refs.update(dict(reference or {}))

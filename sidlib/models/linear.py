@@ -10,10 +10,8 @@ A :class:`LinearModel` is a continuous-time system
 whose matrices are built from named parameters :math:`\\theta` by a small
 user function, with one (optional) transport delay per input, itself a
 parameter.  This is the form of Eqs. 14-15 of the paper.  The rig models of
-Sec. V (constrained pitch, Eq. 2; heave and pitch, Eq. 1; roll, Eq. 3; dutch
-roll, Eq. 4) are instances, built by :func:`pitch_model`, :func:`yaw_model`,
-:func:`roll_model` and :func:`heave_pitch_model`; their nominal values are the
-Table 2 estimates, collected in :data:`HAWK_TRUTH`.
+Sec. V are instances (:mod:`sidlib.models.rigmodels`), and so is any
+single-input transfer function (:func:`transfer_function_model`).
 
 Units.  States, outputs and inputs are SI (m/s, rad, rad/s) inside sidlib.
 Control derivatives are quoted, as in the paper, *per degree* of surface
@@ -31,74 +29,27 @@ References
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
-import scipy.linalg
-import scipy.signal
 
-from .exceptions import ModelError
+from ..exceptions import ModelError
+from .discrete import HOLDS, simulate_states
 
 __all__ = [
+    "DELAY_BOUNDS_S",
     "delay_inputs",
     "Parameter",
     "LinearModel",
-    "pitch_model",
-    "yaw_model",
-    "dutch_roll_model",
-    "roll_model",
-    "heave_pitch_model",
-    "rig_model",
     "transfer_function_model",
-    "RIG_MODELS",
-    "HAWK_TRUTH",
-    "HAWK_STD_ERRORS",
-    "HAWK_EMPIRICAL",
-    "PARAMETER_UNITS",
 ]
 
-_DEG = math.pi / 180.0
 _INPUT_SCALE = {"rad": 1.0, "deg": 180.0 / math.pi}
-
-#: Table 2 of the paper: output-error estimates, used as the truth of the
-#: simulated campaign.  Control derivatives per degree of deflection.
-HAWK_TRUTH = {
-    "pitch": {"V_T": 29.0356, "m_w": -1.7897, "m_q": -3.7925,
-              "m_eta": -2.1343, "tau_eta": 0.3125},
-    "yaw": {"V_T": 30.5353, "n_v": 0.8824, "n_r": -1.6654,
-            "n_zeta": -0.6616, "tau_zeta": 0.2847},
-    "roll": {"l_p": -3.7253, "l_xi": -4.3589, "tau_xi": 0.2009},
-}
-
-#: Table 2 of the paper: Cramer-Rao standard errors of the estimates.
-HAWK_STD_ERRORS = {
-    "pitch": {"V_T": 0.2338, "m_w": 0.0829, "m_q": 0.4355,
-              "m_eta": 0.1595, "tau_eta": 0.0067},
-    "yaw": {"V_T": 0.2337, "n_v": 0.0289, "n_r": 0.1843,
-            "n_zeta": 0.0377, "tau_zeta": 0.0061},
-    "roll": {"l_p": 0.4921, "l_xi": 0.4742, "tau_xi": 0.0053},
-}
-
-#: Table 2 of the paper: the "Empirical estimate" column (no delays given).
-HAWK_EMPIRICAL = {
-    "pitch": {"V_T": 30.0, "m_w": -1.64, "m_q": -4.01, "m_eta": -2.60},
-    "yaw": {"V_T": 30.0, "n_v": 1.28, "n_r": -1.53, "n_zeta": -0.67},
-    "roll": {"l_p": -5.32, "l_xi": -3.43},
-}
-
-#: Units of the rig-model parameters (control derivatives per degree).
-PARAMETER_UNITS = {
-    "V_T": "m/s",
-    "z_w": "1/s", "z_q": "m/(s·rad)", "z_eta": "m/s² per deg",
-    "m_w": "1/(m·s)", "m_q": "1/s", "m_eta": "rad/s² per deg",
-    "n_v": "1/(m·s)", "n_r": "1/s", "n_zeta": "rad/s² per deg",
-    "l_p": "1/s", "l_xi": "rad/s² per deg",
-    "tau_eta": "s", "tau_zeta": "s", "tau_xi": "s",
-}
+#: Default bounds of a delay parameter, s.
+DELAY_BOUNDS_S = (0.0, 2.0)
 
 
 @dataclass(frozen=True)
@@ -658,9 +609,9 @@ class LinearModel:
         Each input is shifted by its delay ``tau_i`` using linear
         interpolation (fractional delays are exact for piecewise-linear
         inputs); samples before ``t_s[0]`` are held at the first value.  The
-        system is then discretised exactly (matrix exponential) and
-        propagated mode by mode with :func:`scipy.signal.lfilter` (interval by
-        interval for non-uniform time).  The result equals
+        system is then discretised exactly and propagated by
+        :func:`sidlib.models.simulate_states` (interval by interval for
+        non-uniform time).  The result equals
         :func:`control.forced_response` of :meth:`ss` on the shifted inputs.
 
         Examples
@@ -681,21 +632,13 @@ class LinearModel:
         if U.shape != (len(self.inputs), t.size):
             raise ModelError(f"model {self.name}: u has shape {U.shape}, "
                              f"expected {(len(self.inputs), t.size)}")
-        if method not in ("foh", "zoh"):
+        if method not in HOLDS:
             raise ModelError(f"method must be 'foh' or 'zoh', got {method!r}")
         A, B, C, D = self.matrices(theta)
         Ud = delay_inputs(t, U, self.delays_s(theta))
-        n, m = B.shape
-        x0 = np.zeros(n) if x0 is None else np.asarray(x0, float).ravel()
-        dt_all = np.diff(t)
-        if t.size < 2:
-            X = x0[:, None].copy()
-        elif np.any(dt_all <= 0):
+        if t.size > 1 and np.any(np.diff(t) <= 0):
             raise ModelError(f"model {self.name}: t_s must increase")
-        elif not np.allclose(dt_all, dt_all[0], rtol=1e-9, atol=1e-12):
-            X = _propagate_nonuniform(A, B, dt_all, Ud, x0, method)
-        else:
-            X = _propagate(A, B, dt_all[0], Ud, x0, method)
+        X = simulate_states(A, B, t, Ud, x0, method=method)
         Y = C @ X + D @ Ud
         return (Y, X) if return_states else Y
 
@@ -802,338 +745,6 @@ def _mode_names(model_name, df):
     return out
 
 
-def _discretise(A, B, dt, method):
-    n, m = B.shape
-    if method == "foh":
-        M = np.zeros((n + 2 * m, n + 2 * m))
-        M[:n, :n] = A * dt
-        M[:n, n:n + m] = B * dt
-        M[n:n + m, n + m:] = np.eye(m)
-        E = scipy.linalg.expm(M)
-        Bd1 = E[:n, n + m:]
-        return E[:n, :n], E[:n, n:n + m] - Bd1, Bd1
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * dt
-    M[:n, n:] = B * dt
-    E = scipy.linalg.expm(M)
-    return E[:n, :n], E[:n, n:], np.zeros((n, m))
-
-
-def _propagate_nonuniform(A, B, dts, U, x0, method):
-    """Exact propagation interval by interval (non-uniform sampling)."""
-    X = np.empty((A.shape[0], U.shape[1]))
-    X[:, 0] = x0
-    cache = {}
-    for k, dt in enumerate(dts):
-        key = round(float(dt), 12)
-        if key not in cache:
-            cache[key] = _discretise(A, B, dt, method)
-        Ad, B0, B1 = cache[key]
-        X[:, k + 1] = Ad @ X[:, k] + B0 @ U[:, k] + B1 @ U[:, k + 1]
-    return X
-
-
-def _propagate(A, B, dt, U, x0, method):
-    """Exact discrete propagation of x' = Ax + Bu on a uniform grid."""
-    n, m = B.shape
-    if method == "foh":
-        M = np.zeros((n + 2 * m, n + 2 * m))
-        M[:n, :n] = A * dt
-        M[:n, n:n + m] = B * dt
-        M[n:n + m, n + m:] = np.eye(m)
-        E = scipy.linalg.expm(M)
-        Ad = E[:n, :n]
-        Bd1 = E[:n, n + m:]
-        Bd0 = E[:n, n:n + m] - Bd1
-        W = Bd0 @ U[:, :-1] + Bd1 @ U[:, 1:]
-    else:
-        M = np.zeros((n + m, n + m))
-        M[:n, :n] = A * dt
-        M[:n, n:] = B * dt
-        E = scipy.linalg.expm(M)
-        Ad = E[:n, :n]
-        W = E[:n, n:] @ U[:, :-1]
-    N = U.shape[1]
-    lam, V = np.linalg.eig(Ad)
-    if np.linalg.cond(V) < 1e6:
-        Vi = np.linalg.inv(V)
-        Z = Vi @ W
-        z0 = Vi @ x0
-        out = np.empty((n, N), dtype=complex)
-        out[:, 0] = z0
-        for i in range(n):
-            out[i, 1:], _ = scipy.signal.lfilter(
-                [1.0], [1.0, -lam[i]], Z[i], zi=[lam[i] * z0[i]])
-        return (V @ out).real
-    X = np.empty((n, N))
-    X[:, 0] = x0
-    for k in range(N - 1):
-        X[:, k + 1] = Ad @ X[:, k] + W[:, k]
-    return X
-
-
-# ----------------------------------------------------------------------
-# rig models (Sec. V)
-def _p(name, nominal, description, **kw):
-    return Parameter(name, nominal, unit=PARAMETER_UNITS.get(name, ""),
-                     description=description, **kw)
-
-
-_TAU_BOUNDS = (0.0, 2.0)
-
-
-def _build_pitch(p, airspeed_mps):
-    return ([[0.0, p["V_T"]], [p["m_w"], p["m_q"]]],
-            [[0.0], [p["m_eta"]]],
-            [[1.0 / airspeed_mps, 0.0], [0.0, 1.0]],
-            [[0.0], [0.0]])
-
-
-def pitch_model(airspeed_mps: float = 30.0) -> LinearModel:
-    """Constrained pitch model of the rig (Eq. 2).
-
-    States ``[w, q]`` (normal velocity [m/s], pitch rate [rad/s]), input
-    ``eta`` (elevator, rad in, derivatives per deg), outputs ``[theta, q]``.
-
-    Parameters
-    ----------
-    airspeed_mps : float, default 30.0
-        Tunnel speed V [m/s] used in the output ``theta = w / V`` (on the rig
-        alpha = theta and w = V alpha).  Fixed, unlike ``V_T``.
-
-    Returns
-    -------
-    LinearModel
-        Parameters ``V_T`` [m/s], ``m_w`` [1/(m·s)], ``m_q`` [1/s], ``m_eta``
-        [rad/s² per deg], ``tau_eta`` [s]; nominal = Table 2 estimates.
-
-    Notes
-    -----
-    ``w' = V_T q``, ``q' = m_w w + m_q q + m_eta eta(t - tau_eta)``.  The
-    short period has ``wn² = -m_w V_T`` and ``2 zeta wn = -m_q``.  With
-    ``theta = w / airspeed_mps`` the kinematics give
-    ``theta' = (V_T / airspeed_mps) q``, which is what makes ``V_T``
-    identifiable from theta and q together, as in the paper.
-
-    Examples
-    --------
-    >>> import sidlib as sid
-    >>> m = sid.models.pitch_model()
-    >>> m.free_names
-    ['V_T', 'm_w', 'm_q', 'm_eta', 'tau_eta']
-    """
-    t = HAWK_TRUTH["pitch"]
-    params = [
-        _p("V_T", t["V_T"], "tunnel velocity in the w kinematics", bounds=(1.0, 100.0)),
-        _p("m_w", t["m_w"], "pitch stiffness, dq'/dw (concise)"),
-        _p("m_q", t["m_q"], "pitch damping, dq'/dq (concise)"),
-        _p("m_eta", t["m_eta"], "elevator effectiveness, dq'/deta per deg"),
-        _p("tau_eta", t["tau_eta"], "equivalent elevator time delay", bounds=_TAU_BOUNDS),
-    ]
-    return LinearModel(
-        "pitch", ["w", "q"], ["eta"], ["theta", "q"], params,
-        functools.partial(_build_pitch, airspeed_mps=float(airspeed_mps)),
-        delays={"eta": "tau_eta"}, input_units={"eta": "deg"},
-        state_units={"w": "m/s", "q": "rad/s"},
-        output_units={"theta": "rad", "q": "rad/s"},
-        description="Constrained pitch (short period) on the rig, Eq. 2.",
-        affine=True)
-
-
-def _build_yaw(p, airspeed_mps):
-    return ([[0.0, -p["V_T"]], [p["n_v"], p["n_r"]]],
-            [[0.0], [p["n_zeta"]]],
-            [[-1.0 / airspeed_mps, 0.0], [0.0, 1.0]],
-            [[0.0], [0.0]])
-
-
-def yaw_model(airspeed_mps: float = 30.0) -> LinearModel:
-    """Dutch roll (yaw) model of the rig (Eq. 4).
-
-    States ``[v, r]`` (sideslip velocity [m/s], yaw rate [rad/s]), input
-    ``zeta`` (rudder, rad in, derivatives per deg), outputs ``[psi, r]``.
-
-    Parameters
-    ----------
-    airspeed_mps : float, default 30.0
-        Tunnel speed V [m/s] in ``psi = -v / V`` (at wings level a positive
-        yaw angle is a negative sideslip, Sec. V).
-
-    Returns
-    -------
-    LinearModel
-        Parameters ``V_T`` [m/s], ``n_v`` [1/(m·s)], ``n_r`` [1/s],
-        ``n_zeta`` [rad/s² per deg], ``tau_zeta`` [s]; nominal = Table 2.
-
-    Notes
-    -----
-    ``v' = -V_T r``, ``r' = n_v v + n_r r + n_zeta zeta(t - tau_zeta)``:
-    ``wn² = n_v V_T``, ``2 zeta wn = -n_r``.
-
-    Examples
-    --------
-    >>> import sidlib as sid
-    >>> dr = sid.models.yaw_model().modes().loc["dutch_roll"]
-    >>> round(float(dr["wn_rad_s"]), 3), round(float(dr["zeta"]), 3)
-    (5.191, 0.16)
-    """
-    t = HAWK_TRUTH["yaw"]
-    params = [
-        _p("V_T", t["V_T"], "tunnel velocity in the v kinematics", bounds=(1.0, 100.0)),
-        _p("n_v", t["n_v"], "directional stiffness, dr'/dv (concise)"),
-        _p("n_r", t["n_r"], "yaw damping, dr'/dr (concise)"),
-        _p("n_zeta", t["n_zeta"], "rudder effectiveness, dr'/dzeta per deg"),
-        _p("tau_zeta", t["tau_zeta"], "equivalent rudder time delay", bounds=_TAU_BOUNDS),
-    ]
-    return LinearModel(
-        "yaw", ["v", "r"], ["zeta"], ["psi", "r"], params,
-        functools.partial(_build_yaw, airspeed_mps=float(airspeed_mps)),
-        delays={"zeta": "tau_zeta"}, input_units={"zeta": "deg"},
-        state_units={"v": "m/s", "r": "rad/s"},
-        output_units={"psi": "rad", "r": "rad/s"},
-        description="Dutch roll on the rig, Eq. 4.", affine=True)
-
-
-#: Alias: the yaw model is the dutch roll model of Eq. 4.
-dutch_roll_model = yaw_model
-
-
-def _build_roll(p):
-    return ([[p["l_p"], 0.0], [1.0, 0.0]],
-            [[p["l_xi"]], [0.0]],
-            [[0.0, 1.0], [1.0, 0.0]],
-            [[0.0], [0.0]])
-
-
-def roll_model() -> LinearModel:
-    """Roll subsidence model of the rig (Eq. 3 with phi' = p).
-
-    States ``[p, phi]`` (roll rate [rad/s], roll angle [rad]), input ``xi``
-    (aileron, rad in, derivatives per deg), outputs ``[phi, p]``.
-
-    Returns
-    -------
-    LinearModel
-        Parameters ``l_p`` [1/s], ``l_xi`` [rad/s² per deg], ``tau_xi`` [s];
-        nominal = Table 2.  Roll time constant ``-1/l_p``.
-
-    Examples
-    --------
-    >>> import sidlib as sid
-    >>> round(float(sid.models.roll_model().modes().loc["roll_subsidence",
-    ...                                                 "time_constant_s"]), 4)
-    0.2684
-    """
-    t = HAWK_TRUTH["roll"]
-    params = [
-        _p("l_p", t["l_p"], "roll damping, dp'/dp"),
-        _p("l_xi", t["l_xi"], "aileron effectiveness, dp'/dxi per deg"),
-        _p("tau_xi", t["tau_xi"], "equivalent aileron time delay", bounds=_TAU_BOUNDS),
-    ]
-    return LinearModel(
-        "roll", ["p", "phi"], ["xi"], ["phi", "p"], params, _build_roll,
-        delays={"xi": "tau_xi"}, input_units={"xi": "deg"},
-        state_units={"p": "rad/s", "phi": "rad"},
-        output_units={"phi": "rad", "p": "rad/s"},
-        description="Roll subsidence on the rig, Eq. 3.", affine=True)
-
-
-def _build_heave_pitch(p, airspeed_mps):
-    A = [[p["z_w"], p["z_q"]], [p["m_w"], p["m_q"]]]
-    B = [[p["z_eta"]], [p["m_eta"]]]
-    C = [[1.0 / airspeed_mps, 0.0], [0.0, 1.0],
-         [p["z_w"], p["z_q"] - airspeed_mps]]
-    D = [[0.0], [0.0], [p["z_eta"]]]
-    return A, B, C, D
-
-
-def heave_pitch_model(airspeed_mps: float = 30.0) -> LinearModel:
-    """Heave and pitch (short period, 4-DOF rig) model (Eq. 1).
-
-    States ``[w, q]``, input ``eta`` (rad in, derivatives per deg), outputs
-    ``[alpha, q, az]``: ``alpha = w / V`` [rad], ``q`` [rad/s] and the normal
-    acceleration perturbation ``az = w' - V q`` [m/s²] (body z down).
-
-    Parameters
-    ----------
-    airspeed_mps : float, default 30.0
-        Tunnel speed V [m/s].
-
-    Returns
-    -------
-    LinearModel
-        Parameters ``z_w`` [1/s], ``z_q`` [m/(s·rad)] (concise, including
-        the trim speed), ``m_w``, ``m_q``, ``z_eta`` [m/s² per deg],
-        ``m_eta``, ``tau_eta``.  Nominal values reduce Eq. 1 to the
-        constrained Eq. 2 (``z_w = z_eta = 0``, ``z_q = V``) with Table 2's
-        pitch derivatives; set ``z_w``, ``z_eta`` for a free model.
-
-    Examples
-    --------
-    >>> import sidlib as sid
-    >>> sid.models.heave_pitch_model().free_names
-    ['z_w', 'z_q', 'm_w', 'm_q', 'z_eta', 'm_eta', 'tau_eta']
-    """
-    t = HAWK_TRUTH["pitch"]
-    V = float(airspeed_mps)
-    params = [
-        _p("z_w", 0.0, "heave damping, dw'/dw (concise)"),
-        _p("z_q", V, "dw'/dq (concise, includes the trim speed)"),
-        _p("m_w", t["m_w"], "pitch stiffness, dq'/dw (concise)"),
-        _p("m_q", t["m_q"], "pitch damping, dq'/dq (concise)"),
-        _p("z_eta", 0.0, "elevator heave force, dw'/deta per deg"),
-        _p("m_eta", t["m_eta"], "elevator effectiveness, dq'/deta per deg"),
-        _p("tau_eta", t["tau_eta"], "equivalent elevator time delay", bounds=_TAU_BOUNDS),
-    ]
-    return LinearModel(
-        "heave_pitch", ["w", "q"], ["eta"], ["alpha", "q", "az"], params,
-        functools.partial(_build_heave_pitch, airspeed_mps=V),
-        delays={"eta": "tau_eta"}, input_units={"eta": "deg"},
-        state_units={"w": "m/s", "q": "rad/s"},
-        output_units={"alpha": "rad", "q": "rad/s", "az": "m/s²"},
-        description="Heave and pitch (short period approximation), Eq. 1.",
-        affine=True)
-
-
-#: Rig model factories by name (:func:`rig_model`).
-RIG_MODELS = {
-    "pitch": pitch_model,
-    "yaw": yaw_model,
-    "dutch_roll": yaw_model,
-    "roll": roll_model,
-    "heave_pitch": heave_pitch_model,
-}
-
-
-def rig_model(name: str, **kwargs) -> LinearModel:
-    """Rig model by name: ``"pitch"``, ``"yaw"`` (``"dutch_roll"``), ``"roll"``, ``"heave_pitch"``.
-
-    Parameters
-    ----------
-    name : str
-        Model name (the ``--model`` of the command line).
-    **kwargs
-        Passed to the factory (``airspeed_mps`` [m/s]; not for roll).
-
-    Raises
-    ------
-    ModelError
-        For an unknown name.
-
-    Examples
-    --------
-    >>> import sidlib as sid
-    >>> sid.models.rig_model("roll").param_names
-    ['l_p', 'l_xi', 'tau_xi']
-    """
-    try:
-        factory = RIG_MODELS[name]
-    except KeyError:
-        raise ModelError(f"unknown model {name!r}; choose from "
-                         f"{sorted(RIG_MODELS)}") from None
-    return factory(**kwargs)
-
-
 # ----------------------------------------------------------------------
 # transfer-function models
 class _TFBuild:
@@ -1229,7 +840,7 @@ def transfer_function_model(name: str, num: Sequence, den: Sequence, *,
     names = [c for c in num + den if isinstance(c, str)]
     if delay is not None:
         names.append(delay)
-        bounds.setdefault(delay, _TAU_BOUNDS)
+        bounds.setdefault(delay, DELAY_BOUNDS_S)
         units.setdefault(delay, "s")
     unknown = set(nominal) - set(names)
     if unknown:

@@ -1,0 +1,373 @@
+"""Exact discretisation and propagation of linear systems, written once.
+
+Every linear simulation in sidlib goes through this module: the rig models
+(:meth:`sidlib.models.LinearModel.simulate`), the virtual rig
+(:mod:`sidlib.rig`), the servo (:class:`sidlib.actuator.Servo`) and the
+time-domain output-error estimator (:func:`sidlib.estimation.tdoe`).
+
+For ``x' = A x + B u`` over a step ``h`` with the input
+
+* held (zero-order hold, ``"zoh"``): ``x+ = Phi x + G0 u_k``;
+* linearly interpolated (first-order hold, ``"foh"``, the assumption of
+  :func:`control.forced_response`): ``x+ = Phi x + G0 u_k + G1 u_k+1``;
+
+``Phi``, ``G0`` and ``G1`` come from one matrix exponential of a block
+matrix (Van Loan's method),
+
+.. math::
+
+    \\exp\\left(\\begin{bmatrix} A h & B h & 0 \\\\ 0 & 0 & I \\\\ 0 & 0 & 0
+    \\end{bmatrix}\\right) = \\begin{bmatrix} \\Phi & G_0 + G_1 & G_1 \\\\
+    \\cdot & \\cdot & \\cdot \\end{bmatrix}.
+
+Why not :func:`scipy.signal.cont2discrete`: it is not batched (the
+estimator discretises one system per parameter perturbation, all at once, and
+:func:`scipy.linalg.expm` takes stacked matrices), and its ``"foh"`` returns
+a state-transformed realisation (``x - G1 u``) whose states are not the
+physical ones, which the rig's stops and the servo's limits act on.  This
+module therefore writes the block-matrix exponential by hand, once.
+
+The discrete recursion is run mode by mode with :func:`scipy.signal.lfilter`
+(diagonalising ``Phi``), which is much faster than a Python loop; a loop is
+the fall-back when the eigenvectors are ill-conditioned.
+
+References
+----------
+.. [1] Van Loan, C. F., "Computing integrals involving the matrix
+   exponential", IEEE Trans. Automatic Control 23(3), 1978.
+.. [2] Franklin, Powell and Workman, *Digital Control of Dynamic Systems*,
+   3rd ed., 1998, sec. 6.3 (triangle hold equivalent).
+
+Examples
+--------
+A first-order lag ``x' = -2 x + 2 u`` driven by a unit step reaches
+``1 - exp(-2 t)`` exactly at the samples:
+
+>>> import numpy as np
+>>> from sidlib.models import simulate_states
+>>> t = np.arange(0.0, 2.0, 0.1)
+>>> x = simulate_states([[-2.0]], [[2.0]], t, np.ones((1, t.size)), [0.0], method="zoh")
+>>> bool(np.allclose(x[0], 1 - np.exp(-2 * t)))
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ..exceptions import ModelError
+
+__all__ = [
+    "HOLDS",
+    "discretise",
+    "discretise_noise",
+    "propagate",
+    "simulate_states",
+    "simulate_linear_batch",
+]
+
+#: The input holds understood by :func:`discretise`.
+HOLDS = ("zoh", "foh")
+
+#: Largest condition number of the eigenvectors for modal propagation.
+_MAX_COND = 1e6
+
+
+def _check_method(method):
+    if method not in HOLDS:
+        raise ModelError(f"method must be 'foh' or 'zoh', got {method!r}")
+
+
+def discretise(A, B, dt_s, method="foh"):
+    """Exact discretisation of ``x' = A x + B u`` over one step.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., n, n), 1/s
+        State matrices (a leading batch shape is allowed).
+    B : array_like, shape (..., n, m)
+        Input matrices (units of state/s per unit of input).
+    dt_s : float, s
+        Step.
+    method : {"foh", "zoh"}, default "foh"
+        Input linearly interpolated between the samples, or held.
+
+    Returns
+    -------
+    Phi : ndarray, shape (..., n, n)
+        ``exp(A dt)``.
+    G0, G1 : ndarray, shape (..., n, m)
+        Input matrices of ``x+ = Phi x + G0 u_k + G1 u_k+1``; ``G1`` is zero
+        for ``"zoh"``.
+
+    Raises
+    ------
+    ModelError
+        For an unknown ``method``.
+
+    Examples
+    --------
+    >>> from sidlib.models import discretise
+    >>> Phi, G0, G1 = discretise([[0.0]], [[1.0]], 0.5, "foh")  # an integrator
+    >>> float(Phi[0, 0]), float(G0[0, 0]), float(G1[0, 0])
+    (1.0, 0.25, 0.25)
+    """
+    _check_method(method)
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n, m = A.shape[-1], B.shape[-1]
+    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
+    k = n + (2 * m if method == "foh" else m)
+    M = np.zeros(batch + (k, k))
+    M[..., :n, :n] = A * dt_s
+    M[..., :n, n:n + m] = B * dt_s
+    if method == "foh":
+        M[..., n:n + m, n + m:] = np.eye(m)
+    E = scipy.linalg.expm(M)
+    Phi = E[..., :n, :n]
+    if method == "foh":
+        G1 = E[..., :n, n + m:]
+        return Phi, E[..., :n, n:n + m] - G1, G1
+    return Phi, E[..., :n, n:n + m], np.zeros(batch + (n, m))
+
+
+def discretise_noise(A, G, dt_s):
+    """Exact discretisation of ``x' = A x + G w`` with unit white noise ``w``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n), 1/s
+        State matrix.
+    G : array_like, shape (n, q)
+        Noise input matrix.
+    dt_s : float, s
+        Step.
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+        ``exp(A dt)``.
+    L : ndarray, shape (n, n)
+        Lower Cholesky factor of the discrete noise covariance
+        ``Qd = int_0^dt exp(A s) G G' exp(A' s) ds``, so that
+        ``x+ = Phi x + L e`` with ``e`` standard normal.
+
+    Notes
+    -----
+    Van Loan's block-matrix exponential [1]_ for the covariance integral.
+
+    Examples
+    --------
+    >>> from sidlib.models import discretise_noise
+    >>> Phi, L = discretise_noise([[0.0]], [[1.0]], 0.25)   # a random walk
+    >>> round(float(L[0, 0] ** 2), 12)
+    0.25
+    """
+    A = np.asarray(A, dtype=float)
+    G = np.asarray(G, dtype=float)
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = G @ G.T
+    M[n:, n:] = A.T
+    E = scipy.linalg.expm(M * dt_s)
+    phi = E[n:, n:].T
+    qd = phi @ E[:n, n:]
+    qd = 0.5 * (qd + qd.T)
+    return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(n))
+
+
+def _propagate_modal(Phi, W, x0):
+    """Modal propagation, or None when an eigenvector matrix is ill-conditioned."""
+    nb, K, n = W.shape
+    lam, V = np.linalg.eig(Phi)                          # (nb, n), (nb, n, n)
+    if np.any(np.linalg.cond(V) > _MAX_COND):
+        return None
+    Vi = np.linalg.inv(V)
+    Zw = np.einsum("bij,bkj->bik", Vi, W)                # modal inputs (nb, n, K)
+    z0 = np.einsum("bij,bj->bi", Vi, x0.astype(complex))
+    Zs = np.empty((nb, n, K + 1), dtype=complex)
+    Zs[:, :, 0] = z0
+    for b in range(nb):
+        for i in range(n):
+            Zs[b, i, 1:], _ = scipy.signal.lfilter(
+                [1.0], [1.0, -lam[b, i]], Zw[b, i], zi=[lam[b, i] * z0[b, i]])
+    return np.einsum("bij,bjk->bki", V, Zs).real         # (nb, K + 1, n)
+
+
+def propagate(Phi, W, x0):
+    """Run ``x[k+1] = Phi x[k] + W[k]`` for a batch of systems.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (nb, n, n)
+        Discrete state matrices.
+    W : ndarray, shape (nb, K, n)
+        Input terms of each step (units of the state).
+    x0 : ndarray, shape (nb, n)
+        Initial states.
+
+    Returns
+    -------
+    X : ndarray, shape (nb, K + 1, n)
+        States, ``X[:, 0] = x0``.
+
+    Notes
+    -----
+    Mode by mode with :func:`scipy.signal.lfilter` when ``Phi`` is
+    diagonalisable with well-conditioned eigenvectors (condition number at
+    most 1e6), else step by step.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sidlib.models import propagate
+    >>> X = propagate(np.array([[[0.5]]]), np.ones((1, 3, 1)), np.zeros((1, 1)))
+    >>> X[0, :, 0].tolist()
+    [0.0, 1.0, 1.5, 1.75]
+    """
+    Phi = np.asarray(Phi, dtype=float)
+    W = np.asarray(W, dtype=float)
+    x = np.array(x0, dtype=float)
+    nb, K, n = W.shape
+    X = _propagate_modal(Phi, W, x)
+    if X is not None:
+        return X
+    X = np.empty((nb, K + 1, n))
+    X[:, 0] = x
+    PhiT = np.ascontiguousarray(np.swapaxes(Phi, 1, 2))
+    if n == 1:
+        ph = Phi[:, 0, 0]
+        for k in range(K):
+            x = ph[:, None] * x + W[:, k]
+            X[:, k + 1] = x
+    else:
+        for k in range(K):
+            x = np.matmul(x[:, None, :], PhiT)[:, 0] + W[:, k]
+            X[:, k + 1] = x
+    return X
+
+
+def _step_inputs(G0, G1, U):
+    """Input terms ``G0 u_k + G1 u_k+1`` of each step, shape (nb, K, n)."""
+    return (np.einsum("bnm,bmk->bkn", G0, U[:, :, :-1])
+            + np.einsum("bnm,bmk->bkn", G1, U[:, :, 1:]))
+
+
+def _uniform_step(t):
+    """The step of a uniform grid, or None when the grid is not uniform."""
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        raise ModelError("t_s must increase")
+    if np.allclose(dt, dt[0], rtol=1e-9, atol=1e-12):
+        return float(dt[0])
+    return None
+
+
+def simulate_states(A, B, t_s, U, x0=None, *, method="foh"):
+    """States of ``x' = A x + B u`` at the sample times, exactly.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n), 1/s
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix (state units/s per unit of input).
+    t_s : array_like, shape (N,), s
+        Increasing sample times; uniform or not.
+    U : array_like, shape (m, N)
+        Inputs at the samples.
+    x0 : array_like, shape (n,), optional
+        Initial state (default zeros).
+    method : {"foh", "zoh"}, default "foh"
+        Input hold between samples (see :func:`discretise`).
+
+    Returns
+    -------
+    X : ndarray, shape (n, N)
+        States at ``t_s``.
+
+    Raises
+    ------
+    ModelError
+        For times that do not increase or an unknown ``method``.
+
+    Notes
+    -----
+    On a uniform grid, one discretisation and :func:`propagate`; otherwise
+    the step is discretised interval by interval (one matrix exponential per
+    distinct step).  With ``"foh"`` the result equals
+    :func:`control.forced_response`.
+    """
+    _check_method(method)
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    t = np.asarray(t_s, dtype=float).ravel()
+    U = np.asarray(U, dtype=float)
+    n = A.shape[0]
+    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).ravel()
+    if t.size < 2:
+        return x0[:, None].copy()
+    dt = _uniform_step(t)
+    if dt is not None:
+        Phi, G0, G1 = discretise(A, B, dt, method)
+        W = _step_inputs(G0[None], G1[None], U[None])
+        return propagate(Phi[None], W, x0[None])[0].T
+    X = np.empty((n, t.size))
+    X[:, 0] = x0
+    cache = {}
+    for k, h in enumerate(np.diff(t)):
+        key = round(float(h), 12)
+        if key not in cache:
+            cache[key] = discretise(A, B, h, method)
+        Phi, G0, G1 = cache[key]
+        X[:, k + 1] = Phi @ X[:, k] + G0 @ U[:, k] + G1 @ U[:, k + 1]
+    return X
+
+
+def simulate_linear_batch(A, B, C, D, t_s, U, x0=None, *, method="foh"):
+    """Simulate a batch of linear systems on a uniform grid, exactly.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray, shapes (nb, n, n), (nb, n, m), (nb, r, n), (nb, r, m)
+        State-space matrices of each system (SI inputs).
+    t_s : ndarray, shape (N,), s
+        Uniform sample times.
+    U : ndarray, shape (nb, m, N) or (m, N)
+        Inputs (already delayed), shared by all systems when 2-D.
+    x0 : ndarray, shape (nb, n), optional
+        Initial states (default zeros).
+    method : {"foh", "zoh"}, default "foh"
+        Input hold between samples (see :func:`discretise`).
+
+    Returns
+    -------
+    Y : ndarray, shape (nb, r, N)
+        Outputs.
+
+    Examples
+    --------
+    Two first-order lags with time constants 0.5 s and 1 s, unit step:
+
+    >>> import numpy as np
+    >>> from sidlib.models import simulate_linear_batch
+    >>> A = np.array([[[-2.0]], [[-1.0]]]); B = -A
+    >>> C = np.ones((2, 1, 1)); D = np.zeros((2, 1, 1))
+    >>> t = np.arange(0.0, 1.01, 0.01)
+    >>> Y = simulate_linear_batch(A, B, C, D, t, np.ones((1, t.size)))
+    >>> np.round(Y[:, 0, -1], 4).tolist()
+    [0.8647, 0.6321]
+    """
+    A = np.asarray(A, dtype=float)
+    nb, n, _ = A.shape
+    t = np.asarray(t_s, dtype=float).ravel()
+    U = np.asarray(U, dtype=float)
+    if U.ndim == 2:
+        U = np.broadcast_to(U, (nb,) + U.shape)
+    Phi, G0, G1 = discretise(A, B, float(t[1] - t[0]), method)
+    x = np.zeros((nb, n)) if x0 is None else np.array(x0, dtype=float)
+    X = propagate(Phi, _step_inputs(G0, G1, U), x)
+    return np.einsum("brn,bkn->brk", C, X) + np.einsum("brm,bmk->brk", D, U)
