@@ -314,3 +314,186 @@ def test_modes_table_columns():
     assert list(df.columns) == ["eigenvalue", "wn_rad_s", "zeta", "time_constant_s",
                                 "period_s", "kind"]
     assert "integrator_0" in df.index
+
+
+# -- the one discretisation core (sidlib.models.discrete) ------------------------------
+from sidlib.models import (RIG_MODEL_SPECS, discretise, discretise_noise,  # noqa: E402
+                           simulate_linear_batch, simulate_states)
+
+
+def _random_stable(rng, n, m, r):
+    """A random stable system: eigenvalues with real parts in [-6, -0.3]."""
+    Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    lam = -rng.uniform(0.3, 6.0, n)
+    T = np.triu(rng.standard_normal((n, n)), 1)
+    A = Q @ (np.diag(lam) + T) @ Q.T
+    return A, rng.standard_normal((n, m)), rng.standard_normal((r, n)), rng.standard_normal((r, m))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("method", ["foh", "zoh"])
+def test_discretisation_core_equals_control_forced_response(seed, method):
+    rng = np.random.default_rng(seed)
+    n, m, r = 1 + seed, 1 + seed % 2, 2
+    A, B, C, D = _random_stable(rng, n, m, r)
+    t = np.arange(0.0, 5.0, 0.02)
+    U = rng.standard_normal((m, t.size))
+    x0 = rng.standard_normal(n)
+    sys = control.ss(A, B, C, D)
+    if method == "zoh":                      # the held input: python-control's own sampling
+        sys = control.sample_system(sys, 0.02, method="zoh")
+    ref = control.forced_response(sys, t if method == "foh" else None, U, X0=x0,
+                                  return_x=True)
+    X = simulate_states(A, B, t, U, x0, method=method)
+    assert_allclose(X, ref.states, atol=1e-10 * np.abs(ref.states).max())
+    Y = simulate_linear_batch(A[None], B[None], C[None], D[None], t, U, x0[None], method=method)
+    assert_allclose(Y[0], ref.outputs, atol=1e-10 * np.abs(ref.outputs).max())
+
+
+def test_batched_discretisation_equals_one_system_at_a_time_and_scipy_zoh():
+    import scipy.signal
+
+    rng = np.random.default_rng(7)
+    systems = [_random_stable(rng, 3, 2, 1) for _ in range(4)]
+    A = np.stack([s[0] for s in systems])
+    B = np.stack([s[1] for s in systems])
+    for method in ("foh", "zoh"):
+        batch = discretise(A, B, 0.05, method)
+        for i, (Ai, Bi, Ci, Di) in enumerate(systems):
+            for Mb, Mi in zip(batch, discretise(Ai, Bi, 0.05, method)):
+                assert_allclose(Mb[i], Mi, rtol=1e-13, atol=1e-15)
+    Ad, Bd, *_ = scipy.signal.cont2discrete((A[0], B[0], np.eye(3), np.zeros((3, 2))), 0.05)
+    Phi, G0, G1 = discretise(A[0], B[0], 0.05, "zoh")
+    assert_allclose(Phi, Ad, rtol=1e-12)
+    assert_allclose(G0, Bd, rtol=1e-12)
+    assert not G1.any()
+
+
+def test_defective_system_falls_back_to_step_by_step_and_stays_exact():
+    A = np.array([[-1.0, 1.0], [0.0, -1.0]])             # a Jordan block: no modal basis
+    B = np.array([[0.0], [1.0]])
+    t = np.arange(0.0, 4.0, 0.01)
+    u = np.sin(3 * t)[None]
+    ref = control.forced_response(control.ss(A, B, np.eye(2), 0), t, u, return_x=True)
+    assert_allclose(simulate_states(A, B, t, u), ref.states, atol=1e-12)
+
+
+def test_nonuniform_steps_equal_an_ode_solution_of_the_interpolated_input():
+    from scipy.integrate import solve_ivp
+
+    rng = np.random.default_rng(3)
+    A, B, C, D = _random_stable(rng, 2, 1, 1)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.005, 0.03, 150)])
+    u = np.sin(2 * t)[None]
+    # python-control needs uniform steps; a tight ODE solve of the linearly
+    # interpolated input (first-order hold) is the reference here
+    ref = solve_ivp(lambda s, x: A @ x + B[:, 0] * np.interp(s, t, u[0]), (t[0], t[-1]),
+                    np.zeros(2), t_eval=t, rtol=1e-11, atol=1e-13, max_step=0.005)
+    assert_allclose(simulate_states(A, B, t, u), ref.y, atol=1e-9)
+
+
+def test_discretise_rejects_an_unknown_hold():
+    with pytest.raises(ModelError, match="'foh' or 'zoh'"):
+        discretise([[0.0]], [[1.0]], 0.1, "tustin")
+
+
+def test_discrete_noise_keeps_the_stationary_covariance():
+    import scipy.linalg
+
+    A, G = np.array([[0.0, 1.0], [-25.0, -2.0]]), np.array([[0.0], [1.0]])
+    P = scipy.linalg.solve_continuous_lyapunov(A, -G @ G.T)
+    Phi, L = discretise_noise(A, G, 0.01)
+    # a stationary process stays stationary: P = Phi P Phi' + Qd
+    assert_allclose(Phi @ P @ Phi.T + L @ L.T, P, rtol=1e-10, atol=1e-14)
+
+
+def test_servo_linear_and_limited_paths_agree_with_the_core_and_python_control():
+    t = np.arange(0.0, 2.0, 0.01)
+    cmd = np.deg2rad(3.0) * np.sin(2 * np.pi * 1.3 * t)
+    servo = sid.actuator.PAPER_SERVO
+    ref = control.forced_response(servo.transfer_function(), t, cmd).outputs
+    assert_allclose(servo.simulate(t, cmd), ref, atol=1e-12)
+    wide = sid.actuator.Servo(rate_limit_dps=1e9, position_limit_deg=1e9)
+    assert_allclose(wide.simulate(t, cmd, max_step_s=0.01), ref, atol=1e-12)
+
+
+def test_rig_axis_integration_is_the_core_zoh_of_mid_step_inputs():
+    m = sid.rig.truth_model("pitch")
+    dtf = 0.001
+    t = np.arange(0.0, 3.0, dtf)
+    u = np.deg2rad(1.0) * np.sin(2 * np.pi * 0.7 * t)
+    gust = np.zeros_like(u)
+    q, theta, n_stop = sid.rig._simulate_axis(m, u, gust, dtf, limit_rad=None, axis="pitch")
+    A, B, C, D = m.matrices()
+    u_mid = np.r_[0.5 * (u[:-1] + u[1:]), u[-1]]
+    sampled = control.sample_system(control.ss(A, B, C, D), dtf, method="zoh")
+    ref = control.forced_response(sampled, None, u_mid[None]).outputs    # D = 0
+    assert n_stop == 0
+    assert_allclose(theta, ref[0], atol=1e-12)
+    assert_allclose(q, ref[1], atol=1e-12)
+
+
+def test_tdoe_linear_path_uses_the_core_and_equals_the_model_simulation():
+    from sidlib.estimation import tdoe
+
+    m = pitch_model()
+    t = np.arange(0.0, 6.0, 0.01)
+    u = np.deg2rad(1.0) * np.sign(np.sin(2 * np.pi * 0.5 * t)) * (t > 1)
+    y = m.simulate(t, u)
+    r = tdoe(t, u[None], y, m, colored=False, warn=False)
+    assert_allclose(np.asarray(r.outputs).T, y, atol=1e-9)   # started at the truth
+    A, B, C, D = m.matrices()
+    ud = sid.models.delay_inputs(t, u[None], m.delays_s())
+    assert_allclose(simulate_linear_batch(A[None], B[None], C[None], D[None], t, ud)[0],
+                    y, atol=1e-13)
+
+
+# -- the rig models are one table ------------------------------------------------------
+def test_every_rig_model_spec_builds_its_factory_model():
+    for name, spec in RIG_MODEL_SPECS.items():
+        m = rig_model(name)
+        assert m.states == tuple(spec.states) and m.outputs == tuple(spec.outputs)
+        assert m.param_names == [p[0] for p in spec.params]
+        assert m.delays == {spec.input: spec.params[-1][0]}
+        assert m.input_units == {spec.input: "deg"}
+        assert all(m.units[k] for k in m.param_names)
+        assert all(p.description for p in m.params)
+
+
+def test_rig_model_nominals_are_hawk_table_2():
+    for axis in ("pitch", "yaw", "roll"):
+        assert rig_model(axis).nominal.to_dict() == sid.hawk.TABLE2_ESTIMATES[axis]
+    hp = heave_pitch_model(airspeed_mps=25.0).nominal
+    assert hp["z_q"] == 25.0 and hp["z_w"] == 0.0 and hp["z_eta"] == 0.0
+    assert hp["m_eta"] == sid.hawk.TABLE2_ESTIMATES["pitch"]["m_eta"]
+
+
+def test_roll_model_takes_no_airspeed():
+    with pytest.raises(ModelError, match="no airspeed"):
+        RIG_MODEL_SPECS["roll"].model(30.0)
+
+
+# -- import direction: hawk <- models <- actuator <- rig -------------------------------
+def _sidlib_imports(path):
+    import ast
+
+    tree = ast.parse(path.read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            mod = (node.module or "").split(".")[0]
+            out |= {mod} if mod else {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("sidlib"):
+            out.add(node.module.split(".")[1] if "." in node.module else "")
+    return out
+
+
+def test_hawk_is_plain_data_and_models_import_neither_estimation_rig_nor_actuator():
+    import pathlib
+
+    root = pathlib.Path(sid.__file__).parent
+    assert _sidlib_imports(root / "hawk.py") <= {"exceptions"}
+    for f in (root / "models").glob("*.py"):
+        assert not _sidlib_imports(f) & {"estimation", "rig", "actuator", "compat"}, f
+    assert sid.actuator.PAPER_SERVO.coefficients == pytest.approx(
+        (sid.hawk.SERVO_WN2_RAD2_S2, sid.hawk.SERVO_2ZETA_WN_RAD_S), rel=1e-14)
