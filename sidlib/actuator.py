@@ -135,7 +135,7 @@ class Servo:
 
     def transfer_function(self):
         """The linear model as a :class:`control.TransferFunction` (no limits)."""
-        import control
+        import control  # lazy: python-control takes ~0.5 s to import
 
         w2, a1 = self.coefficients
         return control.tf([self.gain * w2], [1.0, a1, w2])

@@ -524,7 +524,7 @@ class LinearModel:
 
     def ss(self, theta=None):
         """The delay-free system as a :class:`control.StateSpace` (SI inputs)."""
-        import control
+        import control  # lazy: python-control takes ~0.5 s to import
 
         A, B, C, D = self.matrices(theta)
         return control.ss(A, B, C, D, states=list(self.states),
