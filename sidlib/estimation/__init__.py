@@ -36,20 +36,20 @@ error from zero and output error from there, as in the paper:
 
 from __future__ import annotations
 
-from .. import models, transforms
+from .. import hawk, models, transforms
 from ..exceptions import EstimationError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
 from .common import FrequencyData, frequency_data, prepare_maneuver
 from .equation_error import fdee
 from .output_error import fdoe
-from .tdoe import (
+from .tdoe import tdoe
+from ..models import (  # re-exported: these live in sidlib.models
     LONGITUDINAL_TRUTH,
     NonlinearModel,
     longitudinal_model,
     rk4_simulate,
     simulate_linear_batch,
-    tdoe,
 )
 
 __all__ = [
@@ -93,7 +93,7 @@ def _references(model, maneuver, reference):
     if maneuver is not None and maneuver.truth:
         refs["truth"] = {k: v for k, v in maneuver.truth.items()
                          if k in getattr(model, "param_names", []) and isinstance(v, (int, float))}
-    emp = getattr(models, "HAWK_EMPIRICAL", {}).get(getattr(model, "name", None))
+    emp = hawk.TABLE2_EMPIRICAL.get(getattr(model, "name", None))
     if emp:
         refs["empirical"] = dict(emp)
     refs.update(dict(reference or {}))
