@@ -136,10 +136,19 @@ def _cmd_estimate(args):
 def _cmd_book(args):
     from .book import run_book
 
-    results = run_book(args.out, smoke=args.smoke, only=args.only)
-    for nb, outdir in results:
-        print(f"executed {nb} -> {outdir}")
-    return EXIT_OK
+    def value(text):  # JSON when it parses (2.5, true, [0.1, 3]), else the string itself
+        try:
+            return json.loads(text)
+        except ValueError:
+            return text
+
+    params = {name: value(text) for name, text in args.parameter or []}
+    book = run_book(args.out, smoke=args.smoke, only=args.only, parameters=params,
+                    notebook_dir=args.notebooks)
+    print(book.summary())
+    for ch in book.failed:
+        print(f"sidlib book: error: {ch.name}: {ch.error}", file=sys.stderr)
+    return 1 if book.failed else EXIT_OK
 
 
 class _pandas_display:
@@ -230,6 +239,10 @@ def build_parser():
     s.add_argument("--out", default="build", help="output folder (default build/)")
     s.add_argument("--smoke", action="store_true", help="short records and small Monte Carlo counts")
     s.add_argument("--only", nargs="*", metavar="NB", help="notebook stems or prefixes, e.g. 03")
+    s.add_argument("-p", "--parameter", nargs=2, action="append", metavar=("NAME", "VALUE"),
+                   help="set a notebook parameter in every notebook that declares it "
+                        "(VALUE as JSON, else a string); repeatable")
+    s.add_argument("--notebooks", metavar="DIR", help="folder of the notebooks (default book/)")
     s.set_defaults(func=_cmd_book)
     return p
 

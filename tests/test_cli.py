@@ -122,12 +122,44 @@ def test_compat_then_estimate_writes_the_contract_json(tmp_path, capsys):
         assert abs(p["estimate"] - truth[name]) < 3 * p["std_error"]
 
 
-def test_book_command_runs_a_chapter_and_indexes_its_artefacts(tmp_path, capsys):
-    assert main(["book", "--out", str(tmp_path), "--smoke", "--only", "00"]) == 0
-    assert (tmp_path / "notebooks" / "00_scaling.ipynb").is_file()
-    index = (tmp_path / "INDEX.txt").read_text()
-    assert "ch00_table_hawk_similarity.csv" in index
-    assert main(["book", "--out", str(tmp_path), "--only", "99"]) == 2
+def test_book_command_passes_parameters_indexes_artefacts_and_reports_failures(tmp_path, capsys):
+    from test_book import write_tiny_book
+
+    nb = write_tiny_book(tmp_path / "nb", fail=True)
+    out = tmp_path / "out"
+    # -p values are JSON when they parse (2.5), else strings (table_9_cli)
+    assert main(["book", "--out", str(out), "--notebooks", str(nb), "-p", "scale", "2.5",
+                 "-p", "name", "table_9_cli"]) == 1
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    errors = [ln for ln in captured.err.splitlines() if "error" in ln]
+    assert len(errors) == 1 and "02_fails.ipynb: cell [4] `raise ValueError('boom')`" in errors[0]
+    assert "01_tiny.ipynb" in captured.out and "FAILED" in captured.out  # the time summary
+    index = (out / "index.html").read_text()
+    assert "A tiny table scaled by 2.5" in index and "artefacts/table_9_cli.csv" in index
+
+
+@pytest.mark.parametrize("args, message", [
+    (["-p", "no_such_parameter", "1"], "'no_such_parameter' is declared by no notebook"),
+    (["-p", "scale", "fast"], "'scale' of 01_tiny.ipynb is float"),
+    (["--only", "99"], "no notebook matches 99"),
+])
+def test_book_command_bad_input_is_exit_2_with_one_line(tmp_path, capsys, args, message):
+    from test_book import write_tiny_book
+
+    nb = write_tiny_book(tmp_path / "nb")
+    assert main(["book", "--out", str(tmp_path / "out"), "--notebooks", str(nb)] + args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_book_command_refuses_a_folder_it_did_not_write(tmp_path, capsys):
+    (tmp_path / "paper.tex").write_text("mine")
+    assert main(["book", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not written by 'sidlib book'" in err[0]
+    assert [p.name for p in tmp_path.iterdir()] == ["paper.tex"]
 
 
 def test_simulate_one_maneuver_then_check_it(tmp_path, capsys):

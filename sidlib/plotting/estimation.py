@@ -96,10 +96,12 @@ def plot_residuals(results, *, ax=None, **kwargs):
     Parameters
     ----------
     results : EstimationResult or list of EstimationResult
-        Results with time-domain ``residuals``.  Per output two panels: the
-        residual time history and its Welch power spectral density.
+        Results with time-domain ``residuals``.  One row per output of each
+        result (the results one after the other), with the residual time
+        history on the left and its Welch power spectral density on the
+        right, so that 3 results of 2 outputs read as a 6 x 2 grid.
     ax : array of matplotlib Axes, optional
-        Shape (n_outputs, 2 n_results).
+        Shape (total outputs, 2).
     **kwargs
         ``nperseg`` (int, Welch segment length, default 256); ``title``.
 
@@ -113,31 +115,29 @@ def plot_residuals(results, *, ax=None, **kwargs):
     res = _as_list(results)
     for r in res:
         _need(r, "residuals", "plot_residuals")
-    nrow = max(r.residuals.shape[1] for r in res)
+    rows = [(r, name) for r in res for name in r.residuals.columns]
     with style():
-        fig, axes = subplots(nrow, 2 * len(res), ax=ax,
-                             figsize=(3.2 * 2 * len(res) + 0.5, 1.9 * nrow + 0.4))
-        axes = np.asarray(axes, dtype=object).reshape(nrow, 2 * len(res))
-        for j, r in enumerate(res):
+        fig, axes = subplots(len(rows), 2, ax=ax, figsize=(8.5, 1.55 * len(rows) + 0.6),
+                             sharex="col")
+        axes = np.asarray(axes, dtype=object).reshape(len(rows), 2)
+        for i, (r, name) in enumerate(rows):
             t = r.residuals.index.to_numpy()
             fs = 1.0 / float(t[1] - t[0])
-            for i, name in enumerate(r.residuals.columns):
-                u, k = _unit(r, name)
-                v = k * r.residuals[name].to_numpy()
-                a, b = axes[i, 2 * j], axes[i, 2 * j + 1]
-                a.plot(t, v, lw=0.7)
-                a.set_ylabel(f"v_{name} [{u}]" if u else f"v_{name}")
-                f, P = welch(v, fs=fs, nperseg=min(int(kwargs.get("nperseg", 256)), v.size))
-                b.semilogy(f, P, lw=0.8)
-                b.set_ylabel(f"PSD [{u}²/Hz]" if u else "PSD [1/Hz]")
-                if r.band_hz is not None:
-                    b.axvspan(*r.band_hz, color="0.9", zorder=0)
-                if i == 0:
-                    a.set_title(f"{r.maneuver or r.model}: residuals")
-                    b.set_title("power spectrum")
-                if i == len(r.residuals.columns) - 1:
-                    a.set_xlabel("time [s]")
-                    b.set_xlabel("frequency [Hz]")
+            u, k = _unit(r, name)
+            v = k * r.residuals[name].to_numpy()
+            a, b = axes[i]
+            a.plot(t, v, lw=0.7)
+            a.set_ylabel(f"v_{name} [{u}]" if u else f"v_{name}")
+            f, P = welch(v, fs=fs, nperseg=min(int(kwargs.get("nperseg", 256)), v.size))
+            b.semilogy(f, P, lw=0.8)
+            b.set_ylabel(f"PSD [{u}²/Hz]" if u else "PSD [1/Hz]")
+            if r.band_hz is not None:
+                b.axvspan(*r.band_hz, color="0.9", zorder=0)
+            if i == 0 or rows[i - 1][0] is not r:
+                a.set_title(f"{r.maneuver or r.model}: residuals", loc="left")
+                b.set_title("power spectrum", loc="left")
+        axes[-1, 0].set_xlabel("time [s]")
+        axes[-1, 1].set_xlabel("frequency [Hz]")
         if "title" in kwargs:
             fig.suptitle(kwargs["title"])
         fig.tight_layout()
