@@ -5,6 +5,15 @@ one row per uniformly spaced sample; column ``t`` is time) and ``NAME.json``
 (metadata: ``axis``, ``airspeed_mps``, ``sample_rate_hz``, ``units`` and,
 optionally, ``actuator``, ``input`` and ``truth``).
 
+Besides these *rig maneuvers* a sidecar may describe a **generic record**: it
+declares ``"inputs": [...]`` and ``"outputs": [...]`` (any column names of the
+CSV) with ``sample_rate_hz`` and ``units``; then no rig column is required,
+``axis`` and ``airspeed_mps`` are optional and ``description`` may say what
+the record is. Angle units of a generic record (``deg``, ``rad/s``,
+``deg/s^2`` ...) are converted to SI like a rig maneuver's; any other unit
+string (``cm``, ``N``, ``g``, ``m/s²`` ...) is kept as given, with the values
+untouched, and reported by :attr:`Maneuver.data_units`.
+
 :func:`read_maneuver` validates both files, converts every column to one
 internal system of units (s, rad, rad/s, m/s^2) and returns a
 :class:`Maneuver`; :func:`write_maneuver` writes one back (angles in deg,
@@ -29,6 +38,7 @@ deg/s
 from __future__ import annotations
 
 import copy as _copy
+import csv as _csv
 import json
 import math
 import pathlib
@@ -38,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .exceptions import ManeuverError, SaturationWarning
+from .exceptions import InputError, ManeuverError, SaturationWarning
 
 __all__ = [
     "Maneuver",
@@ -57,6 +67,8 @@ __all__ = [
     "AXES",
     "REQUIRED_COLUMNS",
     "GYRO_RANGE_RAD_S",
+    "AIRSPEED_RANGE_MPS",
+    "MAX_ABS_VALUE",
 ]
 
 #: Servo commands (elevator, rudder, aileron).
@@ -89,15 +101,32 @@ _UNITS = {
     "deg": ("angle", math.pi / 180.0),
     "rad/s": ("rate", 1.0),
     "deg/s": ("rate", math.pi / 180.0),
+    "rad/s^2": ("angular_accel", 1.0),
+    "rad/s²": ("angular_accel", 1.0),
+    "rad/s2": ("angular_accel", 1.0),
+    "deg/s^2": ("angular_accel", math.pi / 180.0),
+    "deg/s²": ("angular_accel", math.pi / 180.0),
+    "deg/s2": ("angular_accel", math.pi / 180.0),
     "m/s^2": ("accel", 1.0),
+    "m/s²": ("accel", 1.0),
     "m/s2": ("accel", 1.0),
     "g": ("accel", 9.80665),
     "m/s": ("speed", 1.0),
     "1": ("none", 1.0),
     "-": ("none", 1.0),
 }
-_SI = {"time": "s", "angle": "rad", "rate": "rad/s", "accel": "m/s^2",
-       "speed": "m/s", "none": "1"}
+_SI = {"time": "s", "angle": "rad", "rate": "rad/s", "angular_accel": "rad/s^2",
+       "accel": "m/s^2", "speed": "m/s", "none": "1"}
+# The kinds a generic record converts to SI; its other units are kept as given.
+_GENERIC_CONVERTED = ("time", "angle", "rate", "angular_accel")
+
+#: Airspeeds a sidecar may declare, m/s: beyond any air vehicle outside it
+#: (and the rig models' 1/V terms overflow for tiny V).
+AIRSPEED_RANGE_MPS = (1e-3, 1e5)
+#: Largest magnitude a record's value may have (after conversion to SI): far
+#: beyond any measurement, and small enough that the estimators' sums of
+#: squares cannot overflow double precision.
+MAX_ABS_VALUE = 1e100
 _DEFAULT_WRITE_UNITS = {"time": "s", "angle": "deg", "rate": "deg/s",
                         "accel": "m/s^2"}
 
@@ -115,7 +144,7 @@ REQUIRED_COLUMNS = {
 }
 
 
-def validate_units(units, *, file=None):
+def validate_units(units, *, file=None, generic=False):
     """Check a ``units`` map (column → unit) and return its SI factors.
 
     Parameters
@@ -124,36 +153,80 @@ def validate_units(units, *, file=None):
         Declared unit of each column.
     file : str, optional
         Named in error messages.
+    generic : bool
+        Rules of a generic record: angle units (and time) convert to SI,
+        any other non-empty unit string is kept as given (factor 1). For a
+        rig maneuver (default) every unit must be one sidlib knows, of the
+        right kind for a contract column.
 
     Returns
     -------
     dict of str to float
-        Factor that converts each column to SI (s, rad, rad/s, m/s^2).
+        Factor that converts each column to the units of
+        :attr:`Maneuver.data`.
 
     Raises
     ------
     ManeuverError
-        For a unit sidlib does not know, or one of the wrong kind for a
-        contract column (e.g. ``q`` in ``deg``).
+        For a unit that is not a non-empty string, a unit sidlib does not
+        know (rig maneuver), or one of the wrong kind (e.g. ``q`` in ``deg``,
+        or ``t`` in anything but ``s``/``ms``).
+
+    Examples
+    --------
+    >>> validate_units({"t": "s", "u": "deg", "y": "cm"}, generic=True)["u"]
+    0.017453292519943295
     """
     if not isinstance(units, dict):
-        raise ManeuverError("'units' must be a map of column to unit",
-                            file=file, column="units")
+        raise ManeuverError(f"'units' must be a map of column to unit, got "
+                            f"{_json_type(units)}", file=file, column="units")
     factors = {}
     for col, unit in units.items():
-        if unit not in _UNITS:
+        if not isinstance(unit, str) or not unit.strip():
+            raise ManeuverError(f"unit must be a non-empty string, got {unit!r}",
+                                file=file, column=col)
+        known = _UNITS.get(unit)
+        want = "time" if col == "t" else (None if generic else _KIND.get(col))
+        if known is None:
+            if generic and want is None:
+                factors[col] = 1.0          # kept as given (cm, N, m/s² ...)
+                continue
             raise ManeuverError(
                 f"unknown unit {unit!r} (known: {', '.join(_UNITS)})",
                 file=file, column=col)
-        kind, factor = _UNITS[unit]
-        want = _KIND.get(col)
+        kind, factor = known
         if want is not None and kind != want:
             raise ManeuverError(
                 f"unit {unit!r} is not a unit of {want} "
                 f"(use {', '.join(u for u, (k, _) in _UNITS.items() if k == want)})",
                 file=file, column=col)
-        factors[col] = factor
+        factors[col] = factor if (not generic or kind in _GENERIC_CONVERTED) else 1.0
     return factors
+
+
+def _data_unit(unit, generic):
+    """Unit of a column's values once read (SI, or as given when kept)."""
+    kind = _UNITS.get(unit, (None,))[0]
+    if kind is None or (generic and kind not in _GENERIC_CONVERTED):
+        return unit
+    return _SI[kind]
+
+
+def _json_type(v):
+    """The JSON name of a value's type, for messages."""
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, (int, float)):
+        return "a number"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, (list, tuple)):
+        return "a list"
+    if isinstance(v, dict):
+        return "an object"
+    return type(v).__name__
 
 
 def to_si(values, unit):
@@ -176,7 +249,7 @@ def to_si(values, unit):
     >>> float(to_si(180.0, "deg"))
     3.141592653589793
     """
-    return np.asarray(values, dtype=float) * _UNITS[unit][1]
+    return np.asarray(values, dtype=float) * _factor(unit)
 
 
 def from_si(values, unit):
@@ -193,7 +266,14 @@ def from_si(values, unit):
     -------
     ndarray
     """
-    return np.asarray(values, dtype=float) / _UNITS[unit][1]
+    return np.asarray(values, dtype=float) / _factor(unit)
+
+
+def _factor(unit):
+    try:
+        return _UNITS[unit][1]
+    except (KeyError, TypeError):
+        raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})") from None
 
 
 @dataclass(eq=False)
@@ -227,26 +307,41 @@ class Maneuver:
 
     # -- construction -----------------------------------------------------
     @classmethod
-    def from_arrays(cls, t_s, columns, *, axis, airspeed_mps=0.0, name="maneuver",
-                    units=None, **meta):
-        """Build a maneuver from a time vector and SI-unit columns.
+    def from_arrays(cls, t_s, columns, *, axis=None, airspeed_mps=None, name="maneuver",
+                    units=None, inputs=None, outputs=None, **meta):
+        """Build a maneuver or a generic record from a time vector and columns.
 
         Parameters
         ----------
         t_s : array_like, s
             Uniformly spaced sample times.
         columns : dict of str to array_like
-            Signals in SI units (rad, rad/s, m/s^2).
-        axis : str
-            One of :data:`AXES`.
-        airspeed_mps : float, m/s
-            Tunnel speed.
+            Signals: in SI units (rad, rad/s, m/s^2) for rig columns and
+            angle-unit columns, in their declared unit for the kept units of
+            a generic record (``cm``, ``N`` ...).
+        axis : str, optional
+            One of :data:`AXES`; required unless ``inputs``/``outputs`` make
+            this a generic record.
+        airspeed_mps : float, m/s, optional
+            Tunnel speed or airspeed; omitted from the sidecar when None
+            (never invented). Must lie in :data:`AIRSPEED_RANGE_MPS` (a
+            ``bench`` run may give 0).
         name : str
             Stem used when written.
         units : dict, optional
-            Units to write the file in; defaults to deg, deg/s, s, m/s^2.
+            Units to write the file in; defaults to deg, deg/s, s, m/s^2 for
+            rig columns. A generic record must give the unit of every column.
+        inputs, outputs : sequence of str, optional
+            Column names: give both to build a generic record.
         **meta
-            Further sidecar entries (``actuator``, ``input``, ``truth`` ...).
+            Further sidecar entries (``actuator``, ``input``, ``truth``,
+            ``description`` ...).
+
+        Raises
+        ------
+        ManeuverError
+            For the same sidecar rules as :func:`read_maneuver` (wrong types,
+            an airspeed out of range, inputs naming absent columns ...).
         """
         t = np.asarray(t_s, dtype=float)
         if t.ndim != 1 or t.size < 2:
@@ -255,15 +350,30 @@ class Maneuver:
         dt = float(np.mean(np.diff(t)))
         df = pd.DataFrame({k: np.asarray(v, dtype=float) for k, v in columns.items()},
                           index=pd.Index(t, name="t"))
+        generic = inputs is not None or outputs is not None
         if units is None:
             units = {"t": "s"}
-            for c in df.columns:
-                kind = _KIND.get(c)
-                if kind is not None:
-                    units[c] = _DEFAULT_WRITE_UNITS[kind]
-        m = dict(axis=axis, airspeed_mps=float(airspeed_mps),
-                 sample_rate_hz=float(round(1.0 / dt, 9)), units=dict(units))
+            if not generic:
+                for c in df.columns:
+                    kind = _KIND.get(c)
+                    if kind is not None:
+                        units[c] = _DEFAULT_WRITE_UNITS[kind]
+        m = {}                  # the brief's key order: axis, airspeed, rate, units
+        if axis is not None:
+            m["axis"] = axis
+        if airspeed_mps is not None:
+            m["airspeed_mps"] = airspeed_mps
+        m["sample_rate_hz"] = float(round(1.0 / dt, 9))
+        m["units"] = dict(units)
+        m["units"].setdefault("t", "s")
+        if generic:
+            m["inputs"] = list(inputs) if isinstance(inputs, (list, tuple)) else inputs
+            m["outputs"] = list(outputs) if isinstance(outputs, (list, tuple)) else outputs
         m.update(meta)
+        _validate_meta(m, file=None, complete=False)
+        _check_columns(m, ["t", *df.columns], file=None, csv_file=None, required=())
+        if "airspeed_mps" in m:
+            m["airspeed_mps"] = float(m["airspeed_mps"])
         return cls(df, m, name=name)
 
     def copy(self, data=None, **meta_updates):
@@ -296,18 +406,57 @@ class Maneuver:
 
     @property
     def axis(self):
-        """Declared axis: pitch, yaw, roll, lon, lat or bench."""
+        """Declared axis: pitch, yaw, roll, lon, lat, bench, or None (generic record)."""
         return self.meta.get("axis")
 
     @property
+    def is_generic(self):
+        """True for a generic record (sidecar ``inputs``/``outputs``), False for a rig maneuver."""
+        return "inputs" in self.meta or "outputs" in self.meta
+
+    @property
+    def inputs(self):
+        """Input column names of a generic record (tuple of str).
+
+        None for a rig maneuver: which of its columns drive a model
+        (commands through an actuator, or measured deflections) depends on
+        the model, see :data:`REQUIRED_COLUMNS`.
+        """
+        return tuple(self.meta["inputs"]) if self.is_generic else None
+
+    @property
+    def outputs(self):
+        """Output column names of a generic record (tuple of str); None for a rig maneuver."""
+        return tuple(self.meta["outputs"]) if self.is_generic else None
+
+    @property
+    def description(self):
+        """What the record is (the sidecar's ``description``), or None."""
+        return self.meta.get("description")
+
+    @property
     def airspeed_mps(self):
-        """Tunnel speed, m/s."""
-        return float(self.meta.get("airspeed_mps", 0.0))
+        """Tunnel speed or airspeed, m/s; None when the sidecar gives none."""
+        v = self.meta.get("airspeed_mps")
+        return None if v is None else float(v)
 
     @property
     def units(self):
-        """Units of the file (column → unit); the data themselves are SI."""
+        """Units of the file (column → unit); see :attr:`data_units` for the data."""
         return dict(self.meta.get("units", {}))
+
+    @property
+    def data_units(self):
+        """Unit of each column of :attr:`data` (column → unit).
+
+        SI (``s``, ``rad``, ``rad/s``, ``rad/s^2``, ``m/s^2``) for every
+        converted column; a generic record's other units (``cm``, ``N``,
+        ``g`` ...) as declared, since their values are kept as given.
+        Columns of a rig maneuver without a declared unit are left out.
+        """
+        units, generic = self.units, self.is_generic
+        return {c: _data_unit(units[c], generic)
+                for c in ("t", *self.data.columns) if c in units}
 
     @property
     def truth(self):
@@ -325,7 +474,9 @@ class Maneuver:
 
     def __repr__(self):
         cols = ", ".join(self.data.columns)
-        return (f"Maneuver({self.name!r}, axis={self.axis!r}, "
+        kind = (f"inputs={list(self.inputs)}, outputs={list(self.outputs)}" if self.is_generic
+                else f"axis={self.axis!r}")
+        return (f"Maneuver({self.name!r}, {kind}, "
                 f"{len(self.data)} samples at {self.sample_rate_hz:g} Hz, "
                 f"T={self.duration_s:.2f} s, columns=[{cols}])")
 
@@ -341,28 +492,198 @@ def _read_meta(json_path):
         raise ManeuverError("metadata sidecar not found (a maneuver is NAME.csv + NAME.json)",
                             file=json_path)
     try:
-        meta = json.loads(json_path.read_text())
+        meta = json.loads(json_path.read_bytes().decode("utf-8"))
     except json.JSONDecodeError as exc:
         raise ManeuverError(f"not valid JSON: {exc.msg} at line {exc.lineno}",
                             file=json_path) from None
     except UnicodeDecodeError:
-        raise ManeuverError("not a text file", file=json_path) from None
-    if not isinstance(meta, dict):
-        raise ManeuverError("metadata must be a JSON object", file=json_path)
-    for key in ("axis", "airspeed_mps", "sample_rate_hz", "units"):
-        if key not in meta:
-            raise ManeuverError("missing required key", file=json_path, column=key)
-    if meta["axis"] not in AXES:
-        raise ManeuverError(f"unknown axis {meta['axis']!r} (one of {', '.join(AXES)})",
-                            file=json_path, column="axis")
-    for key in ("airspeed_mps", "sample_rate_hz"):
-        v = meta[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ManeuverError(f"must be a finite number, got {v!r}",
-                                file=json_path, column=key)
-    if meta["sample_rate_hz"] <= 0:
-        raise ManeuverError("must be positive", file=json_path, column="sample_rate_hz")
+        raise ManeuverError("not a UTF-8 text file", file=json_path) from None
+    except RecursionError:
+        raise ManeuverError("JSON nested too deeply", file=json_path) from None
+    _validate_meta(meta, file=json_path)
     return meta
+
+
+# Sidecar numbers that must be finite when present: key -> (lower bound, strict).
+_INPUT_NUMBERS = ("start_s", "pulse_width_s", "amplitude_deg", "duration_s", "f0_hz",
+                  "f1_hz", "quiet_s")
+_ACTUATOR_NUMBERS = {"wn": (0.0, True), "wn_rad_s": (0.0, True), "zeta": (0.0, True),
+                     "gain": (None, False), "rate_limit_dps": (0.0, True),
+                     "position_limit_deg": (0.0, True)}
+_GYRO_ERROR_KEYS = tuple(f"{k}_{g}" for g in GYRO_COLUMNS for k in ("lambda", "b"))
+
+
+def _number(value, key, file, *, minimum=None, strict=True, maximum=None):
+    """``value`` as a float, or a ManeuverError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ManeuverError(f"must be a number, got {_json_type(value)}",
+                            file=file, column=key)
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v):
+        raise ManeuverError(f"must be a finite number, got {str(value)[:20]}"
+                            + ("..." if len(str(value)) > 20 else ""), file=file, column=key)
+    if minimum is not None and (v <= minimum if strict else v < minimum):
+        raise ManeuverError(f"must be {'above' if strict else 'at least'} {minimum:g}, "
+                            f"got {v:g}", file=file, column=key)
+    if maximum is not None and v > maximum:
+        raise ManeuverError(f"must be at most {maximum:g}, got {v:g}", file=file, column=key)
+    return v
+
+
+def _names(value, key, file):
+    if (not isinstance(value, list) or not value
+            or not all(isinstance(c, str) and c.strip() for c in value)):
+        raise ManeuverError(f"must be a non-empty list of column names, got "
+                            f"{_json_type(value)}" + (f" {value!r}" if isinstance(value, list)
+                                                      else ""), file=file, column=key)
+    dup = sorted({c for c in value if value.count(c) > 1})
+    if dup:
+        raise ManeuverError(f"names column {dup[0]!r} twice", file=file, column=key)
+    if "t" in value:
+        raise ManeuverError("cannot name the time column 't'", file=file, column=key)
+
+
+def _check_actuator(act, key, file):
+    if "wn" not in act and "wn_rad_s" not in act:
+        # one servo per surface: {"eta": {...}, ...}
+        if not act or not all(isinstance(v, dict) for v in act.values()):
+            raise ManeuverError("must give 'wn' [rad/s] and 'zeta', or one such object "
+                                "per surface", file=file, column=key)
+        for surface, one in act.items():
+            _check_actuator(one, f"{key}.{surface}", file)
+        return
+    if "zeta" not in act:
+        raise ManeuverError("missing 'zeta'", file=file, column=key)
+    for k, (lo, strict) in _ACTUATOR_NUMBERS.items():
+        v = act.get(k)
+        if v is None and k in ("gain", "rate_limit_dps", "position_limit_deg"):
+            continue                      # optional (null: no limit / unit gain)
+        if k in act or k in ("zeta",):
+            _number(v, f"{key}.{k}", file, minimum=lo, strict=strict)
+
+
+def _validate_meta(meta, *, file, complete=True):
+    """Check a sidecar's keys and value types (the one place for these rules).
+
+    ``complete=False`` (a record built in Python) skips the required-key
+    checks but checks every value that is given.
+    """
+    if not isinstance(meta, dict):
+        raise ManeuverError(f"metadata must be a JSON object, got {_json_type(meta)}",
+                            file=file)
+    generic = "inputs" in meta or "outputs" in meta
+    if generic:
+        for key in ("inputs", "outputs"):
+            if key not in meta:
+                raise ManeuverError("a generic record declares both 'inputs' and 'outputs'",
+                                    file=file, column=key)
+            _names(meta[key], key, file)
+        both = sorted(set(meta["inputs"]) & set(meta["outputs"]))
+        if both:
+            raise ManeuverError(f"column {both[0]!r} is both an input and an output",
+                                file=file, column="outputs")
+    required = ("sample_rate_hz", "units") if generic else (
+        ("axis", "sample_rate_hz", "units") if meta.get("axis") == "bench"
+        else ("axis", "airspeed_mps", "sample_rate_hz", "units"))
+    for key in required if complete else ():
+        if key not in meta:
+            raise ManeuverError("missing required key"
+                                + (" (or declare 'inputs' and 'outputs': a generic record)"
+                                   if key == "axis" else ""), file=file, column=key)
+    if "axis" in meta and (not isinstance(meta["axis"], str) or meta["axis"] not in AXES):
+        raise ManeuverError(f"unknown axis {meta['axis']!r} (one of {', '.join(AXES)})",
+                            file=file, column="axis")
+    if "sample_rate_hz" in meta:
+        _number(meta["sample_rate_hz"], "sample_rate_hz", file, minimum=0.0)
+    if "airspeed_mps" in meta:
+        v = meta["airspeed_mps"]
+        if not (meta.get("axis") == "bench" and v == 0 and not isinstance(v, bool)):
+            # a bench run may say 0 (still air); anything else flies
+            lo, hi = AIRSPEED_RANGE_MPS
+            v = _number(v, "airspeed_mps", file, minimum=0.0, maximum=hi)
+            if v < lo:
+                raise ManeuverError(f"must be at least {lo:g} m/s, got {v:g}",
+                                    file=file, column="airspeed_mps")
+    if "units" in meta:
+        validate_units(meta["units"], file=file, generic=generic)
+    if "gyro_range_dps" in meta:
+        _number(meta["gyro_range_dps"], "gyro_range_dps", file, minimum=0.0)
+    if "description" in meta and not isinstance(meta["description"], str):
+        raise ManeuverError(f"must be a string, got {_json_type(meta['description'])}",
+                            file=file, column="description")
+    for key in ("actuator", "input", "truth"):
+        v = meta.get(key)
+        if v is not None and not isinstance(v, dict):
+            raise ManeuverError(f"must be an object (or null), got {_json_type(v)}",
+                                file=file, column=key)
+    if meta.get("actuator"):
+        _check_actuator(meta["actuator"], "actuator", file)
+    for k in _INPUT_NUMBERS:
+        if (meta.get("input") or {}).get(k) is not None:
+            _number(meta["input"][k], f"input.{k}", file)
+    truth = meta.get("truth") or {}
+    nested = truth.get("gyro_errors")
+    if nested is not None and not isinstance(nested, dict):
+        raise ManeuverError(f"must be an object, got {_json_type(nested)}",
+                            file=file, column="truth.gyro_errors")
+    for where, d in (("truth", truth), ("truth.gyro_errors", nested or {})):
+        for k in _GYRO_ERROR_KEYS:
+            if k in d:
+                _number(d[k], f"{where}.{k}", file)
+
+
+def _check_columns(meta, header, *, file, csv_file, required=None):
+    """Columns against the sidecar: inputs/outputs present, required rig
+    columns present, a unit declared for each (the generic record: for all)."""
+    generic = "inputs" in meta or "outputs" in meta
+    cols = set(header)
+    if "t" not in cols:
+        raise ManeuverError("missing required column", file=csv_file, column="t")
+    if generic:
+        for key in ("inputs", "outputs"):
+            for c in meta[key]:
+                if c not in cols:
+                    raise ManeuverError(f"{key} names column {c!r}, which is not in "
+                                        f"{csv_file or 'the record'}", file=file, column=key)
+    axis = meta.get("axis")
+    need = required if required is not None else (() if generic or axis is None
+                                                   else REQUIRED_COLUMNS[axis])
+    for n in need:
+        options = (n,) if isinstance(n, str) else tuple(n)
+        if not any(o in cols for o in options):
+            raise ManeuverError(
+                "missing required column" + (f" for axis {axis!r}" if axis else "")
+                + (f" (one of {', '.join(options)})" if len(options) > 1 else ""),
+                file=csv_file, column=options[0])
+    units = meta.get("units", {})
+    for col in header:
+        if col not in units and (generic or col in _KIND):
+            raise ManeuverError("no unit declared in the sidecar's 'units'",
+                                file=file, column=col)
+
+
+def _read_header(csv_path):
+    """The raw header row (pandas renames duplicates, so read it ourselves)."""
+    try:
+        with open(csv_path, newline="", encoding="utf-8") as f:
+            header = next(_csv.reader(f), None)
+    except UnicodeDecodeError:
+        raise ManeuverError("not a UTF-8 text file", file=csv_path) from None
+    except _csv.Error as exc:
+        raise ManeuverError(f"not a readable CSV: {exc}", file=csv_path) from None
+    if not header:
+        raise ManeuverError("empty file (no header row)", file=csv_path)
+    header = [c.strip() for c in header]
+    for i, c in enumerate(header):
+        if not c:
+            raise ManeuverError(f"empty column name (header field {i + 1})", file=csv_path)
+        if header.index(c) != i:
+            raise ManeuverError("duplicate column name in the header", file=csv_path,
+                                column=c)
+    return header
 
 
 def _parse_numeric(raw, csv_path):
@@ -417,7 +738,8 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
         The CSV file (or the stem; ``.csv`` is appended when missing).
     required : sequence of str, optional
         Columns that must be present; defaults to those of the declared
-        axis (:data:`REQUIRED_COLUMNS`).
+        axis (:data:`REQUIRED_COLUMNS`), none beyond ``inputs``/``outputs``
+        for a generic record.
     gyro_range_rad_s : float, optional, rad/s
         Gyro full-scale range for the saturation check; defaults to the
         sidecar's ``gyro_range_dps`` or ±150 deg/s.
@@ -425,14 +747,23 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     Returns
     -------
     Maneuver
-        Samples in SI units (s, rad, rad/s, m/s^2), the sidecar as ``meta``.
+        Samples in SI units (s, rad, rad/s, m/s^2; a generic record's
+        non-angle units as given, see :attr:`Maneuver.data_units`), the
+        sidecar as ``meta``.
 
     Raises
     ------
     ManeuverError
-        Naming file, column and row, for: a missing file or sidecar key,
-        missing required columns, non-numeric values, NaN/Inf, non-monotonic
-        or non-uniform time, unknown or wrong-kind units.
+        Naming file, column (or sidecar key) and row, for: a missing file or
+        sidecar key, a sidecar value of the wrong JSON type (``units``,
+        ``actuator``, ``input``, ``truth`` not objects, a non-numeric
+        ``gyro_range_dps`` or ``input.start_s`` ...), an airspeed that is
+        not a finite number in :data:`AIRSPEED_RANGE_MPS` (0 is an error,
+        except for a ``bench`` run), ``inputs``/``outputs`` that are not
+        lists of CSV column names, duplicate or empty header names, missing
+        required columns, non-numeric values, NaN/Inf, magnitudes above
+        :data:`MAX_ABS_VALUE`, non-monotonic or non-uniform time, unknown,
+        empty or wrong-kind units.
 
     Warns
     -----
@@ -448,38 +779,21 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
         csv_path = csv_path.with_name(csv_path.name + ".csv")
     if not csv_path.is_file():
         raise ManeuverError("file not found", file=csv_path)
-    meta = _read_meta(_sidecar_path(csv_path))
     json_path = _sidecar_path(csv_path)
-
+    meta = _read_meta(json_path)
+    generic = "inputs" in meta
+    header = _read_header(csv_path)
+    _check_columns(meta, header, file=json_path, csv_file=csv_path, required=required)
     try:
         raw = pd.read_csv(csv_path, dtype=str, keep_default_na=False,
-                          skipinitialspace=True)
+                          skipinitialspace=True, encoding="utf-8")
     except pd.errors.EmptyDataError:
         raise ManeuverError("empty file (no header row)", file=csv_path) from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise ManeuverError(f"not a readable CSV: {str(exc).splitlines()[0]}",
                             file=csv_path) from None
-    raw.columns = [str(c).strip() for c in raw.columns]
-    dup = raw.columns[raw.columns.duplicated()]
-    if len(dup):
-        raise ManeuverError("duplicate column", file=csv_path, column=dup[0])
-    if "t" not in raw.columns:
-        raise ManeuverError("missing required column", file=csv_path, column="t")
-    axis = meta["axis"]
-    for need in (required if required is not None else REQUIRED_COLUMNS[axis]):
-        options = (need,) if isinstance(need, str) else tuple(need)
-        if not any(o in raw.columns for o in options):
-            raise ManeuverError(
-                f"missing required column for axis {axis!r}"
-                + (f" (one of {', '.join(options)})" if len(options) > 1 else ""),
-                file=csv_path, column=options[0])
-
-    units = meta["units"]
-    factors = validate_units(units, file=json_path)
-    for col in raw.columns:
-        if col in _KIND and col not in units:
-            raise ManeuverError("no unit declared in the sidecar's 'units'",
-                                file=json_path, column=col)
+    raw.columns = header
+    factors = validate_units(meta["units"], file=json_path, generic=generic)
     if raw.shape[0] == 0:
         raise ManeuverError("no data rows", file=csv_path)
 
@@ -489,10 +803,11 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
 
     data = pd.DataFrame({c: v * factors.get(c, 1.0) for c, v in values.items()},
                         index=pd.Index(t, name="t"))
+    _check_magnitude(data, csv_path)
     limit = gyro_range_rad_s
     if limit is None:
         limit = math.radians(meta.get("gyro_range_dps", 150.0))
-    for col in GYRO_COLUMNS:
+    for col in (() if generic else GYRO_COLUMNS):
         if col in data:
             n_sat = int(np.count_nonzero(np.abs(data[col].to_numpy()) >= limit * (1 - 1e-6)))
             if n_sat:
@@ -502,6 +817,15 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
                     f"gyro sample(s) at ±{math.degrees(limit):g} deg/s",
                     SaturationWarning, stacklevel=2)
     return Maneuver(data, meta, name=csv_path.stem, path=csv_path)
+
+
+def _check_magnitude(data, file):
+    big = np.abs(data.to_numpy()) > MAX_ABS_VALUE
+    if big.any():
+        i, j = (int(k[0]) for k in np.nonzero(big))
+        raise ManeuverError(f"magnitude above {MAX_ABS_VALUE:g} (in SI units): not a "
+                            "measurement (check the units)", file=file,
+                            column=data.columns[j], row=i + 1)
 
 
 def saturated_samples(maneuver, gyro_range_rad_s=GYRO_RANGE_RAD_S):
@@ -570,29 +894,43 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p}: exists (overwrite=True, or --overwrite on the command line, replaces it)")
 
-    out_units = {"t": "s"}
+    generic = maneuver.is_generic
     recorded = maneuver.units
+    out_units = {"t": recorded.get("t", "s")}
     for col in maneuver.data.columns:
         if units and col in units:
             out_units[col] = units[col]
         elif col in recorded:
             out_units[col] = recorded[col]
-        elif col in _KIND:
+        elif col in _KIND and not generic:
             out_units[col] = _DEFAULT_WRITE_UNITS[_KIND[col]]
     if units and "t" in units:
         out_units["t"] = units["t"]
-    validate_units(out_units, file=json_path)
-
-    frame = pd.DataFrame({"t": from_si(maneuver.t, out_units["t"])})
-    for col in maneuver.data.columns:
-        v = maneuver[col]
-        frame[col] = from_si(v, out_units[col]) if col in out_units else v
     meta = _copy.deepcopy(maneuver.meta)
     meta["units"] = out_units
     meta.setdefault("sample_rate_hz", maneuver.sample_rate_hz)
+    # what the reader would refuse is not written
+    _validate_meta(meta, file=json_path)
+    _check_columns(meta, ["t", *maneuver.data.columns], file=json_path, csv_file=csv_path)
+
+    held = maneuver.data_units
+    frame = pd.DataFrame({"t": from_si(maneuver.t, out_units["t"])})
+    for col in maneuver.data.columns:
+        v = maneuver[col]
+        if col not in out_units:
+            frame[col] = v
+            continue
+        unit = out_units[col]
+        if _data_unit(unit, generic) != held.get(col, _data_unit(unit, generic)):
+            raise InputError(f"{json_path}: column {col}: cannot write values held in "
+                             f"{held[col]!r} as {unit!r} (sidlib converts angle and time "
+                             "units only)")
+        frame[col] = v if _data_unit(unit, generic) == unit else from_si(v, unit)
     csv_path.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(csv_path, index=False, float_format=float_format, lineterminator="\n")
-    json_path.write_text(json.dumps(_jsonable(meta), indent=2, sort_keys=False) + "\n")
+    frame.to_csv(csv_path, index=False, float_format=float_format, lineterminator="\n",
+                 encoding="utf-8")
+    json_path.write_text(json.dumps(_jsonable(meta), indent=2, sort_keys=False,
+                                    ensure_ascii=False) + "\n", encoding="utf-8")
     return csv_path, json_path
 
 
