@@ -26,17 +26,33 @@ class _UserError(Exception):
 
 
 def _warn_line(message, category, filename, lineno, file=None, line=None):
-    print(f"sidlib: warning: {message}", file=sys.stderr)
+    text = str(message).splitlines()[0] if str(message) else category.__name__
+    if issubclass(category, RuntimeWarning) and "encountered in" in text:
+        # numpy's floating-point warnings: say where and what it means, once
+        where = pathlib.Path(str(filename)).stem
+        text = (f"numerical trouble in {where} ({text}): the record's magnitudes or units "
+                "are probably absurd; do not trust the numbers")
+    if text in _SEEN:
+        return
+    _SEEN.add(text)
+    print(f"sidlib: warning: {text}", file=sys.stderr)
 
 
-def _out_path(arg, *inputs):
-    """Resolve an output path and refuse to overwrite any input file."""
+_SEEN = set()
+
+
+def _out_path(arg, *inputs, overwrite=False):
+    """Resolve an output path: never an input file, never an existing file unless asked."""
     out = pathlib.Path(arg)
     for p in inputs:
         p = pathlib.Path(p)
         for q in (p, p.with_suffix(".json"), p.with_suffix(".csv")):
             if q.exists() and out.resolve() == q.resolve():
                 raise _UserError(f"{out}: refusing to overwrite an input file")
+    if out.is_dir():
+        raise _UserError(f"{out}: is a folder, not a file name")
+    if out.exists() and not overwrite:
+        raise _UserError(f"{out}: exists (--overwrite replaces it)")
     return out
 
 
@@ -57,11 +73,30 @@ def _cmd_check(args):
     from .io import read_maneuver, saturated_samples
 
     m = read_maneuver(args.maneuver)
-    sat = saturated_samples(m)
-    print(f"{m.path}: ok — axis {m.axis}, {len(m.data)} samples at "
-          f"{m.sample_rate_hz:g} Hz, T = {m.duration_s:.2f} s, "
-          f"airspeed {m.airspeed_mps:g} m/s")
-    print("columns: " + ", ".join(f"{c} [{m.units.get(c, '?')}]" for c in m.data.columns))
+    speed = "" if m.airspeed_mps is None else f", airspeed {m.airspeed_mps:g} m/s"
+    what = ("generic record" if m.is_generic else f"axis {m.axis}")
+    print(f"{m.path}: ok — {what}, {len(m.data)} samples at "
+          f"{m.sample_rate_hz:g} Hz, T = {m.duration_s:.2f} s{speed}")
+    units = m.units
+
+    def named(cols):
+        return ", ".join(f"{c} [{units.get(c, '?')}]" for c in cols)
+
+    if m.is_generic:
+        print(f"generic record: inputs [{named(m.inputs)}], outputs [{named(m.outputs)}]")
+        kept = {c: u for c, u in m.data_units.items() if u == units.get(c) and c != "t"
+                and u not in ("s", "rad", "rad/s", "rad/s^2")}
+        if kept:
+            print("kept as given (not converted): " + ", ".join(f"{c} [{u}]"
+                                                                for c, u in kept.items()))
+        others = [c for c in m.data.columns if c not in m.inputs + m.outputs]
+        if others:
+            print("other columns: " + named(others))
+    else:
+        print("columns: " + named(m.data.columns))
+    if m.description:
+        print(f"description: {m.description.splitlines()[0] if m.description else ''}")
+    sat = {} if m.is_generic else saturated_samples(m)
     if any(sat.values()):
         print("saturated gyro samples: "
               + ", ".join(f"{c} {n}" for c, n in sat.items() if n))
@@ -96,7 +131,7 @@ def _cmd_simulate(args):
 
 
 def _cmd_compat(args):
-    out = _out_path(args.json, args.maneuver) if args.json else None
+    out = _out_path(args.json, args.maneuver, overwrite=args.overwrite) if args.json else None
     from .compat import estimate_compatibility
     from .io import read_maneuver
 
@@ -113,8 +148,8 @@ def _cmd_compat(args):
 
 
 def _cmd_estimate(args):
-    out = (_out_path(args.json, args.maneuver, *([args.compat] if args.compat else []))
-           if args.json else None)
+    out = (_out_path(args.json, args.maneuver, *([args.compat] if args.compat else []),
+                     overwrite=args.overwrite) if args.json else None)
     from .estimation import estimate_file
 
     res = estimate_file(args.maneuver, args.model, method=args.method,
@@ -166,6 +201,13 @@ def _band(parser):
                         help="frequency band [Hz] (default 2/T to 3 Hz)")
 
 
+def _json_out(parser):
+    parser.add_argument("--json", metavar="OUT",
+                        help="write the result as JSON (refuses an existing file)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="let --json replace an existing file (never an input)")
+
+
 def build_parser():
     """The argument parser of the ``sidlib`` command."""
     from . import __version__
@@ -202,7 +244,7 @@ def build_parser():
     s.add_argument("--gyros", nargs="+", choices=["p", "q", "r"],
                    help="gyros to calibrate (default: every gyro present; the scale factor "
                         "of an axis the maneuver barely moves is poorly determined)")
-    s.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    _json_out(s)
     s.set_defaults(func=_cmd_compat)
 
     s = sub.add_parser("estimate", help="estimate stability and control derivatives")
@@ -214,7 +256,7 @@ def build_parser():
     _band(s)
     s.add_argument("--df", type=float, default=0.02, help="frequency resolution [Hz] (default 0.02)")
     s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")
-    s.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    _json_out(s)
     s.set_defaults(func=_cmd_estimate)
 
     s = sub.add_parser("validate", help="predict a maneuver with an identified model (not built yet)")
@@ -250,8 +292,10 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
-        parser.print_help()
+        parser.print_usage(sys.stderr)
+        print("sidlib: error: give a command (sidlib --help lists them)", file=sys.stderr)
         return EXIT_USAGE
+    _SEEN.clear()
     old = warnings.showwarning
     warnings.showwarning = _warn_line
     try:

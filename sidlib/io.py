@@ -187,10 +187,12 @@ def validate_units(units, *, file=None, generic=False):
                                 file=file, column=col)
         known = _UNITS.get(unit)
         want = "time" if col == "t" else (None if generic else _KIND.get(col))
-        if known is None:
-            if generic and want is None:
+        if known is None and generic:
+            if want is None:
                 factors[col] = 1.0          # kept as given (cm, N, m/s² ...)
                 continue
+            known = (None, None)            # t in cm: say it is not a time
+        if known is None:
             raise ManeuverError(
                 f"unknown unit {unit!r} (known: {', '.join(_UNITS)})",
                 file=file, column=col)
@@ -679,7 +681,8 @@ def _read_header(csv_path):
     header = [c.strip() for c in header]
     for i, c in enumerate(header):
         if not c:
-            raise ManeuverError(f"empty column name (header field {i + 1})", file=csv_path)
+            raise ManeuverError("empty column name in the header", file=csv_path,
+                                column=f"#{i + 1}")
         if header.index(c) != i:
             raise ManeuverError("duplicate column name in the header", file=csv_path,
                                 column=c)

@@ -99,7 +99,7 @@ import numpy as np
 from scipy import linalg as _la
 from scipy import signal as _signal
 
-from .exceptions import ModelError, SaturationWarning, SidlibError
+from .exceptions import InputError, ModelError, SaturationWarning, SidlibError
 
 __all__ = [
     "TABLE1_GYRO_ERRORS",
@@ -962,6 +962,15 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
         ``gyro_range_dps``, ``actuator``, ``input`` and ``truth`` (model
         parameters, gyro errors, seed, noise levels).
 
+    Raises
+    ------
+    InputError
+        For a number that is not finite or out of range: ``pulse_width_s``
+        (0, 60] s, ``amplitude_deg`` (0, 90] deg (the sign pattern comes
+        from ``shape``), ``turbulence_intensity`` [0, 1], ``duration_s``
+        (0, 3600] s and long enough for the input, ``sample_rate_hz``,
+        ``start_s`` >= 0, a negative ``seed``.
+
     Examples
     --------
     >>> m = simulate_maneuver("pitch", "3-2-1-1", seed=0)
@@ -975,13 +984,26 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
 
     _check_axis(axis)
     info = RIG_AXES[axis]
-    pw = DEFAULT_PULSE_WIDTH_S[axis] if pulse_width_s is None else float(pulse_width_s)
-    amp = _default_amplitude(axis, shape) if amplitude_deg is None else float(amplitude_deg)
-    if pw <= 0:
-        raise ModelError(f"pulse_width_s must be positive, got {pw}")
+    pw = DEFAULT_PULSE_WIDTH_S[axis] if pulse_width_s is None else _arg(
+        "pulse_width_s", pulse_width_s, "s", above=0.0, most=60.0)
+    amp = _default_amplitude(axis, shape) if amplitude_deg is None else _arg(
+        "amplitude_deg", amplitude_deg, "deg", above=0.0, most=90.0)
+    turbulence_intensity = _arg("turbulence_intensity", turbulence_intensity, "",
+                                least=0.0, most=1.0)
+    sample_rate_hz = _arg("sample_rate_hz", sample_rate_hz, "Hz", above=0.0, most=1e5)
+    start_s = _arg("start_s", start_s, "s", least=0.0, most=3600.0)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     need = start_s + multistep_duration_s(shape, pw) + 2.0
     if duration_s is None:
         duration_s = max(DEFAULT_DURATION_S, math.ceil(need))
+    duration_s = _arg("duration_s", duration_s, "s", above=0.0, most=3600.0)
+    if duration_s < need - 2.0:
+        raise InputError(f"duration_s {duration_s:g} s cuts the input off (it ends at "
+                         f"{need - 2.0:g} s; give at least {math.ceil(need):g} s)")
+    if duration_s * sample_rate_hz > _MAX_SAMPLES:
+        raise InputError(f"{duration_s:g} s at {sample_rate_hz:g} Hz is more than "
+                         f"{_MAX_SAMPLES:g} samples")
     n = int(round(duration_s * sample_rate_hz))
     t = np.arange(n) / sample_rate_hz
     cmd = np.deg2rad(multistep(shape, t, pulse_width_s=pw, amplitude=amp, start_s=start_s))
@@ -1029,6 +1051,30 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
         name=name or f"{axis}_{shape_stem(shape)}",
         gyro_range_dps=float(imu.gyro_range_dps), actuator=_servo_meta(servo),
         input=input_meta, truth=truth_meta)
+
+
+#: Most samples one simulated maneuver may have (about 28 h at 100 Hz).
+_MAX_SAMPLES = 1e7
+
+
+def _arg(name, value, unit, *, above=None, least=None, most=None):
+    """A finite float within bounds, or an InputError naming the argument."""
+    # argument checks of simulate_maneuver: one place, one message shape
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be a number{f' [{unit}]' if unit else ''}, "
+                         f"got {value!r}") from None
+    u = f" {unit}" if unit else ""
+    if not math.isfinite(v):
+        raise InputError(f"{name} must be finite, got {v}")
+    if above is not None and v <= above:
+        raise InputError(f"{name} must be above {above:g}{u}, got {v:g}")
+    if least is not None and v < least:
+        raise InputError(f"{name} must be at least {least:g}{u}, got {v:g}")
+    if most is not None and v > most:
+        raise InputError(f"{name} must be at most {most:g}{u}, got {v:g}")
+    return v
 
 
 def _servo_meta(servo):

@@ -77,6 +77,12 @@ class TestRead:
             write_maneuver(m, tmp_path / "copy.csv")
 
 
+#: Meta change meaning "write JSON null" (None removes the key).
+NULL = object()
+#: Meta changes that turn the default pitch sidecar into a generic record.
+GENERIC = {"axis": None, "airspeed_mps": None, "inputs": ["eta_cmd"], "outputs": ["q", "theta"],
+           "units": {"t": "s", "eta_cmd": "cm", "q": "deg/s", "theta": "deg"}}
+
 BAD_CASES = {
     # name: (csv text, meta changes, expected column, expected row, words in the message)
     "missing column": ("t,eta_cmd,q\n0,1,2\n0.01,1,2\n", {}, "theta", None, "missing required column"),
@@ -96,6 +102,59 @@ BAD_CASES = {
                         "no unit declared"),
     "missing meta key": (None, {"sample_rate_hz": None}, "sample_rate_hz", None, "missing required key"),
     "unknown axis": (None, {"axis": "sideways"}, "axis", None, "unknown axis"),
+    # sidecar values of the wrong JSON type (issue 9: each was a traceback)
+    "units a list": (None, {"units": ["s", "deg"]}, "units", None, "must be a map"),
+    "unit not a string": (None, {"units": {"t": "s", "eta_cmd": "deg", "q": ["deg/s"],
+                                           "theta": "deg"}}, "q", None, "non-empty string"),
+    "empty unit": (None, {"units": {"t": "s", "eta_cmd": "deg", "q": "", "theta": "deg"}},
+                   "q", None, "non-empty string"),
+    "truth a list": (None, {"truth": [1, 2]}, "truth", None, "must be an object"),
+    "truth gyro error a string": (None, {"truth": {"lambda_q": "big"}}, "truth.lambda_q", None,
+                                  "must be a number"),
+    "actuator a list": (None, {"actuator": [22.0, 0.67]}, "actuator", None, "must be an object"),
+    "actuator wn a string": (None, {"actuator": {"wn": "fast", "zeta": 0.7}}, "actuator.wn",
+                             None, "must be a number"),
+    "actuator without zeta": (None, {"actuator": {"wn": 22.0}}, "actuator", None,
+                              "missing 'zeta'"),
+    "gyro range a string": (None, {"gyro_range_dps": "150"}, "gyro_range_dps", None,
+                            "must be a number"),
+    "gyro range null": (None, {"gyro_range_dps": NULL}, "gyro_range_dps", None,
+                        "must be a number"),
+    "airspeed of 400 digits": (None, {"airspeed_mps": int("9" * 400)}, "airspeed_mps", None,
+                               "must be a finite number"),
+    "airspeed zero": (None, {"airspeed_mps": 0}, "airspeed_mps", None, "must be above 0"),
+    "airspeed negative": (None, {"airspeed_mps": -30.0}, "airspeed_mps", None,
+                          "must be above 0"),
+    "airspeed a string": (None, {"airspeed_mps": "30"}, "airspeed_mps", None, "must be a number"),
+    "airspeed true": (None, {"airspeed_mps": True}, "airspeed_mps", None, "must be a number"),
+    "sample rate zero": (None, {"sample_rate_hz": 0}, "sample_rate_hz", None, "must be above 0"),
+    "input start a string": (None, {"input": {"start_s": "1.0"}}, "input.start_s", None,
+                             "must be a number"),
+    "input a number": (None, {"input": 3}, "input", None, "must be an object"),
+    "description a number": (None, {"description": 3}, "description", None, "must be a string"),
+    "duplicate column": ("t,eta_cmd,q,theta,q\n0,1,2,3,4\n0.01,1,2,3,4\n", {}, "q", None,
+                         "duplicate column"),
+    "empty column name": ("t,eta_cmd,q,theta,\n0,1,2,3,4\n0.01,1,2,3,4\n", {}, "#5", None,
+                          "empty column name"),
+    "huge value": ("t,eta_cmd,q,theta\n0,1,2,3\n0.01,1,2,1e120\n", {}, "theta", 2,
+                   "magnitude above"),
+    # generic records (sidecar inputs/outputs)
+    "inputs not a list": (None, dict(GENERIC, inputs="eta_cmd"), "inputs", None,
+                          "non-empty list of column names"),
+    "inputs of numbers": (None, dict(GENERIC, inputs=[1, 2]), "inputs", None,
+                          "non-empty list of column names"),
+    "input not in the csv": (None, dict(GENERIC, inputs=["delta_e"]), "inputs", None,
+                             "not in"),
+    "outputs missing": (None, dict(GENERIC, outputs=None), "outputs", None,
+                        "both 'inputs' and 'outputs'"),
+    "input is also an output": (None, dict(GENERIC, outputs=["q", "eta_cmd"]), "outputs", None,
+                                "both an input and an output"),
+    "generic column without unit": (None, dict(GENERIC, units={"t": "s", "eta_cmd": "cm",
+                                                               "q": "deg/s"}), "theta", None,
+                                    "no unit declared"),
+    "generic time in cm": (None, dict(GENERIC, units={"t": "cm", "eta_cmd": "cm", "q": "deg/s",
+                                                      "theta": "deg"}), "t", None,
+                           "not a unit of time"),
 }
 
 
@@ -106,9 +165,9 @@ def write_bad_case(tmp_path, case):
             "units": {"t": "s", "eta_cmd": "deg", "q": "deg/s", "theta": "deg"}}
     for k, v in changes.items():
         if v is None:
-            meta.pop(k)
+            meta.pop(k, None)
         else:
-            meta[k] = v
+            meta[k] = None if v is NULL else v
     return _write_pair(tmp_path, text or _good_csv(), meta)
 
 
@@ -185,3 +244,73 @@ def test_maneuver_repr_and_copy(pitch_record):
     c = pitch_record.copy(airspeed_mps=25.0)
     assert c.airspeed_mps == 25.0 and pitch_record.airspeed_mps == 30.0
     assert isinstance(c.data, pd.DataFrame)
+
+
+class TestGenericRecord:
+    """Sidecar ``inputs``/``outputs``: any columns, angle units to SI, other units kept."""
+
+    def _record(self, tmp_path, **extra):
+        text = "t,u_cm,y,acc,force\n" + "".join(
+            f"{i * 0.01:.2f},{0.5 * i},{2.0 * i},{0.1 * i},{3.0 * i}\n" for i in range(20))
+        meta = {"sample_rate_hz": 100.0, "inputs": ["u_cm"], "outputs": ["y", "acc"],
+                "units": {"t": "s", "u_cm": "cm", "y": "deg/s", "acc": "m/s²", "force": "N"},
+                "description": "elevator stick in cm, pitch rate"}
+        meta.update(extra)
+        return _write_pair(tmp_path, text, meta, stem="rec")
+
+    def test_reads_without_rig_columns_and_keeps_non_angle_units(self, tmp_path):
+        m = read_maneuver(self._record(tmp_path))
+        assert m.is_generic and m.axis is None and m.airspeed_mps is None
+        assert m.inputs == ("u_cm",) and m.outputs == ("y", "acc")
+        assert_allclose(m["u_cm"][3], 1.5, rtol=0)              # cm: untouched
+        assert_allclose(m["force"][3], 9.0, rtol=0)             # N: untouched
+        assert_allclose(m["y"][3], np.deg2rad(6.0), rtol=1e-15)  # deg/s: to rad/s
+        assert m.data_units == {"t": "s", "u_cm": "cm", "y": "rad/s", "acc": "m/s²",
+                                "force": "N"}
+        assert m.units["y"] == "deg/s" and m.description.startswith("elevator")
+
+    def test_rig_maneuver_has_no_inputs_or_outputs(self, pitch_record):
+        assert not pitch_record.is_generic
+        assert pitch_record.inputs is None and pitch_record.outputs is None
+        assert pitch_record.data_units["q"] == "rad/s"
+
+    def test_round_trip_keeps_units_and_values(self, tmp_path):
+        m = read_maneuver(self._record(tmp_path, airspeed_mps=55.0))
+        write_maneuver(m, tmp_path / "copy.csv")
+        m2 = read_maneuver(tmp_path / "copy.csv")
+        assert m2.units == m.units and m2.inputs == m.inputs and m2.airspeed_mps == 55.0
+        assert_allclose(m2.data.to_numpy(), m.data.to_numpy(), rtol=1e-15, atol=0)
+
+    def test_from_arrays_builds_a_generic_record(self, tmp_path):
+        t = np.arange(0, 1, 0.01)
+        m = sid.Maneuver.from_arrays(t, {"u": 0 * t + 1.0, "y": np.sin(t)}, inputs=["u"],
+                                     outputs=["y"], units={"u": "cm", "y": "rad"})
+        assert m.is_generic and m.data_units["u"] == "cm"
+        assert "inputs=['u']" in repr(m)
+        write_maneuver(m, tmp_path / "g.csv")
+        assert read_maneuver(tmp_path / "g.csv").units == {"u": "cm", "y": "rad", "t": "s"}
+        with pytest.raises(sid.exceptions.InputError, match="cannot write values held in 'cm'"):
+            write_maneuver(m, tmp_path / "g2.csv", units={"u": "m"})
+        assert not (tmp_path / "g2.csv").exists()
+
+    def test_from_arrays_applies_the_sidecar_rules(self):
+        t = np.arange(0, 1, 0.01)
+        with pytest.raises(ManeuverError, match="no unit declared"):
+            sid.Maneuver.from_arrays(t, {"u": t, "y": t}, inputs=["u"], outputs=["y"])
+        with pytest.raises(ManeuverError, match="must be above 0"):
+            sid.Maneuver.from_arrays(t, {"q": t}, axis="pitch", airspeed_mps=0.0)
+        with pytest.raises(ManeuverError, match="not in the record"):
+            sid.Maneuver.from_arrays(t, {"u": t}, inputs=["u"], outputs=["z"],
+                                     units={"u": "cm"})
+
+    def test_writer_refuses_what_the_reader_would_reject(self, tmp_path):
+        t = np.arange(0, 1, 0.01)
+        m = sid.Maneuver.from_arrays(t, {"eta_cmd": t, "q": t, "theta": t}, axis="pitch")
+        with pytest.raises(ManeuverError, match="airspeed_mps: missing required key"):
+            write_maneuver(m, tmp_path / "no_speed.csv")
+        assert not any(tmp_path.iterdir())
+
+    def test_bench_run_may_declare_still_air(self):
+        m = read_maneuver(__import__("pathlib").Path(__file__).resolve().parents[1]
+                          / "data" / "hawk" / "bench_sweep_1.csv")
+        assert m.axis == "bench" and m.airspeed_mps == 0.0
