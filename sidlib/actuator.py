@@ -48,7 +48,7 @@ import scipy.signal
 
 from . import hawk
 from .exceptions import EstimationError, ManeuverError, ModelError
-from .io import SURFACE_COLUMNS
+from .io import SURFACE_COLUMNS, Maneuver
 from .models import discretise, simulate_states
 from .results import FitResult, json_number, with_fit_fields_doc
 
@@ -485,8 +485,6 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     >>> len(runs), runs[0].axis, list(runs[0].data.columns)
     (2, 'bench', ['eta_cmd', 'eta'])
     """
-    from .io import Maneuver
-
     if surface not in SURFACE_COLUMNS:
         raise ModelError(f"surface must be one of {SURFACE_COLUMNS}, got {surface!r}")
     if not (0 < f0_hz < f1_hz < sample_rate_hz / 2):

@@ -26,6 +26,8 @@ import sys
 import tempfile
 import time
 
+import pandas as pd
+
 from .exceptions import SidlibError
 
 __all__ = ["book_dir", "notebooks", "notebook_parameters", "run_book", "save_table",
@@ -115,7 +117,7 @@ def notebook_parameters(path):
         If papermill cannot parse a line of the parameters cell (it would
         otherwise only log a warning and drop the parameter).
     """
-    import papermill
+    import papermill  # heavy (Jupyter stack): loaded only to run notebooks
 
     handler = _Collect()
     log = logging.getLogger("papermill")
@@ -227,7 +229,6 @@ def save_table(table, name, output_dir, *, caption=None, number=None, float_form
     """
     if not output_dir:
         return None
-    import pandas as pd
 
     _check_name(name)
     out = pathlib.Path(output_dir)
@@ -285,7 +286,7 @@ def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("p
 
 def _chapter_title(path):
     """The first Markdown heading of a notebook, else its stem."""
-    import nbformat
+    import nbformat  # Jupyter stack: loaded only to read notebooks
 
     try:
         nb = nbformat.read(str(path), as_version=4)
@@ -300,7 +301,6 @@ def _chapter_title(path):
 
 
 def _table_html(path):
-    import pandas as pd
 
     frame = pd.read_csv(path, index_col=0)
     return frame.to_html(float_format=lambda x: f"{x:.4g}", na_rep="", border=0,
@@ -586,7 +586,7 @@ def _ipc_kernel_manager(socket_dir):
     warning from the kernel. A class (not an instance) so that nbclient owns
     and shuts down each kernel itself.
     """
-    from jupyter_client.manager import KernelManager
+    from jupyter_client.manager import KernelManager  # Jupyter stack: only to run notebooks
 
     class IPCKernelManager(KernelManager):
         def __init__(self, **kwargs):
@@ -599,7 +599,7 @@ def _ipc_kernel_manager(socket_dir):
 
 def _execute(nb, target, params, cwd):
     """Run one notebook; return None or why it failed, in one line."""
-    import papermill
+    import papermill  # heavy (Jupyter stack): loaded only to run notebooks
 
     with tempfile.TemporaryDirectory(prefix="sidlib-kernel-") as tmp:
         try:
@@ -658,7 +658,7 @@ def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
         or an output folder the book did not write; raised before anything
         is written or removed.
     """
-    from tqdm.auto import tqdm
+    from tqdm.auto import tqdm  # optional display dependency: only for the progress bar
 
     out = pathlib.Path(out).resolve()
     nbs = notebooks(only, folder=notebook_dir)

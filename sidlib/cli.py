@@ -188,7 +188,7 @@ def _cmd_book(args):
 
 class _pandas_display:
     def __enter__(self):
-        import pandas as pd
+        import pandas as pd  # the command line loads pandas only for commands that print tables
         self._ctx = pd.option_context("display.width", 200, "display.max_columns", 20)
         self._ctx.__enter__()
 

@@ -43,6 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pandas as pd
 from scipy import signal as _signal
 
 from .exceptions import InputError
@@ -672,8 +673,6 @@ class Multisine:
         pandas.DataFrame
             Columns ``frequency_hz``, ``amplitude``, ``phase_rad``.
         """
-        import pandas as pd
-
         return pd.DataFrame({"frequency_hz": self.frequencies_hz,
                              "amplitude": self.amplitudes,
                              "phase_rad": self.phases_rad})

@@ -12,7 +12,12 @@ loads, and the graph is checked:
   compat``);
 * no module imports an underscore name from another sidlib module;
 * imports inside functions are only the heavy optional ones, each with a
-  comment saying why it is lazy.
+  comment saying why it is lazy (the command line also defers the stage it
+  runs, so that it starts quickly).
+
+``sidlib`` and ``sidlib.plotting`` resolve their submodules on first
+attribute access (``__getattr__``), so importing the package runs none of
+them: those loads are not edges of the graph.
 """
 
 from __future__ import annotations
@@ -28,8 +33,10 @@ import sidlib
 PKG = pathlib.Path(sidlib.__file__).resolve().parent
 
 #: Third-party packages heavy enough to import only when used (with a comment).
-HEAVY = {"matplotlib", "papermill", "nbconvert", "nbformat", "dask", "distributed", "control",
-         "tqdm", "pyarrow", "hypothesis"}
+HEAVY = {"matplotlib", "papermill", "nbconvert", "nbformat", "jupyter_client", "dask",
+         "distributed", "control", "tqdm", "pyarrow", "hypothesis"}
+#: The command line may also defer core packages, so that it starts quickly.
+CLI_DEFERRED = {"pandas", "numpy", "scipy"}
 
 
 def _modules():
@@ -174,7 +181,8 @@ def test_function_level_imports_are_heavy_optional_ones_with_a_reason():
            + ("" if n.split(".")[0] in HEAVY else " (not a heavy optional package)")
            + ("" if ok else " without a comment saying why")
            for m, line, n, ok in _lazy_third_party()
-           if n.split(".")[0] not in HEAVY or not ok]
+           if (n.split(".")[0] not in HEAVY
+               and not (m == "sidlib.cli" and n.split(".")[0] in CLI_DEFERRED)) or not ok]
     assert not bad, "\n".join(bad)
 
 

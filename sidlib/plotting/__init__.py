@@ -2,15 +2,58 @@
 
 Import as ``import sidlib.plotting as splt``; ``import sidlib`` alone never
 imports matplotlib.
+
+=============================  ============  ====================================
+function                       module        figure
+=============================  ============  ====================================
+plot_inputs                    inputs        input time histories
+plot_input_spectrum            inputs        input energy spectra (Fig. 4)
+plot_maneuver                  rig           a maneuver's signals
+plot_sensor_errors             rig           IMU error model
+plot_bench_runs                actuator      servo bench runs
+plot_frequency_response        actuator      servo frequency response (Eq. 13)
+plot_rate_limit                actuator      servo rate limit
+plot_fourier_coefficients      transforms    Fourier sine coefficients (Fig. 6)
+plot_compatibility             compat        reconstructed attitudes (Figs. 7-9)
+plot_fit                       estimation    measured and identified (Fig. 10)
+plot_residuals                 estimation    residuals and spectra (Fig. 11)
+plot_frequency_fit             estimation    transforms on the band
+plot_validation                validation    prediction (Figs. 12-13)
+=============================  ============  ====================================
+
+Each figure module is loaded when one of its functions is first asked for
+(as scipy loads its subpackages), so that a result's ``plot()`` hook, which
+imports just its own figure module, does not import every stage of the
+pipeline with it.
 """
 
-from ._base import rcParams, subplots  # noqa: F401
-from .inputs import plot_inputs, plot_input_spectrum  # noqa: F401
-from .rig import plot_maneuver, plot_sensor_errors  # noqa: F401
-from .actuator import plot_bench_runs, plot_frequency_response, plot_rate_limit  # noqa: F401
-from .transforms import plot_fourier_coefficients  # noqa: F401
-from .compat import plot_compatibility  # noqa: F401
-from .estimation import plot_fit, plot_residuals, plot_frequency_fit  # noqa: F401
-from .validation import plot_validation  # noqa: F401
+from importlib import import_module as _import_module
 
-__all__ = ["rcParams", "subplots", "plot_inputs", "plot_input_spectrum", "plot_maneuver", "plot_sensor_errors", "plot_bench_runs", "plot_frequency_response", "plot_rate_limit", "plot_fourier_coefficients", "plot_compatibility", "plot_fit", "plot_residuals", "plot_frequency_fit", "plot_validation"]
+from ._base import rcParams, subplots  # noqa: F401
+
+_WHERE = {
+    "plot_inputs": "inputs", "plot_input_spectrum": "inputs",
+    "plot_maneuver": "rig", "plot_sensor_errors": "rig",
+    "plot_bench_runs": "actuator", "plot_frequency_response": "actuator",
+    "plot_rate_limit": "actuator",
+    "plot_fourier_coefficients": "transforms",
+    "plot_compatibility": "compat",
+    "plot_fit": "estimation", "plot_residuals": "estimation", "plot_frequency_fit": "estimation",
+    "plot_validation": "validation",
+}
+_MODULES = sorted(set(_WHERE.values()))
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(_import_module(f".{_WHERE[name]}", __name__), name)
+    if name in _MODULES:
+        return _import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'sidlib.plotting' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE) | set(_MODULES))
+
+
+__all__ = ["rcParams", "subplots", *_WHERE]

@@ -7,6 +7,7 @@ inside ``with style():``, which sets and restores only its own keys.
 import contextlib
 
 import matplotlib
+import numpy as np
 
 __all__ = ["rcParams", "style", "subplots", "check_kwargs"]
 
@@ -42,7 +43,7 @@ def subplots(nrows=1, ncols=1, *, ax=None, **fig_kw):
     fig : matplotlib.figure.Figure
     axes : ndarray of Axes, shape (nrows, ncols) squeezed as pyplot does
     """
-    import numpy as np
+    # pyplot picks a backend when first imported: only when a figure is made
     import matplotlib.pyplot as plt
 
     if ax is None:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import matplotlib.ticker as ticker
 import numpy as np
+import scipy.signal
 
+from ..actuator import PAPER_SERVO, bench_signals, measured_rate_limit
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_bench_runs", "plot_frequency_response", "plot_rate_limit"]
@@ -34,7 +37,6 @@ def plot_bench_runs(runs, *, surface=None, t_range_s=None, title=None, ax=None,
     -------
     matplotlib.figure.Figure
     """
-    from sidlib.actuator import bench_signals
 
     check_kwargs(kwargs, _LINE_KW, "plot_bench_runs")
     cmd, out, fs = bench_signals(runs, surface)
@@ -81,8 +83,6 @@ def plot_frequency_response(freq_response, fit=None, *, reference="paper",
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.ticker as ticker
-    from sidlib.actuator import PAPER_SERVO
 
     check_kwargs(kwargs, _LINE_KW, "plot_frequency_response")
     if band_hz is None:
@@ -153,8 +153,6 @@ def plot_rate_limit(runs, estimate=None, *, surface=None, t_range_s=None,
     -------
     matplotlib.figure.Figure
     """
-    import scipy.signal
-    from sidlib.actuator import PAPER_SERVO, bench_signals, measured_rate_limit
 
     check_kwargs(kwargs, _LINE_KW, "plot_rate_limit")
     cmd, out, fs = bench_signals(runs, surface)

@@ -14,6 +14,7 @@ Figure.
 from __future__ import annotations
 
 import numpy as np
+from scipy.signal import welch
 
 from ._base import check_kwargs, style, subplots
 
@@ -109,7 +110,6 @@ def plot_residuals(results, *, ax=None, **kwargs):
     -------
     matplotlib.figure.Figure
     """
-    from scipy.signal import welch
 
     check_kwargs(kwargs, {"nperseg", "title"}, "plot_residuals")
     res = _as_list(results)

@@ -6,6 +6,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..inputs import (Multisine, energy_spectrum, multistep, multistep_duration_s,
+                      signal_energy_spectrum)
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_inputs", "plot_input_spectrum"]
@@ -23,7 +25,6 @@ def _is_pattern(value):
 
 def _as_items(inputs):
     """Normalise ``inputs`` to a list of (label, shape-or-signal)."""
-    from sidlib.inputs import Multisine
 
     if isinstance(inputs, Mapping):
         return list(inputs.items())
@@ -44,7 +45,6 @@ def _as_items(inputs):
 
 
 def _is_signal(value):
-    from sidlib.inputs import Multisine
 
     return isinstance(value, (np.ndarray, Multisine))
 
@@ -93,7 +93,6 @@ def plot_inputs(inputs, t_s=None, *, pulse_width_s=None, amplitude=1.0, start_s=
     matplotlib.figure.Figure
     """
 
-    from sidlib.inputs import multistep, multistep_duration_s
 
     check_kwargs(kwargs, _LINE_KW, "plot_inputs")
     items = _as_items(inputs)
@@ -177,7 +176,6 @@ def plot_input_spectrum(inputs, t_s=None, *, pulse_width_s=None, f_max_hz=None,
     matplotlib.figure.Figure
     """
 
-    from sidlib.inputs import energy_spectrum, signal_energy_spectrum
 
     check_kwargs(kwargs, ("linewidth", "linestyle", "alpha"), "plot_input_spectrum")
     items = _as_items(inputs)

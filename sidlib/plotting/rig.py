@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..actuator import surface_deflection
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_maneuver", "plot_sensor_errors"]
@@ -70,7 +71,6 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
                            drawstyle="steps-post", label=f"{_LABELS.get(s, s)} command")
                 a.set_ylabel("command [deg]")
             elif panel == "defl":
-                from sidlib.actuator import surface_deflection
                 d = surface_deflection(maneuver, servo)
                 for s in d.columns:
                     a.plot(t, np.rad2deg(d[s].to_numpy()), color=_COLORS.get(s),

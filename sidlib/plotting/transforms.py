@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from ..transforms import fourier_sine_coefficients
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_fourier_coefficients"]
@@ -46,7 +47,6 @@ def plot_fourier_coefficients(data, t=None, *, column="theta", ax=None, f_max_hz
     """
     check_kwargs(kwargs, {"color", "marker", "markersize", "linestyle", "lw"},
                  "plot_fourier_coefficients")
-    from ..transforms import fourier_sine_coefficients
 
     if hasattr(data, "data") and hasattr(data, "t"):
         x, t, unit_name = data[column], data.t, column
