@@ -9,6 +9,7 @@ datasets     the campaigns shipped in ``data/``
 scaling      dynamic scaling laws and similarity parameters (Sec. IV)
 inputs       multistep inputs, sweeps, multisines, energy spectra (Sec. VI.A)
 models       parameterised linear state-space models with time delays (Sec. V)
+modelfile    a user's own model: MODEL.toml or file.py:factory, and back
 actuator     servo model, limits, bench-test identification (Eq. 13)
 rig          the virtual wind-tunnel rig: dynamics, IMU, vibration, turbulence
 transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
@@ -24,7 +25,7 @@ from importlib import import_module as _import_module
 __version__ = "0.1.0"
 
 _SUBMODULES = (
-    "exceptions", "io", "datasets", "scaling", "inputs", "models", "actuator",
+    "exceptions", "io", "datasets", "scaling", "inputs", "models", "modelfile", "actuator",
     "rig", "transforms", "compat", "estimation", "results", "book",
 )
 

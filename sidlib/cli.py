@@ -118,7 +118,8 @@ def _cmd_estimate(args):
     from .estimation import estimate_file
 
     res = estimate_file(args.maneuver, args.model, method=args.method,
-                        band_hz=args.band, df_hz=args.df, compat_path=args.compat)
+                        band_hz=args.band, df_hz=args.df, compat_path=args.compat,
+                        servo=args.servo, airspeed_mps=args.airspeed)
     with _pandas_display():
         print(res.summary().to_string(float_format=lambda v: f"{v:.4f}"))
     flagged = res.correlated(0.9)
@@ -207,7 +208,14 @@ def build_parser():
 
     s = sub.add_parser("estimate", help="estimate stability and control derivatives")
     s.add_argument("maneuver", help="MANEUVER.csv")
-    s.add_argument("--model", required=True, choices=["pitch", "yaw", "roll"])
+    s.add_argument("--model", required=True, metavar="MODEL",
+                   help="pitch, yaw or roll (the rig models), a MODEL.toml file, or "
+                        "path/to/file.py:factory (a function returning the model)")
+    s.add_argument("--servo", choices=["paper", "none"],
+                   help="actuator for command columns when the sidecar gives none: "
+                        "'paper' (Eq. 13 servo) or 'none' (the command is the deflection)")
+    s.add_argument("--airspeed", type=float, metavar="M_S",
+                   help="airspeed [m/s] of the pitch and yaw models (default: the sidecar's)")
     s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe"],
                    help="frequency-domain output error (default), equation error, "
                         "or time-domain output error")

@@ -16,6 +16,9 @@ __all__ = [
     "ConvergenceWarning",
     "SaturationWarning",
     "IdentifiabilityWarning",
+    "FitWarning",
+    "ActuatorLimitWarning",
+    "CompatibilityWarning",
 ]
 
 
@@ -98,3 +101,18 @@ class SaturationWarning(UserWarning):
 
 class IdentifiabilityWarning(UserWarning):
     """Parameters are highly correlated or nearly unidentifiable."""
+
+
+class FitWarning(UserWarning):
+    """A fitted model explains little of an output (R² below the threshold).
+
+    See :data:`sidlib.estimation.common.MIN_R_SQUARED`.
+    """
+
+
+class ActuatorLimitWarning(UserWarning):
+    """Commands drive an actuator beyond its position or rate limit."""
+
+
+class CompatibilityWarning(UserWarning):
+    """A gyro correction does not cover a gyro that is being fitted."""

@@ -1111,10 +1111,14 @@ def simulate_campaign(name="hawk", out_dir="data/hawk", *, seed=0, overwrite=Fal
     out = pathlib.Path(out_dir)
     paths = []
     for i, (stem, (axis, shape)) in enumerate(_CAMPAIGNS[name].items()):
-        m = simulate_maneuver(axis, shape, seed=1000 * int(seed) + i, name=stem)
+        # "campaign" marks the paper's own campaign: only its records get the
+        # paper's reference columns (empirical estimates) beside a fit
+        m = simulate_maneuver(axis, shape, seed=1000 * int(seed) + i, name=stem).copy(
+            campaign=name)
         paths.extend(write_maneuver(m, out / f"{stem}.csv", overwrite=overwrite,
                                     float_format=_FLOAT_FORMAT))
     for m in simulate_bench_sweeps(seed=seed):
+        m = m.copy(campaign=name)
         paths.extend(write_maneuver(m, out / f"{m.name}.csv", overwrite=overwrite,
                                     float_format=_FLOAT_FORMAT))
     return paths

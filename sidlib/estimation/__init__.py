@@ -31,13 +31,30 @@ error from zero and output error from there, as in the paper:
 >>> r.converged, r.band_hz
 (True, (0.18, 3.0))
 >>> list(r.summary().columns)
-['estimate', 'std_error', 'pct_error', 'std_error_corrected', 'truth', 'empirical']
+['estimate', 'std_error', 'pct_error', 'std_error_corrected', 'truth']
+
+The paper's empirical column joins only for the Hawk campaign's own records
+(sidecar ``"campaign": "hawk"``):
+
+>>> h = sid.datasets.load_maneuver("hawk", "pitch_3211")
+>>> "empirical" in sid.estimation.estimate(h, "pitch", method="fdee").summary().columns
+True
+
+A model from a file (:mod:`sidlib.modelfile`) is given by its path, and the
+result records its definition so that it can be rebuilt:
+
+>>> r.info["model_definition"]["rig"], round(r.info["model_definition"]["airspeed_mps"], 4)
+('pitch', 29.0356)
 """
 
 from __future__ import annotations
 
-from .. import models, transforms
-from ..exceptions import EstimationError
+import math
+import os
+import warnings
+
+from .. import exceptions, modelfile, models, transforms
+from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
 from .common import FrequencyData, frequency_data, prepare_maneuver
@@ -75,17 +92,56 @@ __all__ = [
 METHODS = {"fdee": fdee, "fdoe": fdoe, "tdoe": tdoe}
 
 
+#: Rig models whose output equation needs the airspeed.
+_NEEDS_AIRSPEED = ("pitch", "yaw", "dutch_roll", "heave_pitch")
+
+
+def _record_name(maneuver):
+    if maneuver is None:
+        return "the record"
+    return str(maneuver.path or maneuver.name)
+
+
+def _airspeed(name, maneuver, airspeed_mps):
+    """A rig model's airspeed: the user's, else the sidecar's; finite and positive."""
+    where = "airspeed_mps="
+    v = airspeed_mps
+    if v is None and maneuver is not None:
+        v, where = maneuver.meta.get("airspeed_mps"), "the sidecar's airspeed_mps"
+    if v is None:
+        raise EstimationError(f"{_record_name(maneuver)}: model {name} needs the airspeed; "
+                              "give airspeed_mps in the sidecar or airspeed_mps=... "
+                              "(--airspeed)")
+    try:
+        f = float(v)
+    except (TypeError, ValueError, OverflowError):
+        f = math.nan
+    if isinstance(v, bool) or not (math.isfinite(f) and f > 0):
+        raise EstimationError(f"{_record_name(maneuver)}: {where} {v!r} for model {name}: "
+                              "the airspeed must be a finite positive number of m/s")
+    return f
+
+
 def _resolve_model(model, maneuver=None, airspeed_mps=None):
-    if isinstance(model, str):
-        kw = {}
-        if model in ("pitch", "yaw", "dutch_roll", "heave_pitch"):
-            v = airspeed_mps
-            if v is None and maneuver is not None and maneuver.airspeed_mps:
-                v = maneuver.airspeed_mps
-            if v is not None:
-                kw["airspeed_mps"] = float(v)
-        return models.rig_model(model, **kw)
+    """A model object from a rig name, a model file or factory spec, or a model."""
+    if isinstance(model, (str, os.PathLike)):
+        spec = os.fspath(model)
+        v = (_airspeed(spec, maneuver, airspeed_mps) if spec in _NEEDS_AIRSPEED else None)
+        return modelfile.load_model(spec, airspeed_mps=v)
+    if model is None or not hasattr(model, "outputs"):
+        raise EstimationError(f"model must be a rig name, a MODEL.toml path, "
+                              f"'file.py:factory' or a model object, got {model!r}")
     return model
+
+
+def _definition(spec, model, airspeed):
+    """The model's JSON-able definition (None for a hand-built object)."""
+    try:
+        if isinstance(spec, (str, os.PathLike)) and ".py:" in os.fspath(spec):
+            return modelfile.model_definition(spec)
+        return modelfile.model_definition(model, airspeed_mps=airspeed)
+    except ModelError:
+        return None
 
 
 def _references(model, maneuver, reference):
@@ -93,11 +149,18 @@ def _references(model, maneuver, reference):
     if maneuver is not None and maneuver.truth:
         refs["truth"] = {k: v for k, v in maneuver.truth.items()
                          if k in getattr(model, "param_names", []) and isinstance(v, (int, float))}
-    emp = getattr(models, "HAWK_EMPIRICAL", {}).get(getattr(model, "name", None))
-    if emp:
-        refs["empirical"] = dict(emp)
+    # the paper's "empirical" column belongs to the Hawk campaign only (its
+    # sidecars say "campaign": "hawk"), never to a user's aircraft
+    if maneuver is not None and maneuver.meta.get("campaign") == "hawk":
+        emp = getattr(models, "HAWK_EMPIRICAL", {}).get(getattr(model, "name", None))
+        if emp:
+            refs["empirical"] = dict(emp)
     refs.update(dict(reference or {}))
     return {k: v for k, v in refs.items() if v}
+
+
+_OWN_WARNINGS = tuple(getattr(exceptions, n) for n in exceptions.__all__
+                      if n.endswith("Warning"))
 
 
 def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02, start=None,
@@ -112,9 +175,11 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         [s], inputs (n_inputs, N) and outputs (n_outputs, N) in SI in the
         model's order (or DataFrames/dicts by name), or an already
         transformed record.
-    model : str, LinearModel or NonlinearModel
+    model : str, path-like, LinearModel or NonlinearModel
         ``"pitch"``, ``"yaw"``, ``"roll"`` (the rig models of Sec. V, with
-        ``V_T`` free for pitch and yaw) or any model object.
+        ``V_T`` free for pitch and yaw), a ``MODEL.toml`` path or
+        ``"file.py:factory"`` (:func:`sidlib.modelfile.load_model`), or any
+        model object.
     method : {"fdoe", "fdee", "tdoe"}
         Frequency-domain output error (default), equation error, or
         time-domain output error.
@@ -128,15 +193,19 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         tdoe: the fdoe estimates for a rig model, else nominal values).
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections applied to ``p, q, r`` first (Eq. 12).
-    servo : sidlib.actuator.Servo, optional
-        Actuator model for the commands; the sidecar's (or the paper's
-        Eq. 13 servo) by default.
+    servo : {"paper", "none"}, sidlib.actuator.Servo or dict, optional
+        Actuator model for command columns: the sidecar's ``actuator`` by
+        default (a command without one is refused); ``"paper"`` for the
+        paper's Eq. 13 servo, ``"none"`` to take commands as deflections
+        (see :func:`~sidlib.estimation.common.prepare_maneuver`).
     free : list of str, optional
         Parameters to estimate.
     detrend : bool
         Remove the trim (the mean before the input starts) from a maneuver.
     airspeed_mps : float, m/s, optional
-        Airspeed of a rig model's output equation (default the maneuver's).
+        Airspeed of a rig model's output equation (default the maneuver's
+        sidecar; one of the two is required for pitch and yaw, finite and
+        positive).
     tol : float
         Relative cost change for convergence.
     max_iter : int
@@ -144,8 +213,9 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     on_singular : {"raise", "warn"}
         Singular information matrix handling.
     reference : dict, optional
-        Extra reference columns; a maneuver's truth and the paper's empirical
-        values are added automatically for the rig models.
+        Extra reference columns; a maneuver's truth is added automatically,
+        and the paper's empirical values for the Hawk campaign's records
+        (sidecar ``"campaign": "hawk"``).
     **kwargs
         Passed to the method (``boundary``, ``estimate_x0``, ``bias``,
         ``delay_start`` ...).
@@ -153,28 +223,66 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     Returns
     -------
     sidlib.results.EstimationResult
+        ``info["model_definition"]`` (see
+        :func:`sidlib.modelfile.model_definition`; None for a hand-built
+        model), ``info["fit"]`` (per output: residual RMS, R², Theil's U) and
+        ``info["warnings"]`` (the messages of sidlib's warnings raised on
+        the way).
 
     Raises
     ------
     EstimationError
-        Unknown method or unusable data.
+        Unknown method, unusable data, a command without an actuator model,
+        or a rig model without a valid airspeed.
     ManeuverError
         A band the record cannot support, or missing columns.
+    ModelError
+        A model file or factory that cannot be loaded.
     IdentifiabilityError
-        Parameters the data cannot separate.
+        Outputs that do not vary, inputs with no energy on the band, or
+        parameters the data cannot separate.
+
+    Warns
+    -----
+    FitWarning
+        An output the model explains little of (R² below
+        :data:`~sidlib.estimation.common.MIN_R_SQUARED`).
+    ActuatorLimitWarning, CompatibilityWarning
+        See :func:`~sidlib.estimation.common.prepare_maneuver`.
     """
     if method not in METHODS:
         raise EstimationError(f"unknown method {method!r}; choose from {sorted(METHODS)}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = _estimate(maneuver_or_data, model, method, band_hz=band_hz, df_hz=df_hz,
+                        start=start, compat=compat, servo=servo, free=free, detrend=detrend,
+                        airspeed_mps=airspeed_mps, tol=tol, max_iter=max_iter,
+                        on_singular=on_singular, reference=reference, **kwargs)
+    msgs = res.info.setdefault("warnings", [])
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+        text = str(w.message)
+        if issubclass(w.category, _OWN_WARNINGS) and text not in msgs:
+            msgs.append(text)
+    return res
+
+
+def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat, servo, free,
+              detrend, airspeed_mps, tol, max_iter, on_singular, reference, **kwargs):
     maneuver = maneuver_or_data if isinstance(maneuver_or_data, Maneuver) else None
     name = kwargs.pop("name", "")
+    spec = model
     model = _resolve_model(model, maneuver, airspeed_mps)
+    definition = _definition(spec, model, airspeed_mps)
     refs = _references(model, maneuver, reference)
     common = dict(start=start, free=free, tol=tol, max_iter=max_iter, on_singular=on_singular,
                   reference=refs, **kwargs)
     if isinstance(maneuver_or_data, FrequencyData):
         if method == "tdoe":
             raise EstimationError("tdoe needs a time-domain record, not FrequencyData")
-        return METHODS[method](model=model, data=maneuver_or_data, name=name, **common)
+        res = METHODS[method](model=model, data=maneuver_or_data, name=name, **common)
+        res.info["model_definition"] = definition
+        return res
     if maneuver is not None:
         t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
         name = name or maneuver.name
@@ -191,13 +299,20 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     if method == "tdoe":
         if start is None and hasattr(model, "frequency_response"):
             try:
-                common["start"] = fdoe(t, U, Z, model, band_hz=band_hz, df_hz=df_hz, free=free,
-                                       on_singular="warn", time_response=False,
-                                       warn=False).params
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # only a starting value: tdoe judges
+                    common["start"] = fdoe(t, U, Z, model, band_hz=band_hz, df_hz=df_hz,
+                                           free=free, on_singular="warn", time_response=False,
+                                           warn=False).params
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
-        return tdoe(t, U, Z, model, name=name, **common)
-    return METHODS[method](t, U, Z, model, band_hz=band_hz, df_hz=df_hz, name=name, **common)
+        res = tdoe(t, U, Z, model, name=name, **common)
+    else:
+        res = METHODS[method](t, U, Z, model, band_hz=band_hz, df_hz=df_hz, name=name, **common)
+    res.info["model_definition"] = definition
+    if maneuver is not None:
+        res.info["record"] = _record_name(maneuver)
+    return res
 
 
 def estimate_file(csv_path, model_name, method="fdoe", band_hz=None, df_hz=0.02,
@@ -208,8 +323,10 @@ def estimate_file(csv_path, model_name, method="fdoe", band_hz=None, df_hz=0.02,
     ----------
     csv_path : str or path-like
         ``MANEUVER.csv`` (with its ``MANEUVER.json`` sidecar).
-    model_name : {"pitch", "yaw", "roll"}
-        Rig model.
+    model_name : str, path-like or model
+        A rig model (``"pitch"``, ``"yaw"``, ``"roll"``), a ``MODEL.toml``
+        path, ``"file.py:factory"``, or a model object (as for
+        :func:`estimate`).
     method : {"fdoe", "fdee", "tdoe"}
         Estimation method.
     band_hz : (float, float), Hz, optional
@@ -219,7 +336,7 @@ def estimate_file(csv_path, model_name, method="fdoe", band_hz=None, df_hz=0.02,
     compat_path : str or path-like, optional
         A ``sidlib compat --json`` file whose gyro corrections are applied.
     **kwargs
-        Passed to :func:`estimate`.
+        Passed to :func:`estimate` (``servo``, ``airspeed_mps`` ...).
 
     Returns
     -------

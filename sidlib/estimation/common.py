@@ -17,28 +17,54 @@ frequency and the time domain) imports; it imports none of them.
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from .. import mle, transforms
-from ..actuator import surface_deflection
+from ..actuator import PAPER_SERVO, Servo, surface_deflection
 from ..compat import apply_compatibility
-from ..exceptions import EstimationError, ManeuverError
+from ..exceptions import (
+    ActuatorLimitWarning,
+    CompatibilityWarning,
+    EstimationError,
+    FitWarning,
+    IdentifiabilityError,
+    ManeuverError,
+)
 from ..results import EstimationResult
 
 __all__ = [
+    "MIN_R_SQUARED",
     "FrequencyData",
     "ParamMap",
     "as_record",
     "build_result",
+    "check_band_energy",
+    "check_excitation",
+    "fit_statistics",
     "frequency_data",
     "frequency_result",
     "prepare_maneuver",
     "start_mapping",
     "trim_window",
 ]
+
+#: Coefficient of determination below which a fit warns (:class:`FitWarning`).
+#: Below 0.5 the model explains less than half of an output's variation: the
+#: residuals are then mostly unmodelled response, not measurement noise, so the
+#: Cramér–Rao standard errors (which take the residuals for noise) are not to
+#: be trusted and the estimates may describe nothing physical.  Good rig fits
+#: score above 0.95 (the Hawk campaign: 0.97–0.999), a record whose responses do
+#: not belong to its inputs scores below 0.3.
+MIN_R_SQUARED = 0.5
+
+#: Relative size below which a signal counts as constant, or an input's
+#: in-band energy as none (rounding level of the data, not a noise threshold).
+_NO_VARIANCE = 1e-10
 
 
 class ParamMap:
@@ -190,7 +216,152 @@ def as_record(t_s, u, z, model):
     Z = _stack(z, model.outputs, t.size, "z")
     if not (np.all(np.isfinite(U)) and np.all(np.isfinite(Z))):
         raise EstimationError("u and z must be finite (no NaN or Inf)")
+    check_excitation(U, Z, model)
     return t, U, Z
+
+
+def _constant(x):
+    return bool(np.std(x) <= _NO_VARIANCE * np.abs(x).max())
+
+
+def check_excitation(U, Z, model):
+    """Refuse a record whose outputs do not vary or whose inputs do not move.
+
+    The up-front check that every estimator runs (through :func:`as_record`):
+    a constant output carries no information about any parameter (a fit to
+    it "converges" to zero derivatives with zero standard errors), and a
+    constant input excites nothing.
+
+    Parameters
+    ----------
+    U : ndarray (n_inputs, N)
+        Inputs, in the model's order.
+    Z : ndarray (n_outputs, N)
+        Measured outputs.
+    model : LinearModel or NonlinearModel
+        Gives the names.
+
+    Raises
+    ------
+    IdentifiabilityError
+        Naming the constant signals.
+    """
+    dead_out = [k for k, z in zip(model.outputs, Z) if _constant(z)]
+    dead_in = [k for k, u in zip(model.inputs, U) if _constant(u)]
+    what = []
+    if dead_out:
+        what.append(f"output(s) {', '.join(dead_out)} do not vary")
+    if dead_in:
+        what.append(f"input(s) {', '.join(dead_in)} do not move")
+    if what:
+        raise IdentifiabilityError(
+            f"model {model.name}: {' and '.join(what)}; the record cannot identify "
+            f"{', '.join(getattr(model, 'free_names', model.param_names))}",
+            params=list(getattr(model, "free_names", [])))
+
+
+def check_band_energy(f_hz, U, Z, u, z, dt_s, model):
+    """Refuse inputs or outputs with no energy on the fitted band.
+
+    Parameters
+    ----------
+    f_hz : ndarray (F,), Hz
+        The band's frequencies (uniform spacing).
+    U, Z : complex ndarray (n, F)
+        Transforms on the band (signal unit times s).
+    u, z : ndarray (n, N)
+        The time-domain signals.
+    dt_s : float, s
+        Sample interval.
+    model : LinearModel
+        Gives the names.
+
+    Raises
+    ------
+    IdentifiabilityError
+        When a signal's energy on the band is below 1e-10 of its total
+        (Parseval: total ``dt Σ x²``, on the band ``2 Δf Σ |X(f)|²``).
+
+    Notes
+    -----
+    A threshold at the rounding level: it refuses signals with *no* energy
+    on the band (a constant, a sine above it), not merely weak ones, which
+    the standard errors and the fit statistics then judge.
+    """
+    df = float(f_hz[1] - f_hz[0]) if f_hz.size > 1 else 1.0
+    band = (f"{f_hz[0]:.3g}–{f_hz[-1]:.3g} Hz")
+    for kind, names, X, x in (("input", model.inputs, U, u), ("output", model.outputs, Z, z)):
+        for k, Xk, xk in zip(names, X, x):
+            total = dt_s * float(np.sum(xk ** 2))
+            inband = 2.0 * df * float(np.sum(np.abs(Xk) ** 2))
+            if not inband > _NO_VARIANCE * total or total == 0.0:
+                raise IdentifiabilityError(
+                    f"model {model.name}: {kind} {k} has no energy on the band {band}; "
+                    "the record cannot identify the model there",
+                    params=list(model.free_names))
+
+
+def fit_statistics(measured, modelled, *, frequency=False):
+    """Residual RMS, coefficient of determination R² and Theil's U per output.
+
+    Parameters
+    ----------
+    measured, modelled : pandas.DataFrame
+        One column per output (time domain, SI; or complex transforms on a
+        band when ``frequency``).
+    frequency : bool
+        Whether the frames are transforms (then the band has no mean to
+        remove and magnitudes are used).
+
+    Returns
+    -------
+    dict of str to dict
+        ``{output: {"rms": ..., "r_squared": ..., "theil": ...}}``; ``rms``
+        in the output's SI unit (unit times s for transforms).
+
+    Notes
+    -----
+    ``R² = 1 - Σ|z - y|² / Σ|z - z̄|²`` and Theil's inequality coefficient
+    ``U = rms(z - y) / (rms(z) + rms(y))`` (0 perfect, 1 no skill), as in
+    Klein & Morelli, *Aircraft System Identification*, Sec. 5.5 and 10.
+    """
+    out = {}
+    for k in measured.columns:
+        if k not in modelled.columns:
+            continue
+        z = measured[k].to_numpy()
+        y = modelled[k].to_numpy()
+        e = z - y
+        zc = z if frequency else z - z.mean()
+        ss = float(np.sum(np.abs(zc) ** 2))
+        rms = lambda x: float(np.sqrt(np.mean(np.abs(x) ** 2)))  # noqa: E731
+        den = rms(z) + rms(y)
+        out[str(k)] = {"rms": rms(e),
+                       "r_squared": 1.0 - float(np.sum(np.abs(e) ** 2)) / ss if ss > 0 else np.nan,
+                       "theil": rms(e) / den if den > 0 else np.nan}
+    return out
+
+
+def _check_fit(res):
+    """Record fit statistics in ``res.info`` and warn when R² < MIN_R_SQUARED."""
+    if res.measured is not None and res.outputs is not None:
+        stats, domain = fit_statistics(res.measured, res.outputs), "time"
+    elif res.measured_f is not None and res.outputs_f is not None:
+        stats, domain = fit_statistics(res.measured_f, res.outputs_f, frequency=True), "band"
+    else:
+        return res
+    res.info["fit"] = stats
+    res.info["fit_domain"] = domain
+    msgs = res.info.setdefault("warnings", [])
+    for k, st in stats.items():
+        r2 = st["r_squared"]
+        if np.isfinite(r2) and r2 < MIN_R_SQUARED:
+            msg = (f"{res.method} fit of {res.model or 'the model'} to {res.maneuver or 'the record'}"
+                   f": the model explains little of {k} (R² = {r2:.2f} < {MIN_R_SQUARED}); "
+                   "the estimates and standard errors are not to be trusted")
+            msgs.append(msg)
+            warnings.warn(msg, FitWarning, stacklevel=4)
+    return res
 
 
 def trim_window(maneuver, t):
@@ -221,6 +392,80 @@ def trim_window(maneuver, t):
     return mask
 
 
+def _servo_of(m, servo, need):
+    """The actuator model for the surfaces ``need``: a dict surface -> Servo or None."""
+    src = m.path or m.name
+    if isinstance(servo, str):
+        if servo == "paper":
+            return {k: PAPER_SERVO for k in need}
+        if servo == "none":
+            return {k: None for k in need}
+        raise EstimationError(f"servo must be 'paper', 'none', a Servo or a dict of Servo, "
+                              f"got {servo!r}")
+    if isinstance(servo, Servo):
+        return {k: servo for k in need}
+    if isinstance(servo, dict):
+        missing = [k for k in need if k not in servo]
+        if missing:
+            raise EstimationError(f"{src}: no servo given for {', '.join(missing)}")
+        return {k: servo[k] if isinstance(servo[k], Servo) or servo[k] is None
+                else _servo_meta(servo[k], src) for k in need}
+    if servo is not None:
+        raise EstimationError(f"servo must be 'paper', 'none', a Servo or a dict of Servo, "
+                              f"got {servo!r}")
+    meta = m.actuator
+    if not meta:
+        cols = ", ".join(f"{k}_cmd" for k in need)
+        raise EstimationError(
+            f"{src}: the model's input(s) {', '.join(need)} must come from the command(s) "
+            f"{cols}, but the sidecar gives no actuator model; add an 'actuator' entry "
+            "(wn, zeta, gain, limits), log the measured deflection, or choose one: "
+            "servo='paper' (--servo paper, Eq. 13 of the paper) or servo='none' "
+            "(--servo none, the command is the deflection)")
+    if not isinstance(meta, dict):
+        raise ManeuverError("actuator must be a JSON object", file=src, column="actuator")
+    if "wn" in meta or "wn_rad_s" in meta:
+        one = _servo_meta(meta, src)
+        return {k: one for k in need}
+    missing = [k for k in need if k not in meta]
+    if missing:
+        raise ManeuverError(f"no actuator model for {', '.join(missing)}", file=src,
+                            column="actuator")
+    return {k: _servo_meta(meta[k], src) for k in need}
+
+
+def _servo_meta(meta, src):
+    try:
+        return Servo.from_metadata(meta)
+    except (ManeuverError, TypeError, AttributeError) as exc:
+        raise ManeuverError(str(getattr(exc, "message", exc)), file=src,
+                            column="actuator") from None
+
+
+def _warn_limits(m, servos):
+    """Warn (ActuatorLimitWarning) when commands drive a servo into its limits."""
+    t = m.t
+    for k, sv in servos.items():
+        if sv is None or not sv.limited:
+            continue
+        cmd = m.data[f"{k}_cmd"].to_numpy(float)
+        y = dataclasses.replace(sv, rate_limit_dps=None, position_limit_deg=None).simulate(t, cmd)
+        msgs = []
+        if sv.position_limit_deg is not None:
+            n = int(np.sum(np.abs(np.rad2deg(y)) > sv.position_limit_deg))
+            if n:
+                msgs.append(f"{n} samples beyond the position limit ±{sv.position_limit_deg:g} deg")
+        if sv.rate_limit_dps is not None:
+            n = int(np.sum(np.abs(np.rad2deg(np.gradient(y, t))) > sv.rate_limit_dps))
+            if n:
+                msgs.append(f"{n} samples beyond the rate limit {sv.rate_limit_dps:g} deg/s")
+        if msgs:
+            warnings.warn(f"{m.path or m.name}: {k}_cmd drives the actuator into its limits: "
+                          f"{' and '.join(msgs)}; the deflections are limited there "
+                          "(nonlinear) and a linear fit is biased", ActuatorLimitWarning,
+                          stacklevel=4)
+
+
 def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, hold="zoh"):
     """Model inputs and outputs of a maneuver, in SI, about the initial trim.
 
@@ -229,14 +474,19 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
     maneuver : sidlib.io.Maneuver
         The record.
     model : LinearModel or NonlinearModel
-        Inputs are looked up as measured deflections (``eta``) or, when
-        absent, computed from the commands (``eta_cmd``) through the
-        actuator model; outputs by name.
-    servo : sidlib.actuator.Servo or dict, optional
-        Actuator model; the sidecar's (or the paper's, Eq. 13) by default.
+        Inputs and outputs are looked up by column name; an input that is
+        absent but has a command column (``eta_cmd``) is the command passed
+        through an actuator model.
+    servo : {"paper", "none"}, sidlib.actuator.Servo, dict or None
+        Actuator model for commands: None (default) uses the sidecar's
+        ``actuator`` entry and refuses a command without one; ``"paper"``
+        the paper's Eq. 13 servo; ``"none"`` takes the command for the
+        deflection; a Servo for every surface or a dict surface -> Servo.
     compat : CompatibilityResult, dict, JSON text or path, optional
         Gyro scale factors and biases to correct ``p, q, r`` with
-        (``y = (y_m - b) / (1 + λ)``, Eq. 12).
+        (``y = (y_m - b) / (1 + λ)``, Eq. 12).  Warns
+        (:class:`~sidlib.exceptions.CompatibilityWarning`) when it does not
+        correct a gyro that is a model output.
     detrend : bool
         Subtract each signal's mean over the trim before the input starts,
         so the record starts at rest (needed by the frequency-domain output
@@ -256,19 +506,44 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
     ------
     ManeuverError
         When an input or output column is missing.
+    EstimationError
+        A command with no actuator model (neither sidecar nor ``servo``).
+
+    Warns
+    -----
+    ActuatorLimitWarning
+        Commands that drive the actuator beyond its position or rate limit
+        (with the number of samples).
+    CompatibilityWarning
+        A compat correction that leaves a gyro output uncorrected.
     """
     m = maneuver
+    src = m.path or m.name
     if compat is not None:
         m = apply_compatibility(m, compat)
+        applied = m.meta.get("compat", {})
+        missed = [k for k in model.outputs if k in ("p", "q", "r")
+                  and f"lambda_{k}" not in applied]
+        if missed:
+            done = sorted({k.split("_", 1)[1] for k in applied}) or ["no gyro"]
+            warnings.warn(f"{src}: the compat correction covers {', '.join(done)} but not "
+                          f"{', '.join(missed)}, which model {model.name} fits; "
+                          f"{', '.join(missed)} used uncorrected", CompatibilityWarning,
+                          stacklevel=3)
     data = m.data
     t = m.t
     inputs = []
     need = [k for k in model.inputs if k not in data.columns and f"{k}_cmd" in data.columns]
+    defl = {}
     if need:
-        d = surface_deflection(m, servo, hold=hold, surfaces=need)
-        defl = {k: d[k].to_numpy(float) for k in need}
-    else:
-        defl = {}
+        servos = _servo_of(m, servo, need)
+        _warn_limits(m, servos)
+        through = {k: sv for k, sv in servos.items() if sv is not None}
+        if through:
+            d = surface_deflection(m, through, hold=hold, surfaces=list(through))
+            defl = {k: d[k].to_numpy(float) for k in through}
+        defl.update({k: data[f"{k}_cmd"].to_numpy(float) for k, sv in servos.items()
+                     if sv is None})
     for k in model.inputs:
         if k in data.columns:
             inputs.append(data[k].to_numpy(float))
@@ -276,12 +551,11 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
             inputs.append(defl[k])
         else:
             raise ManeuverError(f"no column {k} or {k}_cmd for model input {k}",
-                                file=m.path or m.name, column=f"{k}_cmd")
+                                file=src, column=f"{k}_cmd")
     outs = []
     for k in model.outputs:
         if k not in data.columns:
-            raise ManeuverError(f"no column {k} for model output {k}",
-                                file=m.path or m.name, column=k)
+            raise ManeuverError(f"no column {k} for model output {k}", file=src, column=k)
         outs.append(data[k].to_numpy(float))
     U, Z = np.array(inputs), np.array(outs)
     if detrend:
@@ -386,7 +660,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     noise_names = list(noise_names or output_names)
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
-    return EstimationResult.from_covariance(
+    res = EstimationResult.from_covariance(
         params, fit.cov, converged=bool(fit.converged), iterations=int(fit.iterations),
         cost=float(fit.cost), method=method, band_hz=band_hz,
         model=model_name or getattr(model, "name", ""), maneuver=maneuver,
@@ -401,6 +675,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         outputs_f=None if Yf is None else _frame(Yf, f_hz, freq_names or output_names, "f_hz"),
         measured_f=None if Zf is None else _frame(Zf, f_hz, freq_names or output_names, "f_hz"),
         model_object=fitted, info=inf)
+    return _check_fit(res)
 
 
 @dataclass(frozen=True)
@@ -481,6 +756,7 @@ def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
     ft = transforms.FourierTransform(t.size, dt, band_hz=(f0, f1), df_hz=df_hz)
     XY = ft(np.vstack([U, Z]), axis=-1)
     m = U.shape[0]
+    check_band_energy(ft.f_hz, XY[:m], XY[m:], U, Z, dt, model)
     return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z)
 
 
