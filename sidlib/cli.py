@@ -162,6 +162,14 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _model_spec(text):
+    """``--model``: a rig model name, a ``.toml`` file or ``file.py:function``."""
+    if text in ("pitch", "yaw", "roll") or text.endswith(".toml") or ".py:" in text:
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is not pitch, yaw, roll, a MODEL.toml file "
+                                     "or path/to/file.py:function")
+
+
 def _band(parser):
     parser.add_argument("--band", nargs=2, type=float, metavar=("F0", "F1"),
                         help="frequency band [Hz] (default 2/T to 3 Hz)")
@@ -208,7 +216,7 @@ def build_parser():
 
     s = sub.add_parser("estimate", help="estimate stability and control derivatives")
     s.add_argument("maneuver", help="MANEUVER.csv")
-    s.add_argument("--model", required=True, metavar="MODEL",
+    s.add_argument("--model", required=True, metavar="MODEL", type=_model_spec,
                    help="pitch, yaw or roll (the rig models), a MODEL.toml file, or "
                         "path/to/file.py:factory (a function returning the model)")
     s.add_argument("--servo", choices=["paper", "none"],

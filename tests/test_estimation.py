@@ -128,7 +128,7 @@ def test_state_equation_error_needs_states_from_outputs():
         lambda p: ([[0, 30.0], [-1.8, p["m_q"]]], [[0, 0], [1, 1]], [[0, 1]], [[0, 0]]))
     t = np.arange(0, 4, 0.01)
     with pytest.raises(EstimationError, match="states"):
-        fdee(t, np.zeros((2, t.size)), np.sin(t)[None], bad)
+        fdee(t, np.vstack([np.sin(2 * t), np.cos(3 * t)]), np.sin(t)[None], bad)
     with pytest.raises(EstimationError, match="shape"):
         fdee(t, np.zeros((3, t.size)), np.sin(t)[None], m)
 

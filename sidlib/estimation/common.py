@@ -66,6 +66,10 @@ MIN_R_SQUARED = 0.5
 #: in-band energy as none (rounding level of the data, not a noise threshold).
 _NO_VARIANCE = 1e-10
 
+#: Fraction of an input's energy below which it has none on the band
+#: (:func:`check_band_energy`).
+_NO_BAND_INPUT = 1e-3
+
 
 class ParamMap:
     """Free parameters of a linear model as a vector.
@@ -279,14 +283,17 @@ def check_band_energy(f_hz, U, Z, u, z, dt_s, model):
     Raises
     ------
     IdentifiabilityError
-        When a signal's energy on the band is below 1e-10 of its total
-        (Parseval: total ``dt Σ x²``, on the band ``2 Δf Σ |X(f)|²``).
+        When an input has less than 0.1 % of its energy on the band, or an
+        output less than 1e-10 (Parseval: total ``dt Σ x²``, on the band
+        ``2 Δf Σ |X(f)|²``).
 
     Notes
     -----
-    A threshold at the rounding level: it refuses signals with *no* energy
-    on the band (a constant, a sine above it), not merely weak ones, which
-    the standard errors and the fit statistics then judge.
+    An input with under 0.1 % of its energy on the band excites the band
+    only through the leakage of the finite record (a sine at 8 Hz leaks
+    ~1e-4 of its energy into 0.1–3 Hz over 20 s): any fit there is a fit to
+    leakage and noise.  Weakly excited records above that are judged by the
+    standard errors and the fit statistics instead.
     """
     df = float(f_hz[1] - f_hz[0]) if f_hz.size > 1 else 1.0
     band = (f"{f_hz[0]:.3g}–{f_hz[-1]:.3g} Hz")
@@ -294,7 +301,8 @@ def check_band_energy(f_hz, U, Z, u, z, dt_s, model):
         for k, Xk, xk in zip(names, X, x):
             total = dt_s * float(np.sum(xk ** 2))
             inband = 2.0 * df * float(np.sum(np.abs(Xk) ** 2))
-            if not inband > _NO_VARIANCE * total or total == 0.0:
+            floor = _NO_BAND_INPUT if kind == "input" else _NO_VARIANCE
+            if not inband > floor * total or total == 0.0:
                 raise IdentifiabilityError(
                     f"model {model.name}: {kind} {k} has no energy on the band {band}; "
                     "the record cannot identify the model there",

@@ -1,0 +1,179 @@
+"""No confident numbers from data that cannot support them; no Hawk defaults (issue 9).
+
+Each case of the issue: q ≡ 0 and constant records are refused by every
+method; commands from one maneuver with responses from another warn that the
+model explains little (R²); commands beyond the actuator's limits warn with
+the sample count; a compat file for the wrong gyro warns; a command without an
+actuator model, and an airspeed of 0, are errors; the paper's empirical column
+appears only for the Hawk campaign.
+"""
+
+import json
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+
+import sidlib as sid
+from sidlib.cli import main as cli_main
+from sidlib.estimation import estimate
+from sidlib.estimation.common import MIN_R_SQUARED
+from sidlib.exceptions import (
+    ActuatorLimitWarning,
+    CompatibilityWarning,
+    EstimationError,
+    FitWarning,
+    IdentifiabilityError,
+)
+
+METHODS = ["fdee", "fdoe", "tdoe"]
+
+
+@pytest.fixture(scope="module")
+def hawk():
+    return sid.datasets.load_maneuver("hawk", "pitch_3211")
+
+
+@pytest.fixture(scope="module")
+def other():
+    return sid.datasets.load_maneuver("hawk", "pitch_112")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_an_output_that_does_not_vary_is_refused(hawk, method):
+    m = hawk.copy(data=hawk.data.assign(q=0.0))
+    with pytest.raises(IdentifiabilityError, match="q do not vary"):
+        estimate(m, "pitch", method=method)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_record_of_constants_is_refused(hawk, method):
+    m = hawk.copy(data=hawk.data.assign(**{c: 0.3 for c in hawk.data.columns}))
+    with pytest.raises(IdentifiabilityError, match="do not move"):
+        estimate(m, "pitch", method=method)
+
+
+def test_an_input_with_no_energy_in_the_band_is_refused():
+    t = np.arange(0, 20, 0.01)
+    u = np.sin(2 * np.pi * 8.0 * t)[None]          # all of it at 8 Hz
+    tf = sid.models.transfer_function_model("lag", ["b"], ["a"], nominal={"a": 2.0, "b": 1.0})
+    z = tf.simulate(t, u) + 1e-3 * np.random.default_rng(0).normal(size=(1, t.size))
+    for method in ("fdee", "fdoe"):
+        with pytest.raises(IdentifiabilityError, match="input u has no energy on the band"):
+            sid.estimate((t, u, z), tf, method=method, band_hz=(0.1, 3.0))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_responses_from_another_maneuver_warn_and_say_so(hawk, other, method):
+    d = hawk.data.copy()
+    for c in ("p", "q", "r", "phi", "theta", "psi"):
+        d[c] = other.data[c].to_numpy()
+    with pytest.warns(FitWarning, match="explains little"):
+        r = estimate(hawk.copy(data=d), "pitch", method=method)
+    assert any("R²" in w for w in r.info["warnings"])
+    assert min(s["r_squared"] for s in r.info["fit"].values()) < MIN_R_SQUARED
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_good_fit_has_no_warning_and_high_r_squared(hawk, method):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)
+        r = estimate(hawk, "pitch", method=method)
+    assert r.info["warnings"] == []
+    assert all(s["r_squared"] > 0.95 and s["theil"] < 0.1 for s in r.info["fit"].values())
+
+
+def test_a_command_beyond_the_position_limit_warns_with_the_count(hawk):
+    m = hawk.copy(data=hawk.data.assign(eta_cmd=hawk.data["eta_cmd"] * 40.0))   # 40 deg
+    with pytest.warns(ActuatorLimitWarning, match=r"\d+ samples beyond the position limit ±25 deg"):
+        r = estimate(m, "pitch", method="fdee")
+    assert any("position limit" in w for w in r.info["warnings"])
+
+
+def test_a_compat_file_for_another_gyro_warns(hawk, tmp_path):
+    p = tmp_path / "compat.json"
+    p.write_text(json.dumps({"lambda_r": -0.07, "b_r": -0.009}))
+    with pytest.warns(CompatibilityWarning, match="covers r but not q"):
+        estimate(hawk, "pitch", method="fdee", compat=p)
+
+
+def test_a_command_without_an_actuator_model_is_refused(hawk):
+    m = hawk.copy(actuator=None)
+    with pytest.raises(EstimationError, match="gives no actuator model"):
+        estimate(m, "pitch", method="fdee")
+    # the user may ask for the paper's servo (what the campaign was flown with) ...
+    paper = estimate(m, "pitch", method="fdee", servo="paper")
+    side = estimate(hawk, "pitch", method="fdee")
+    assert paper.params.to_numpy() == pytest.approx(side.params.to_numpy(), rel=1e-6)
+    # ... or take the command for the deflection, which shows up in the delay
+    none = estimate(m, "pitch", method="fdee", servo="none")
+    assert none.params["tau_eta"] > side.params["tau_eta"] + 0.02
+    # a measured deflection column needs no actuator at all
+    d = sid.actuator.surface_deflection(hawk)
+    meas = estimate(m.copy(data=m.data.assign(eta=d["eta"].to_numpy())), "pitch", method="fdee")
+    assert meas.params.to_numpy() == pytest.approx(side.params.to_numpy(), rel=1e-6)
+
+
+@pytest.mark.parametrize("v", [0.0, -30.0, float("nan"), None])
+def test_airspeed_must_be_finite_and_positive(hawk, v):
+    meta = dict(hawk.meta)
+    if v is None:
+        meta.pop("airspeed_mps")
+    else:
+        meta["airspeed_mps"] = v
+    m = sid.Maneuver(hawk.data, meta, name="mine")
+    with pytest.raises(EstimationError, match="mine: .*airspeed"):
+        estimate(m, "pitch", method="fdee")
+    r = estimate(m, "pitch", method="fdee", airspeed_mps=29.0356)     # the user's own value
+    assert r.converged
+
+
+def test_empirical_column_only_for_the_hawk_campaign(hawk):
+    assert "empirical" in estimate(hawk, "pitch", method="fdee").summary().columns
+    mine = hawk.copy()
+    mine.meta.pop("campaign")
+    assert "empirical" not in estimate(mine, "pitch", method="fdee").summary().columns
+
+
+def test_cli_refusals_exit_2_with_one_line(hawk, tmp_path, capsys):
+    for f in ("pitch_3211.csv", "pitch_3211.json"):
+        shutil.copy(hawk.path.with_name(f), tmp_path / f)
+    meta = json.loads((tmp_path / "pitch_3211.json").read_text())
+    del meta["actuator"]
+    (tmp_path / "pitch_3211.json").write_text(json.dumps(meta))
+    csv = str(tmp_path / "pitch_3211.csv")
+    before = (tmp_path / "pitch_3211.json").read_bytes()
+    assert cli_main(["estimate", csv, "--model", "pitch", "--method", "fdee"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no actuator model" in err[0]
+    assert cli_main(["estimate", csv, "--model", "pitch", "--method", "fdee",
+                         "--servo", "paper"]) == 0
+    capsys.readouterr()
+    meta["airspeed_mps"] = 0
+    (tmp_path / "pitch_3211.json").write_text(json.dumps(meta))
+    assert cli_main(["estimate", csv, "--model", "pitch", "--servo", "paper"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "finite positive" in err[0]
+    # a model file with an error: exit 2, one line naming the file
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nkind = "state_space"\n')
+    assert cli_main(["estimate", csv, "--model", str(bad), "--airspeed", "29"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.toml" in err[0]
+    assert (tmp_path / "pitch_3211.csv").read_bytes() == hawk.path.read_bytes()
+    assert before != (tmp_path / "pitch_3211.json").read_bytes()   # only our own edits
+
+
+def test_cli_q_zero_exits_2(hawk, tmp_path, capsys):
+    import pandas as pd
+    for f in ("pitch_3211.csv", "pitch_3211.json"):
+        shutil.copy(hawk.path.with_name(f), tmp_path / f)
+    df = pd.read_csv(tmp_path / "pitch_3211.csv")
+    df["q"] = 0.0
+    df.to_csv(tmp_path / "pitch_3211.csv", index=False)
+    for method in METHODS:
+        assert cli_main(["estimate", str(tmp_path / "pitch_3211.csv"), "--model", "pitch",
+                             "--method", method]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "q do not vary" in err[0]
