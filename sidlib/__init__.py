@@ -10,6 +10,7 @@ datasets     the campaigns shipped in ``data/``
 scaling      dynamic scaling laws and similarity parameters (Sec. IV)
 inputs       multistep inputs, sweeps, multisines, energy spectra (Sec. VI.A)
 models       linear (with delays), rig (Sec. V) and nonlinear models; discretisation
+modelfile    a user's own model: MODEL.toml or file.py:factory, and back
 actuator     servo model, limits, bench-test identification (Eq. 13)
 rig          the virtual wind-tunnel rig: dynamics, IMU, vibration, turbulence
 transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
@@ -26,8 +27,8 @@ from importlib import import_module as _import_module
 __version__ = "0.1.0"
 
 _SUBMODULES = (
-    "exceptions", "hawk", "io", "datasets", "scaling", "inputs", "models", "actuator",
-    "rig", "transforms", "compat", "estimation", "validation", "results", "book",
+    "exceptions", "hawk", "io", "datasets", "scaling", "inputs", "models", "modelfile",
+    "actuator", "rig", "transforms", "compat", "estimation", "validation", "results", "book",
 )
 
 from .exceptions import *  # noqa: F401,F403,E402

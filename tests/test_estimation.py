@@ -53,7 +53,9 @@ def test_fdee_converges_from_zero(rig):
     model = sid.models.pitch_model()
     t, U, Z = sid.estimation.prepare_maneuver(m, model, compat=_compat(m, "pitch"))
     g = fdee(t, U, Z, model)                                   # derivatives from zero
-    z = fdee(t, U, Z, model, delay_start="zero")               # everything from zero
+    with pytest.warns(sid.exceptions.FitWarning, match="explains little"):
+        # everything from zero stops in a side minimum in tau, and says so
+        z = fdee(t, U, Z, model, delay_start="zero")
     assert g.converged and g.cost_history[-1] < g.cost_history[0]
     assert abs(g.params["tau_eta"] - 0.3125) < 3 * g.std_errors["tau_eta"]
     assert g.cost <= z.cost + 1e-9 * abs(z.cost)               # never worse than plain zero
@@ -128,7 +130,7 @@ def test_state_equation_error_needs_states_from_outputs():
         lambda p: ([[0, 30.0], [-1.8, p["m_q"]]], [[0, 0], [1, 1]], [[0, 1]], [[0, 0]]))
     t = np.arange(0, 4, 0.01)
     with pytest.raises(EstimationError, match="states"):
-        fdee(t, np.zeros((2, t.size)), np.sin(t)[None], bad)
+        fdee(t, np.vstack([np.sin(2 * t), np.cos(3 * t)]), np.sin(t)[None], bad)
     with pytest.raises(EstimationError, match="shape"):
         fdee(t, np.zeros((3, t.size)), np.sin(t)[None], m)
 
