@@ -156,8 +156,7 @@ def test_cli_refusals_exit_2_with_one_line(hawk, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     # the reader refuses it first, naming the key (0 is not "missing")
     assert len(err) == 1 and "airspeed_mps" in err[0] and "above 0" in err[0]
-    meta["airspeed_mps"] = 29.0356
-    (tmp_path / "pitch_3211.json").write_text(json.dumps(meta))
+    (tmp_path / "pitch_3211.json").write_bytes(before)
     # a model file with an error: exit 2, one line naming the file
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nkind = "state_space"\n')
