@@ -164,7 +164,7 @@ def test_cli_refusals_exit_2_with_one_line(hawk, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.toml" in err[0]
     assert (tmp_path / "pitch_3211.csv").read_bytes() == hawk.path.read_bytes()
-    assert before != (tmp_path / "pitch_3211.json").read_bytes()   # only our own edits
+    assert before == (tmp_path / "pitch_3211.json").read_bytes()   # the CLI changed nothing
 
 
 def test_cli_q_zero_exits_2(hawk, tmp_path, capsys):
