@@ -51,6 +51,7 @@ __all__ = [
     "estimate_noise",
     "finite_difference_jacobian",
     "information_matrix",
+    "kernel_residual_covariance",
     "minimize_ml",
     "ml_cost",
     "spectral_residual_covariance",
@@ -86,9 +87,10 @@ class MLProblem:
         Whether the residuals are complex (frequency domain): the information
         matrix then carries the factor 2 of circular complex Gaussian noise.
     info_scale : float
-        Factor on the information matrix (the fraction of independent
-        frequency bins for an oversampled frequency grid, see
-        :func:`sidlib.estimation.fdoe`).
+        Factor on the information matrix (default 1).  The frequency-domain
+        estimators leave it at 1 and account for the correlation of
+        neighbouring frequencies exactly afterwards
+        (:func:`kernel_residual_covariance`).
     """
 
     residuals: callable
@@ -365,7 +367,72 @@ def colored_residual_covariance(v, dv, s, M_inv, *, max_lag="auto", taper="bartl
     return M_inv @ total @ M_inv
 
 
-def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None):
+def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, power=None):
+    """Covariance of a frequency-domain fit whose residuals are correlated over frequency.
+
+    The fit minimises ``Σ_o Σ_k |v_ok|² / s_o`` (Eq. 17 with one S_vv per
+    output), so to first order ``θ̂ − θ = −A⁻¹ Re Σ_o G_o^H v_o / s_o`` with
+    ``A = Re Σ_o G_o^H G_o / s_o``.  With residual covariance ``E[v_o
+    v_o^H] = C_o`` and ``E[v_o v_oᵀ] = C̄_o`` (outputs independent) the
+    estimates have the covariance (a sandwich)
+
+        A⁻¹ [½ Re Σ_o (G_o^H C_o G_o + G_o^H C̄_o conj(G_o)) / s_o²] A⁻¹
+
+    with ``C_o = D_o K D_o`` and ``C̄_o = D_o L D_o``: ``K``, ``L`` the
+    covariance and complementary covariance of transformed unit white noise
+    on the grid (:func:`sidlib.estimation.common.noise_kernel`) and ``D_o``
+    diagonal, ``sqrt(s_o)`` for white residuals of power ``s_o`` (exact),
+    ``sqrt(P_ok / K_kk)`` for a residual power ``P_ok`` that varies over
+    the band (coloured residuals, the spectrum locally flat over the width
+    of the kernel).  With ``K = I``, ``L = 0`` and white residuals this is
+    ``M_inv`` itself.
+
+    Parameters
+    ----------
+    dv : complex ndarray, shape (n_out, F, n_p)
+        Residual sensitivities at the estimate.
+    s : ndarray, shape (n_out,)
+        The S_vv used in the fit (mean |v|² per output).
+    M_inv : ndarray, shape (n_p, n_p)
+        Independent-frequency Cramér–Rao covariance ``(2 Re Σ G^H S⁻¹ G)⁻¹``
+        (the bread, ``A⁻¹ = 2 M_inv``).
+    kernel : complex ndarray, shape (F, F)
+        Hermitian covariance of transformed white noise, mean diagonal 1.
+    complementary : complex ndarray, shape (F, F), optional
+        Its complementary (non-conjugate) covariance; omitted, zero.
+    power : ndarray, shape (n_out, F), optional
+        Residual power per output and frequency (smoothed |v|²); omitted,
+        the residuals are taken as white with power ``s``.
+
+    Returns
+    -------
+    ndarray, shape (n_p, n_p)
+
+    References
+    ----------
+    Pintelon, R. and Schoukens, J., *System Identification: A Frequency
+    Domain Approach*, 2nd ed., Wiley/IEEE, 2012, secs. 2.2 (leakage and the
+    covariance of DFT noise) and 9.17 (covariance of the estimates).
+    """
+    dv = np.asarray(dv)
+    s = np.asarray(s, float)
+    if power is None:
+        d = np.sqrt(s)[:, None] * np.ones(dv.shape[1])
+    else:
+        d = np.sqrt(np.maximum(np.asarray(power, float), 0.0)
+                    / np.real(np.diag(kernel))[None, :])
+    H = dv * (d / s[:, None])[:, :, None]                  # D_o S⁻¹ G_o, (n_out, F, n_p)
+    # two-operand einsums (F² n_p work, no N·F arrays)
+    mid = np.real(np.einsum("ofp,ofq->pq", H.conj(), np.einsum("fg,ogq->ofq", kernel, H)))
+    if complementary is not None:
+        KcH = np.einsum("fg,ogq->ofq", complementary, H.conj())
+        mid = mid + np.real(np.einsum("ofp,ofq->pq", H.conj(), KcH))
+    mid = 0.5 * (mid + mid.T)
+    return 2.0 * M_inv @ mid @ M_inv
+
+
+def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None,
+                                 kernel=None, complementary=None):
     """Frequency-domain covariance corrected for a residual spectrum that is not flat.
 
     The frequency-domain fits weight every frequency of an output by one
@@ -391,6 +458,13 @@ def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None
     window : int, optional
         Smoothing window in frequencies (default ``2/κ + 1``, two natural
         resolutions 1/T).
+    kernel, complementary : complex ndarray, shape (F, F), optional
+        Covariance and complementary covariance of transformed white noise
+        on the grid (:func:`sidlib.estimation.common.noise_kernel`).  Given,
+        the neighbouring frequencies' correlation is treated exactly
+        (:func:`kernel_residual_covariance` with the smoothed power) and
+        ``info_scale`` is not used; ``M_inv`` must then be the
+        independent-frequency bound ``(2 Re Σ G^H S⁻¹ G)⁻¹``.
 
     Returns
     -------
@@ -400,6 +474,9 @@ def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None
     if window is None:
         window = int(2 * round(1.0 / max(info_scale, 1e-3))) + 1
     P = uniform_filter1d(np.abs(v) ** 2, size=max(int(window), 1), axis=-1, mode="nearest")
+    if kernel is not None:
+        return kernel_residual_covariance(dv, s, M_inv, kernel, complementary=complementary,
+                                          power=P)
     gw = dv / s[:, None, None]
     mid = 2.0 * info_scale * np.real(np.einsum("ofp,of,ofq->pq", gw.conj(), P, gw))
     return M_inv @ mid @ M_inv

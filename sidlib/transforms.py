@@ -359,6 +359,27 @@ class FourierTransform:
                 f"{self.band_hz[1]:g}), {self.f_hz.size} frequencies, "
                 f"end_correction={self.end_correction!r})")
 
+    @property
+    def quadrature_weights(self):
+        """The weights of the end-corrected sum, per frequency.
+
+        The transform is ``X_k = dt [W_k Σ_n x_n e^{-jθ_k n} + Σ_{i<4} d_ki
+        x_i + e^{-jθ_k M} Σ_{i<4} conj(d_ki) x_{M-i}]`` with ``θ_k = ω_k
+        dt`` and ``M = n - 1``: sample ``n`` enters with the weight ``w_kn =
+        W_k e^{-jθ_k n}`` plus the end corrections on the first and last
+        four samples (what the covariance of transformed noise needs, see
+        :func:`sidlib.estimation.common.noise_kernel`).
+
+        Returns
+        -------
+        W : complex ndarray (n_freq,)
+            Interior factor.
+        d : complex ndarray (n_freq, 4)
+            Corrections of the first four samples (their conjugates, times
+            ``e^{-jθ_k M}``, correct the last four).
+        """
+        return self._W.copy(), self._d.copy()
+
     def dft_sum(self, x, axis=-1):
         """The plain sum Σ_j x_j e^{-jω_k j dt} (no dt, no end correction)."""
         x = np.moveaxis(np.asarray(x), axis, -1)

@@ -1,8 +1,12 @@
-"""Monte Carlo checks of the standard errors (slow: run in CI, ~1 min in all).
+"""Monte Carlo checks of the standard errors (slow: run in CI, ~1-2 min in all).
 
 * fdoe, white measurement noise, 200 records: the scatter of every estimate
   matches its mean Cramér–Rao standard error within 20 % and the mean lies
   within 0.2 standard errors of the truth.
+* fdoe, white noise, records of 10 s and of 30 s (the 0.02 Hz grid 5 and
+  1.7 times finer than 1/T), 150 records: the exact bounds (noise kernel
+  of the grid, :func:`sidlib.estimation.common.noise_kernel`) within
+  [0.85, 1.15] of the scatter.
 * tdoe with tunnel turbulence (coloured residuals), 200 records: the
   coloured-residual correction brings the bounds within 30 % of the scatter,
   where the conventional bounds are far too small.
@@ -56,8 +60,12 @@ def test_fdoe_standard_errors_match_monte_carlo_scatter():
     assert np.all(np.abs(bias) < 0.2), dict(zip(m.free_names, bias.round(3)))
 
 
-def _turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4):
-    """Pitch responses with a first-order Gauss-Markov gust w_g entering q' via m_w."""
+def _turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):
+    """Responses with a first-order Gauss-Markov gust entering state ``row`` like state ``col``.
+
+    The defaults are the pitch model's w_g entering q' via m_w; yaw's v_g via
+    n_v is the same, roll's p_g via l_p is ``row=0, col=0``.
+    """
     A, B, C, _ = m.matrices()
     etad = np.interp(t - m.delays_s()[0], t, eta)
     a = np.exp(-DT / tc_s)
@@ -65,7 +73,9 @@ def _turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4):
     wg = np.zeros((n, t.size))
     for k in range(1, t.size):
         wg[:, k] = a * wg[:, k - 1] + e[:, k]
-    Bg = np.hstack([B, [[0.0], [A[1, 0]]]])
+    bg = np.zeros((2, 1))
+    bg[row, 0] = A[row, col]
+    Bg = np.hstack([B, bg])
     U = np.stack([np.broadcast_to(etad, (n, t.size)), wg], axis=1)
     Y = simulate_linear_batch(np.broadcast_to(A, (n, 2, 2)), np.broadcast_to(Bg, (n, 2, 2)),
                               np.broadcast_to(C, (n, 2, 2)), np.zeros((n, 2, 2)), t, U)
@@ -92,3 +102,50 @@ def test_tdoe_colored_residual_correction_with_turbulence():
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
     assert np.all(np.abs(corrected - 1) < 0.3), dict(zip(m.free_names, corrected.round(3)))
     assert np.all(np.abs(plain - 1) > 0.3), dict(zip(m.free_names, plain.round(3)))
+
+
+def _multistep_record(m, T_s, pulse_width_s, amplitude_deg, oversample=10):
+    """Clean response of ``m`` to a 3-2-1-1 through the paper's servo, T_s long."""
+    tf = np.arange(0, T_s, DT / oversample)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", tf, pulse_width_s=pulse_width_s,
+                                          amplitude=amplitude_deg))
+    u_f = sid.actuator.PAPER_SERVO.simulate(tf, cmd)
+    y_f = m.simulate(tf, u_f[None])
+    return tf[::oversample], u_f[::oversample], y_f[:, ::oversample]
+
+
+def _fdoe_monte_carlo(m, t, u, Z_time):
+    """fdoe on every record of Z_time (n, 2, N), one transform; estimates, s.e., corrected."""
+    T = t.size * DT
+    ft = sid.transforms.FourierTransform(t.size, DT, band_hz=sid.transforms.default_band(T))
+    U, Z = ft(u[None]), ft(Z_time)
+    truth = m.nominal
+    out = []
+    for i in range(Z.shape[0]):
+        # started at the truth: the minimum is the one fdee's start reaches (tested
+        # above), and skipping fdee halves the run time
+        r = sid.estimation.fdoe(model=m, start=truth, time_response=False,
+                                data=FrequencyData(ft.f_hz, U, Z[i], T, 0.02, transform=ft))
+        assert r.converged
+        out.append((r.params.to_numpy(), r.std_errors.to_numpy(),
+                    r.std_errors_corrected.to_numpy()))
+    return [np.array(x) for x in zip(*out)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("T_s", [10.0, 30.0])
+def test_fdoe_white_noise_bounds_exact_for_any_record_length(T_s):
+    m = sid.models.pitch_model()
+    t, eta, y = _multistep_record(m, T_s, 0.3, 1.5)
+    sig = np.deg2rad([0.2, 1.0])
+    rng = np.random.default_rng(int(T_s))
+    Zt = y[None] + rng.normal(size=(150, 2, t.size)) * sig[None, :, None]
+    est, se, _ = _fdoe_monte_carlo(m, t, eta, Zt)
+    scatter = est.std(axis=0, ddof=1)
+    ratio = scatter / se.mean(axis=0)
+    bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
+    names = m.free_names
+    # 150 seeds: the scatter itself is uncertain by 1/sqrt(2·149) = 5.8 % (1 sigma);
+    # tau_eta sits at 1.04-1.16 over seeds (see the module docstring of fdoe)
+    assert np.all((ratio > 0.85) & (ratio < 1.15)), dict(zip(names, ratio.round(3)))
+    assert np.all(np.abs(bias) < 0.3), dict(zip(names, bias.round(3)))

@@ -17,6 +17,7 @@ frequency and the time domain) imports; it imports none of them.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +35,9 @@ __all__ = [
     "as_record",
     "build_result",
     "frequency_data",
+    "frequency_covariances",
     "frequency_result",
+    "noise_kernel",
     "prepare_maneuver",
     "start_mapping",
     "trim_window",
@@ -403,6 +406,116 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         model_object=fitted, info=inf)
 
 
+def _geometric_sum(delta, n):
+    """Σ_{m=0}^{n-1} e^{-jΔm} in closed form (``n`` where Δ is a multiple of 2π)."""
+    half = 0.5 * delta
+    den = np.sin(half)
+    small = np.abs(den) < 1e-12
+    ratio = np.sin(n * half) / np.where(small, 1.0, den)
+    ratio = np.where(small, n * np.cos(n * half) / np.where(small, np.cos(half), 1.0), ratio)
+    return np.exp(-1j * half * (n - 1)) * ratio
+
+
+def noise_kernel(f_hz, duration_s, transform=None):
+    """Covariance over frequency of the finite Fourier transform of white noise.
+
+    For white noise ``x_n`` of variance σ² the transform on the grid
+    (:class:`sidlib.transforms.FourierTransform`, sample ``n`` entering
+    frequency ``k`` with the weight ``dt·w_kn``) has
+
+        E[X_k X_l*] = σ² dt² Σ_n w_kn conj(w_ln) ,
+        E[X_k X_l]  = σ² dt² Σ_n w_kn w_ln ,
+
+    a Dirichlet kernel in ``f_k − f_l`` (and ``f_k + f_l``) plus the end
+    corrections.  With ``w_kn = W_k e^{-jθ_k n} + c_kn`` (``c`` nonzero on
+    the first and last four samples only, :attr:`FourierTransform.
+    quadrature_weights`) the sums are a closed-form geometric sum and
+    8-term products, so the kernels cost O(F²), never O(N·F).
+
+    Parameters
+    ----------
+    f_hz : ndarray (F,), Hz
+        The grid.
+    duration_s : float, s
+        Record length T = N·dt.
+    transform : sidlib.transforms.FourierTransform, optional
+        The transform actually used (its samples, step and end-correction
+        weights): the kernels are then exact.  Without it the continuous
+        limit ``∫_0^T e^{-j2π(f_k − f_l)t} dt`` is used (end weights and
+        sampling ignored, an error of order dt/T).
+
+    Returns
+    -------
+    K : complex ndarray (F, F)
+        ``E[X X^H]`` divided by its mean diagonal (so ``s·K`` is the
+        covariance of residuals of mean power ``s``); Hermitian.
+    L : complex ndarray (F, F)
+        ``E[X Xᵀ]``, same scale; symmetric, small except where ``f_k + f_l``
+        is near 0 or twice the Nyquist frequency.
+
+    Examples
+    --------
+    On a grid four times finer than 1/T neighbouring frequencies are
+    strongly correlated, frequencies 1/T apart not at all:
+
+    >>> import numpy as np
+    >>> K, L = noise_kernel(np.arange(0.2, 1.0, 0.02), 12.5)
+    >>> np.round(np.abs(K[0, :5]), 2).tolist()
+    [1.0, 0.9, 0.64, 0.3, 0.0]
+    """
+    f = np.asarray(f_hz, dtype=float).ravel()
+    if transform is None:
+        T = float(duration_s)
+        dsub = f[:, None] - f[None, :]
+        dsum = f[:, None] + f[None, :]
+        K = np.exp(-1j * np.pi * dsub * T) * np.sinc(dsub * T)
+        L = np.exp(-1j * np.pi * dsum * T) * np.sinc(dsum * T)
+        return K, L
+    ft = transform
+    if ft.f_hz.shape != f.shape or not np.allclose(ft.f_hz, f):
+        raise EstimationError("noise_kernel: the transform's grid differs from f_hz")
+    n, dt = ft.n, ft.dt
+    theta = ft.omega_rad_s * dt
+    W, d = ft.quadrature_weights
+    M = n - 1
+    ends = np.array([0, 1, 2, 3, M - 3, M - 2, M - 1, M])
+    c = np.concatenate([d, np.exp(-1j * theta * M)[:, None] * np.conj(d[:, ::-1])], axis=1)
+    a = W[:, None] * np.exp(-1j * np.outer(theta, ends))      # interior weights there, (F, 8)
+    k = np.arange(f.size)
+    if f.size > 1 and ft.df_hz is not None:
+        # uniform grid: the sums depend on k - l and k + l only (Toeplitz, Hankel)
+        step = theta[1] - theta[0]
+        j = np.arange(-(f.size - 1), f.size)
+        Dsub = _geometric_sum(step * j, n)[k[:, None] - k[None, :] + f.size - 1]
+        Dsum = _geometric_sum(2 * theta[0] + step * (j + f.size - 1), n)[k[:, None] + k[None, :]]
+    else:
+        Dsub = _geometric_sum(theta[:, None] - theta[None, :], n)
+        Dsum = _geometric_sum(theta[:, None] + theta[None, :], n)
+    # end terms a c^H + c a^H + c c^H = (a + c)(a + c)^H - a a^H; einsum, not BLAS:
+    # (F, 8) by (8, F) products are too small for a threaded zgemm to pay
+    e = a + c
+    K = (np.outer(W, np.conj(W)) * Dsub + np.einsum("ki,li->kl", e, e.conj())
+         - np.einsum("ki,li->kl", a, a.conj()))
+    L = np.outer(W, W) * Dsum + np.einsum("ki,li->kl", e, e) - np.einsum("ki,li->kl", a, a)
+    scale = float(np.mean(np.real(np.diag(K))))
+    return K / scale, L / scale
+
+
+_KERNELS = {}
+
+
+def _cached_kernel(key, f_hz, duration_s, transform):
+    """noise_kernel, remembered for the last few grids (a campaign reuses one)."""
+    if key not in _KERNELS:
+        if len(_KERNELS) >= 8:
+            _KERNELS.pop(next(iter(_KERNELS)))
+        K, L = noise_kernel(f_hz, duration_s, transform)
+        K.setflags(write=False)
+        L.setflags(write=False)
+        _KERNELS[key] = (K, L)
+    return _KERNELS[key]
+
+
 @dataclass(frozen=True)
 class FrequencyData:
     """Inputs and outputs of one record on a frequency band.
@@ -420,6 +533,9 @@ class FrequencyData:
         Grid spacing.
     t, u, z : ndarray, optional
         The time-domain record (for time responses in the result).
+    transform : sidlib.transforms.FourierTransform, optional
+        The transform that made ``U`` and ``Z`` (gives the exact noise
+        kernel, :attr:`kernel`).
     """
 
     f_hz: np.ndarray
@@ -430,6 +546,22 @@ class FrequencyData:
     t: np.ndarray = None
     u: np.ndarray = None
     z: np.ndarray = None
+    transform: transforms.FourierTransform = None
+
+    @property
+    def kernel(self):
+        """(K, L): covariance of transformed white noise on this grid, :func:`noise_kernel`.
+
+        Computed once per grid and record length (cached, read-only arrays).
+        """
+        ft = self.transform
+        if ft is None:
+            key = (None, float(self.duration_s), self.f_hz.size, float(self.f_hz[0]),
+                   float(self.f_hz[-1]), self.f_hz.tobytes())
+        else:
+            key = (ft.end_correction, ft.n, ft.dt, ft.f_hz.size, float(ft.f_hz[0]),
+                   float(ft.f_hz[-1]), ft.f_hz.tobytes())
+        return _cached_kernel(key, self.f_hz, self.duration_s, ft)
 
     @property
     def omega_rad_s(self):
@@ -443,7 +575,10 @@ class FrequencyData:
 
     @property
     def info_scale(self):
-        """Fraction of statistically independent frequencies, min(1, T·Δf)."""
+        """Nominal fraction of independent frequencies, min(1, T·Δf).
+
+        Descriptive only: the covariances use the exact :attr:`kernel`.
+        """
         return float(min(1.0, self.duration_s * self.df_hz))
 
 
@@ -481,7 +616,58 @@ def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
     ft = transforms.FourierTransform(t.size, dt, band_hz=(f0, f1), df_hz=df_hz)
     XY = ft(np.vstack([U, Z]), axis=-1)
     m = U.shape[0]
-    return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z)
+    return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z, ft)
+
+
+def _independent_frequencies(K):
+    """Effective number of independent frequencies, (tr K)² / ‖K‖²_F."""
+    return float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+
+
+def frequency_covariances(fit, data):
+    """Covariances of a frequency-domain fit: exact for white noise, and corrected.
+
+    Parameters
+    ----------
+    fit : sidlib.mle.MLFit
+        A fit whose ``cov`` is the independent-frequency bound ``(2 Re Σ
+        G^H S⁻¹ G)⁻¹`` (an :class:`~sidlib.mle.MLProblem` without
+        ``info_scale``).
+    data : FrequencyData
+        The transformed record (its :attr:`~FrequencyData.kernel`).
+
+    Returns
+    -------
+    cov : ndarray (n_p, n_p)
+        For white measurement noise: the sandwich with the residual
+        covariance ``s_o K`` per output (:func:`sidlib.mle.
+        kernel_residual_covariance`).  NaN where ``fit.cov`` is.
+    cov_corrected : ndarray (n_p, n_p) or None
+        For residuals whose power varies over the band: the same with
+        ``C_kl = K_kl sqrt(P_k P_l) / sqrt(K_kk K_ll)``, ``P`` the residual
+        power smoothed over two natural resolutions 1/T either side
+        (:func:`sidlib.mle.spectral_residual_covariance`); None when some
+        parameter is unidentifiable.
+    """
+    K, L = data.kernel
+    keep = [i for i in range(fit.theta.size) if np.all(np.isfinite(fit.cov[i]))]
+    cov = np.full(fit.cov.shape, np.nan)
+    if not keep:
+        return cov, None
+    # fitted residuals under-estimate the noise power by the degrees of freedom the
+    # fit used: n_p of the 2 n_out F_eff real, independent observations in the band
+    n_real = 2.0 * fit.v.shape[0] * _independent_frequencies(K)
+    dof = n_real / max(n_real - fit.theta.size, 1.0)
+    ix = np.ix_(keep, keep)
+    dv = fit.dv[..., keep]
+    cov[ix] = dof * mle.kernel_residual_covariance(dv, fit.s, fit.cov[ix], K, complementary=L)
+    if fit.unidentifiable or len(keep) < fit.theta.size:
+        return cov, None
+    per_resolution = 1.0 / max(data.duration_s * data.df_hz, 1e-3)
+    window = int(2 * round(per_resolution)) + 1
+    cov_c = dof * mle.spectral_residual_covariance(fit.v, dv, fit.s, fit.cov, window=window,
+                                                   kernel=K, complementary=L)
+    return cov, cov_c
 
 
 def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
@@ -523,14 +709,13 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     Returns
     -------
     sidlib.results.EstimationResult
-        With the spectrally corrected covariance (see
-        :func:`sidlib.mle.spectral_residual_covariance`).
+        ``std_errors`` from the exact white-noise covariance on the grid,
+        ``std_errors_corrected`` from the coloured-residual one
+        (:func:`frequency_covariances`).
     """
     t = Y = Z = None
-    cov_c = None
-    if not fit.unidentifiable and np.all(np.isfinite(fit.cov)):
-        cov_c = mle.spectral_residual_covariance(fit.v, fit.dv, fit.s, fit.cov,
-                                                     info_scale=data.info_scale)
+    cov, cov_c = frequency_covariances(fit, data)
+    fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z
         Y = pm.fitted_model(fit.theta[:n_model]).simulate(t, data.u)
@@ -546,4 +731,5 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         Zf=Zf, Yf=Yf, Vf=fit.v, output_names=list(model.outputs), noise_names=noise_names,
         param_map=pm, n_model=n_model, freq_names=freq_names, cov_corrected=cov_c,
         info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
+              "n_freq_independent": _independent_frequencies(data.kernel[0]),
               "duration_s": data.duration_s, "df_hz": data.df_hz})

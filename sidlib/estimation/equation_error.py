@@ -380,12 +380,12 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         affine = _is_affine(ee, th0, lin_idx)
     prob = mle.MLProblem(residuals=lambda ths: np.stack([ee(th)[0] for th in ths]),
                              jacobian=ee, names=names, lower=pm.lower, upper=pm.upper,
-                             complex_residuals=True, info_scale=data.info_scale)
+                             complex_residuals=True)
     if affine and not delay_idx:
         th, _ = _affine_solve(ee, th0, lin_idx, n_pass=3)
         v, dv = ee(th)
         s = mle.estimate_noise(v)
-        M = mle.information_matrix(dv, s, complex_residuals=True, info_scale=data.info_scale)
+        M = mle.information_matrix(dv, s, complex_residuals=True)
         cov, bad = mle.covariance(M, names, on_singular=on_singular)
         cost = mle.ml_cost(v, s)
         fit = mle.MLFit(theta=th, cov=cov, info=M, v=v, dv=dv, s=s, cost=cost,

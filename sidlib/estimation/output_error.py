@@ -32,23 +32,53 @@ estimate the initial and final states as nuisance parameters
 
 Standard errors
 ---------------
-Two sets are reported: ``std_errors`` (Cramér–Rao) and
-``std_errors_corrected``, a sandwich that accounts for residual power that
-varies over the band (:func:`.mle.spectral_residual_covariance`, the
-frequency-domain counterpart of the coloured-residual correction).  For
-white time-domain noise the transformed residuals are circular complex
-Gaussian, so the information matrix is ``2 Re Σ_k G_k^H S_vv⁻¹ G_k``.  On a
-grid finer than the natural resolution 1/T (0.02 Hz against 1/T = 0.083 Hz
-for a 12 s record) neighbouring frequencies are correlated and carry the
-same information; the information is then scaled by the fraction of
-independent frequencies ``κ = T·Δf`` (``min(1, T Δf)``), which makes the
-Cramér–Rao bounds agree with the Monte Carlo scatter (``tests/
-test_estimation_montecarlo.py``).
+The estimates are those of Eq. 17 (one S_vv per output, every frequency
+weighted alike, as in the paper and SIDPAC's ``fdoe``); only how their
+covariance is computed accounts for the grid.  On a grid finer than the
+natural resolution 1/T (0.02 Hz against 1/T = 0.083 Hz for a 12 s
+record) neighbouring frequencies of transformed white noise are
+correlated: ``E[X_k X_l*] = σ² dt² Σ_n w_kn conj(w_ln)``, a Dirichlet
+kernel K with the transform's end-correction weights
+(:func:`sidlib.estimation.common.noise_kernel`, exact, O(F²) once per
+grid).  ``std_errors`` is the covariance of the estimator under white
+measurement noise with residual covariance ``s_o K`` per output, the
+sandwich ``A⁻¹ [½ Re Σ_o (G^H W K W G + G^H W L W Ḡ)] A⁻¹``, ``A = Re Σ
+G^H W G``, ``W = S⁻¹`` (:func:`sidlib.mle.kernel_residual_covariance`),
+with S_vv corrected for the n_p degrees of freedom of the fit.  The
+complementary kernel ``L = E[X_k X_l]`` is included; on the default band
+(from 2/T) it is below 0.08 and changes the standard errors by less than
+1e-4 relative (it grows only for bands reaching 0 Hz or Nyquist).  This
+replaces the earlier scaling of the information by κ = min(1, T·Δf), a
+factor that is right only on average over the band.
+
+Why a sandwich and not generalised least squares with ``K⁻¹`` weighting
+(the efficient estimator, Pintelon & Schoukens 2012, ch. 7 and 9): on an
+oversampled grid K has numerical rank ≈ T·(f1 − f0), a quarter of F at
+0.02 Hz and 12 s, so ``K⁻¹`` needs a truncation, and it would change the
+estimates the paper and SIDPAC define; the sandwich keeps them and is exact
+(Monte Carlo, ``tests/test_estimation_montecarlo.py``: scatter/s.e. 0.95–
+1.11 for 10 s and 30 s records, 150 seeds, where the 1-sigma uncertainty of
+a scatter from 150 seeds is 5.8 %).
+
+``std_errors_corrected`` replaces ``s_o K`` by ``K_kl sqrt(P_k P_l) /
+sqrt(K_kk K_ll)`` with P the residual power smoothed over two natural
+resolutions either side (:func:`sidlib.mle.spectral_residual_covariance`):
+right for residuals whose spectrum varies slowly over the band (e.g. a
+noise floor that is not flat).  It is *not* adequate for process noise
+(turbulence): a gust response that has not died out at the ends of the
+record leaks into every frequency (fully correlated, not the kernel's
+width) and is correlated with the sensitivities.  Measured on the pitch,
+yaw and roll models with first-order gusts (0.5 s correlation time, 100
+seeds) the corrected bounds are 0.33–2.3 of the scatter; use the
+filter-error method for such records.
 
 References
 ----------
-Klein & Morelli, *Aircraft System Identification*, ch. 7; Morelli, E. A.,
-"Frequency domain system identification", SIDPAC ``fdoe``.
+Klein & Morelli, *Aircraft System Identification*, AIAA, 2006, ch. 7;
+Morelli, E. A., "Frequency domain system identification", SIDPAC ``fdoe``;
+Pintelon, R. and Schoukens, J., *System Identification: A Frequency Domain
+Approach*, 2nd ed., Wiley/IEEE, 2012, sec. 2.2 (leakage, covariance of the
+DFT of noise) and ch. 9 (covariance of the estimates).
 """
 
 from __future__ import annotations
@@ -241,7 +271,7 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         hi = np.concatenate([hi, np.full(2 * n, np.inf)])
     jacobian, residuals = _fdoe_problem(pm, data, boundary)
     prob = mle.MLProblem(residuals=residuals, jacobian=jacobian, names=names, lower=lo,
-                             upper=hi, complex_residuals=True, info_scale=data.info_scale)
+                             upper=hi, complex_residuals=True)
     fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
                               warn=warn)
     return frequency_result(fit, names, pm, data, model, method="fdoe", name=name,
