@@ -208,9 +208,9 @@ def build_parser():
     s = sub.add_parser("estimate", help="estimate stability and control derivatives")
     s.add_argument("maneuver", help="MANEUVER.csv")
     s.add_argument("--model", required=True, choices=["pitch", "yaw", "roll"])
-    s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe"],
+    s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe", "fem"],
                    help="frequency-domain output error (default), equation error, "
-                        "or time-domain output error")
+                        "time-domain output error, or filter error (process noise)")
     _band(s)
     s.add_argument("--df", type=float, default=0.02, help="frequency resolution [Hz] (default 0.02)")
     s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")

@@ -10,6 +10,9 @@ fdoe      frequency-domain output error with per-input delays (Eqs. 14–17,
           20–23), module :mod:`.output_error`
 tdoe      time-domain output error for linear and user-written nonlinear
           models, module :mod:`.tdoe`
+fem       time-domain filter error: output error with a steady-state Kalman
+          filter for process noise (turbulence), linear models, stable or
+          not, module :mod:`.filter_error`
 estimate  the front end: a maneuver (or plain arrays) and a model in, an
           :class:`~sidlib.results.EstimationResult` out
 estimate_file  the same from a maneuver file (the ``sidlib estimate`` command)
@@ -42,6 +45,7 @@ from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
 from .common import FrequencyData, frequency_data, prepare_maneuver
 from .equation_error import fdee
+from .filter_error import fem
 from .output_error import fdoe
 from .tdoe import (
     LONGITUDINAL_TRUTH,
@@ -62,6 +66,7 @@ __all__ = [
     "estimate_file",
     "fdee",
     "fdoe",
+    "fem",
     "frequency_data",
     "longitudinal_model",
     "minimize_ml",
@@ -72,7 +77,10 @@ __all__ = [
 ]
 
 #: The estimation methods by name.
-METHODS = {"fdee": fdee, "fdoe": fdoe, "tdoe": tdoe}
+METHODS = {"fdee": fdee, "fdoe": fdoe, "tdoe": tdoe, "fem": fem}
+
+#: Methods that need a time-domain record (not FrequencyData).
+_TIME_DOMAIN = ("tdoe", "fem")
 
 
 def _resolve_model(model, maneuver=None, airspeed_mps=None):
@@ -115,17 +123,21 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     model : str, LinearModel or NonlinearModel
         ``"pitch"``, ``"yaw"``, ``"roll"`` (the rig models of Sec. V, with
         ``V_T`` free for pitch and yaw) or any model object.
-    method : {"fdoe", "fdee", "tdoe"}
-        Frequency-domain output error (default), equation error, or
-        time-domain output error.
+    method : {"fdoe", "fdee", "tdoe", "fem"}
+        Frequency-domain output error (default), equation error,
+        time-domain output error, or the time-domain filter-error method
+        (process noise through a Kalman filter; the method for turbulence
+        and for unstable aircraft, see :func:`fem`).
     band_hz : (float, float), Hz, optional
         Frequency band; default ``(2/T, 3 Hz)`` on the ``df_hz`` grid
-        (checked with :func:`sidlib.io.check_band`).  Ignored by tdoe.
+        (checked with :func:`sidlib.io.check_band`).  Ignored by tdoe and
+        fem.
     df_hz : float, Hz
         Frequency resolution (0.02 Hz as in the paper).
     start : mapping or EstimationResult, optional
         Starting values (fdoe: the fdee estimates by default; fdee: zeros;
-        tdoe: the fdoe estimates for a rig model, else nominal values).
+        tdoe and fem: the fdoe estimates for a linear model, else nominal
+        values).
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections applied to ``p, q, r`` first (Eq. 12).
     servo : sidlib.actuator.Servo, optional
@@ -148,7 +160,7 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         values are added automatically for the rig models.
     **kwargs
         Passed to the method (``boundary``, ``estimate_x0``, ``bias``,
-        ``delay_start`` ...).
+        ``delay_start``, fem's ``process_noise`` ...).
 
     Returns
     -------
@@ -172,13 +184,13 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     common = dict(start=start, free=free, tol=tol, max_iter=max_iter, on_singular=on_singular,
                   reference=refs, **kwargs)
     if isinstance(maneuver_or_data, FrequencyData):
-        if method == "tdoe":
-            raise EstimationError("tdoe needs a time-domain record, not FrequencyData")
+        if method in _TIME_DOMAIN:
+            raise EstimationError(f"{method} needs a time-domain record, not FrequencyData")
         return METHODS[method](model=model, data=maneuver_or_data, name=name, **common)
     if maneuver is not None:
         t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
         name = name or maneuver.name
-        if method != "tdoe":
+        if method not in _TIME_DOMAIN:
             band_hz = (transforms.default_band(maneuver.duration_s, df_hz=df_hz)
                        if band_hz is None else tuple(float(b) for b in band_hz))
             check_band(maneuver, band_hz)
@@ -188,7 +200,7 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         except (TypeError, ValueError):
             raise EstimationError("maneuver_or_data must be a Maneuver, a (t_s, u, z) tuple "
                                   "or FrequencyData") from None
-    if method == "tdoe":
+    if method in _TIME_DOMAIN:
         if start is None and hasattr(model, "frequency_response"):
             try:
                 common["start"] = fdoe(t, U, Z, model, band_hz=band_hz, df_hz=df_hz, free=free,
@@ -196,7 +208,7 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
                                        warn=False).params
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
-        return tdoe(t, U, Z, model, name=name, **common)
+        return METHODS[method](t, U, Z, model, name=name, **common)
     return METHODS[method](t, U, Z, model, band_hz=band_hz, df_hz=df_hz, name=name, **common)
 
 
@@ -210,7 +222,7 @@ def estimate_file(csv_path, model_name, method="fdoe", band_hz=None, df_hz=0.02,
         ``MANEUVER.csv`` (with its ``MANEUVER.json`` sidecar).
     model_name : {"pitch", "yaw", "roll"}
         Rig model.
-    method : {"fdoe", "fdee", "tdoe"}
+    method : {"fdoe", "fdee", "tdoe", "fem"}
         Estimation method.
     band_hz : (float, float), Hz, optional
         Band (default ``(2/T, 3 Hz)``).

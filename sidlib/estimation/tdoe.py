@@ -692,7 +692,11 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     Raises
     ------
     EstimationError
-        On inconsistent data and model sizes or unknown names.
+        On inconsistent data and model sizes or unknown names; when the
+        model is unstable (an eigenvalue of A with positive real part) at the
+        starting values or at the solution, or its simulated response
+        diverges — output error cannot identify an unstable system, the
+        message points to :func:`sidlib.estimation.fem`.
     IdentifiabilityError
         When the information matrix is singular at the solution.
 
@@ -706,6 +710,30 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         free = model.free_names
     prob = _TimeProblem(model, t, U, Z, list(free), x0=x0, estimate_x0=estimate_x0, bias=bias)
     th0 = prob.start(start)
+
+    def refuse_unstable(th, where):
+        # output error simulates open loop: an unstable model's response diverges and the
+        # fit drifts to a stable, confidently wrong answer (issue 13), so refuse it
+        if prob.linear:
+            lam = np.linalg.eigvals(prob.pm.matrices(th[:prob.n_model])[0])
+            worst = lam[np.argmax(lam.real)] if lam.size else 0.0
+            if lam.size and worst.real > 1e-6 * max(1.0, float(np.max(np.abs(lam)))):
+                raise EstimationError(
+                    f"tdoe: the model is unstable at the {where} (eigenvalue "
+                    f"{complex(worst):.3g} 1/s); output error cannot identify an unstable "
+                    "system because its simulated response diverges: use method='fem' (the "
+                    "filter-error method), or start from stable values if the aircraft is "
+                    "stable")
+        with np.errstate(all="ignore"):
+            y = prob.outputs(th[None])[0]
+        zmax = float(np.max(np.abs(Z))) or 1.0
+        if not np.all(np.isfinite(y)) or float(np.max(np.abs(y))) > 1e3 * zmax:
+            raise EstimationError(
+                f"tdoe: the simulated response diverges at the {where} (largest output "
+                f"{float(np.max(np.abs(y))):.3g} against {zmax:.3g} measured); output error "
+                "cannot fit an unstable system: use method='fem' (the filter-error method)")
+
+    refuse_unstable(th0, "starting values")
     lo, hi = prob.bounds()
     prob.typ = prob.typical(th0)
     jac = None
@@ -722,6 +750,7 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
                            upper=hi, typical=prob.typ, fd_step=fd_step)
     fit = mle.minimize_ml(mp, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
                               warn=warn)
+    refuse_unstable(fit.theta, "solution")
     cov_c = None
     if colored and not fit.unidentifiable:
         cov_c = mle.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)
