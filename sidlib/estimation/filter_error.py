@@ -320,6 +320,9 @@ def _fr_compensation(prob, th, b_hat, *, iterations=20, rtol=1e-8):
         Parameters with the intensities compensated.
     change : float
         Largest relative change of R.
+    floored : ndarray of bool (r,)
+        Channels whose R sits at its floor ``1e-3 b̂`` (the process noise
+        alone explains their innovations).
     """
     th = th.copy()
     R0 = prob.R.copy()
@@ -327,7 +330,7 @@ def _fr_compensation(prob, th, b_hat, *, iterations=20, rtol=1e-8):
     for _ in range(iterations):
         C, P, _ = prob.gain_and_c(th)
         rho = b_hat / (np.diag(C @ P @ C.T) + prob.R)
-        prob.R = prob.R * rho
+        prob.R = np.maximum(prob.R * rho, 1e-3 * b_hat)
         c2 = C ** 2                                          # (r, n)
         w = c2.sum(axis=0)
         state = np.where(w > 0, (c2 * rho[:, None]).sum(axis=0) / np.where(w > 0, w, 1.0),
@@ -336,7 +339,8 @@ def _fr_compensation(prob, th, b_hat, *, iterations=20, rtol=1e-8):
         th[sl] = th[sl] * np.sqrt((g * state[:, None]).sum(axis=0) / g.sum(axis=0))
         if np.max(np.abs(rho - 1.0)) < rtol:
             break
-    return th, float(np.max(np.abs(prob.R - R0) / R0))
+    floored = prob.R <= 1e-3 * b_hat * (1 + 1e-9)
+    return th, float(np.max(np.abs(prob.R - R0) / R0)), floored
 
 
 def _noise_level(Z):
@@ -478,7 +482,7 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
                               "(no stabilising Riccati solution); check the model and start")
     mp = mle.MLProblem(residuals=prob.residuals, names=prob.names, lower=lo, upper=hi,
                        typical=typ, fd_step=fd_step)
-    history, iterations = [], 0
+    history, iterations, floored = [], 0, []
     converged, reason, fit = False, "", None
     for cycle in range(1, max_relax + 1):
         Bhat = nu[0] @ nu[0].T / N
@@ -491,7 +495,8 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
                                   on_singular="warn", warn=False)
         th, iterations = fit.theta, iterations + fit.iterations
         nu, _ = prob.filters(th[None])
-        th, change = _fr_compensation(prob, th, np.diag(nu[0] @ nu[0].T / N))
+        th, change, low = _fr_compensation(prob, th, np.diag(nu[0] @ nu[0].T / N))
+        floored = [o for o, f in zip(model.outputs, low) if f]
         nu, _ = prob.filters(th[None])
         if change < relax_tol and fit.converged:
             converged = True
@@ -501,6 +506,12 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
     else:
         reason = (f"max_relax={max_relax} relaxation cycles reached (R still changing by "
                   f"{change:.1e}); last Gauss–Newton stage: {fit.reason}")
+    if floored:
+        warnings.warn(f"fem: the process noise explains all of the innovations of {floored}; "
+                      "their measurement noise sits at its floor, 1e-3 of the innovation "
+                      "variance (F-R compensation): the noise model does not fit these "
+                      "channels (e.g. filtered, non-white measurements)", UserWarning,
+                      stacklevel=2)
     Bhat = nu[0] @ nu[0].T / N
     prob.Linv = np.linalg.inv(np.linalg.cholesky(Bhat))
     history.append(float(N * r + N * np.linalg.slogdet(Bhat)[1]))
