@@ -148,7 +148,7 @@ def test_tdoe_still_fits_a_stable_system():
 @pytest.mark.slow
 def test_fem_bounds_match_the_scatter_under_turbulence():
     """Monte Carlo: fem's bounds are honest and its estimates beat output error's."""
-    seeds = range(40)
+    seeds = range(40)     # 40: the ratio is known to ~11 %, hence [0.75, 1.33]
     model = uav_model(STABLE)
     names = list(STABLE)
     est_fe, se_fe, est_oe = [], [], []
@@ -163,5 +163,5 @@ def test_fem_bounds_match_the_scatter_under_turbulence():
     ratio = scatter / se_fe.mean(axis=0)
     assert np.all((ratio > 0.75) & (ratio < 1.33)), dict(zip(names, ratio))
     bias = (est_fe.mean(axis=0) - np.array(list(STABLE.values()))) / scatter
-    assert np.all(np.abs(bias) < 0.5), dict(zip(names, bias))
+    assert np.all(np.abs(bias) < 0.3), dict(zip(names, bias))
     assert np.all(scatter < est_oe.std(axis=0, ddof=1)), (scatter, est_oe.std(axis=0, ddof=1))
