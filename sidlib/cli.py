@@ -275,9 +275,9 @@ def build_parser():
                         "'paper' (Eq. 13 servo) or 'none' (the command is the deflection)")
     s.add_argument("--airspeed", type=float, metavar="M_S",
                    help="airspeed [m/s] of the pitch and yaw models (default: the sidecar's)")
-    s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe"],
+    s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe", "fem"],
                    help="frequency-domain output error (default), equation error, "
-                        "or time-domain output error")
+                        "time-domain output error, or filter error (process noise)")
     _band(s)
     s.add_argument("--df", type=float, default=0.02, help="frequency resolution [Hz] (default 0.02)")
     s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")
