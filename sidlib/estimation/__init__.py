@@ -9,7 +9,7 @@ fdee      frequency-domain equation error with per-input delays (Eqs. 18–19),
 fdoe      frequency-domain output error with per-input delays (Eqs. 14–17,
           20–23), module :mod:`.output_error`
 tdoe      time-domain output error for linear and user-written nonlinear
-          models, module :mod:`.tdoe`
+          models, module :mod:`.time_domain`
 fem       time-domain filter error: output error with a steady-state Kalman
           filter for process noise (turbulence), linear models, stable or
           not, module :mod:`.filter_error`
@@ -19,7 +19,7 @@ estimate_file  the same from a maneuver file (the ``sidlib estimate`` command)
 
 Data preparation and result assembly shared by the three live in
 :mod:`.common`.  The import graph inside the package runs one way:
-``common`` <- ``equation_error`` <- ``output_error``, ``common`` <- ``tdoe``,
+``common`` <- ``equation_error`` <- ``output_error``, ``common`` <- ``time_domain``,
 and this front end imports them all.
 
 Examples
@@ -64,7 +64,7 @@ from .common import FrequencyData, frequency_data, prepare_maneuver
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
-from .tdoe import tdoe
+from .time_domain import tdoe
 from ..models import (  # re-exported: these live in sidlib.models
     LONGITUDINAL_TRUTH,
     NonlinearModel,
