@@ -9,7 +9,7 @@ import contextlib
 import matplotlib
 import numpy as np
 
-__all__ = ["rcParams", "style", "subplots", "check_kwargs"]
+__all__ = ["rcParams", "style", "subplots", "check_kwargs", "display_unit", "measured_vs_model"]
 
 #: Style applied, locally, by every sidlib plot function (through :func:`style`).
 rcParams = {
@@ -85,3 +85,63 @@ def style():
         yield
     finally:
         matplotlib.rcParams.update(old)
+
+
+#: SI units shown in the units engineers read: angles in degrees.
+DISPLAY_UNITS = {"rad": ("deg", 180.0 / np.pi), "rad/s": ("deg/s", 180.0 / np.pi),
+                 "rad/s^2": ("deg/s²", 180.0 / np.pi)}
+
+
+def display_unit(unit):
+    """The unit to label a plot with and the factor from ``unit`` to it.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of the data (``"rad"``, ``"rad/s"`` ...; any other unit is
+        shown as it is).
+
+    Returns
+    -------
+    label : str
+    scale : float
+    """
+    return DISPLAY_UNITS.get(unit, (unit, 1.0))
+
+
+def measured_vs_model(panels, *, ax=None, labels=("measured", "model")):
+    """Measured and model time histories, one column per record, one row per output.
+
+    Parameters
+    ----------
+    panels : list of (str, pandas.DataFrame, pandas.DataFrame, callable)
+        For each record: its title, the measured and the model outputs
+        (index time [s], one column per output, SI), and a function of an
+        output name returning ``(unit label, scale)``.
+    ax : array of matplotlib Axes, optional
+        Shape (n_outputs, n_records).
+    labels : (str, str)
+        Legend labels of the measured and the model lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    nrow = max(meas.shape[1] for _, meas, _, _ in panels)
+    fig, axes = subplots(nrow, len(panels), ax=ax, sharex="col",
+                         figsize=(3.5 * len(panels) + 0.5, 1.9 * nrow + 0.4))
+    axes = np.asarray(axes, dtype=object).reshape(nrow, len(panels))
+    for j, (title, meas, model, unit_of) in enumerate(panels):
+        t = meas.index.to_numpy()
+        for i, name in enumerate(meas.columns):
+            u, k = unit_of(name)
+            a = axes[i, j]
+            a.plot(t, k * meas[name].to_numpy(), lw=0.8, label=labels[0])
+            a.plot(t, k * model[name].to_numpy(), lw=1.0, ls="--", label=labels[1])
+            a.set_ylabel(f"{name} [{u}]" if u else name)
+            if i == 0:
+                a.set_title(title)
+            if i == len(meas.columns) - 1:
+                a.set_xlabel("time [s]")
+        axes[0, j].legend(loc="best")
+    return fig

@@ -16,11 +16,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
-from ._base import check_kwargs, style, subplots
+from ._base import check_kwargs, display_unit, measured_vs_model, style, subplots
 
 __all__ = ["plot_fit", "plot_frequency_fit", "plot_residuals"]
 
-_ANGLE_UNITS = {"rad": ("deg", 180.0 / np.pi), "rad/s": ("deg/s", 180.0 / np.pi)}
 
 
 def _as_list(results):
@@ -35,7 +34,7 @@ def _unit(result, name):
     if u is None:
         u = {"theta": "rad", "phi": "rad", "psi": "rad", "alpha": "rad",
              "p": "rad/s", "q": "rad/s", "r": "rad/s", "V": "m/s"}.get(name, "")
-    return _ANGLE_UNITS.get(u, (u, 1.0))
+    return display_unit(u)
 
 
 def _need(result, attr, what):
@@ -67,24 +66,10 @@ def plot_fit(results, *, ax=None, **kwargs):
     for r in res:
         _need(r, "measured", "plot_fit")
     labels = kwargs.get("labels", ("measured", "identified"))
-    nrow = max(r.measured.shape[1] for r in res)
+    panels = [(f"{r.maneuver or r.model} ({r.method})", r.measured, r.outputs,
+               lambda name, r=r: _unit(r, name)) for r in res]
     with style():
-        fig, axes = subplots(nrow, len(res), ax=ax,
-                             figsize=(3.4 * len(res) + 0.5, 1.9 * nrow + 0.4))
-        axes = np.asarray(axes, dtype=object).reshape(nrow, len(res))
-        for j, r in enumerate(res):
-            t = r.measured.index.to_numpy()
-            for i, name in enumerate(r.measured.columns):
-                u, k = _unit(r, name)
-                a = axes[i, j]
-                a.plot(t, k * r.measured[name].to_numpy(), lw=0.8, label=labels[0])
-                a.plot(t, k * r.outputs[name].to_numpy(), lw=1.0, ls="--", label=labels[1])
-                a.set_ylabel(f"{name} [{u}]" if u else name)
-                if i == 0:
-                    a.set_title(f"{r.maneuver or r.model} ({r.method})")
-                if i == len(r.measured.columns) - 1:
-                    a.set_xlabel("time [s]")
-            axes[0, j].legend(loc="best")
+        fig = measured_vs_model(panels, ax=ax, labels=labels)
         if "title" in kwargs:
             fig.suptitle(kwargs["title"])
         fig.tight_layout()

@@ -12,18 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import check_kwargs, style, subplots
+from ._base import check_kwargs, display_unit, measured_vs_model, style, subplots
 
 __all__ = ["plot_validation"]
 
-#: Angles are shown in degrees.
-_DISPLAY = {"rad": ("deg", 180.0 / np.pi), "rad/s": ("deg/s", 180.0 / np.pi),
-            "rad/s^2": ("deg/s²", 180.0 / np.pi)}
-
-
 def _display(result, name):
-    u = result.output_units.get(name, "")
-    return _DISPLAY.get(u, (u, 1.0))
+    return display_unit(result.output_units.get(name, ""))
 
 
 def _label(name, unit):
@@ -31,24 +25,9 @@ def _label(name, unit):
 
 
 def _prediction(res, ax, labels):
-    nrow = max(len(r.metrics) for r in res)
-    fig, axes = subplots(nrow, len(res), ax=ax, figsize=(3.6 * len(res) + 0.6, 2.0 * nrow + 0.5),
-                         sharex="col")
-    axes = np.asarray(axes, dtype=object).reshape(nrow, len(res))
-    for j, r in enumerate(res):
-        t = r.measured.index.to_numpy()
-        for i, name in enumerate(r.measured.columns):
-            u, k = _display(r, name)
-            a = axes[i, j]
-            a.plot(t, k * r.measured[name].to_numpy(), lw=0.8, label=labels[0])
-            a.plot(t, k * r.predicted[name].to_numpy(), lw=1.0, ls="--", label=labels[1])
-            a.set_ylabel(_label(name, u))
-            if i == 0:
-                a.set_title(r.record or r.model)
-            if i == len(r.measured.columns) - 1:
-                a.set_xlabel("time [s]")
-        axes[0, j].legend(loc="best")
-    return fig
+    panels = [(r.record or r.model, r.measured, r.predicted, lambda name, r=r: _display(r, name))
+              for r in res]
+    return measured_vs_model(panels, ax=ax, labels=labels)
 
 
 def _residuals(res, ax):
