@@ -324,7 +324,8 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
         The actuator model, one for all surfaces or one per surface (keys
         ``eta``, ``zeta``, ``xi``).  None reads the sidecar ``actuator`` entry
         (one ``{wn, zeta, gain, rate_limit_dps, position_limit_deg}`` dict, or
-        such dicts by surface) and falls back to :data:`PAPER_SERVO`.
+        such dicts by surface); a surface with no servo there is an error
+        (pass :data:`PAPER_SERVO` to use the paper's Eq. 13 servo).
     hold : {"zoh", "linear"}
         How a command behaves between samples. ``"zoh"`` (default): held
         until the next sample, as a digital command link sends it and as
@@ -363,7 +364,7 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
     >>> m = sid.Maneuver.from_arrays(
     ...     t, {"eta_cmd": np.deg2rad(2.0) * (t > 1), "q": 0 * t, "theta": 0 * t},
     ...     axis="pitch", airspeed_mps=30.0)
-    >>> d = sid.actuator.surface_deflection(m)
+    >>> d = sid.actuator.surface_deflection(m, sid.actuator.PAPER_SERVO)
     >>> round(float(np.rad2deg(d["eta"].iloc[-1])), 3)
     2.0
     """
@@ -393,24 +394,37 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
 
 
 def _servos_for(maneuver, servo, cols):
+    """The servo of each commanded surface: given, or from the sidecar, never assumed.
+
+    A surface for which neither the caller nor the sidecar gives a servo is an
+    error: the paper's Eq. 13 servo is used only when asked for
+    (``servo=PAPER_SERVO``).
+    """
+    file = getattr(maneuver, "path", None) or getattr(maneuver, "name", None)
+
+    def missing(s):
+        raise ManeuverError(f"no actuator model for {s}_cmd: give one in the sidecar "
+                            "('actuator') or pass servo= (sidlib.actuator.PAPER_SERVO is the "
+                            "paper's Eq. 13 servo)", file=file, column="actuator")
+
     if isinstance(servo, Servo):
         return {s: servo for s in cols}
     if isinstance(servo, Mapping):
-        return {s: servo.get(s, PAPER_SERVO) for s in cols}
+        return {s: servo[s] if s in servo else missing(s) for s in cols}
     if servo is not None:
         raise ModelError(f"servo must be a Servo, a dict of Servo or None, got {servo!r}")
     meta = getattr(maneuver, "actuator", None) or maneuver.meta.get("actuator")
     if not meta:
-        return {s: PAPER_SERVO for s in cols}
+        missing(cols[0])
     try:
         if "wn" in meta or "wn_rad_s" in meta:
             one = Servo.from_metadata(meta)
             return {s: one for s in cols}
-        return {s: Servo.from_metadata(meta[s]) if s in meta else PAPER_SERVO
-                for s in cols}
+        return {s: Servo.from_metadata(meta[s]) if s in meta else missing(s) for s in cols}
     except ManeuverError as exc:
-        raise ManeuverError(exc.message, file=getattr(maneuver, "path", None),
-                            column="actuator") from None
+        if exc.column == "actuator" and "no actuator model" in exc.message:
+            raise
+        raise ManeuverError(exc.message, file=file, column="actuator") from None
 
 
 # ----------------------------------------------------------------------

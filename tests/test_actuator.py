@@ -128,15 +128,22 @@ def test_surface_deflection_uses_the_sidecar_actuator():
     assert_allclose(d["eta"].iloc[-1], 2 * DEG, rtol=1e-3)
 
 
-def test_surface_deflection_per_surface_metadata_and_the_paper_fallback():
-    m = _maneuver({"eta": {"wn": 22.0, "zeta": 0.7, "gain": 2.0}})
+def test_surface_deflection_per_surface_metadata_and_no_silent_paper_servo():
+    both = {"eta": {"wn": 22.0, "zeta": 0.7, "gain": 2.0}, "zeta": {"wn": 22.0, "zeta": 0.7}}
+    m = _maneuver(both)
     d = surface_deflection(m)
     assert_allclose(d["eta"].iloc[-1], 8 * DEG, rtol=1e-4)
+    # a surface without a servo in the sidecar is an error, never the paper's Eq. 13
+    with pytest.raises(sid.ManeuverError, match="no actuator model for zeta_cmd"):
+        surface_deflection(_maneuver({"eta": both["eta"]}))
+    with pytest.raises(sid.ManeuverError, match="no actuator model for eta_cmd"):
+        surface_deflection(_maneuver())
+    with pytest.raises(sid.ManeuverError, match="no actuator model for zeta_cmd"):
+        surface_deflection(_maneuver(), servo={"eta": PAPER_SERVO})
+    # ... unless asked for
     t = m.data.index.to_numpy()
-    d = surface_deflection(m, hold="linear")
-    assert_allclose(d["zeta"], PAPER_SERVO.simulate(t, m.data["zeta_cmd"].to_numpy()))
-    assert_allclose(surface_deflection(_maneuver(), hold="linear")["eta"],
-                    PAPER_SERVO.simulate(t, m.data["eta_cmd"].to_numpy()))
+    asked = surface_deflection(_maneuver(), servo=PAPER_SERVO, hold="linear")
+    assert_allclose(asked["eta"], PAPER_SERVO.simulate(t, m.data["eta_cmd"].to_numpy()))
     explicit = surface_deflection(m, servo=Servo(gain=3.0))
     assert_allclose(explicit["eta"].iloc[-1], 12 * DEG, rtol=1e-4)
 
@@ -151,12 +158,12 @@ def test_held_commands_drive_the_servo_from_their_sample_instant():
     t_step = t[np.flatnonzero(cmd)[0]]
     fine = np.arange(0, 3, 1e-4)
     exact = np.interp(t, fine, PAPER_SERVO.simulate(fine, 4 * DEG * (fine >= t_step - 1e-9)))
-    held = surface_deflection(m)["eta"].to_numpy()
-    linear = surface_deflection(m, hold="linear")["eta"].to_numpy()
+    held = surface_deflection(m, PAPER_SERVO)["eta"].to_numpy()
+    linear = surface_deflection(m, PAPER_SERVO, hold="linear")["eta"].to_numpy()
     assert_allclose(held, exact, atol=2e-3 * 4 * DEG)
     assert np.abs(linear - exact).max() > 10 * np.abs(held - exact).max()
     with pytest.raises(sid.ModelError, match="hold"):
-        surface_deflection(m, hold="cubic")
+        surface_deflection(m, PAPER_SERVO, hold="cubic")
 
 
 def test_surface_deflection_needs_a_command():

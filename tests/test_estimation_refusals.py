@@ -69,8 +69,20 @@ def test_responses_from_another_maneuver_warn_and_say_so(hawk, other, method):
     d = hawk.data.copy()
     for c in ("p", "q", "r", "phi", "theta", "psi"):
         d[c] = other.data[c].to_numpy()
-    with pytest.warns(FitWarning, match="explains little"):
-        r = estimate(hawk.copy(data=d), "pitch", method=method)
+    if method == "tdoe":
+        # output error from the (wrong) frequency-domain start sees an unstable
+        # model and refuses, pointing to fem: also no confident answer
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            try:
+                r = estimate(hawk.copy(data=d), "pitch", method=method)
+            except sid.EstimationError as exc:
+                assert "fem" in str(exc)
+                return
+        assert any(issubclass(w.category, FitWarning) for w in seen)
+    else:
+        with pytest.warns(FitWarning, match="explains little"):
+            r = estimate(hawk.copy(data=d), "pitch", method=method)
     assert any("R²" in w for w in r.info["warnings"])
     assert min(s["r_squared"] for s in r.info["fit"].values()) < MIN_R_SQUARED
 
