@@ -387,6 +387,14 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
     of the kernel).  With ``K = I``, ``L = 0`` and white residuals this is
     ``M_inv`` itself.
 
+    Residuals correlated *between* outputs (one gust drives every output)
+    are given as a cross-spectral matrix ``P_k`` (n_out, n_out) per
+    frequency: with a square root ``P_k = Q_k Q_k^H`` the residual
+    covariance is ``C_(ok),(pl) = Σ_j Q_ojk K_kl conj(Q_pjl) / sqrt(K_kk
+    K_ll)`` (positive semi-definite, ``K_kk P_k`` on the diagonal), and the
+    sandwich has the same form with ``D_o S⁻¹ G_o`` replaced by ``Σ_o
+    conj(Q_ojk) G_ok / s_o / sqrt(K_kk)`` for each column ``j``.
+
     Parameters
     ----------
     dv : complex ndarray, shape (n_out, F, n_p)
@@ -400,9 +408,11 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
         Hermitian covariance of transformed white noise, mean diagonal 1.
     complementary : complex ndarray, shape (F, F), optional
         Its complementary (non-conjugate) covariance; omitted, zero.
-    power : ndarray, shape (n_out, F), optional
-        Residual power per output and frequency (smoothed |v|²); omitted,
-        the residuals are taken as white with power ``s``.
+    power : ndarray, shape (n_out, F) or complex (n_out, n_out, F), optional
+        Residual power per output and frequency (smoothed |v|²), or the
+        Hermitian residual cross-spectral matrix per frequency (smoothed
+        ``v_o conj(v_p)``); omitted, the residuals are taken as white with
+        power ``s``.
 
     Returns
     -------
@@ -416,12 +426,19 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
     """
     dv = np.asarray(dv)
     s = np.asarray(s, float)
-    if power is None:
-        d = np.sqrt(s)[:, None] * np.ones(dv.shape[1])
+    kdiag = np.real(np.diag(kernel))
+    if power is not None and np.ndim(power) == 3:
+        # square root Q_k of each P_k by eigen-decomposition (P_k may be singular,
+        # so not Cholesky): Q = V sqrt(max(λ, 0))
+        lam, V = np.linalg.eigh(np.moveaxis(np.asarray(power, complex), -1, 0))   # (F, r), (F, r, r)
+        Q = V * np.sqrt(np.maximum(lam, 0.0) / kdiag[:, None])[:, None, :]        # (F, o, j)
+        H = np.einsum("foj,ofp->jfp", Q.conj(), dv / s[:, None, None])            # (j, F, n_p)
     else:
-        d = np.sqrt(np.maximum(np.asarray(power, float), 0.0)
-                    / np.real(np.diag(kernel))[None, :])
-    H = dv * (d / s[:, None])[:, :, None]                  # D_o S⁻¹ G_o, (n_out, F, n_p)
+        if power is None:
+            d = np.sqrt(s)[:, None] * np.ones(dv.shape[1])
+        else:
+            d = np.sqrt(np.maximum(np.asarray(power, float), 0.0) / kdiag[None, :])
+        H = dv * (d / s[:, None])[:, :, None]              # D_o S⁻¹ G_o, (n_out, F, n_p)
     # two-operand einsums (F² n_p work, no N·F arrays)
     mid = np.real(np.einsum("ofp,ofq->pq", H.conj(), np.einsum("fg,ogq->ofq", kernel, H)))
     if complementary is not None:
@@ -432,7 +449,7 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
 
 
 def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None,
-                                 kernel=None, complementary=None):
+                                 kernel=None, complementary=None, cross=True, leverage=True):
     """Frequency-domain covariance corrected for a residual spectrum that is not flat.
 
     The frequency-domain fits weight every frequency of an output by one
@@ -465,18 +482,54 @@ def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None
         (:func:`kernel_residual_covariance` with the smoothed power) and
         ``info_scale`` is not used; ``M_inv`` must then be the
         independent-frequency bound ``(2 Re Σ G^H S⁻¹ G)⁻¹``.
+    cross : bool
+        With ``kernel``: smooth the whole residual cross-spectral matrix
+        ``v_o conj(v_p)``, not only the powers, so that residuals correlated
+        between outputs (a gust seen by every output) are accounted for.
+    leverage : bool
+        With ``kernel``: divide each residual by ``sqrt(1 − h_ok)``, ``h_ok``
+        the fraction of the noise at frequency ``k`` of output ``o`` that the
+        fit absorbed (its leverage, scaled by ``F / F_eff`` for the
+        correlated grid), before the spectrum is smoothed.  The fitted
+        residuals are smallest exactly where the sensitivities, and a gust
+        response, are largest (the rigid-body band), so a global
+        degrees-of-freedom factor under-corrects there.  The result then
+        needs no further degrees-of-freedom factor.
 
     Returns
     -------
     ndarray, shape (n_p, n_p)
+
+    Notes
+    -----
+    Why the cross-spectrum matters: turbulence drives all outputs through
+    the same state equation, so its residuals are coherent between them.
+    On the rig's pitch model, whose ``V_T`` is identified from the
+    kinematic link between θ and q, treating them as independent makes the
+    corrected bound of ``V_T`` 2.5 times the Monte Carlo scatter and the
+    one of ``m_q`` 0.7 of it (first-order gusts, 100 seeds; see
+    :mod:`sidlib.estimation.output_error`).
     """
 
     if window is None:
         window = int(2 * round(1.0 / max(info_scale, 1e-3))) + 1
-    P = uniform_filter1d(np.abs(v) ** 2, size=max(int(window), 1), axis=-1, mode="nearest")
+    size = max(int(window), 1)
     if kernel is not None:
+        if leverage:
+            Kabs2 = np.sum(np.abs(kernel) ** 2)
+            f_eff = float(np.real(np.trace(kernel)) ** 2 / Kabs2)
+            h = np.real(np.einsum("ofp,pq,ofq->of", dv, M_inv, dv.conj())) / s[:, None]
+            h = h * (v.shape[-1] / f_eff)
+            v = v / np.sqrt(1.0 - np.clip(h, 0.0, 0.9))
+        if cross:
+            vv = v[:, None, :] * v[None, :, :].conj()                 # (o, p, F)
+            P = (uniform_filter1d(vv.real, size=size, axis=-1, mode="nearest")
+                 + 1j * uniform_filter1d(vv.imag, size=size, axis=-1, mode="nearest"))
+        else:
+            P = uniform_filter1d(np.abs(v) ** 2, size=size, axis=-1, mode="nearest")
         return kernel_residual_covariance(dv, s, M_inv, kernel, complementary=complementary,
                                           power=P)
+    P = uniform_filter1d(np.abs(v) ** 2, size=size, axis=-1, mode="nearest")
     gw = dv / s[:, None, None]
     mid = 2.0 * info_scale * np.real(np.einsum("ofp,of,ofq->pq", gw.conj(), P, gw))
     return M_inv @ mid @ M_inv

@@ -926,11 +926,13 @@ def frequency_covariances(fit, data):
         covariance ``s_o K`` per output (:func:`sidlib.mle.
         kernel_residual_covariance`).  NaN where ``fit.cov`` is.
     cov_corrected : ndarray (n_p, n_p) or None
-        For residuals whose power varies over the band: the same with
-        ``C_kl = K_kl sqrt(P_k P_l) / sqrt(K_kk K_ll)``, ``P`` the residual
-        power smoothed over two natural resolutions 1/T either side
-        (:func:`sidlib.mle.spectral_residual_covariance`); None when some
-        parameter is unidentifiable.
+        For residuals whose spectrum is not flat and that are correlated
+        between outputs: the same with ``C_(ok),(pl) = Σ_j Q_ojk K_kl
+        conj(Q_pjl) / sqrt(K_kk K_ll)``, ``Q_k Q_k^H = P_k`` the residual
+        cross-spectral matrix smoothed over two natural resolutions 1/T
+        either side after each residual is divided by ``sqrt(1 − h)`` for
+        its leverage (:func:`sidlib.mle.spectral_residual_covariance`);
+        None when some parameter is unidentifiable.
     """
     K, L = data.kernel
     keep = [i for i in range(fit.theta.size) if np.all(np.isfinite(fit.cov[i]))]
@@ -948,8 +950,9 @@ def frequency_covariances(fit, data):
         return cov, None
     per_resolution = 1.0 / max(data.duration_s * data.df_hz, 1e-3)
     window = int(2 * round(per_resolution)) + 1
-    cov_c = dof * mle.spectral_residual_covariance(fit.v, dv, fit.s, fit.cov, window=window,
-                                                   kernel=K, complementary=L)
+    # the leverage correction replaces the degrees-of-freedom factor here
+    cov_c = mle.spectral_residual_covariance(fit.v, dv, fit.s, fit.cov, window=window,
+                                             kernel=K, complementary=L)
     return cov, cov_c
 
 

@@ -133,11 +133,10 @@ import warnings
 import numpy as np
 import pandas as pd
 import scipy.linalg
-from scipy.signal import lfilter
 
 from .. import mle
 from ..exceptions import ConvergenceWarning, EstimationError, IdentifiabilityWarning
-from ..models import LinearModel, delay_inputs
+from ..models import LinearModel, delay_inputs, discretise, discretise_noise, propagate
 from .common import ParamMap, as_record, build_result, start_mapping
 
 __all__ = ["fem"]
@@ -145,57 +144,21 @@ __all__ = ["fem"]
 _HOLDS = ("foh", "zoh")
 
 
-def _discretise(A, B, Fq, dt, hold):
-    """Φ, G0, G1 and Qd for a batch (nb, ...), exact for the input hold.
+def _noise_covariances(A, Gf, dt):
+    """Discrete process-noise covariances Qd (nb, n, n) of ``x' = A x + Gf w``.
 
-    Writes the block-matrix exponentials by hand (Van Loan 1978).
-    TODO(issue 8 merge): use ``sidlib.models.discretise`` and
-    ``sidlib.models.discretise_noise`` (sidlib.models.discrete) once merged.
+    By :func:`sidlib.models.discretise_noise` (its Cholesky factor), with a
+    floor column ``1e-6`` of the noise scale on every state so that a
+    distribution with an intensity at zero (a singular ``Qd``) still has a
+    factor; it changes ``Qd`` by 1e-12 relative.
     """
-    nb, n, m = B.shape
-    k = n + (2 * m if hold == "foh" else m)
-    M = np.zeros((nb, k, k))
-    M[:, :n, :n] = A * dt
-    M[:, :n, n:n + m] = B * dt
-    if hold == "foh":
-        M[:, n:n + m, n + m:] = np.eye(m)
-    # one small matrix at a time: much faster than scipy's batched expm here
-    E = np.stack([scipy.linalg.expm(Mb) for Mb in M])
-    Phi = E[:, :n, :n]
-    if hold == "foh":
-        G1 = E[:, :n, n + m:]
-        G0 = E[:, :n, n:n + m] - G1
-    else:
-        G0, G1 = E[:, :n, n:n + m], np.zeros((nb, n, m))
-    V = np.zeros((nb, 2 * n, 2 * n))
-    V[:, :n, :n] = -A * dt
-    V[:, :n, n:] = Fq * dt
-    V[:, n:, n:] = np.swapaxes(A, 1, 2) * dt
-    EV = np.stack([scipy.linalg.expm(Vb) for Vb in V])
-    Qd = np.einsum("bij,bjk->bik", Phi, EV[:, :n, n:])
-    return Phi, G0, G1, 0.5 * (Qd + np.swapaxes(Qd, 1, 2))
-
-
-def _propagate(Af, W, x0):
-    """x_{k+1} = Af x_k + W_k for one system, mode by mode with lfilter.
-
-    TODO(issue 8 merge): use ``sidlib.models.propagate``.
-    """
-    n, K = W.shape
-    lam, V = np.linalg.eig(Af)
-    X = np.empty((n, K + 1))
-    if np.linalg.cond(V) < 1e6:
-        Vi = np.linalg.inv(V)
-        Zw, z0 = Vi @ W, Vi @ x0.astype(complex)
-        Zs = np.empty((n, K + 1), dtype=complex)
-        Zs[:, 0] = z0
-        for i in range(n):
-            Zs[i, 1:], _ = lfilter([1.0], [1.0, -lam[i]], Zw[i], zi=[lam[i] * z0[i]])
-        return (V @ Zs).real
-    X[:, 0] = x0
-    for k in range(K):
-        X[:, k + 1] = Af @ X[:, k] + W[:, k]
-    return X
+    nb, n, _ = Gf.shape
+    Qd = np.empty((nb, n, n))
+    for b in range(nb):
+        floor = 1e-6 * max(float(np.abs(Gf[b]).max()), 1e-6)
+        _, Lq = discretise_noise(A[b], np.hstack([Gf[b], floor * np.eye(n)]), dt)
+        Qd[b] = Lq @ Lq.T
+    return Qd
 
 
 def _noise_columns(model, process_noise):
@@ -262,7 +225,8 @@ class _FilterProblem:
         mats = [self.pm.matrices(th) for th in th_m]
         A, B, C, D = (np.stack([mm[k] for mm in mats]) for k in range(4))
         Gf = self.G[None, :, :] * f[:, None, :]
-        Phi, G0, G1, Qd = _discretise(A, B, np.einsum("bij,bkj->bik", Gf, Gf), self.dt, self.hold)
+        Phi, G0, G1 = discretise(A, B, self.dt, self.hold)
+        Qd = _noise_covariances(A, Gf, self.dt)
         Z = self.Z
         r, N = Z.shape
         n = A.shape[1]
@@ -283,7 +247,7 @@ class _FilterProblem:
             Af = Phi[b] @ (np.eye(n) - K @ C[b])
             zd = Zb - D[b] @ Ud
             W = Phi[b] @ K @ zd[:, :-1] + G0[b] @ Ud[:, :-1] + G1[b] @ Ud[:, 1:]
-            X = _propagate(Af, W, self.x0)
+            X = propagate(Af[None], W.T[None], self.x0[None])[0].T
             out[b] = zd - C[b] @ X
             Ps[b] = P
         return out, Ps
