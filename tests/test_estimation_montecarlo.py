@@ -7,6 +7,9 @@
   1.7 times finer than 1/T), 150 records: the exact bounds (noise kernel
   of the grid, :func:`sidlib.estimation.common.noise_kernel`) within
   [0.85, 1.15] of the scatter.
+* fdoe with first-order gusts, pitch, yaw and roll models, 60 records: the
+  corrected bounds (residual cross-spectrum, leverage) within [0.55, 1.3] of
+  the scatter where the plain ones are off by more than 1.6 somewhere.
 * tdoe with tunnel turbulence (coloured residuals), 200 records: the
   coloured-residual correction brings the bounds within 30 % of the scatter,
   where the conventional bounds are far too small.
@@ -149,3 +152,40 @@ def test_fdoe_white_noise_bounds_exact_for_any_record_length(T_s):
     # tau_eta sits at 1.04-1.16 over seeds (see the module docstring of fdoe)
     assert np.all((ratio > 0.85) & (ratio < 1.15)), dict(zip(names, ratio.round(3)))
     assert np.all(np.abs(bias) < 0.3), dict(zip(names, bias.round(3)))
+
+
+_GUST_ENTRY = {"pitch": (sid.models.pitch_model, 1, 0),    # w_g into q' via m_w
+               "yaw": (sid.models.yaw_model, 1, 0),        # v_g into r' via n_v
+               "roll": (sid.models.roll_model, 0, 0)}      # p_g into p' via l_p
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
+def test_fdoe_corrected_bounds_with_turbulence(case):
+    """Corrected fdoe bounds under first-order gusts (0.5 s), 60 seeds.
+
+    With 100 seeds the corrected s.e. / scatter is 0.76-0.87 (pitch),
+    0.65-0.86 (yaw) and 0.74-0.83 (roll), against 0.39-2.5 for the
+    per-output spectral sandwich it replaces and 0.29-1.9 for the plain
+    bounds; the issue-13 target [0.8, 1.25] is not met everywhere yet (see
+    the output_error module docstring), so this guards what is reached.
+    """
+    make, row, col = _GUST_ENTRY[case]
+    m = make()
+    t = np.arange(0, 12, DT)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
+    eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
+    Z = _turbulent_records(m, t, eta, np.random.default_rng(11), 60, tc_s=0.5, row=row, col=col)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        est, se, sec = _fdoe_monte_carlo(m, t, eta, Z)
+    scatter = est.std(axis=0, ddof=1)
+    plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
+    bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
+    names = m.free_names
+    # 60 seeds: a scatter is uncertain by 1/sqrt(2·59) = 9 % (1 sigma)
+    assert np.all((corrected > 0.55) & (corrected < 1.3)), dict(zip(names, corrected.round(3)))
+    assert np.any(np.abs(np.log(plain)) > np.log(1.6)), dict(zip(names, plain.round(3)))
+    # the estimator's own bias under gusts (yaw n_r: 0.29 of the scatter at 100 seeds,
+    # 0.46 at these 60), not a property of the bounds
+    assert np.all(np.abs(bias) < 0.5), dict(zip(names, bias.round(3)))

@@ -60,17 +60,50 @@ estimates the paper and SIDPAC define; the sandwich keeps them and is exact
 1.11 for 10 s and 30 s records, 150 seeds, where the 1-sigma uncertainty of
 a scatter from 150 seeds is 5.8 %).
 
-``std_errors_corrected`` replaces ``s_o K`` by ``K_kl sqrt(P_k P_l) /
-sqrt(K_kk K_ll)`` with P the residual power smoothed over two natural
-resolutions either side (:func:`sidlib.mle.spectral_residual_covariance`):
-right for residuals whose spectrum varies slowly over the band (e.g. a
-noise floor that is not flat).  It is *not* adequate for process noise
-(turbulence): a gust response that has not died out at the ends of the
-record leaks into every frequency (fully correlated, not the kernel's
-width) and is correlated with the sensitivities.  Measured on the pitch,
-yaw and roll models with first-order gusts (0.5 s correlation time, 100
-seeds) the corrected bounds are 0.33–2.3 of the scatter; use the
-filter-error method for such records.
+``std_errors_corrected`` is the same sandwich with the residual covariance
+estimated from the residuals (:func:`sidlib.mle.spectral_residual_covariance`):
+``C_(ok),(pl) = Σ_j Q_ojk K_kl conj(Q_pjl) / sqrt(K_kk K_ll)`` with ``Q_k
+Q_k^H = P_k`` the residual *cross*-spectral matrix of all outputs, smoothed
+over two natural resolutions either side, after each residual is divided
+by ``sqrt(1 − h)`` for its leverage (the fit absorbs most noise where the
+sensitivities are largest, the rigid-body band, so one global
+degrees-of-freedom factor under-corrects there).
+
+Turbulence: what was tried, and the evidence
+--------------------------------------------
+Monte Carlo, pitch, yaw and roll models, first-order gusts (0.5 s) entering
+like the wind-axis velocity, 100 seeds; mean corrected s.e. / scatter (1 is
+honest; ``tests/test_estimation_montecarlo.py`` guards the last row):
+
+=====================================  ===========  ===========  ===========
+corrected bound                        pitch        yaw          roll
+=====================================  ===========  ===========  ===========
+plain bounds (white-noise sandwich)    0.50–1.81    0.29–1.90    0.39–0.58
+per-output smoothed power (before)     0.63–2.47    0.49–3.11    0.64–0.74
+same, ``boundary=True`` (leakage)      0.63–2.46    0.47–3.07    0.59–0.65
+cross-spectrum                         0.72–0.87    0.56–0.86    not run
+cross-spectrum + leverage (used)       0.76–0.87    0.65–0.86    0.74–0.83
+=====================================  ===========  ===========  ===========
+
+1. Boundary terms change nothing: the leakage of unfinished gust
+   responses is not what made the bounds wrong.
+2. The dominant error was treating the outputs as independent.  One gust
+   drives θ and q (ψ and r) coherently, and ``V_T`` is identified from the
+   kinematic link between them, so the per-output sandwich put its bound at
+   2.5–3.1 times the scatter.  The cross-spectrum fixes it (0.86–0.87).
+3. A time-domain-equivalent sandwich (the score written as ``Σ_n r_n b_n``
+   with ``b`` the transform's adjoint applied to the sensitivities, then
+   Morelli–Klein on the simulated-output residuals) reached 0.80–1.07 for
+   pitch but 0.62–1.09 for yaw and 1.6–2.8 for roll, whose roll angle
+   integrates the gust (a residual that is not stationary); not used.
+4. Iterated frequency-dependent weighting (ML with the estimated residual
+   spectrum, Pintelon & Schoukens 2012, ch. 9) was not tried yet; it would
+   change the estimates the paper defines and is the next step.
+
+The remaining optimism (0.65–0.87; the issue-13 target is [0.8, 1.25]) is
+largest for the damping derivatives (yaw ``n_r`` 0.65), where the residual
+spectrum peaks at the resonance as sharply as the smoothing window.  For
+turbulent records prefer the filter-error method.
 
 References
 ----------
