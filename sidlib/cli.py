@@ -133,6 +133,19 @@ def _cmd_estimate(args):
     return EXIT_OK
 
 
+def _cmd_campaign(args):
+    from .campaign import load_spec, run_campaign
+
+    if not pathlib.Path(args.spec).is_file():
+        raise _UserError(f"{args.spec}: no such sweep file")
+    if args.workers is not None and args.workers < 1:
+        raise _UserError(f"--workers: expected a positive integer, got {args.workers}")
+    res = run_campaign(load_spec(args.spec), args.out, workers=args.workers, dask=args.dask,
+                       csv=args.csv)
+    print(res.summary_line())
+    return EXIT_OK
+
+
 def _cmd_book(args):
     from .book import run_book
 
@@ -222,9 +235,16 @@ def build_parser():
     s.add_argument("maneuver", help="MANEUVER.csv")
     s.set_defaults(func=_not_built("validate", "the validation stage"))
 
-    s = sub.add_parser("campaign", help="run a parameter sweep over campaigns (not built yet)")
-    s.add_argument("spec", metavar="SPEC")
-    s.set_defaults(func=_not_built("campaign", "the campaign stage"))
+    s = sub.add_parser("campaign", help="run a parameter sweep (TOML) on a process pool or "
+                       "Dask, resumable, into DIR/results.parquet")
+    s.add_argument("spec", metavar="SPEC.toml", help="sweep file")
+    s.add_argument("--out", required=True, metavar="DIR",
+                   help="campaign folder (re-run the same command to resume)")
+    s.add_argument("--workers", type=int, help="worker processes (default: every CPU)")
+    s.add_argument("--dask", metavar="local|ADDRESS",
+                   help="run on a Dask LocalCluster ('local') or the scheduler at ADDRESS")
+    s.add_argument("--csv", action="store_true", help="also write results.csv")
+    s.set_defaults(func=_cmd_campaign)
 
     s = sub.add_parser("book", help="execute every notebook; tables and figures under build/")
     s.add_argument("--out", default="build", help="output folder (default build/)")
