@@ -65,6 +65,8 @@ import concurrent.futures as cf
 import dataclasses
 import glob as globmod
 import hashlib
+import importlib
+import importlib.util
 import inspect
 import itertools
 import json
@@ -74,11 +76,15 @@ import pathlib
 import time
 import tomllib
 import traceback
+import warnings
 
 import numpy as np
 import pandas as pd
 
+from . import compat as compat_stage
+from . import estimation, inputs, models, rig, transforms
 from .exceptions import SidlibError
+from .io import read_maneuver
 
 __all__ = [
     "ALIASES",
@@ -89,6 +95,7 @@ __all__ = [
     "CampaignResult",
     "CampaignSpec",
     "load_spec",
+    "monte_carlo_summary",
     "record",
     "run_campaign",
 ]
@@ -127,20 +134,21 @@ class CampaignError(SidlibError, ValueError):
 # -- the stage functions and their keywords --------------------------------------
 
 def _stage_functions():
-    from . import compat, estimation, rig
-
-    funcs = {"simulate": rig.simulate_maneuver, "compat": compat.estimate_compatibility,
+    funcs = {"simulate": rig.simulate_maneuver, "compat": compat_stage.estimate_compatibility,
              "estimate": estimation.estimate}
     if _validation_available():
-        from . import validation  # noqa: F401 - the validation stage, when built
-        funcs["validate"] = validation.validate
+        funcs["validate"] = _validate_function()
     return funcs
 
 
 def _validation_available():
-    import importlib.util
-
     return importlib.util.find_spec("sidlib.validation") is not None
+
+
+def _validate_function():
+    # sidlib.validation is built on another branch: looked up by name, so that
+    # this module imports without it and the validate stage is refused instead
+    return importlib.import_module("sidlib.validation").validate
 
 
 def _stage_keywords(stage, func):
@@ -184,17 +192,13 @@ def _check_choice(key, value, choices):
 
 
 def _check_shape(key, value):
-    from .inputs import multistep_duration_s
-
     try:
-        multistep_duration_s(value, 1.0)
+        inputs.multistep_duration_s(value, 1.0)
     except (SidlibError, ValueError, TypeError) as exc:
         raise CampaignError(f"{key}: {value!r} is not an input shape ({exc})") from None
 
 
 def _check_model(key, value):
-    from . import models
-
     if not isinstance(value, str):
         raise CampaignError(f"{key}: expected a model name, got {value!r}")
     try:
@@ -205,9 +209,6 @@ def _check_model(key, value):
 
 def _check_value(key, kw, default, value):
     """Refuse a value of the wrong type or out of range, naming ``key``."""
-    from .estimation import METHODS
-    from .rig import RIG_AXES
-
     if isinstance(value, dict):
         raise CampaignError(f"{key}: expected a value, got a table")
     if isinstance(default, bool):
@@ -231,9 +232,9 @@ def _check_value(key, kw, default, value):
                                 and value[0] < value[1]):
         raise CampaignError(f"{key}: expected [f0, f1] with f0 < f1, got {value!r}")
     if kw == "axis":
-        _check_choice(key, value, list(RIG_AXES))
+        _check_choice(key, value, list(rig.RIG_AXES))
     elif kw == "method":
-        _check_choice(key, value, sorted(METHODS))
+        _check_choice(key, value, sorted(estimation.METHODS))
     elif kw in ("shape", "validation_shape"):
         _check_shape(key, value)
     elif kw == "model":
@@ -484,7 +485,7 @@ def load_spec(path_or_dict, *, base_dir=None):
         except tomllib.TOMLDecodeError as exc:
             raise CampaignError(f"{path}: not a TOML file ({exc})") from None
         base = pathlib.Path(base_dir) if base_dir else path.resolve().parent
-    raw = json.loads(_canonical(raw))  # plain JSON types (TOML dates become strings)
+    raw = json.loads(json.dumps(raw, default=str))  # plain JSON types, the file's order
     unknown = set(raw) - {"campaign", "fixed", "sweep", "records"}
     if unknown:
         raise CampaignError(f"{sorted(unknown)[0]}: unknown table (campaign, fixed, sweep, "
@@ -622,7 +623,8 @@ def _check_notebook_keys(nb, fixed, points, records):
 def _stage_kwargs(stage, keys, stages):
     table = _keyword_table(stages)
     out = {}
-    for key, value in keys.items():
+    # a dotted key (compat.tol) overrides the same key without a stage (tol)
+    for key, value in sorted(keys.items(), key=lambda kv: "." in kv[0]):
         if key == "record":
             continue
         for st, kw, _ in _resolve_key(key, table, "fixed"):
@@ -648,25 +650,18 @@ def _result_rows(res, stage, converged):
 
 
 def _default_gyros(maneuver):
-    from .rig import RIG_AXES
-
     # the axis' own gyro: the scale factor of an axis the maneuver barely moves
     # is not determined by it
-    axis = RIG_AXES.get(getattr(maneuver, "axis", None))
+    axis = rig.RIG_AXES.get(getattr(maneuver, "axis", None))
     return [axis["rate"]] if axis and axis["rate"] in maneuver.data.columns else None
 
 
 def _run_stages(keys, seed, stages, base_dir):
     """Run the stages of one run; return (result rows, validation rows)."""
-    from . import estimation, transforms
-    from .compat import estimate_compatibility
-    from .io import read_maneuver
-    from .rig import simulate_maneuver
-
     rows, vrows = [], []
     if "simulate" in stages:
         kw = _stage_kwargs("simulate", keys, stages)
-        maneuver = simulate_maneuver(kw.pop("axis"), kw.pop("shape"), seed=int(seed), **kw)
+        maneuver = rig.simulate_maneuver(kw.pop("axis"), kw.pop("shape"), seed=int(seed), **kw)
     else:
         p = pathlib.Path(keys["record"])
         maneuver = read_maneuver(p if p.is_absolute() else pathlib.Path(base_dir) / p)
@@ -674,7 +669,7 @@ def _run_stages(keys, seed, stages, base_dir):
     if "compat" in stages:
         kw = _stage_kwargs("compat", keys, stages)
         kw.setdefault("gyros", _default_gyros(maneuver))
-        compat = estimate_compatibility(maneuver, **kw)
+        compat = compat_stage.estimate_compatibility(maneuver, **kw)
         rows += _result_rows(compat, "compat", compat.converged)
     if "estimate" in stages:
         kw = _stage_kwargs("estimate", keys, stages)
@@ -686,15 +681,12 @@ def _run_stages(keys, seed, stages, base_dir):
         res = estimation.estimate(maneuver, model, compat=compat, **kw)
         rows += _result_rows(res, "estimate", res.converged)
         if "validate" in stages:
-            # the validation stage, when sidlib.validation exists on this branch
-            from .validation import validate
-
             vseed = int(np.random.default_rng([int(seed), 1]).integers(2**31))
             skw = _stage_kwargs("simulate", keys, stages)
             skw.pop("shape")
-            vman = simulate_maneuver(skw.pop("axis"), keys["validation_shape"], seed=vseed,
-                                     **skw)
-            metrics = validate(res, vman, compat=compat).metrics
+            vman = rig.simulate_maneuver(skw.pop("axis"), keys["validation_shape"],
+                                         seed=vseed, **skw)
+            metrics = _validate_function()(res, vman, compat=compat).metrics
             for out, m in metrics.iterrows():
                 vrows.append({"output": str(out), **{c: float(m[c]) for c in metrics.columns}})
     return rows, vrows
@@ -734,8 +726,6 @@ def _run_notebook(keys, seed, notebook, out_dir):
 
 def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir):
     """One run, in a worker: every exception becomes a recorded error."""
-    import warnings
-
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
@@ -1029,3 +1019,73 @@ def record(name, value, *, std_error=None, truth=None, converged=True):
     tmp.write_text(json.dumps(data, indent=1))
     os.replace(tmp, path)
     return value
+
+
+# -- reading the table ------------------------------------------------------------------
+
+def monte_carlo_summary(results, by=(), *, stage="estimate"):
+    """Scatter of the estimates over the seeds against their reported standard errors.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        A campaign table (``results.parquet``).
+    by : str or sequence of str
+        Key columns defining a sweep point (e.g. ``"pulse_width_s"``); the
+        seeds of one point are its Monte Carlo sample.
+    stage : str or None
+        Rows of this stage only (``"estimate"``; None for all).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by ``by`` and ``parameter``; columns ``n`` (converged runs
+        without error), ``truth``, ``mean``, ``bias``, ``scatter`` (sample
+        standard deviation of the estimates), ``rms_error`` (about the
+        truth), ``std_error`` and ``std_error_corrected`` (root mean square
+        of the reported ones), ``ratio`` (= ``scatter / std_error``: 1 when
+        the Cramér-Rao bounds are honest) and ``pct_rms_error``
+        (= 100 rms_error / |truth|), in the parameters' own units.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"run_id": list("abcd"), "seed": [0, 1, 2, 3], "stage": "estimate",
+    ...                   "parameter": "m_w", "estimate": [-1.8, -1.7, -1.9, -1.8],
+    ...                   "std_error": 0.05, "std_error_corrected": 0.06, "truth": -1.8,
+    ...                   "converged": True, "error": None})
+    >>> s = monte_carlo_summary(t)
+    >>> round(float(s.loc["m_w", "scatter"]), 4), round(float(s.loc["m_w", "ratio"]), 2)
+    (0.0816, 1.63)
+    """
+    by = [by] if isinstance(by, str) else list(by)
+    missing = [c for c in by + ["parameter", "estimate", "std_error"] if c not in results]
+    if missing:
+        raise CampaignError(f"monte_carlo_summary: the table has no column {missing[0]!r}")
+    t = results[results["error"].isna() & results["converged"].astype(bool)]
+    if stage is not None and "stage" in t:
+        t = t[t["stage"] == stage]
+    if t.empty:
+        raise CampaignError("monte_carlo_summary: no converged run without error")
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(x))))
+
+    def one(g):
+        truth = g["truth"].iloc[0] if g["truth"].notna().all() else np.nan
+        err = g["estimate"] - truth
+        scatter = float(g["estimate"].std(ddof=1)) if len(g) > 1 else np.nan
+        se = rms(g["std_error"])
+        return pd.Series({
+            "n": len(g), "truth": truth, "mean": g["estimate"].mean(),
+            "bias": g["estimate"].mean() - truth, "scatter": scatter,
+            "rms_error": rms(err), "std_error": se,
+            "std_error_corrected": rms(g["std_error_corrected"]),
+            "ratio": scatter / se if se > 0 else np.nan,
+            "pct_rms_error": 100 * rms(err) / abs(truth) if truth else np.nan})
+    order = list(dict.fromkeys(t["parameter"]))
+    out = t.groupby(by + ["parameter"], sort=True)[t.columns.tolist()].apply(one)
+    out["n"] = out["n"].astype(int)
+    out = out.reset_index()
+    out["_order"] = out["parameter"].map(order.index)
+    return (out.sort_values(by + ["_order"], kind="stable").drop(columns="_order")
+            .set_index(by + ["parameter"]))
