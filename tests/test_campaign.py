@@ -33,8 +33,9 @@ shape = "doublet"
 duration_s = 4.0
 method = "fdee"
 [sweep]
-pulse_width_s = [0.3, 0.4]
+{sweep}
 """
+PW = "pulse_width_s = [0.3, 0.4]"
 
 
 def _write(tmp_path, text, name="spec.toml"):
@@ -52,7 +53,7 @@ def _same(a, b):
 def reference(tmp_path_factory):
     """An uninterrupted pool run of the 8-run sweep (2 pulse widths x 4 seeds)."""
     d = tmp_path_factory.mktemp("ref")
-    spec = _write(d, SPEC.format(seeds=4))
+    spec = _write(d, SPEC.format(seeds=4, sweep=PW))
     res = run_campaign(spec, d / "out", workers=2, progress=False)
     return spec, res
 
@@ -109,7 +110,7 @@ def test_dask_local_cluster_gives_the_pool_table(reference, tmp_path):
     pytest.importorskip("distributed")
     _, ref = reference
     # seed 0 of the same sweep: the same two runs (run ids) as the pool's first seed
-    spec = _write(tmp_path, SPEC.format(seeds=1))
+    spec = _write(tmp_path, SPEC.format(seeds=1, sweep=PW))
     res = run_campaign(spec, tmp_path / "out", workers=1, dask="local", progress=False)
     assert res.finished == 2
     pool = ref.results[ref.results.run_id.isin(res.results.run_id)].reset_index(drop=True)
@@ -118,19 +119,7 @@ def test_dask_local_cluster_gives_the_pool_table(reference, tmp_path):
 
 
 def test_a_raising_run_is_recorded_and_the_rest_complete(tmp_path):
-    spec = _write(tmp_path, """
-        [campaign]
-        name = "band"
-        stages = ["simulate", "estimate"]
-        seeds = [3]
-        [fixed]
-        axis = "pitch"
-        shape = "doublet"
-        duration_s = 4.0
-        method = "fdee"
-        [sweep]
-        band_hz = [[0.5, 3.0], [0.2, 0.4]]
-        """)
+    spec = _write(tmp_path, SPEC.format(seeds=[3], sweep="band_hz = [[0.5, 3.0], [0.2, 0.4]]"))
     res = run_campaign(spec, tmp_path / "out", workers=2, progress=False, csv=True)
     assert (res.finished, res.failed) == (1, 1)
     t = res.results
@@ -260,7 +249,7 @@ def test_aliases_and_dotted_keys_reach_their_stage():
 def test_a_used_folder_refuses_another_spec_and_a_user_folder_is_not_touched(reference,
                                                                               tmp_path):
     spec, ref = reference
-    other = _write(tmp_path, SPEC.format(seeds=3), "other.toml")
+    other = _write(tmp_path, SPEC.format(seeds=3, sweep=PW), "other.toml")
     with pytest.raises(CampaignError, match="different campaign"):
         run_campaign(other, ref.out_dir, progress=False)
     user = tmp_path / "mine"
