@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..campaign import monte_carlo_summary
+from ..montecarlo import monte_carlo_summary
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_accuracy", "plot_standard_errors"]
