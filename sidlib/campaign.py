@@ -143,7 +143,11 @@ def _stage_functions():
 
 
 def _validation_available():
-    return importlib.util.find_spec("sidlib.validation") is not None
+    # this sidlib's own validation module, not one an editable install of
+    # another checkout makes findable
+    spec = importlib.util.find_spec("sidlib.validation")
+    return (spec is not None and spec.origin is not None
+            and pathlib.Path(spec.origin).resolve().parent == pathlib.Path(__file__).resolve().parent)
 
 
 def _validate_function():

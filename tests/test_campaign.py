@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import pathlib
@@ -17,6 +16,7 @@ import pandas as pd
 import pytest
 
 from sidlib import cli
+from sidlib import campaign as camp_module
 from sidlib.campaign import CampaignError, load_spec, record, run_campaign, RECORD_ENV
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -311,7 +311,7 @@ def test_validate_stage(tmp_path):
     spec = {"campaign": {"name": "v", "stages": ["simulate", "estimate", "validate"]},
             "fixed": {"axis": "pitch", "shape": "doublet", "duration_s": 4.0, "method": "fdee",
                       "validation_shape": "1-1-2"}}
-    if importlib.util.find_spec("sidlib.validation") is None:
+    if not (pathlib.Path(camp_module.__file__).parent / "validation.py").is_file():
         with pytest.raises(CampaignError, match="'validate' is not available"):
             load_spec(spec)
         pytest.skip("sidlib.validation is not on this branch: the validate stage is refused")
