@@ -71,7 +71,7 @@ def test_unknown_option_is_status_2(capsys):
 
 
 def test_unbuilt_subcommands_say_so(capsys):
-    assert main(["campaign", "spec.toml"]) == 2
+    assert main(["validate", "model.json", "m.csv"]) == 2
     assert "not built yet" in capsys.readouterr().err
 
 
