@@ -19,6 +19,8 @@ plot_fit                       estimation    measured and identified (Fig. 10)
 plot_residuals                 estimation    residuals and spectra (Fig. 11)
 plot_frequency_fit             estimation    transforms on the band
 plot_validation                validation    prediction (Figs. 12-13)
+plot_standard_errors           campaign      reported errors vs Monte Carlo scatter
+plot_accuracy                  campaign      accuracy across a sweep
 =============================  ============  ====================================
 
 Each figure module is loaded when one of its functions is first asked for
@@ -40,6 +42,7 @@ _WHERE = {
     "plot_compatibility": "compat",
     "plot_fit": "estimation", "plot_residuals": "estimation", "plot_frequency_fit": "estimation",
     "plot_validation": "validation",
+    "plot_standard_errors": "campaign", "plot_accuracy": "campaign",
 }
 _MODULES = sorted(set(_WHERE.values()))
 
