@@ -11,7 +11,8 @@ scaling      dynamic scaling laws and similarity parameters (Sec. IV)
 inputs       multistep inputs, sweeps, multisines, energy spectra (Sec. VI.A)
 models       linear (with delays), rig (Sec. V) and nonlinear models; discretisation
 modelfile    a user's own model: MODEL.toml or file.py:factory, and back
-actuator     servo model, limits, bench-test identification (Eq. 13)
+actuator     servo model and its limits (Eq. 13)
+bench        the servo's bench tests: sweeps, frequency response, fit, rate limit
 rig          the virtual wind-tunnel rig: dynamics, IMU, vibration, turbulence
 transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
 compat       data compatibility check of gyros and attitudes (Sec. VI.B)
@@ -28,7 +29,7 @@ __version__ = "0.1.0"
 
 _SUBMODULES = (
     "exceptions", "hawk", "io", "datasets", "scaling", "inputs", "models", "modelfile",
-    "actuator", "rig", "transforms", "compat", "estimation", "validation", "results", "book",
+    "actuator", "bench", "rig", "transforms", "compat", "estimation", "validation", "results", "book",
 )
 
 from .exceptions import *  # noqa: F401,F403,E402

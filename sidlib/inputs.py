@@ -548,7 +548,7 @@ def frequency_sweep(t_s, *, f0_hz: float, f1_hz: float, amplitude: float = 1.0,
     See Also
     --------
     sweep_frequency_hz : its instantaneous frequency.
-    sidlib.actuator.bench_sweep : servo bench runs built on it.
+    sidlib.bench.bench_sweep : servo bench runs built on it.
 
     Examples
     --------

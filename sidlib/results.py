@@ -8,7 +8,7 @@ matrix, percent errors, a table laid out like Tables 1–2 of the paper
 :mod:`sidlib.estimation` returns an :class:`EstimationResult` (adding the
 convergence record, residuals and model outputs); the compatibility check
 returns a :class:`sidlib.compat.CompatibilityResult` and the servo fit a
-:class:`sidlib.actuator.ServoFit`.  :func:`compare` puts several results side
+:class:`sidlib.bench.ServoFit`.  :func:`compare` puts several results side
 by side.
 
 Examples
@@ -151,7 +151,7 @@ class FitResult:
 
     The base of every fitted thing of sidlib (:class:`EstimationResult`,
     :class:`sidlib.compat.CompatibilityResult`,
-    :class:`sidlib.actuator.ServoFit`): it owns the correlation matrix,
+    :class:`sidlib.bench.ServoFit`): it owns the correlation matrix,
     the percent errors, the Table 2 style :meth:`summary` and the JSON
     interchange (:meth:`to_json`/:meth:`from_json`), once.
 

@@ -99,7 +99,7 @@ import numpy as np
 from scipy import linalg as _la
 from scipy import signal as _signal
 
-from . import actuator, hawk, models
+from . import actuator, bench, hawk, models
 from .exceptions import InputError, ModelError, SaturationWarning, SidlibError
 from .inputs import multistep, multistep_duration_s
 from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, Maneuver, write_maneuver
@@ -1041,7 +1041,7 @@ def _servo_meta(servo):
 def simulate_bench_sweeps(n_runs=_N_BENCH, *, seed=0, servo=None, **kwargs):
     """Repeat frequency-sweep runs of the rig's servo on the bench.
 
-    Thin wrapper over :func:`sidlib.actuator.bench_sweep` with the rig's
+    Thin wrapper over :func:`sidlib.bench.bench_sweep` with the rig's
     servo (:func:`rig_servo`, limits included) and the campaign's names.
 
     Parameters
@@ -1054,7 +1054,7 @@ def simulate_bench_sweeps(n_runs=_N_BENCH, *, seed=0, servo=None, **kwargs):
         a stream).
     servo : sidlib.actuator.Servo, optional
     **kwargs
-        Passed to :func:`sidlib.actuator.bench_sweep` (``f0_hz``, ``f1_hz``,
+        Passed to :func:`sidlib.bench.bench_sweep` (``f0_hz``, ``f1_hz``,
         ``duration_s``, ``amplitude_deg``, ``noise_deg`` ...).
 
     Returns
@@ -1064,7 +1064,7 @@ def simulate_bench_sweeps(n_runs=_N_BENCH, *, seed=0, servo=None, **kwargs):
         servo position), named ``bench_sweep_1`` ...
     """
     servo = rig_servo() if servo is None else servo
-    runs = actuator.bench_sweep(servo, seed=1000 * int(seed) + 100, repeats=int(n_runs),
+    runs = bench.bench_sweep(servo, seed=1000 * int(seed) + 100, repeats=int(n_runs),
                                 **kwargs)
     out = []
     for i, m in enumerate(runs):

@@ -6,9 +6,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 import sidlib as sid
-from sidlib.actuator import (PAPER_SERVO, Servo, bench_signals, bench_sweep, fit_servo,
-                             frequency_response_estimate, measured_rate_limit,
-                             surface_deflection)
+from sidlib.actuator import PAPER_SERVO, Servo, surface_deflection
+from sidlib.bench import (bench_signals, bench_sweep, fit_servo, frequency_response_estimate,
+                          measured_rate_limit)
 from sidlib.exceptions import EstimationError, ManeuverError, ModelError
 
 DEG = np.pi / 180

@@ -114,7 +114,8 @@ def test_frozen(result):
 import dataclasses  # noqa: E402
 
 import sidlib as sid  # noqa: E402
-from sidlib.actuator import PAPER_SERVO, ServoFit  # noqa: E402
+from sidlib.actuator import PAPER_SERVO  # noqa: E402
+from sidlib.bench import ServoFit  # noqa: E402
 from sidlib.compat import CompatibilityResult, estimate_compatibility  # noqa: E402
 from sidlib.exceptions import ManeuverError  # noqa: E402
 from sidlib.results import FitResult  # noqa: E402
@@ -151,8 +152,8 @@ def compat_result():
 
 @pytest.fixture(scope="module")
 def servo_fit():
-    runs = sid.actuator.bench_sweep(repeats=2, seed=1)
-    return sid.actuator.fit_servo(sid.actuator.frequency_response_estimate(runs),
+    runs = sid.bench.bench_sweep(repeats=2, seed=1)
+    return sid.bench.fit_servo(sid.bench.frequency_response_estimate(runs),
                                   fit_delay=True)
 
 

@@ -6,7 +6,8 @@ import matplotlib.ticker as ticker
 import numpy as np
 import scipy.signal
 
-from ..actuator import PAPER_SERVO, bench_signals, measured_rate_limit
+from ..actuator import PAPER_SERVO
+from ..bench import bench_signals, measured_rate_limit
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_bench_runs", "plot_frequency_response", "plot_rate_limit"]
@@ -21,7 +22,7 @@ def plot_bench_runs(runs, *, surface=None, t_range_s=None, title=None, ax=None,
     Parameters
     ----------
     runs : Maneuver or sequence of Maneuver
-        Bench runs (:func:`sidlib.actuator.bench_sweep`, ``axis="bench"``).
+        Bench runs (:func:`sidlib.bench.bench_sweep`, ``axis="bench"``).
     surface : str, optional
         ``eta``, ``zeta`` or ``xi``; default the first present.
     t_range_s : (float, float), optional
@@ -65,9 +66,9 @@ def plot_frequency_response(freq_response, fit=None, *, reference="paper",
     Parameters
     ----------
     freq_response : FrequencyResponseEstimate
-        From :func:`sidlib.actuator.frequency_response_estimate`.
+        From :func:`sidlib.bench.frequency_response_estimate`.
     fit : ServoFit, optional
-        A fit (:func:`sidlib.actuator.fit_servo`) drawn over the data.
+        A fit (:func:`sidlib.bench.fit_servo`) drawn over the data.
     reference : "paper", Servo or None, default "paper"
         A reference model drawn dashed: the servo of Eq. 13 by default.
     band_hz : (float, float), optional
@@ -137,7 +138,7 @@ def plot_rate_limit(runs, estimate=None, *, surface=None, t_range_s=None,
     runs : Maneuver or sequence of Maneuver
         Large-amplitude bench runs.
     estimate : RateLimitEstimate, optional
-        From :func:`sidlib.actuator.measured_rate_limit` (computed if None).
+        From :func:`sidlib.bench.measured_rate_limit` (computed if None).
     surface : str, optional
         ``eta``, ``zeta`` or ``xi``; default the first present.
     t_range_s : (float, float), optional

@@ -1,0 +1,741 @@
+"""Bench tests of a servo actuator: sweeps, frequency response, fit, rate limit.
+
+The paper characterised the elevator, rudder and aileron servos on the bench
+(Sec. VI.C, Eq. 13) before any tunnel run: repeated frequency sweeps of a
+servo in isolation (:func:`bench_sweep`), a frequency response estimate with
+coherence averaged over segments and repeats
+(:func:`frequency_response_estimate`), a coherence-weighted fit of ``wn`` and
+``zeta`` (:func:`fit_servo`, a :class:`ServoFit`) and the rate limit seen in
+a large-amplitude sweep (:func:`measured_rate_limit`).  The servo model itself
+is :mod:`sidlib.actuator`.
+
+Units: commands and deflections in rad (SI, as everywhere inside sidlib),
+limits in deg and deg/s, frequencies in Hz or rad/s as their names say.
+
+References
+----------
+.. [1] Pattinson, Lowenberg and Goman, "Characterizing stability and control
+   of subscale aircraft from wind-tunnel dynamic motion", Eq. 13, Sec. VI.C.
+.. [2] Bendat and Piersol, *Random Data*, 4th ed., Wiley 2010, ch. 9
+   (frequency response and coherence estimates and their random errors).
+.. [3] Tischler and Remple, *Aircraft and Rotorcraft System Identification*,
+   2nd ed., AIAA 2012 (coherence-weighted transfer-function fits).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+import scipy.optimize
+import scipy.signal
+
+from .actuator import PAPER_SERVO, Servo
+from .exceptions import EstimationError, ManeuverError, ModelError
+from .io import SURFACE_COLUMNS, Maneuver
+from .results import FitResult, json_number, with_fit_fields_doc
+
+__all__ = [
+    "bench_sweep",
+    "bench_signals",
+    "frequency_response_estimate",
+    "FrequencyResponseEstimate",
+    "fit_servo",
+    "ServoFit",
+    "measured_rate_limit",
+    "RateLimitEstimate",
+]
+
+
+def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
+                f1_hz: float = 10.0, duration_s: float = 60.0,
+                amplitude_deg: float = 5.0, sample_rate_hz: float = 100.0,
+                noise_deg: float = 0.05, seed: int = 0, repeats: int = 3,
+                method: str = "logarithmic", delay_s: float = 0.0,
+                quiet_s: float = 1.0, surface: str = "eta",
+                oversample: int = 10) -> list:
+    """Simulate repeated frequency-sweep bench runs of a servo in isolation.
+
+    Parameters
+    ----------
+    servo : Servo, default PAPER_SERVO
+        The servo on the bench (the truth), limits included.
+    f0_hz, f1_hz : float, default 0.1, 10.0
+        Start and end frequency of the sweep [Hz].
+    duration_s : float, default 60.0
+        Length of the sweep [s]; each run is ``duration_s + 2 quiet_s`` long.
+    amplitude_deg : float, default 5.0
+        Command amplitude [deg].
+    sample_rate_hz : float, default 100.0
+        Logging rate [Hz].
+    noise_deg : float, default 0.05
+        Standard deviation of white measurement noise on the output [deg].
+    seed : int, default 0
+        Seed of ``np.random.default_rng`` for the noise.
+    repeats : int, default 3
+        Number of runs.
+    method : {"logarithmic", "linear"}, default "logarithmic"
+        Frequency law of :func:`scipy.signal.chirp`.
+    delay_s : float, default 0.0
+        Pure delay between command and servo on the bench [s] (e.g. the
+        command link), applied by linear interpolation.
+    quiet_s : float, default 1.0
+        Zero command before and after the sweep [s], so that each run starts
+        and ends with the servo at rest.
+    surface : {"eta", "zeta", "xi"}, default "eta"
+        Column names of the runs (``<surface>_cmd`` and ``<surface>``).
+    oversample : int, default 10
+        The servo is driven by the continuous sweep, simulated at
+        ``oversample * sample_rate_hz`` and then sampled, as a bench logger
+        samples a continuous signal.
+
+    Returns
+    -------
+    list of Maneuver
+        One per run, ``axis="bench"``, columns ``<surface>_cmd`` and the
+        measured deflection ``<surface>`` [rad]; sidecar ``input`` (the sweep),
+        ``actuator`` and ``truth`` (the servo), ``seed`` and ``repeat``.
+
+    Raises
+    ------
+    ModelError
+        For a sweep above the Nyquist frequency or non-positive sizes.
+
+    Notes
+    -----
+    The command is a constant-amplitude sweep starting from zero
+    (``scipy.signal.chirp`` with ``phi=-90``) between quiet periods, the same
+    in every run; each run has independent noise, as in the paper's "number
+    of repeat runs".  Because the servo sees the continuous sweep (not a
+    piecewise-linear reconstruction of the samples), the sampled command and
+    output are related by Eq. 13 itself, up to the noise.
+
+    Examples
+    --------
+    >>> import sidlib as sid
+    >>> runs = sid.bench.bench_sweep(duration_s=20.0, repeats=2, seed=0)
+    >>> len(runs), runs[0].axis, list(runs[0].data.columns)
+    (2, 'bench', ['eta_cmd', 'eta'])
+    """
+    if surface not in SURFACE_COLUMNS:
+        raise ModelError(f"surface must be one of {SURFACE_COLUMNS}, got {surface!r}")
+    if not (0 < f0_hz < f1_hz < sample_rate_hz / 2):
+        raise ModelError(f"need 0 < f0_hz < f1_hz < Nyquist ({sample_rate_hz / 2} Hz);"
+                         f" got f0_hz={f0_hz}, f1_hz={f1_hz}")
+    if duration_s <= 0 or repeats < 1:
+        raise ModelError(f"need duration_s > 0 and repeats >= 1, got "
+                         f"{duration_s}, {repeats}")
+    rng = np.random.default_rng(seed)
+    oversample = max(1, int(oversample))
+    n = int(round((duration_s + 2 * quiet_s) * sample_rate_hz)) + 1
+    t = np.arange(n) / sample_rate_hz
+    tf = np.arange((n - 1) * oversample + 1) / (sample_rate_hz * oversample)
+
+    def sweep(tt):
+        ts = tt - quiet_s
+        on = (ts >= 0) & (ts <= duration_s)
+        return np.where(on, np.deg2rad(amplitude_deg) * scipy.signal.chirp(
+            np.clip(ts, 0, duration_s), f0=f0_hz, t1=duration_s, f1=f1_hz,
+            method=method, phi=-90.0), 0.0)
+
+    cmd = sweep(t)
+    clean = servo.simulate(tf, sweep(tf - delay_s))[::oversample]
+    runs = []
+    for r in range(repeats):
+        meas = clean + np.deg2rad(noise_deg) * rng.standard_normal(n)
+        runs.append(Maneuver.from_arrays(
+            t, {f"{surface}_cmd": cmd, surface: meas}, axis="bench",
+            airspeed_mps=0.0, name=f"bench_sweep_{surface}_{r + 1}",
+            input={"shape": "sweep", "f0_hz": f0_hz, "f1_hz": f1_hz,
+                   "duration_s": duration_s, "quiet_s": quiet_s,
+                   "amplitude_deg": amplitude_deg, "method": method},
+            actuator=servo.to_metadata(),
+            truth={**servo.to_metadata(), "delay_s": delay_s},
+            noise_deg=noise_deg, seed=seed, repeat=r + 1))
+    return runs
+
+
+def bench_signals(runs, surface: str | None = None):
+    """Command and measured output arrays of bench runs.
+
+    Parameters
+    ----------
+    runs : Maneuver or sequence of Maneuver
+        Bench runs (``axis="bench"``) of equal length and rate.
+    surface : str, optional
+        ``eta``, ``zeta`` or ``xi``; default the first with both columns.
+
+    Returns
+    -------
+    cmd : ndarray, shape (n_runs, N)
+        Commands [rad].
+    out : ndarray, shape (n_runs, N)
+        Measured deflections [rad].
+    sample_rate_hz : float
+        Sampling rate [Hz].
+
+    Raises
+    ------
+    ManeuverError
+        If the columns are missing or the runs differ in length or rate.
+    """
+    runs = [runs] if not isinstance(runs, Sequence) else list(runs)
+    if not runs:
+        raise ManeuverError("no bench runs given")
+    cols = runs[0].data.columns
+    if surface is None:
+        found = [s for s in SURFACE_COLUMNS if s in cols and f"{s}_cmd" in cols]
+        if not found:
+            raise ManeuverError("bench run needs <surface>_cmd and <surface> columns",
+                                file=runs[0].path, column="eta")
+        surface = found[0]
+    fs = runs[0].sample_rate_hz
+    n = len(runs[0].data)
+    for m in runs:
+        for c in (f"{surface}_cmd", surface):
+            if c not in m.data.columns:
+                raise ManeuverError("missing bench column", file=m.path, column=c)
+        if len(m.data) != n or not np.isclose(m.sample_rate_hz, fs):
+            raise ManeuverError("bench runs differ in length or sample rate",
+                                file=m.path)
+    cmd = np.stack([m.data[f"{surface}_cmd"].to_numpy(float) for m in runs])
+    out = np.stack([m.data[surface].to_numpy(float) for m in runs])
+    return cmd, out, float(fs)
+
+
+@dataclass(frozen=True)
+class FrequencyResponseEstimate:
+    """Nonparametric frequency response estimate with coherence.
+
+    Parameters
+    ----------
+    f_hz : ndarray, shape (K,)
+        Frequencies [Hz].
+    H : ndarray of complex, shape (K,)
+        H1 estimate ``G_xy / G_xx`` (output per command, [rad/rad]).
+    coherence : ndarray, shape (K,)
+        Ordinary coherence ``|G_xy|² / (G_xx G_yy)`` [-].
+    n_averages : int
+        Number of segments averaged (over all repeats).
+    sample_rate_hz : float
+        Sampling rate [Hz].
+    nperseg : int
+        Segment length [samples].
+    G_xx, G_yy : ndarray, shape (K,)
+        Averaged auto-spectra of command and output [rad²/Hz].
+    G_xy : ndarray of complex, shape (K,)
+        Averaged cross-spectrum [rad²/Hz].
+
+    Attributes
+    ----------
+    magnitude_db, phase_deg, random_error : ndarray, shape (K,)
+        ``20 log10 |H|`` [dB], unwrapped phase [deg], and the normalised
+        random error of |H| (Bendat and Piersol, Eq. 9.90) [-].
+    """
+
+    f_hz: np.ndarray
+    H: np.ndarray
+    coherence: np.ndarray
+    n_averages: int
+    sample_rate_hz: float
+    nperseg: int
+    G_xx: np.ndarray = field(repr=False)
+    G_yy: np.ndarray = field(repr=False)
+    G_xy: np.ndarray = field(repr=False)
+
+    @property
+    def omega_rad_s(self) -> np.ndarray:
+        """Frequencies [rad/s]."""
+        return 2 * np.pi * self.f_hz
+
+    @property
+    def magnitude_db(self) -> np.ndarray:
+        """Gain ``20 log10 |H|`` [dB]."""
+        return 20 * np.log10(np.abs(self.H))
+
+    @property
+    def phase_deg(self) -> np.ndarray:
+        """Unwrapped phase [deg]."""
+        return np.rad2deg(np.unwrap(np.angle(self.H)))
+
+    @property
+    def random_error(self) -> np.ndarray:
+        """Normalised random error of |H|, ``sqrt(1-γ²)/(|γ| sqrt(2 n_d))`` [-]."""
+        g2 = np.clip(self.coherence, 1e-12, 1.0)
+        return np.sqrt(1 - g2) / (np.sqrt(g2) * np.sqrt(2 * self.n_averages))
+
+    def band(self, band_hz) -> "FrequencyResponseEstimate":
+        """The estimate restricted to ``band_hz = (f0, f1)`` [Hz], inclusive."""
+        k = (self.f_hz >= band_hz[0]) & (self.f_hz <= band_hz[1])
+        return FrequencyResponseEstimate(
+            self.f_hz[k], self.H[k], self.coherence[k], self.n_averages,
+            self.sample_rate_hz, self.nperseg, self.G_xx[k], self.G_yy[k],
+            self.G_xy[k])
+
+    def to_frame(self) -> pd.DataFrame:
+        """Table indexed by ``f_hz``: magnitude_db, phase_deg, coherence, real, imag."""
+        return pd.DataFrame({"magnitude_db": self.magnitude_db,
+                             "phase_deg": self.phase_deg,
+                             "coherence": self.coherence,
+                             "real": self.H.real, "imag": self.H.imag},
+                            index=pd.Index(self.f_hz, name="f_hz"))
+
+
+def _bench_arrays(cmd, out, sample_rate_hz):
+    """(cmd, out) as 2-D arrays (runs x samples) and the sample rate, from runs or arrays."""
+    if out is None:
+        cmd, out, fs = bench_signals(cmd)
+        sample_rate_hz = fs if sample_rate_hz is None else sample_rate_hz
+    if sample_rate_hz is None:
+        raise EstimationError("sample_rate_hz is required with array inputs")
+    return (np.atleast_2d(np.asarray(cmd, dtype=float)),
+            np.atleast_2d(np.asarray(out, dtype=float)), sample_rate_hz)
+
+
+def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
+                                nperseg: int | None = None,
+                                noverlap: int | None = None,
+                                window: str | None = None,
+                                detrend: str | bool | None = None):
+    """Frequency response and coherence from command/output records.
+
+    Parameters
+    ----------
+    cmd : array_like, shape (N,) or (n_runs, N); or bench runs
+        Commands [rad], one row per repeat run.  A Maneuver or a list of
+        bench Maneuvers may be given instead (then ``out`` and
+        ``sample_rate_hz`` are taken from them, see :func:`bench_signals`).
+    out : array_like, same shape as ``cmd``
+        Measured outputs [rad].
+    sample_rate_hz : float
+        Sampling rate [Hz].
+    nperseg : int, optional
+        Welch segment length [samples].  Default: the whole record, so the
+        spectra are averaged over the repeat runs only (needs two or more
+        runs for a coherence below one).
+    noverlap : int, optional
+        Overlap [samples], default ``nperseg // 2``.
+    window : str, optional
+        Window passed to :func:`scipy.signal.csd`/:func:`scipy.signal.welch`;
+        default ``"boxcar"`` for whole records, ``"hann"`` for segments.
+    detrend : str or False, optional
+        Passed to scipy; default False for whole records, ``"constant"`` for
+        segments.
+
+    Returns
+    -------
+    FrequencyResponseEstimate
+        ``H = G_xy / G_xx`` and ``γ² = |G_xy|²/(G_xx G_yy)`` with the
+        spectra averaged over all segments of all runs; zero frequency
+        dropped.
+
+    Raises
+    ------
+    EstimationError
+        For mismatched shapes or too short records.
+
+    Notes
+    -----
+    The H1 estimator is unbiased by noise on the output, the situation of a
+    bench test whose command is known exactly.  Averaging the spectra over
+    the repeats (rather than averaging the H of each run) is what makes the
+    coherence meaningful: with a single segment it would be one.
+
+    Whole records are the default because a sweep is not stationary: in a
+    windowed segment the excitation at a given frequency sits at one place
+    under the window, and the output, lagging by the group delay of the
+    servo, is weighted differently from the input.  For the paper's servo and
+    10 s Hann segments this biases |H| by about 1 %, and the fitted damping by
+    about as much; whole records of runs that start and end at rest (see
+    ``quiet_s`` of :func:`bench_sweep`) have no such bias.  Use ``nperseg``
+    for stationary inputs (noise, multisines) or long records.
+
+    Examples
+    --------
+    >>> import numpy as np, sidlib as sid
+    >>> runs = sid.bench.bench_sweep(duration_s=30.0, repeats=3, seed=0)
+    >>> fr = sid.bench.frequency_response_estimate(runs)
+    >>> k = np.argmin(abs(fr.f_hz - 1.0))
+    >>> H_eq13 = sid.actuator.PAPER_SERVO.frequency_response(fr.f_hz[k])
+    >>> round(float(abs(fr.H[k] / H_eq13)), 2), bool(fr.coherence[k] > 0.99)
+    (1.0, True)
+    """
+    x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
+    if x.shape != y.shape:
+        raise EstimationError(f"cmd has shape {x.shape}, out {y.shape}")
+    N = x.shape[-1]
+    whole = nperseg is None or int(nperseg) >= N
+    nperseg = N if nperseg is None else int(nperseg)
+    if window is None:
+        window = "boxcar" if whole else "hann"
+    if detrend is None:
+        detrend = False if whole else "constant"
+    if not 8 <= nperseg <= N:
+        raise EstimationError(f"nperseg={nperseg} must be between 8 and the record "
+                              f"length {N}")
+    noverlap = nperseg // 2 if noverlap is None else int(noverlap)
+    kw = dict(fs=sample_rate_hz, window=window, nperseg=nperseg,
+              noverlap=noverlap, detrend=detrend, axis=-1)
+    f, Gxy = scipy.signal.csd(x, y, **kw)
+    _, Gxx = scipy.signal.welch(x, **kw)
+    _, Gyy = scipy.signal.welch(y, **kw)
+    Gxy, Gxx, Gyy = Gxy.mean(axis=0), Gxx.mean(axis=0), Gyy.mean(axis=0)
+    k = f > 0
+    f, Gxy, Gxx, Gyy = f[k], Gxy[k], Gxx[k], Gyy[k]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = Gxy / Gxx
+        coh = np.clip(np.abs(Gxy) ** 2 / (Gxx * Gyy), 0.0, 1.0)
+    n_seg = 1 + (N - nperseg) // (nperseg - noverlap)
+    return FrequencyResponseEstimate(f, H, np.nan_to_num(coh), int(n_seg * x.shape[0]),
+                                     float(sample_rate_hz), nperseg, Gxx, Gyy, Gxy)
+
+
+#: Units of the servo fit's parameters and of the Eq. 13 coefficients.
+_SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
+                "wn2": "rad^2/s^2", "two_zeta_wn": "rad/s"}
+
+
+@with_fit_fields_doc
+@dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class ServoFit(FitResult):
+    """Result of a servo transfer-function fit (:func:`fit_servo`).
+
+    ``params`` are ``wn_rad_s`` [rad/s], ``zeta`` [-], and if fitted
+    ``gain`` [-] and ``delay_s`` [s]; ``cost`` is the weighted sum of
+    squared residuals at the optimum [-]; ``converged`` whether
+    :func:`scipy.optimize.least_squares` reported success.
+
+    Parameters
+    ----------
+    n_freq : int
+        Number of frequencies used.
+    freq_response : FrequencyResponseEstimate, optional
+        The data fitted (whole range); not written to JSON (None when read
+        back).
+
+    Notes
+    -----
+    The JSON document adds ``n_freq`` and ``servo`` (the fitted servo as a
+    sidecar ``actuator`` entry, :meth:`Servo.to_metadata`) and ``delay_s``.
+    """
+
+    method: str = "servo-fit"
+    n_freq: int = 0
+    freq_response: FrequencyResponseEstimate | None = field(default=None, repr=False)
+
+    @property
+    def servo(self) -> Servo:
+        """The fitted servo (no limits; see :func:`measured_rate_limit`)."""
+        return Servo(float(self.params["wn_rad_s"]), float(self.params["zeta"]),
+                     gain=float(self.params.get("gain", 1.0)))
+
+    @property
+    def delay_s(self) -> float:
+        """Fitted delay [s] (0 if not fitted)."""
+        return float(self.params.get("delay_s", 0.0))
+
+    def frequency_response(self, f_hz) -> np.ndarray:
+        """Fitted model's complex response at ``f_hz`` [Hz], delay included.
+
+        Parameters
+        ----------
+        f_hz : array_like, Hz
+            Frequencies.
+
+        Returns
+        -------
+        ndarray of complex
+        """
+        f = np.asarray(f_hz, dtype=float)
+        return self.servo.frequency_response(f) * np.exp(-2j * np.pi * f * self.delay_s)
+
+    def transfer_function(self):
+        """Fitted rational part as a :class:`control.TransferFunction`."""
+        return self.servo.transfer_function()
+
+    def coefficients(self) -> pd.DataFrame:
+        """Eq. 13 coefficients ``wn2`` = wn² [rad²/s²] and ``two_zeta_wn`` [rad/s].
+
+        Standard errors by the delta method from :attr:`cov`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``parameter``; columns ``estimate``, ``std_error``.
+        """
+        wn, z = self.params["wn_rad_s"], self.params["zeta"]
+        J = np.zeros((2, len(self.params)))
+        J[0, 0] = 2 * wn
+        J[1, 0], J[1, 1] = 2 * z, 2 * wn
+        C = J @ self.cov.to_numpy() @ J.T
+        return pd.DataFrame({"estimate": [wn ** 2, 2 * z * wn],
+                             "std_error": np.sqrt(np.diag(C))},
+                            index=pd.Index(["wn2", "two_zeta_wn"], name="parameter"))
+
+    def _summary_rows(self):
+        rows = pd.concat([pd.DataFrame({"estimate": self.params,
+                                        "std_error": self.std_errors}), self.coefficients()])
+        units = _SERVO_UNITS | dict(self.units)
+        rows["unit"] = [units.get(n, "") for n in rows.index]
+        return rows
+
+    def summary(self, truth: Servo | None = None, reference=None) -> pd.DataFrame:
+        """Estimates and the Eq. 13 coefficients, like :meth:`FitResult.summary`.
+
+        Parameters
+        ----------
+        truth : Servo, optional
+            The true servo: adds columns ``truth`` and ``error_in_se`` for
+            ``wn_rad_s``, ``zeta``, ``gain``, ``wn2``, ``two_zeta_wn``.
+        reference : mapping, pandas.Series, pandas.DataFrame or str, optional
+            Further reference columns, as in :meth:`FitResult.summary`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``parameter``: the parameters then ``wn2`` and
+            ``two_zeta_wn`` (Eq. 13's 482.657 and 29.432); columns
+            ``estimate, std_error, pct_error, unit`` and the references.
+        """
+        refs = self._references(reference)
+        if truth is not None:
+            w2, a1 = truth.coefficients
+            refs["truth"] = pd.Series({"wn_rad_s": truth.wn_rad_s, "zeta": truth.zeta,
+                                       "gain": truth.gain, "wn2": w2, "two_zeta_wn": a1})
+        return super().summary(reference=refs)
+
+    def _subject(self):
+        return f"of {self.n_freq} frequencies"
+
+    def _extra_dict(self):
+        servo = {k: v if v is None else json_number(v) for k, v in self.servo.to_metadata().items()}
+        return {"n_freq": int(self.n_freq), "servo": servo, "delay_s": json_number(self.delay_s)}
+
+    @classmethod
+    def _extra_kwargs(cls, d):
+        return {"n_freq": int(d.get("n_freq", 0))}
+
+
+def _servo_model(theta, names, s):
+    p = dict(zip(names, theta))
+    wn, z = p["wn_rad_s"], p["zeta"]
+    H = p.get("gain", 1.0) * wn ** 2 / (s ** 2 + 2 * z * wn * s + wn ** 2)
+    if "delay_s" in p:
+        H = H * np.exp(-s * p["delay_s"])
+    return H
+
+
+def fit_servo(freq_response: FrequencyResponseEstimate, *,
+              band_hz: tuple = (0.2, 8.0), fit_delay: bool = False,
+              fit_gain: bool = False, min_coherence: float = 0.6,
+              smooth_bins: int = 15) -> ServoFit:
+    """Fit ``wn`` and ``zeta`` (and a delay) to a measured frequency response.
+
+    Parameters
+    ----------
+    freq_response : FrequencyResponseEstimate
+        From :func:`frequency_response_estimate`.
+    band_hz : (float, float), default (0.2, 8.0)
+        Frequency band fitted [Hz].
+    fit_delay : bool, default False
+        Also fit a pure delay ``exp(-s delay_s)``.
+    fit_gain : bool, default False
+        Also fit the static gain (default: unity, as Eq. 13).
+    min_coherence : float, default 0.6
+        Frequencies of lower coherence are left out [-].
+    smooth_bins : int, default 15
+        Width of the running mean [frequency bins] applied to the noise
+        spectrum ``(1 - γ²) G_yy`` in the weights.
+
+    Returns
+    -------
+    ServoFit
+        Estimates, standard errors, covariance; ``.summary()``.
+
+    Raises
+    ------
+    EstimationError
+        If fewer usable frequencies than parameters remain in the band.
+
+    Notes
+    -----
+    Weighted nonlinear least squares (:func:`scipy.optimize.least_squares`)
+    of the complex error ``H_meas - H_model``, each frequency weighted by the
+    inverse of the random-error variance of the H1 estimate,
+    ``n_d γ² / ((1 - γ²) |H|²) = n_d G_xx / G_nn`` (Bendat and Piersol;
+    coherence weighting as in CIFER), with the noise spectrum
+    ``G_nn = (1 - γ²) G_yy`` smoothed over ``smooth_bins`` frequencies.
+    Standard errors are ``sqrt(diag((JᵀJ)⁻¹) s²)`` with ``s²`` the residual
+    variance.  With Hann-windowed segments neighbouring bins are correlated,
+    which makes them somewhat optimistic.  Start values: ``wn`` from the
+    -90 deg phase crossing, ``zeta`` from the gain there, ``1/(2|H|)``.
+
+    Examples
+    --------
+    >>> import sidlib as sid
+    >>> runs = sid.bench.bench_sweep(repeats=3, seed=0)
+    >>> fit = sid.bench.fit_servo(sid.bench.frequency_response_estimate(runs))
+    >>> s = fit.summary(truth=sid.actuator.PAPER_SERVO)
+    >>> rel = (s["estimate"] / s["truth"] - 1).abs()
+    >>> bool(rel["wn_rad_s"] < 0.01), bool(rel["zeta"] < 0.02)
+    (True, True)
+    """
+    fr = freq_response.band(band_hz)
+    g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
+    keep = (g2 >= min_coherence) & np.isfinite(fr.H)
+    names = ["wn_rad_s", "zeta"] + (["gain"] if fit_gain else []) + \
+        (["delay_s"] if fit_delay else [])
+    if keep.sum() < len(names) + 1:
+        raise EstimationError(
+            f"only {int(keep.sum())} frequencies with coherence >= {min_coherence} "
+            f"in band {band_hz} Hz; need more than {len(names)}")
+    # random error of H1: var(H_k) = G_nn,k / (n_d G_xx,k), with the noise
+    # spectrum G_nn = (1 - γ²) G_yy smoothed across neighbouring frequencies
+    # (a few averages give a noisy coherence, and noisy weights a poor fit)
+    gnn = (1 - g2) * fr.G_yy.real
+    gnn = _smooth(np.where(np.isfinite(gnn), gnn, 0.0), smooth_bins)
+    var = gnn / (max(fr.n_averages, 1) * fr.G_xx.real)
+    f, H, g2, var = fr.f_hz[keep], fr.H[keep], g2[keep], var[keep]
+    s = 2j * np.pi * f
+    sigma = np.sqrt(np.maximum(var, 1e-12 * np.abs(H).max() ** 2))
+
+    # start values from the -90 deg phase crossing (after removing no delay)
+    ph = np.unwrap(np.angle(H))
+    i = int(np.argmin(np.abs(ph + np.pi / 2)))
+    wn0 = 2 * np.pi * f[i]
+    z0 = float(np.clip(1.0 / (2 * max(abs(H[i]), 1e-3)), 0.05, 2.0))
+    x0 = [wn0, z0] + ([float(abs(H[0]))] if fit_gain else []) + \
+        ([0.0] if fit_delay else [])
+    lo = [1e-3, 1e-3] + ([0.0] if fit_gain else []) + ([0.0] if fit_delay else [])
+    hi = [np.inf, 10.0] + ([np.inf] if fit_gain else []) + ([1.0] if fit_delay else [])
+
+    def resid(theta):
+        e = (H - _servo_model(theta, names, s)) / sigma
+        return np.concatenate([e.real, e.imag])
+
+    res = scipy.optimize.least_squares(resid, x0, bounds=(lo, hi), x_scale="jac",
+                                       method="trf")
+    if fit_delay and not res.success:
+        res = scipy.optimize.least_squares(resid, res.x, bounds=(lo, hi))
+    J = res.jac
+    dof = max(2 * f.size - len(names), 1)
+    s2 = float(res.fun @ res.fun) / dof
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(J.T @ J) * s2
+    idx = pd.Index(names, name="parameter")
+    return ServoFit(
+        params=pd.Series(res.x, index=idx, name="estimate"),
+        std_errors=pd.Series(np.sqrt(np.diag(cov)), index=idx, name="std_error"),
+        cov=pd.DataFrame(cov, index=idx, columns=idx),
+        band_hz=(float(band_hz[0]), float(band_hz[1])),
+        cost=float(res.fun @ res.fun), n_freq=int(f.size), units={n: _SERVO_UNITS[n] for n in names},
+        converged=bool(res.success), freq_response=freq_response)
+
+
+def _smooth(x, n):
+    n = max(1, min(int(n), x.size))
+    if n == 1:
+        return x
+    k = np.ones(n) / n
+    num = np.convolve(x, k, mode="same")
+    den = np.convolve(np.ones_like(x), k, mode="same")
+    return num / den
+
+
+@dataclass(frozen=True)
+class RateLimitEstimate:
+    """Rate limit seen in a bench run (:func:`measured_rate_limit`).
+
+    Parameters
+    ----------
+    rate_limit_dps : float
+        Plateau of the measured deflection rate [deg/s]: the median of the
+        |rate| samples within 5 % of its ``quantile``-quantile, over all
+        runs.
+    peak_rate_dps : float
+        Largest measured |rate| [deg/s] (noise included).
+    linear_peak_dps : float
+        Largest |rate| the *linear* servo model would reach for the same
+        command [deg/s].
+    fraction_at_limit : float
+        Fraction of samples within 5 % of ``rate_limit_dps`` [-].
+    binding : bool
+        Whether the limit binds: the linear model's rate, differentiated
+        the same way, has a ``quantile`` at least 10 % above the measured
+        one.
+    """
+
+    rate_limit_dps: float
+    peak_rate_dps: float
+    linear_peak_dps: float
+    fraction_at_limit: float
+    binding: bool
+
+    def __float__(self):
+        return float(self.rate_limit_dps)
+
+
+def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
+                        servo: Servo | None = None, window_s: float = 0.05,
+                        quantile: float = 0.99) -> RateLimitEstimate:
+    """Report the rate limit seen in a (large-amplitude) bench sweep.
+
+    Parameters
+    ----------
+    cmd : array_like, shape (N,) or (n_runs, N); or bench runs
+        Commands [rad] (or Maneuvers, as for
+        :func:`frequency_response_estimate`).
+    out : array_like, same shape
+        Measured deflections [rad].
+    sample_rate_hz : float
+        Sampling rate [Hz].
+    servo : Servo, optional
+        Linear model used for the rate the command *demands* (default
+        :data:`PAPER_SERVO`; its limits are ignored).
+    window_s : float, default 0.05
+        Savitzky-Golay differentiation window [s] (quadratic fit, at least 5
+        samples), which keeps the noise of the differentiated output small.
+    quantile : float, default 0.99
+        Quantile of |rate| that locates the plateau [-]: robust to noise
+        spikes, and on the plateau when the limit binds over more than
+        ``1 - quantile`` of the record.  The limit reported is the median of
+        the samples within 5 % of it, which is unbiased by the noise.
+
+    Returns
+    -------
+    RateLimitEstimate
+
+    Examples
+    --------
+    >>> import sidlib as sid
+    >>> servo = sid.actuator.Servo(rate_limit_dps=200.0)
+    >>> runs = sid.bench.bench_sweep(servo, amplitude_deg=20.0, repeats=2,
+    ...                                 duration_s=30.0, seed=0)
+    >>> est = sid.bench.measured_rate_limit(runs)
+    >>> round(est.rate_limit_dps / 10) * 10, est.binding
+    (200, True)
+    """
+    x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
+    dt = 1.0 / float(sample_rate_hz)
+    win = max(5, int(round(window_s * sample_rate_hz)) | 1)
+    rate = np.rad2deg(scipy.signal.savgol_filter(y, win, 2, deriv=1, delta=dt, axis=-1))
+    a = np.abs(rate[:, win:-win]).ravel()
+    top = float(np.quantile(a, quantile))
+    R = float(np.median(a[a >= 0.95 * top]))       # centre of the plateau
+    ref = servo or PAPER_SERVO
+    lin = Servo(ref.wn_rad_s, ref.zeta, gain=ref.gain)
+    t = np.arange(x.shape[-1]) * dt
+    # the same differentiator on the linear model's output, so that the
+    # comparison is like for like
+    lin_rate = np.rad2deg(scipy.signal.savgol_filter(
+        lin.simulate(t, x), win, 2, deriv=1, delta=dt, axis=-1))
+    lin_a = np.abs(lin_rate[:, win:-win]).ravel()
+    return RateLimitEstimate(
+        rate_limit_dps=R, peak_rate_dps=float(a.max()),
+        linear_peak_dps=float(lin_a.max()),
+        fraction_at_limit=float(np.mean(np.abs(a - R) <= 0.05 * R)),
+        binding=bool(np.quantile(lin_a, quantile) > 1.1 * R))
