@@ -69,6 +69,28 @@ Modelling choices (documented here once, recorded in every sidecar)
   sensitive axis: at 1 % intensity the roll angle of a 12 s record wanders
   by 20-30 deg and may reach the stops (warned); 0.2-0.5 % keeps it to a
   few degrees.
+* **Model error (the rough rig).** A real 4-DOF rig is not Eqs. 2-4. Two
+  deterministic errors are options, off by default (the quiet ``hawk``
+  campaign is unchanged, byte for byte), on in the ``hawk_rough`` campaign
+  (:data:`ROUGH_RIG`):
+
+  - ``friction_dps2``: **Coulomb friction of the gimbal bearings**, a
+    constant torque opposing the rate (friction torque over inertia,
+    deg/s², smoothed over +-0.5 deg/s). Every gimbal has it; it is the
+    classic unmodelled effect of dynamic rigs, it adds an amplitude-dependent
+    damping that no linear m_q, n_r, l_p reproduces, and it acts on the roll
+    axis too, which has no aerodynamic stiffness to hide it.
+  - ``stiffness_alpha2``: **a mild aerodynamic nonlinearity**, the static
+    stiffness growing with the attitude squared, ``m_w (1 + k theta**2)`` and
+    ``n_v (1 + k psi**2)`` (on the rig theta is alpha, -psi is beta): the
+    pitching (yawing) moment curve of a swept wing steepens away from zero
+    incidence. At k = 20 /rad² it is +2.4 % at 2 deg and +10 % at 4 deg.
+
+  Both enter as an extra angular acceleration of the rate state, evaluated
+  at each 1 ms step. Higher-order modes and servo compliance were not
+  chosen: the 8 Hz structure already is a mode (outside the band), and a
+  compliant linkage looks to the estimator like a different servo, which the
+  bench runs identify.
 * **Airspeed.** On the rig ``w = V theta`` and ``w' = V q`` with V the tunnel
   speed, so the kinematics ``theta' = q`` hold only if Eq. 2's ``V_T`` *is*
   the tunnel speed. Each pitch (yaw) run is therefore flown at a tunnel
@@ -114,6 +136,7 @@ __all__ = [
     "TURBULENCE_SCALE_M",
     "SPAN_M",
     "HAWK_CAMPAIGN",
+    "ROUGH_RIG",
     "IMU",
     "RigFlight",
     "complementary_filter",
@@ -162,6 +185,9 @@ BACKGROUND_TIME_S = 0.5
 TURBULENCE_SCALE_M = 0.5
 #: Wing span of the 1/12 Hawk model, m (roll-gust scale).
 SPAN_M = 0.78
+#: Rate over which the Coulomb friction of the gimbals builds up, rad/s
+#: (a smoothed sign: below it the friction acts like viscous damping).
+_FRICTION_RATE_RAD_S = math.radians(0.5)
 #: Internal integration steps per output sample.
 _OVERSAMPLE = 10
 
@@ -176,7 +202,12 @@ HAWK_CAMPAIGN = {
     "roll_doublet": ("roll", "doublet"),
     "roll_112": ("roll", "1-1-2"),
 }
-_CAMPAIGNS = {"hawk": HAWK_CAMPAIGN}
+#: The rough rig of the ``hawk_rough`` campaign: options of :func:`simulate_maneuver`
+#: (module notes, model error), set so that Table 2's percent standard errors
+#: fall in the paper's range.
+ROUGH_RIG = {"turbulence_intensity": 0.009, "friction_dps2": 3.0, "stiffness_alpha2": 20.0}
+#: Campaign name -> (maneuvers, rig options).
+_CAMPAIGNS = {"hawk": (HAWK_CAMPAIGN, {}), "hawk_rough": (HAWK_CAMPAIGN, ROUGH_RIG)}
 _N_BENCH = 3
 #: Decimals written to the campaign CSVs (deg, deg/s, s).
 _FLOAT_FORMAT = "%.6f"
@@ -615,6 +646,13 @@ def _model_indices(model, axis):
     return i_rate, i_att
 
 
+def _air_state(model, axis):
+    """Index of the air-velocity state (``w``, ``v``) of a pitch/yaw model, else None."""
+    air = {"pitch": "w", "yaw": "v"}.get(axis)
+    states = list(model.states)
+    return states.index(air) if air in states else None
+
+
 def _gust_column(model, axis, A):
     """Column through which this axis's gust enters ``x' = A x + ...``."""
     states = list(model.states)
@@ -689,12 +727,18 @@ def _held_on_grid(cmd, dt, tf, tau):
     return (integral(tf + 0.5 * h) - integral(tf - 0.5 * h)) / h
 
 
-def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis):
-    """Simulate one rig axis on the fine grid, with its stops.
+def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_rad_s2=0.0,
+                   stiffness_alpha2=0.0):
+    """Simulate one rig axis on the fine grid, with its stops and model error.
 
     Each fine step is propagated exactly (matrix exponential) with the input
     held at its mid-interval value (the mean of the two end samples), which
-    removes the half-step lag of a plain zero-order hold.
+    removes the half-step lag of a plain zero-order hold. The model error
+    (module notes: gimbal friction ``friction_rad_s2``, stiffness growing
+    with the square of the attitude ``stiffness_alpha2``) is an extra
+    angular acceleration of the rate state, evaluated at the start of each
+    fine step and held over it (explicit, 1 ms steps); with both zero the
+    loop is the exact linear one.
 
     Returns (rate, attitude, n_stop) on the fine grid.
     """
@@ -716,8 +760,21 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis):
     n_stop = 0
     lim = None if limit_rad is None else limit_rad / abs(c_att[j_att])
     drive_t = drive.T
+    rough = bool(friction_rad_s2) or bool(stiffness_alpha2)
+    if rough:
+        j_air = _air_state(model, axis)
+        k_stiff = 0.0 if j_air is None else float(stiffness_alpha2) * A[j_rate, j_air]
+        b_acc = models.discretise(A, np.eye(nx)[:, [j_rate]], dtf, "zoh")[1][:, 0]
+        c_rate, c_att_j = C[i_rate, j_rate], c_att[j_att]
     for k in range(1, n):
         xk = Ad @ xk + drive_t[k - 1]
+        if rough:
+            # Coulomb friction of the gimbal (smoothed over +-_FRICTION_RATE_RAD_S)
+            # and the attitude-squared growth of the stiffness m_w (n_v)
+            acc = -friction_rad_s2 * math.tanh(c_rate * x[k - 1, j_rate] / _FRICTION_RATE_RAD_S)
+            if k_stiff:
+                acc += k_stiff * x[k - 1, j_air] * (c_att_j * x[k - 1, j_att]) ** 2
+            xk = xk + b_acc * (acc / c_rate)
         if lim is not None and abs(xk[j_att]) > lim:
             # an inelastic stop: the attitude stays at the limit and the rate
             # driving into it is taken out
@@ -732,7 +789,7 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis):
 
 
 def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibration=True,
-        turbulence_intensity=0.0, background=True,
+        turbulence_intensity=0.0, background=True, friction_dps2=0.0, stiffness_alpha2=0.0,
         sample_rate_hz=hawk.IMU_SAMPLE_RATE_HZ):
     """Fly the virtual rig with a logged command sequence.
 
@@ -758,6 +815,15 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
         Tunnel turbulence sigma/V; 0 (default) switches it off.
     background : bool
         Small random motion of the axes not driven (module notes).
+    friction_dps2 : float or dict, deg/s²
+        Coulomb friction of the gimbal axes as an angular deceleration
+        (friction torque over inertia), one value for all axes or a dict
+        ``{"pitch": ..., "yaw": ..., "roll": ...}`` (missing axes none);
+        0 (default) switches it off (module notes, model error).
+    stiffness_alpha2 : float, 1/rad²
+        Growth of the aerodynamic stiffness with the square of the
+        attitude: ``m_w -> m_w (1 + k theta**2)``, ``n_v -> n_v (1 + k psi**2)``;
+        0 (default) switches it off.
     sample_rate_hz : float, Hz
         Output sample rate (the IMU's).
 
@@ -795,6 +861,8 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
     deflection = np.asarray(servo.simulate(tf, _held_on_grid(cmd, dt, tf, 0.0)),
                             dtype=float)[::_OVERSAMPLE]
 
+    friction = _per_axis("friction_dps2", friction_dps2)
+    stiffness_alpha2 = _arg("stiffness_alpha2", stiffness_alpha2, "1/rad²", least=0.0, most=1e4)
     gusts = (turbulence(nf, dtf, intensity=turbulence_intensity,
                         airspeed_mps=airspeed, rng=rng_turb)
              if turbulence_intensity else None)
@@ -813,7 +881,9 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
         gust = (np.zeros(nf) if gusts is None
                 else gusts[{"pitch": "w_g", "yaw": "v_g", "roll": "p_g"}[a]])
         limit = None if a == "yaw" else math.radians(hawk.RIG_LIMIT_DEG)
-        rate, att, n_stop = _simulate_axis(models[a], u, gust, dtf, limit_rad=limit, axis=a)
+        rate, att, n_stop = _simulate_axis(
+            models[a], u, gust, dtf, limit_rad=limit, axis=a,
+            friction_rad_s2=math.radians(friction[a]), stiffness_alpha2=stiffness_alpha2)
         rates[row] = rate[::_OVERSAMPLE]
         atts[row] = att[::_OVERSAMPLE]
         if n_stop:
@@ -843,6 +913,19 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
                      deflection_rad=deflection, true_rates_rad_s=rates,
                      true_attitudes_rad=atts, rates_rad_s=meas_rates,
                      attitudes_rad=meas_atts, rig_stop=stops)
+
+
+def _per_axis(name, value):
+    """A non-negative value per rig axis, deg/s² (scalar for all, or a dict)."""
+    if isinstance(value, dict):
+        unknown = set(value) - set(RIG_AXES)
+        if unknown:
+            raise InputError(f"{name}: unknown rig axis {sorted(unknown)} "
+                             f"(one of {', '.join(RIG_AXES)})")
+        return {a: _arg(f"{name}[{a}]", value.get(a, 0.0), "deg/s²", least=0.0, most=1e4)
+                for a in RIG_AXES}
+    v = _arg(name, value, "deg/s²", least=0.0, most=1e4)
+    return {a: v for a in RIG_AXES}
 
 
 def shape_stem(shape):
@@ -880,6 +963,7 @@ def _default_amplitude(axis, shape):
 def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
                       duration_s=None, seed=0, imu=None, servo=None, truth=None,
                       vibration=True, turbulence_intensity=0.0, background=True,
+                      friction_dps2=0.0, stiffness_alpha2=0.0,
                       sample_rate_hz=hawk.IMU_SAMPLE_RATE_HZ, start_s=1.0, name=None):
     """Fly one multistep maneuver on the virtual rig.
 
@@ -902,6 +986,9 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
         bit for bit.
     imu, servo, truth, vibration, turbulence_intensity, background
         See :func:`fly`.
+    friction_dps2, stiffness_alpha2
+        Model error of the rig, off by default; see :func:`fly`. When on,
+        the sidecar's ``truth.rig.model_error`` records it.
     sample_rate_hz : float, Hz
     start_s : float, s
         Time at which the input starts.
@@ -964,7 +1051,8 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
     models, airspeed = _run_models(axis, truth)
     flight = fly(axis, cmd, seed=seed, imu=imu, servo=servo, truth=models,
                  vibration=vibration, turbulence_intensity=turbulence_intensity,
-                 background=background, sample_rate_hz=sample_rate_hz)
+                 background=background, friction_dps2=friction_dps2,
+                 stiffness_alpha2=stiffness_alpha2, sample_rate_hz=sample_rate_hz)
     cols = {f"{info['surface']}_cmd": cmd}
     for i, g in enumerate(GYRO_COLUMNS):
         cols[g] = flight.rates_rad_s[i]
@@ -996,6 +1084,16 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
         },
         "simulated_by": "sidlib.rig.simulate_maneuver (virtual rig)",
     })
+    friction = _per_axis("friction_dps2", friction_dps2)
+    if any(friction.values()) or stiffness_alpha2:
+        # recorded only when on, so the quiet campaign's sidecars stay as they were
+        truth_meta["rig"]["model_error"] = {
+            "coulomb_friction_dps2": friction,
+            "friction_smoothing_dps": math.degrees(_FRICTION_RATE_RAD_S),
+            "stiffness_alpha2_per_rad2": float(stiffness_alpha2),
+            "note": "not in the identified model: the truth values above are those of "
+                    "the linear part",
+        }
     input_meta = {"shape": _shape_label(shape), "pulse_width_s": pw, "amplitude_deg": amp,
                   "surface": info["surface"], "start_s": float(start_s)}
     return Maneuver.from_arrays(
@@ -1084,7 +1182,8 @@ def simulate_campaign(name="hawk", out_dir="data/hawk", *, seed=0, overwrite=Fal
     Parameters
     ----------
     name : str
-        Campaign name; only ``"hawk"`` is defined.
+        Campaign name: ``"hawk"`` (the quiet rig) or ``"hawk_rough"`` (the
+        same maneuvers on the rough rig, :data:`ROUGH_RIG`).
     out_dir : str or path-like
         Folder to write into (created).
     seed : int
@@ -1106,11 +1205,12 @@ def simulate_campaign(name="hawk", out_dir="data/hawk", *, seed=0, overwrite=Fal
         raise SidlibError(f"unknown campaign {name!r} (known: {', '.join(_CAMPAIGNS)})")
     out = pathlib.Path(out_dir)
     paths = []
-    for i, (stem, (axis, shape)) in enumerate(_CAMPAIGNS[name].items()):
-        # "campaign" marks the paper's own campaign: only its records get the
+    runs, options = _CAMPAIGNS[name]
+    for i, (stem, (axis, shape)) in enumerate(runs.items()):
+        # "campaign" marks the paper's own campaigns: only their records get the
         # paper's reference columns (empirical estimates) beside a fit
-        m = simulate_maneuver(axis, shape, seed=1000 * int(seed) + i, name=stem).copy(
-            campaign=name)
+        m = simulate_maneuver(axis, shape, seed=1000 * int(seed) + i, name=stem,
+                              **options).copy(campaign=name)
         paths.extend(write_maneuver(m, out / f"{stem}.csv", overwrite=overwrite,
                                     float_format=_FLOAT_FORMAT))
     for m in simulate_bench_sweeps(seed=seed):

@@ -385,3 +385,23 @@ def test_plot_sensor_errors_reuses_given_axes():
     fig, axes = plt.subplots(2, 1)
     assert splt.plot_sensor_errors(f, ax=axes) is fig
     assert axes[0].get_ylabel() == "gyro error [deg/s]"
+
+
+# -- model error of the rough rig (issue 13 item 1) ---------------------------------------
+
+def test_gimbal_friction_slows_the_roll_and_stiffness_nonlinearity_stiffens_pitch():
+    cmd = np.deg2rad(np.where((np.arange(300) >= 100) & (np.arange(300) < 115), 0.5, 0.0))
+    kw = dict(seed=3, vibration=False, background=False)
+    free = rig.fly("roll", cmd, **kw)
+    rubbed = rig.fly("roll", cmd, friction_dps2=30.0, **kw)
+    # friction takes energy out: the roll angle gained after the pulse is smaller
+    assert abs(rubbed.true_attitudes_rad[0, -1]) < 0.9 * abs(free.true_attitudes_rad[0, -1])
+    step = np.deg2rad(np.where(np.arange(300) >= 50, 3.0, 0.0))
+    lin = rig.fly("pitch", step, **kw)
+    stiff = rig.fly("pitch", step, stiffness_alpha2=200.0, **kw)
+    # m_w < 0 grows with theta**2: a stiffer spring holds a smaller steady pitch
+    assert abs(stiff.true_attitudes_rad[1, -1]) < 0.95 * abs(lin.true_attitudes_rad[1, -1])
+    with pytest.raises(sid.InputError, match="friction_dps2"):
+        rig.fly("roll", cmd, friction_dps2={"heave": 1.0})
+    with pytest.raises(sid.InputError, match="stiffness_alpha2"):
+        rig.fly("roll", cmd, stiffness_alpha2=-1.0)

@@ -36,8 +36,8 @@ error from zero and output error from there, as in the paper:
 >>> list(r.summary().columns)
 ['estimate', 'std_error', 'pct_error', 'std_error_corrected', 'unit', 'truth', 'error_in_se']
 
-The paper's empirical column joins only for the Hawk campaign's own records
-(sidecar ``"campaign": "hawk"``):
+The paper's empirical column joins only for the Hawk campaigns' own records
+(sidecar ``"campaign"`` one of :data:`PAPER_CAMPAIGNS`: ``"hawk"``, ``"hawk_rough"``):
 
 >>> h = sid.datasets.load_maneuver("hawk", "pitch_3211")
 >>> "empirical" in sid.estimation.estimate(h, "pitch", method="fdee").summary().columns
@@ -76,6 +76,7 @@ from ..models import (  # re-exported: these live in sidlib.models
 __all__ = [
     "LONGITUDINAL_TRUTH",
     "METHODS",
+    "PAPER_CAMPAIGNS",
     "FrequencyData",
     "MLProblem",
     "NonlinearModel",
@@ -95,6 +96,10 @@ __all__ = [
 
 #: The estimation methods by name.
 METHODS = {"fdee": fdee, "fdoe": fdoe, "tdoe": tdoe, "fem": fem}
+
+#: Campaigns of the paper's Hawk (sidecar ``"campaign"``) whose fits get the
+#: paper's empirical column: the quiet and the rough virtual rig.
+PAPER_CAMPAIGNS = ("hawk", "hawk_rough")
 
 #: Methods that need a time-domain record (not FrequencyData).
 _TIME_DOMAIN = ("tdoe", "fem")
@@ -159,7 +164,7 @@ def _references(model, maneuver, reference):
                          if k in getattr(model, "param_names", []) and isinstance(v, (int, float))}
     # the paper's "empirical" column belongs to the Hawk campaign only (its
     # sidecars say "campaign": "hawk"), never to a user's aircraft
-    if maneuver is not None and maneuver.meta.get("campaign") == "hawk":
+    if maneuver is not None and maneuver.meta.get("campaign") in PAPER_CAMPAIGNS:
         emp = hawk.TABLE2_EMPIRICAL.get(getattr(model, "name", None))
         if emp:
             refs["empirical"] = dict(emp)
