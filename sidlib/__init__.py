@@ -13,7 +13,8 @@ models       linear (with delays), rig (Sec. V) and nonlinear models; discretisa
 modelfile    a user's own model: MODEL.toml or file.py:factory, and back
 actuator     servo model and its limits (Eq. 13)
 bench        the servo's bench tests: sweeps, frequency response, fit, rate limit
-rig          the virtual wind-tunnel rig: dynamics, IMU, vibration, turbulence
+imu          the rig's IMU: gyro errors (Eq. 12), noise, quantisation, attitude filter
+rig          the virtual wind-tunnel rig: dynamics, vibration, turbulence, campaigns
 transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
 compat       data compatibility check of gyros and attitudes (Sec. VI.B)
 estimation   equation error and output error, frequency and time domain
@@ -29,7 +30,7 @@ __version__ = "0.1.0"
 
 _SUBMODULES = (
     "exceptions", "hawk", "io", "datasets", "scaling", "inputs", "models", "modelfile",
-    "actuator", "bench", "rig", "transforms", "compat", "estimation", "validation", "results", "book",
+    "actuator", "bench", "imu", "rig", "transforms", "compat", "estimation", "validation", "results", "book",
 )
 
 from .exceptions import *  # noqa: F401,F403,E402

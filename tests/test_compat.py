@@ -359,7 +359,7 @@ def _rig_repeats(axis, shape, n_repeats):
     surface = sid.rig.RIG_AXES[axis]["surface"]
     m = sid.rig.simulate_maneuver(axis, shape, seed=0)
     flight = sid.rig.fly(axis, m[f"{surface}_cmd"], seed=0)
-    imu = sid.rig.IMU()
+    imu = sid.imu.IMU()
     for k in range(n_repeats):
         rng = np.random.default_rng([k, 2026])
         noise = imu.gyro_noise(flight.t_s.size, rng)

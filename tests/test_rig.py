@@ -16,7 +16,7 @@ from sidlib.hawk import TABLE2_ESTIMATES as HAWK_TRUTH
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data" / "hawk"
 LSB_DPS = 300.0 / 2 ** 16
-CLEAN_IMU = rig.IMU(gyro_errors={}, gyro_noise_dps=0.0, attitude_reference_noise_deg=0.0)
+CLEAN_IMU = sid.imu.IMU(gyro_errors={}, gyro_noise_dps=0.0, attitude_reference_noise_deg=0.0)
 
 
 def _t(n=1200, fs=100.0):
@@ -54,11 +54,11 @@ def pitch_3211():
 def test_table1_defaults_are_the_papers():
     assert sid.hawk.TABLE1_GYRO_ERRORS == {"lambda_p": 0.1254, "b_p": 0.0048, "lambda_q": 0.0273,
                                       "b_q": -0.0030, "lambda_r": -0.0723, "b_r": -0.0088}
-    assert rig.IMU().gyro_errors == sid.hawk.TABLE1_GYRO_ERRORS
+    assert sid.imu.IMU().gyro_errors == sid.hawk.TABLE1_GYRO_ERRORS
 
 
 def test_gyro_applies_eq12_scale_factor_and_bias_to_within_one_lsb():
-    imu = rig.IMU(gyro_noise_dps=0.0)
+    imu = sid.imu.IMU(gyro_noise_dps=0.0)
     true = np.deg2rad(np.array([[-80.0, 0.0, 40.0], [10.0, 0.0, -25.0], [60.0, 0.0, -5.0]]))
     lam = np.array([0.1254, 0.0273, -0.0723])[:, None]
     b = np.array([0.0048, -0.0030, -0.0088])[:, None]
@@ -67,7 +67,7 @@ def test_gyro_applies_eq12_scale_factor_and_bias_to_within_one_lsb():
 
 
 def test_gyro_output_is_16_bit_quantised_over_150_dps():
-    imu = rig.IMU()
+    imu = sid.imu.IMU()
     assert_allclose(imu.lsb_dps, 300.0 / 65536, rtol=1e-15)
     x = np.deg2rad(np.linspace(-120, 120, 1001))
     codes = np.rad2deg(imu.quantise_rates(x)) / imu.lsb_dps
@@ -79,7 +79,7 @@ def test_gyro_output_is_16_bit_quantised_over_150_dps():
 
 
 def test_gyro_saturates_at_exactly_plus_minus_150_dps():
-    imu = rig.IMU(gyro_errors={}, gyro_noise_dps=0.0)
+    imu = sid.imu.IMU(gyro_errors={}, gyro_noise_dps=0.0)
     y = np.rad2deg(imu.measure_rates(np.deg2rad(np.array([[200.0], [-151.0], [149.0]]))))
     assert_allclose(y[:, 0], [150.0, -150.0, 149.0], rtol=0, atol=LSB_DPS)
     assert y[0, 0] == 150.0 and y[1, 0] == -150.0
@@ -95,7 +95,7 @@ def test_a_saturating_maneuver_warns_and_its_file_is_flagged_by_the_reader(tmp_p
 
 
 def test_gyro_noise_has_the_documented_rms():
-    noise = rig.IMU().gyro_noise(200_000, np.random.default_rng(1))
+    noise = sid.imu.IMU().gyro_noise(200_000, np.random.default_rng(1))
     assert_allclose(np.rad2deg(noise.std(axis=1)), 0.35, rtol=0.01)
 
 
@@ -103,7 +103,7 @@ def test_complementary_filter_is_exact_for_exact_increments_and_reference():
     t = _t(500)
     truth = 0.2 * np.sin(2 * np.pi * 0.7 * t)
     d = np.diff(truth, prepend=truth[0])
-    est = rig.complementary_filter(d, truth, dt_s=0.01, time_constant_s=1.0)
+    est = sid.imu.complementary_filter(d, truth, dt_s=0.01, time_constant_s=1.0)
     assert_allclose(est, truth, rtol=0, atol=1e-14)
 
 
@@ -112,7 +112,7 @@ def test_complementary_filter_follows_the_reference_at_low_frequency():
     # of bias * T, instead of the drift bias * t of pure integration
     n, dt, tau = 4000, 0.01, 1.0
     d = np.full(n, np.deg2rad(1.0) * dt)
-    est = rig.complementary_filter(d, np.zeros(n), dt_s=dt, time_constant_s=tau)
+    est = sid.imu.complementary_filter(d, np.zeros(n), dt_s=dt, time_constant_s=tau)
     assert_allclose(np.rad2deg(est[-1]), 1.0 * tau, rtol=1e-6)       # 1 deg, not 40 deg
 
 
@@ -285,7 +285,7 @@ def test_switching_vibration_off_leaves_the_other_noise_unchanged():
     b = rig.fly("pitch", _step(1.0), seed=9, vibration=False)
     vib = a.true_rates_rad_s - b.true_rates_rad_s
     assert_allclose(np.rad2deg(a.rates_rad_s - b.rates_rad_s),
-                    np.rad2deg(vib * (1 + rig.IMU().scale_factors[:, None])),
+                    np.rad2deg(vib * (1 + sid.imu.IMU().scale_factors[:, None])),
                     rtol=0, atol=1.01 * LSB_DPS)
 
 
