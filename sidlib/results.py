@@ -41,9 +41,10 @@ from functools import cached_property
 import numpy as np
 import pandas as pd
 
+from . import __version__, modelfile
 from .exceptions import InputError, ManeuverError
 
-__all__ = ["FitResult", "EstimationResult", "compare"]
+__all__ = ["FitResult", "EstimationResult", "compare", "fit_metrics"]
 
 
 def _series(x, name=None):
@@ -89,6 +90,50 @@ def _series_from_dict(d, key, name=None):
         return pd.Series({k: _unnum(v) for k, v in d.items()}, dtype=float, name=name)
     except (TypeError, ValueError):
         raise InputError(f"result JSON: {key!r} holds a value that is not a number") from None
+
+
+def fit_metrics(z, y):
+    """Residual RMS, normalised RMS, R² and Theil inequality coefficient per output.
+
+    Parameters
+    ----------
+    z : array_like (n_outputs, N) or (N,)
+        Measured outputs (any unit; the RMS comes out in it).
+    y : array_like, same shape
+        Model outputs.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per output (``0, 1, ...``), columns ``rms``, ``nrmse``,
+        ``r2``, ``tic``.  ``nrmse`` and ``r2`` are NaN for an output with no
+        range or variance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([0.0, 1.0, 2.0, 3.0])
+    >>> fit_metrics(z, z + 0.5).round(3).iloc[0].to_dict()
+    {'rms': 0.5, 'nrmse': 0.167, 'r2': 0.8, 'tic': 0.12}
+    """
+    z = np.atleast_2d(np.asarray(z, dtype=float))
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    if z.shape != y.shape:
+        raise InputError(f"z and y must have the same shape, got {z.shape} and {y.shape}")
+    v = z - y
+    rms = np.sqrt(np.mean(v ** 2, axis=-1))
+    rng = np.ptp(z, axis=-1)
+    ss_tot = np.sum((z - z.mean(axis=-1, keepdims=True)) ** 2, axis=-1)
+    denom = np.sqrt(np.mean(z ** 2, axis=-1)) + np.sqrt(np.mean(y ** 2, axis=-1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nrmse = np.where(rng > 0, rms / rng, np.nan)
+        r2 = np.where(ss_tot > 0, 1.0 - np.sum(v ** 2, axis=-1) / ss_tot, np.nan)
+        tic = np.where(denom > 0, rms / denom, np.nan)
+    return pd.DataFrame({"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic})
+
+
+#: Keys of one output's fit statistics in the JSON ``fit`` block.
+_FIT_KEYS = ("rms", "nrmse", "r2", "tic")
 
 
 def frame_to_dict(df):
@@ -585,8 +630,17 @@ class EstimationResult(FitResult):
     correlation coefficients (Tables 3–5), flagged when ``|r| > 0.9``.
     ``cov`` is the inverse information matrix; control derivatives are per
     degree in ``units``.  The JSON document adds ``model``, ``record``,
-    ``cost_history``, ``reason``, ``fixed`` and ``noise``; the time series
-    and the model object are not written.
+    ``cost_history``, ``reason``, ``fixed`` and ``noise``, ``record_file``,
+    ``fit`` (per output: residual RMS in the named SI ``unit``, normalised
+    RMS, R², Theil's inequality coefficient, and the same with the mean
+    residual removed under ``bias_removed``), ``output_units``,
+    ``warnings`` and ``sidlib_version``; ``model`` is ``{"name",
+    "definition"}`` (:func:`sidlib.modelfile.model_definition`).  The time
+    series and the model object are not written: :meth:`from_json` rebuilds
+    the model from its definition with the estimates and fixed values as its
+    values (``model_object``, a :class:`~sidlib.exceptions.ModelError` when
+    it cannot be rebuilt), so that a result read back can predict a new
+    record (:func:`sidlib.validation.validate`).
     """
 
     model: str = ""
@@ -607,19 +661,126 @@ class EstimationResult(FitResult):
     def _subject(self):
         return f"fit of {self.model or 'model'} to {self.maneuver or 'data'}"
 
+    # -- the identification record's fit ----------------------------------
+    def identification_residuals(self, *, biases=True):
+        """Time-domain residuals of the identification record.
+
+        Parameters
+        ----------
+        biases : bool
+            Remove each output's mean residual (an output bias), as
+            :func:`sidlib.validation.validate` does on a new record.
+
+        Returns
+        -------
+        pandas.DataFrame or None
+            Index ``t`` [s], one column per output (SI); None when the result
+            carries no time series (e.g. read back from JSON).
+        """
+        if self.measured is None or self.outputs is None:
+            return None
+        cols = [c for c in self.measured.columns if c in self.outputs.columns]
+        v = self.measured[cols] - self.outputs[cols]
+        return v - v.mean() if biases else v
+
+    def identification_metrics(self, *, biases=True):
+        """Residual RMS, normalised RMS, R² and Theil coefficient of the fit per output.
+
+        Parameters
+        ----------
+        biases : bool
+            Metrics with each output's mean residual removed (what a
+            validation compares its prediction with), else of the raw
+            residuals (the same numbers as ``info["fit"]`` of a time-domain
+            fit).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``output``; columns ``rms`` (SI unit of the output),
+            ``nrmse``, ``r2``, ``tic`` (see :func:`fit_metrics`).  From the
+            time series when the result has them, else from the ``fit``
+            document it was read from; empty when neither is known.
+        """
+        v = self.identification_residuals(biases=biases)
+        if v is not None:
+            cols = list(v.columns)
+            z = self.measured[cols].to_numpy().T
+            m = fit_metrics(z, z - v.to_numpy().T)
+            m.index = pd.Index(cols, name="output")
+            return m
+        stored = self.info.get("fit_document") or {}
+        rows = {o: (e.get("bias_removed") if biases else e) or {} for o, e in stored.items()}
+        rows = {o: e for o, e in rows.items() if e and stored[o].get("domain") == "time"}
+        m = pd.DataFrame({o: {k: _unnum(e.get(k)) for k in _FIT_KEYS} for o, e in rows.items()},
+                         index=list(_FIT_KEYS), dtype=float).T
+        m.index.name = "output"
+        return m
+
+    def _fit_document(self):
+        """The JSON ``fit`` block: per output RMS, R², TIC with the RMS unit named."""
+        units = self.info.get("output_units") or {}
+        if self.measured is not None and self.outputs is not None:
+            raw, unbiased = (self.identification_metrics(biases=False),
+                             self.identification_metrics(biases=True))
+            return {str(o): {**{k: json_number(raw.loc[o, k]) for k in _FIT_KEYS},
+                             "unit": str(units.get(o, "")), "domain": "time",
+                             "bias_removed": {k: json_number(unbiased.loc[o, k])
+                                              for k in _FIT_KEYS}}
+                    for o in raw.index}
+        fit = self.info.get("fit")
+        if fit and self.info.get("fit_domain") == "band":
+            # transforms on the band: the RMS is in the output's unit times s
+            return {str(o): {"rms": json_number(e["rms"]), "r2": json_number(e["r_squared"]),
+                             "tic": json_number(e["theil"]),
+                             "unit": f"{units[o]} s" if units.get(o) else "",
+                             "domain": "band"}
+                    for o, e in fit.items()}
+        return dict(self.info.get("fit_document") or {})
+
     def _extra_dict(self):
-        return {"model": str(self.model), "record": str(self.maneuver),
+        definition = self.info.get("model_definition")
+        return {"model": {"name": str(self.model), "definition": definition},
+                "record": str(self.maneuver or self.info.get("record") or ""),
+                "record_file": str(self.info.get("record") or ""),
                 "cost_history": [json_number(c) for c in self.cost_history],
                 "reason": str(self.reason), "fixed": _series_to_dict(self.fixed),
-                "noise": _series_to_dict(self.noise)}
+                "noise": _series_to_dict(self.noise),
+                "fit": self._fit_document(),
+                "output_units": {str(k): str(v) for k, v in
+                                 (self.info.get("output_units") or {}).items()},
+                "warnings": [str(w) for w in self.info.get("warnings") or ()],
+                "sidlib_version": str(self.info.get("sidlib_version") or __version__)}
 
     @classmethod
     def _extra_kwargs(cls, d):
-        return {"model": str(d.get("model", "")), "maneuver": str(d.get("record", "")),
+        model = d.get("model", "")
+        if isinstance(model, dict):  # {"name", "definition"}; a bare name in older files
+            name, definition = str(model.get("name", "")), model.get("definition")
+        else:
+            name, definition = str(model or ""), None
+        fit = d.get("fit") or {}
+        warns = d.get("warnings") or []
+        ounits = d.get("output_units") or {}
+        if not (isinstance(fit, dict) and all(isinstance(e, dict) for e in fit.values())):
+            raise InputError("result JSON: 'fit' must be a map output -> {rms, r2, tic, unit}")
+        if not isinstance(warns, list) or not isinstance(ounits, dict):
+            raise InputError("result JSON: 'warnings' must be a list and 'output_units' an object")
+        if definition is not None and not isinstance(definition, dict):
+            raise InputError("result JSON: 'model.definition' must be an object")
+        record = str(d.get("record", ""))
+        info = {"model_definition": definition, "record": str(d.get("record_file") or record),
+                "fit_document": fit,
+                "output_units": {str(k): str(v) for k, v in ounits.items()},
+                "warnings": [str(w) for w in warns],
+                "sidlib_version": str(d.get("sidlib_version", ""))}
+        fixed = _series_from_dict(d.get("fixed") or {}, "fixed")
+        estimates = {n: _unnum(e["estimate"]) for n, e in d["params"].items()}
+        return {"model": name, "maneuver": record,
                 "cost_history": tuple(_unnum(c) for c in d.get("cost_history") or ()),
-                "reason": str(d.get("reason", "")),
-                "fixed": _series_from_dict(d.get("fixed") or {}, "fixed"),
-                "noise": _series_from_dict(d.get("noise") or {}, "noise")}
+                "reason": str(d.get("reason", "")), "fixed": fixed,
+                "noise": _series_from_dict(d.get("noise") or {}, "noise"),
+                "info": info, "model_object": _rebuilt_model(definition, fixed, estimates)}
 
 
     def plot(self, kind="fit", **kwargs):
@@ -645,6 +806,20 @@ class EstimationResult(FitResult):
         return funcs[kind](self, **kwargs)
 
 
+
+
+def _rebuilt_model(definition, fixed, estimates):
+    """The model of a definition with the fixed values and estimates as its values."""
+    if definition is None:
+        return None
+    model = modelfile.build_model(definition)
+    known = set(model.param_names)
+    values = {k: float(v) for k, v in {**dict(fixed), **estimates}.items()
+              if k in known and np.isfinite(v)}
+    if not values:
+        return model
+    # LinearModel.with_values takes a mapping, NonlinearModel.with_values keywords
+    return model.with_values(values) if hasattr(model, "nominal") else model.with_values(**values)
 
 
 def compare(results, names=None, *, columns=("estimate", "std_error")):

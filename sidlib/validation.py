@@ -46,7 +46,7 @@ import scipy.signal
 from .estimation import prepare_maneuver
 from .exceptions import EstimationError, InputError
 from .mle import colored_residual_covariance
-from .results import FitResult, json_number, with_fit_fields_doc
+from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
 __all__ = [
     "R2_LIMIT",
@@ -65,46 +65,6 @@ R2_LIMIT = 0.5
 
 _METRICS = ("rms", "nrmse", "r2", "tic")
 _JSON_METRICS = _METRICS + ("rms_identification", "rms_ratio", "power_in_band")
-
-
-def fit_metrics(z, y):
-    """Residual RMS, normalised RMS, R² and Theil inequality coefficient per output.
-
-    Parameters
-    ----------
-    z : array_like (n_outputs, N) or (N,)
-        Measured outputs (any unit; the RMS comes out in it).
-    y : array_like, same shape
-        Model outputs.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per output (``0, 1, ...``), columns ``rms``, ``nrmse``,
-        ``r2``, ``tic``.  ``nrmse`` and ``r2`` are NaN for an output with no
-        range or variance.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> z = np.array([0.0, 1.0, 2.0, 3.0])
-    >>> fit_metrics(z, z + 0.5).round(3).iloc[0].to_dict()
-    {'rms': 0.5, 'nrmse': 0.167, 'r2': 0.8, 'tic': 0.12}
-    """
-    z = np.atleast_2d(np.asarray(z, dtype=float))
-    y = np.atleast_2d(np.asarray(y, dtype=float))
-    if z.shape != y.shape:
-        raise InputError(f"z and y must have the same shape, got {z.shape} and {y.shape}")
-    v = z - y
-    rms = np.sqrt(np.mean(v ** 2, axis=-1))
-    rng = np.ptp(z, axis=-1)
-    ss_tot = np.sum((z - z.mean(axis=-1, keepdims=True)) ** 2, axis=-1)
-    denom = np.sqrt(np.mean(z ** 2, axis=-1)) + np.sqrt(np.mean(y ** 2, axis=-1))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nrmse = np.where(rng > 0, rms / rng, np.nan)
-        r2 = np.where(ss_tot > 0, 1.0 - np.sum(v ** 2, axis=-1) / ss_tot, np.nan)
-        tic = np.where(denom > 0, rms / denom, np.nan)
-    return pd.DataFrame({"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic})
 
 
 def residual_spectrum(v, dt_s, *, band_hz=None, segment_s=None):
@@ -382,21 +342,20 @@ class ValidationResult(FitResult):
 
 
 def _identification_metrics(result, outputs, biases):
-    """Metrics of the identification record, residual biases removed the same way."""
-    meas, outp = getattr(result, "measured", None), getattr(result, "outputs", None)
-    if meas is not None and outp is not None:
-        Z = meas[outputs].to_numpy().T
-        Y = outp[outputs].to_numpy().T
-        if biases:
-            Y = Y + (Z - Y).mean(axis=1, keepdims=True)
-        t = meas.index.to_numpy()
-        return fit_metrics(Z, Y), Z - Y, float(t[1] - t[0])
-    fit = (getattr(result, "info", None) or {}).get("fit") or getattr(result, "fit", None)
-    if fit:
-        df = pd.DataFrame({o: fit[o] for o in outputs if o in fit}).T.reindex(outputs)
-        return df.reset_index(drop=True), None, None
-    nan = pd.DataFrame(np.nan, index=range(len(outputs)), columns=list(_METRICS))
-    return nan, None, None
+    """Metrics and residuals of the identification record, biases removed the same way.
+
+    From the result's time series, or (a result read from JSON) from its
+    ``fit`` document; NaN for what neither gives.
+    """
+    nan = pd.DataFrame(np.nan, index=pd.Index(outputs, name="output"), columns=list(_METRICS))
+    if not hasattr(result, "identification_metrics"):
+        return nan, None, None
+    m = result.identification_metrics(biases=biases).reindex(outputs)
+    v = result.identification_residuals(biases=biases)
+    if v is None or not set(outputs) <= set(v.columns):
+        return m, None, None
+    t = v.index.to_numpy()
+    return m, v[outputs].to_numpy().T, float(t[1] - t[0])
 
 
 def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate_x0=False,
@@ -504,7 +463,5 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
 
 
 def _si_unit(column, maneuver):
-    """SI unit the reader converted a column to (or the unit it kept)."""
-    u = (getattr(maneuver, "units", None) or {}).get(column, "")
-    return {"deg": "rad", "rad": "rad", "deg/s": "rad/s", "rad/s": "rad/s",
-            "deg/s^2": "rad/s^2", "deg/s²": "rad/s^2"}.get(u, u)
+    """Unit the reader converted a column to (SI, or the unit it kept)."""
+    return getattr(maneuver, "data_units", {}).get(column, "")

@@ -324,6 +324,7 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
     res.info["model_definition"] = definition
     if maneuver is not None:
         res.info["record"] = _record_name(maneuver)
+        res.info["output_units"] = {o: maneuver.data_units.get(o, "") for o in model.outputs}
     return res
 
 
