@@ -169,6 +169,60 @@ def _cmd_estimate(args):
     return EXIT_OK
 
 
+def _cmd_validate(args):
+    inputs = [args.model_json, args.maneuver, *([args.compat] if args.compat else [])]
+    out = _out_path(args.json, *inputs, overwrite=args.overwrite) if args.json else None
+    plot = _out_path(args.plot, *inputs, overwrite=args.overwrite) if args.plot else None
+    if out is not None and plot is not None and out.resolve() == plot.resolve():
+        raise _UserError(f"{out}: --json and --plot name the same file")
+    from .io import read_maneuver
+    from .results import EstimationResult
+    from .validation import validate
+
+    res = EstimationResult.from_json(args.model_json)
+    if res.model_object is None:
+        raise _UserError(f"{args.model_json}: not an estimate with a model definition "
+                         "(write it with 'sidlib estimate ... --json')")
+    m = read_maneuver(args.maneuver)
+    model = res.model_object
+    have = set(m.data.columns)
+    missing = ([c for c in model.inputs if not {c, f"{c}_cmd"} & have]
+               + [c for c in model.outputs if c not in have])
+    if missing:
+        raise _UserError(f"{m.path}: the record lacks the model's column(s) "
+                         f"{', '.join(missing)} (model {res.model}: inputs "
+                         f"{', '.join(model.inputs)}; outputs {', '.join(model.outputs)})")
+    v = validate(res, m, compat=args.compat)
+    with _pandas_display():
+        print(v.summary().to_string(float_format=lambda x: f"{x:.4g}"))
+    print(f"model {v.model or 'model'} identified from {v.identification_record or '?'}, "
+          f"predicting {v.record}; re-estimated on the record: "
+          f"{', '.join(v.estimated) or 'nothing'}")
+    for o, why in v.flagged.items():
+        print(f"flagged: {o}: {why}")
+    if not v.flagged:
+        print("flagged: none")
+    if out:
+        _write_json(v.to_dict(), out)
+        print(f"wrote {out}")
+    if plot:
+        _validation_figure(v, plot)
+        print(f"wrote {plot}")
+    return EXIT_OK
+
+
+def _validation_figure(v, path):
+    import matplotlib  # the command line loads matplotlib only to write a figure
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # (same reason)
+    from .plotting.validation import plot_validation
+
+    fig = plot_validation([v], kind="both")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
 def _cmd_book(args):
     from .book import run_book
 
@@ -284,10 +338,18 @@ def build_parser():
     _json_out(s)
     s.set_defaults(func=_cmd_estimate)
 
-    s = sub.add_parser("validate", help="predict a maneuver with an identified model (not built yet)")
-    s.add_argument("model_json", metavar="MODEL.json")
-    s.add_argument("maneuver", help="MANEUVER.csv")
-    s.set_defaults(func=_not_built("validate", "the validation stage"))
+    s = sub.add_parser("validate", help="predict a maneuver with an identified model "
+                       "(Figs. 12-13): residuals and fit metrics")
+    s.add_argument("model_json", metavar="MODEL.json", help="what 'sidlib estimate --json' wrote")
+    s.add_argument("maneuver", help="MANEUVER.csv to predict (e.g. a 1-1-2 run)")
+    s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")
+    s.add_argument("--json", metavar="OUT",
+                   help="write the validation as JSON (refuses an existing file)")
+    s.add_argument("--plot", metavar="OUT.png",
+                   help="write measured vs predicted and the residual spectra (Figs. 12-13)")
+    s.add_argument("--overwrite", action="store_true",
+                   help="let --json/--plot replace an existing file (never an input)")
+    s.set_defaults(func=_cmd_validate)
 
     s = sub.add_parser("campaign", help="run a parameter sweep over campaigns (not built yet)")
     s.add_argument("spec", metavar="SPEC")

@@ -30,19 +30,24 @@ def _label(name, unit):
     return f"{name} [{unit}]" if unit else name
 
 
+def _draw_prediction(a, r, name, labels):
+    """Measured and predicted ``name`` of one result on the axes ``a``, in display units."""
+    u, k = _display(r, name)
+    t = r.measured.index.to_numpy()
+    a.plot(t, k * r.measured[name].to_numpy(), lw=0.8, label=labels[0])
+    a.plot(t, k * r.predicted[name].to_numpy(), lw=1.0, ls="--", label=labels[1])
+    a.set_ylabel(_label(name, u))
+
+
 def _prediction(res, ax, labels):
     nrow = max(len(r.metrics) for r in res)
     fig, axes = subplots(nrow, len(res), ax=ax, figsize=(3.6 * len(res) + 0.6, 2.0 * nrow + 0.5),
                          sharex="col")
     axes = np.asarray(axes, dtype=object).reshape(nrow, len(res))
     for j, r in enumerate(res):
-        t = r.measured.index.to_numpy()
         for i, name in enumerate(r.measured.columns):
-            u, k = _display(r, name)
             a = axes[i, j]
-            a.plot(t, k * r.measured[name].to_numpy(), lw=0.8, label=labels[0])
-            a.plot(t, k * r.predicted[name].to_numpy(), lw=1.0, ls="--", label=labels[1])
-            a.set_ylabel(_label(name, u))
+            _draw_prediction(a, r, name, labels)
             if i == 0:
                 a.set_title(r.record or r.model)
             if i == len(r.measured.columns) - 1:
@@ -79,6 +84,26 @@ def _residuals(res, ax):
     return fig
 
 
+def _both(res, ax, labels):
+    """One row per record and output: measured vs predicted | residual | PSD."""
+    rows = [(r, name) for r in res for name in r.residuals.columns]
+    fig, axes = subplots(len(rows), 3, ax=ax, figsize=(11.0, 1.9 * len(rows) + 0.6))
+    axes = np.asarray(axes, dtype=object).reshape(len(rows), 3)
+    start = 0
+    for r in res:
+        n = len(r.residuals.columns)
+        for i, name in enumerate(r.measured.columns):
+            a = axes[start + i, 0]
+            _draw_prediction(a, r, name, labels)
+            a.set_title(f"{r.record or r.model}: {name}", fontsize="medium")
+        axes[start, 0].legend(loc="best", fontsize="small")
+        _residuals([r], axes[start:start + n, 1:])
+        start += n
+    axes[-1, 0].set_xlabel("time [s]")
+    return fig
+
+
+
 def plot_validation(results, *, kind="prediction", ax=None, **kwargs):
     """Prediction of records the model was not fitted to (Figs. 12–13).
 
@@ -86,15 +111,18 @@ def plot_validation(results, *, kind="prediction", ax=None, **kwargs):
     ----------
     results : ValidationResult or list of ValidationResult
         One per predicted record (e.g. the three 1-1-2 runs).
-    kind : {"prediction", "residuals"}
+    kind : {"prediction", "residuals", "both"}
         Measured vs predicted time histories (Fig. 12), or the prediction
         residuals with their PSD beside the identification residuals' PSD
-        (Fig. 13; the identification band shaded).
+        (Fig. 13; the identification band shaded), or both side by side
+        (one row per record and output: what ``sidlib validate --plot``
+        writes).
     ax : array of matplotlib Axes, optional
         Axes to draw into: (n_outputs, n_results) for ``"prediction"``,
-        (n_results · n_outputs, 2) for ``"residuals"``.
+        (n_results · n_outputs, 2) for ``"residuals"``, (n_results ·
+        n_outputs, 3) for ``"both"``.
     **kwargs
-        ``title`` (str); ``labels`` (pair of str, ``"prediction"`` only).
+        ``title`` (str); ``labels`` (pair of str; not for ``"residuals"``).
 
     Returns
     -------
@@ -113,16 +141,22 @@ def plot_validation(results, *, kind="prediction", ax=None, **kwargs):
     ...                      residuals=0 * z, psd=f, record="demo", output_units={"q": "rad/s"})
     >>> len(plot_validation(v).axes), len(plot_validation(v, kind="residuals").axes)
     (1, 2)
+    >>> len(plot_validation(v, kind="both").axes)
+    3
     """
     check_kwargs(kwargs, {"title", "labels"}, "plot_validation")
     res = list(results) if isinstance(results, (list, tuple)) else [results]
     if not res:
         raise ValueError("plot_validation: no result given")
-    if kind not in ("prediction", "residuals"):
-        raise ValueError(f"plot_validation: kind must be 'prediction' or 'residuals', got {kind!r}")
+    if kind not in ("prediction", "residuals", "both"):
+        raise ValueError("plot_validation: kind must be 'prediction', 'residuals' or 'both', "
+                         f"got {kind!r}")
+    labels = kwargs.get("labels", ("measured", "predicted"))
     with style():
         if kind == "prediction":
-            fig = _prediction(res, ax, kwargs.get("labels", ("measured", "predicted")))
+            fig = _prediction(res, ax, labels)
+        elif kind == "both":
+            fig = _both(res, ax, labels)
         else:
             if "labels" in kwargs:
                 raise TypeError("plot_validation(kind='residuals') takes no labels")
