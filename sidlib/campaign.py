@@ -618,12 +618,12 @@ def _stage_kwargs(stage, keys, stages):
 
 def _result_rows(res, stage, converged):
     if stage == "compat":
+        # compat's std_errors are already the coloured-residual ones; its plain
+        # Cramér-Rao bounds are kept apart
         est, se, sec = res.params, res.cr_std_errors, res.std_errors
-        truth = pd.Series(res.truth, dtype=float)
     else:
-        est, se = res.params, res.std_errors
-        sec = res.std_errors_corrected
-        truth = pd.Series(res.reference.get("truth", {}), dtype=float)
+        est, se, sec = res.params, res.std_errors, res.std_errors_corrected
+    truth = pd.Series(res.reference.get("truth", {}), dtype=float)
     sec = pd.Series(np.nan, index=est.index) if sec is None else sec
     return [{"parameter": str(p), "stage": stage, "estimate": float(est[p]),
              "std_error": float(se.get(p, np.nan)),
