@@ -17,18 +17,14 @@ This module provides the model (:class:`Servo`, :data:`PAPER_SERVO`) and its
 simulation (linear, or nonlinear when the limits bind); its identification
 from bench tests is :mod:`sidlib.bench`.
 
-Units: commands and deflections in rad (SI, as everywhere inside sidlib),
-limits in deg and deg/s as in the maneuver sidecar (``rate_limit_dps``,
-``position_limit_deg``), frequencies in Hz or rad/s as their names say.
+Commands and deflections are in rad (SI, as everywhere inside sidlib); the
+limits in deg and deg/s, as the maneuver sidecar gives them
+(``rate_limit_dps``, ``position_limit_deg``).
 
 References
 ----------
-.. [1] Pattinson, Lowenberg and Goman, "Characterizing stability and control
-   of subscale aircraft from wind-tunnel dynamic motion", Eq. 13, Sec. VI.C.
-.. [2] Bendat and Piersol, *Random Data*, 4th ed., Wiley 2010, ch. 9
-   (frequency response and coherence estimates and their random errors).
-.. [3] Tischler and Remple, *Aircraft and Rotorcraft System Identification*,
-   2nd ed., AIAA 2012 (coherence-weighted transfer-function fits).
+Pattinson, Lowenberg and Goman, "Characterizing stability and control of
+subscale aircraft from wind-tunnel dynamic motion", Eq. 13 and Sec. VI.C.
 """
 
 from __future__ import annotations
