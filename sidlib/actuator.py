@@ -44,12 +44,11 @@ from typing import Mapping, Sequence
 import numpy as np
 import pandas as pd
 import scipy.optimize
-import scipy.signal
 
 from . import hawk
 from .exceptions import EstimationError, ManeuverError, ModelError
 from .io import SURFACE_COLUMNS, Maneuver
-from .models import discretise, simulate_states
+from .models import discretise, propagate, simulate_states
 from .results import FitResult, json_number, with_fit_fields_doc
 
 __all__ = [
@@ -258,6 +257,26 @@ class Servo:
         X = simulate_states(A, B, t, (cmd - cmd[0])[None, :], method="foh")
         return X[0] + self.gain * cmd[0]
 
+    def _linear_unless_limits_bind(self, P, G0, G1, fine, n_sub, R, L, dmax):
+        """The limited loop's output when no limit binds (then it is linear), else None.
+
+        The same fine-grid recursion as :meth:`_simulate_limited`, run at once
+        by the discretisation core (:func:`sidlib.models.propagate`) from the
+        rest state at the first command, and checked afterwards against the
+        rate, step and position limits exactly as the loop tests them.
+        """
+        u = np.asarray(fine) - fine[0]
+        d0 = self.gain * fine[0]
+        if abs(d0) > L:
+            return None
+        W = np.outer(u[:-1], G0) + np.outer(u[1:], G1)
+        X = propagate(P[None], W[None], np.zeros((1, 2)))[0]
+        d, v = X[:, 0] + d0, X[:, 1]
+        if (np.abs(v[1:]).max(initial=0.0) > R or np.abs(d).max() > L
+                or np.abs(np.diff(d)).max(initial=0.0) > dmax):
+            return None
+        return d[::n_sub].copy()
+
     def _simulate_limited(self, dt, cmd, max_step_s):
         n_sub = max(1, int(math.ceil(dt / max_step_s - 1e-9)))
         h = dt / n_sub
@@ -273,6 +292,9 @@ class Servo:
         dmax = R * h
         fine = np.interp(np.arange(n_sub * (cmd.size - 1) + 1) / n_sub,
                          np.arange(cmd.size), cmd).tolist()
+        linear = self._linear_unless_limits_bind(P, G0, G1, fine, n_sub, R, L, dmax)
+        if linear is not None:
+            return linear
         d = min(max(self.gain * cmd[0], -L), L)
         v = 0.0
         out = np.empty(cmd.size)
@@ -485,6 +507,7 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     >>> len(runs), runs[0].axis, list(runs[0].data.columns)
     (2, 'bench', ['eta_cmd', 'eta'])
     """
+    import scipy.signal  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     if surface not in SURFACE_COLUMNS:
         raise ModelError(f"surface must be one of {SURFACE_COLUMNS}, got {surface!r}")
     if not (0 < f0_hz < f1_hz < sample_rate_hz / 2):
@@ -728,6 +751,7 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
     >>> round(float(abs(fr.H[k] / H_eq13)), 2), bool(fr.coherence[k] > 0.99)
     (1.0, True)
     """
+    import scipy.signal  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
     if x.shape != y.shape:
         raise EstimationError(f"cmd has shape {x.shape}, out {y.shape}")
@@ -1085,6 +1109,7 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
     >>> round(est.rate_limit_dps / 10) * 10, est.binding
     (200, True)
     """
+    import scipy.signal  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
     dt = 1.0 / float(sample_rate_hz)
     win = max(5, int(round(window_s * sample_rate_hz)) | 1)

@@ -32,9 +32,6 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import fftconvolve
-
-from scipy.ndimage import uniform_filter1d
 
 from .exceptions import (
     ConvergenceWarning,
@@ -288,6 +285,7 @@ def covariance(M, names, *, on_singular="raise"):
 
 def _auto_lag(v):
     """Largest lag needed: 6x the lag where every residual autocorrelation has decayed."""
+    from scipy.signal import fftconvolve  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     n_out, N = v.shape
     L = 1
     for o in range(n_out):
@@ -342,6 +340,7 @@ def colored_residual_covariance(v, dv, s, M_inv, *, max_lag="auto", taper="bartl
     tapered, truncated default avoids that and is what the Monte Carlo test
     validates.
     """
+    from scipy.signal import fftconvolve  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     n_out, N = v.shape
     if max_lag is None:
         L, w = N - 1, None
@@ -470,6 +469,7 @@ def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None
     -------
     ndarray, shape (n_p, n_p)
     """
+    from scipy.ndimage import uniform_filter1d  # scipy.ndimage costs ~0.2 s to import: load when used
 
     if window is None:
         window = int(2 * round(1.0 / max(info_scale, 1e-3))) + 1

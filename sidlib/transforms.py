@@ -53,14 +53,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft
-import scipy.signal
-from scipy.ndimage import uniform_filter1d
 
 from .exceptions import InputError, ManeuverError
 
 __all__ = [
     "fourier_transform",
     "FourierTransform",
+    "ZoomTransform",
     "default_band",
     "frequency_grid",
     "fourier_sine_coefficients",
@@ -264,6 +263,64 @@ def _quadrature_weights(theta, rule):
     return W, d
 
 
+class ZoomTransform:
+    """Chirp-z transform on a uniform band: :class:`scipy.signal.ZoomFFT` with ``endpoint=True``.
+
+    The same arithmetic as scipy's class (Bluestein's algorithm over
+    :mod:`scipy.fft`), written here because importing :mod:`scipy.signal`
+    loads scipy.stats, scipy.interpolate and scipy.spatial (~0.8 s), which the
+    command line cannot afford for one transform; tests check it against
+    :class:`scipy.signal.ZoomFFT`.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples transformed.
+    f1_hz, f2_hz : float, Hz
+        First and last frequency (both included).
+    m : int
+        Number of frequencies.
+    fs_hz : float, Hz
+        Sample rate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = ZoomTransform(8, 0.0, 0.5, 2, 1.0)
+    >>> np.allclose(z(np.arange(8.0)), np.fft.fft(np.arange(8.0))[[0, 4]])
+    True
+    """
+
+    def __init__(self, n, f1_hz, f2_hz, m, fs_hz):
+        k = np.arange(max(m, n), dtype=np.min_scalar_type(-max(m, n) ** 2))
+        scale = ((f2_hz - f1_hz) * m) / (fs_hz * (m - 1))
+        wk2 = np.exp(-(1j * np.pi * scale * k ** 2) / m)
+        self._Awk2 = np.exp(-2j * np.pi * f1_hz / fs_hz * k[:n]) * wk2[:n]
+        self._nfft = scipy.fft.next_fast_len(n + m - 1)
+        self._Fwk2 = scipy.fft.fft(1 / np.hstack((wk2[n - 1:0:-1], wk2[:m])), self._nfft)
+        self._wk2 = wk2[:m]
+        self._yidx = slice(n - 1, n + m - 1)
+
+    def __call__(self, x, axis=-1):
+        """Transform ``x`` along ``axis`` (the length there must be ``n``).
+
+        Parameters
+        ----------
+        x : array_like
+            Samples (any unit); the transform has the same unit.
+        axis : int
+            Axis of the samples.
+
+        Returns
+        -------
+        X : complex ndarray
+            ``sum_n x_n exp(-2j pi f_k n / fs)`` at the ``m`` frequencies.
+        """
+        x = np.moveaxis(np.asarray(x), axis, -1)
+        y = scipy.fft.ifft(self._Fwk2 * scipy.fft.fft(x * self._Awk2, self._nfft))
+        return np.moveaxis(y[..., self._yidx] * self._wk2, -1, axis)
+
+
 class FourierTransform:
     """Finite Fourier transform on a frequency band, with chirp-z set-up cached.
 
@@ -347,8 +404,7 @@ class FourierTransform:
         step = _uniform_step(f)
         if step is not None and f.size > 1:
             fs = 1.0 / self.dt
-            self._zoom = scipy.signal.ZoomFFT(self.n, [f[0], f[-1]], m=f.size, fs=fs,
-                                              endpoint=True)
+            self._zoom = ZoomTransform(self.n, f[0], f[-1], f.size, fs)
             self._kernel = None
         else:
             self._zoom = None
@@ -638,6 +694,7 @@ def _end_value(x, L):
 
 
 def _smooth_1d(x, dt, f_max_hz, noise_band_hz, smooth_ends):
+    from scipy.ndimage import uniform_filter1d  # scipy.ndimage costs ~0.2 s to import: load when used
     n = x.size
     M = n - 1
     f = np.arange(1, M) / (2.0 * M * dt)

@@ -41,7 +41,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 import scipy.integrate
-import scipy.signal
 
 from .estimation import prepare_maneuver
 from .exceptions import EstimationError, InputError
@@ -131,6 +130,7 @@ def residual_spectrum(v, dt_s, *, band_hz=None, segment_s=None):
     fraction : ndarray (n_outputs,)
         Power in ``band_hz`` over total power (NaN without a band).
     """
+    import scipy.signal  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     v = np.atleast_2d(np.asarray(v, dtype=float))
     n = v.shape[-1]
     nper = min(n, max(64, n // 4)) if segment_s is None else min(n, int(round(segment_s / dt_s)))

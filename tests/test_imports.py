@@ -35,6 +35,14 @@ PKG = pathlib.Path(sidlib.__file__).resolve().parent
 #: Third-party packages heavy enough to import only when used (with a comment).
 HEAVY = {"matplotlib", "papermill", "nbconvert", "nbformat", "jupyter_client", "dask",
          "distributed", "control", "tqdm", "pyarrow", "hypothesis"}
+#: scipy subpackages whose import is heavy, with why they may be loaded when used.
+LAZY_SUBMODULES = {
+    # its __init__ imports scipy.stats, scipy.interpolate and scipy.spatial: ~0.8 s,
+    # more than the rest of ``sidlib estimate`` (issue 12)
+    "scipy.signal",
+    # ~0.2 s at import, for one moving-average filter
+    "scipy.ndimage",
+}
 #: The command line may also defer core packages, so that it starts quickly.
 CLI_DEFERRED = {"pandas", "numpy", "scipy"}
 
@@ -181,7 +189,7 @@ def test_function_level_imports_are_heavy_optional_ones_with_a_reason():
            + ("" if n.split(".")[0] in HEAVY else " (not a heavy optional package)")
            + ("" if ok else " without a comment saying why")
            for m, line, n, ok in _lazy_third_party()
-           if (n.split(".")[0] not in HEAVY
+           if (n.split(".")[0] not in HEAVY and n not in LAZY_SUBMODULES
                and not (m == "sidlib.cli" and n.split(".")[0] in CLI_DEFERRED)) or not ok]
     assert not bad, "\n".join(bad)
 

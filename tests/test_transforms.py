@@ -5,7 +5,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from sidlib.exceptions import ManeuverError
-from sidlib.transforms import (FourierTransform, default_band, derivative,
+from sidlib.transforms import (FourierTransform, ZoomTransform, default_band, derivative,
                                fourier_sine_coefficients, fourier_transform,
                                frequency_grid, smooth)
 
@@ -71,6 +71,16 @@ def test_chirp_z_sum_equals_the_direct_dft_sum():
     f, X = fourier_transform(x, T, band_hz=BAND, end_correction="none")
     assert_allclose(X, _direct(x, T, f), rtol=1e-10, atol=1e-10 * np.abs(X).max())
 
+
+
+@pytest.mark.parametrize("n, f1, f2, m", [(2001, 0.1, 3.0, 146), (7, 0.0, 0.4, 5), (50, 1.0, 2.0, 80)])
+def test_the_chirp_z_class_is_scipys_zoom_fft(n, f1, f2, m):
+    # written over scipy.fft only to keep scipy.signal out of the import (issue 12)
+    import scipy.signal
+    x = np.random.default_rng(n).standard_normal((2, n))
+    ref = scipy.signal.ZoomFFT(n, [f1, f2], m=m, fs=10.0, endpoint=True)(x, axis=-1)
+    assert_allclose(ZoomTransform(n, f1, f2, m, 10.0)(x), ref, rtol=0, atol=1e-13 * n)
+    assert_allclose(ZoomTransform(n, f1, f2, m, 10.0)(x.T, axis=0), ref.T, rtol=0, atol=1e-13 * n)
 
 def test_time_axis_can_be_any_axis_and_the_class_matches_the_function():
     rng = np.random.default_rng(1)

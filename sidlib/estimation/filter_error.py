@@ -133,7 +133,6 @@ import warnings
 import numpy as np
 import pandas as pd
 import scipy.linalg
-from scipy.signal import lfilter
 
 from .. import mle
 from ..exceptions import ConvergenceWarning, EstimationError, IdentifiabilityWarning
@@ -181,6 +180,7 @@ def _propagate(Af, W, x0):
 
     TODO(issue 8 merge): use ``sidlib.models.propagate``.
     """
+    from scipy.signal import lfilter  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     n, K = W.shape
     lam, V = np.linalg.eig(Af)
     X = np.empty((n, K + 1))

@@ -27,7 +27,7 @@ a state-transformed realisation (``x - G1 u``) whose states are not the
 physical ones, which the rig's stops and the servo's limits act on.  This
 module therefore writes the block-matrix exponential by hand, once.
 
-The discrete recursion is run mode by mode with :func:`scipy.signal.lfilter`
+The discrete recursion is run mode by mode as a vectorised first-order scan
 (diagonalising ``Phi``), which is much faster than a Python loop; a loop is
 the fall-back when the eigenvectors are ill-conditioned.
 
@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from ..exceptions import ModelError
 
@@ -179,6 +178,29 @@ def discretise_noise(A, G, dt_s):
     return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(n))
 
 
+def _first_order_scan(lam, s):
+    """``y[k] = lam y[k-1] + s[k]``, ``y[0] = s[0]``, along the last axis, all modes at once.
+
+    A recursive filter in log2(K) vectorised passes (Hillis-Steele prefix
+    scan: after the pass with stride ``d`` each sample holds the sum of its
+    last ``2d`` terms).  scipy.signal.lfilter does the same mode by mode, but
+    importing scipy.signal costs ~0.8 s, more than the command line's whole
+    budget, and numpy has no recursive filter.
+
+    >>> import numpy as np
+    >>> _first_order_scan(np.array([0.5]), np.array([[2.0, 1.0, 1.0, 1.0]])).tolist()
+    [[2.0, 2.0, 2.0, 2.0]]
+    """
+    y = np.array(s)
+    p = np.array(lam)[..., None]
+    d = 1
+    while d < y.shape[-1]:
+        y[..., d:] = y[..., d:] + p * y[..., :-d]
+        p = p * p
+        d *= 2
+    return y
+
+
 def _propagate_modal(Phi, W, x0):
     """Modal propagation, or None when an eigenvector matrix is ill-conditioned."""
     nb, K, n = W.shape
@@ -188,12 +210,8 @@ def _propagate_modal(Phi, W, x0):
     Vi = np.linalg.inv(V)
     Zw = np.einsum("bij,bkj->bik", Vi, W)                # modal inputs (nb, n, K)
     z0 = np.einsum("bij,bj->bi", Vi, x0.astype(complex))
-    Zs = np.empty((nb, n, K + 1), dtype=complex)
-    Zs[:, :, 0] = z0
-    for b in range(nb):
-        for i in range(n):
-            Zs[b, i, 1:], _ = scipy.signal.lfilter(
-                [1.0], [1.0, -lam[b, i]], Zw[b, i], zi=[lam[b, i] * z0[b, i]])
+    Zs = np.concatenate([z0[:, :, None], Zw], axis=-1)   # (nb, n, K + 1)
+    Zs = _first_order_scan(lam, Zs)
     return np.einsum("bij,bjk->bki", V, Zs).real         # (nb, K + 1, n)
 
 
@@ -216,7 +234,7 @@ def propagate(Phi, W, x0):
 
     Notes
     -----
-    Mode by mode with :func:`scipy.signal.lfilter` when ``Phi`` is
+    Mode by mode (a recursive first-order filter per mode) when ``Phi`` is
     diagonalisable with well-conditioned eigenvectors (condition number at
     most 1e6), else step by step.
 

@@ -1,0 +1,126 @@
+"""Issue 12 speed benchmark: the rows of the issue's table, this tree against a named baseline.
+
+Run:  ``python benchmarks/speed_bench.py [--before DIR] [--repeat N]``
+
+``--before DIR`` is a checkout of the previous implementation (for example
+``git archive 90b16d6 | tar -x -C /tmp/before``); every row is then timed
+in both trees in this one run (each in its own process, alternately) and the
+ratio before / after printed.  Rows:
+
+* ``process``  — ``sidlib estimate data/hawk/pitch_3211.csv --model pitch``
+  as a fresh process (wall time, median of N);
+* ``cli``      — the same through ``sidlib.cli.main`` in-process;
+* ``estimate`` — ``sid.estimate(maneuver, "pitch")`` on a loaded maneuver
+  (prepare + fdoe);
+* ``servo``    — a rate-limited servo whose limits do not bind, 12 s at 100 Hz,
+  also against its own sequential loop (the fall-back) in the same process.
+
+Medians of N repeats.  ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` are set
+to 1 for stable small-matrix timings; the machine may be shared, so read the
+ratios, not the absolute times.
+"""
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")          # one core: stable small-matrix timings
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CSV = ROOT / "data" / "hawk" / "pitch_3211.csv"
+
+
+def _median(fn, repeat):
+    fn()                                    # warm-up (imports, caches)
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def in_process(repeat):
+    """Times [s] of the in-process rows in the tree on sys.path."""
+    import contextlib
+    import io
+
+    import sidlib as sid
+    import sidlib.cli
+    from sidlib.actuator import Servo
+
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = sid.read_maneuver(CSV)
+        out["estimate"] = _median(lambda: sid.estimate(m, "pitch"), repeat)
+
+        def cli():
+            with contextlib.redirect_stdout(io.StringIO()):
+                sidlib.cli.main(["estimate", str(CSV), "--model", "pitch"])
+        out["cli"] = _median(cli, repeat)
+        servo = Servo(rate_limit_dps=200.0, position_limit_deg=25.0)
+        t = np.arange(1201) * 0.01
+        c = np.deg2rad(0.5) * np.sign(np.sin(2 * np.pi * 0.4 * t))
+        out["servo"] = _median(lambda: servo.simulate(t, c), repeat)
+        if hasattr(Servo, "_linear_unless_limits_bind"):
+            Servo._linear_unless_limits_bind = lambda *a, **k: None   # force the loop
+            out["servo_loop"] = _median(lambda: servo.simulate(t, c), repeat)
+    return out
+
+
+def process(tree, repeat):
+    """Median wall time [s] of ``sidlib estimate`` as a fresh process in ``tree``."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    cmd = [sys.executable, "-m", "sidlib", "estimate", str(CSV), "--model", "pitch"]
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, cwd=tree)
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def run_tree(tree, repeat):
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    res = subprocess.run([sys.executable, __file__, "--in-process", "--repeat", str(repeat)],
+                         env=env, check=True, capture_output=True, text=True, cwd=tree)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--before", type=pathlib.Path, help="checkout of the baseline")
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.in_process:
+        print(json.dumps(in_process(a.repeat)))
+        return
+    after = run_tree(ROOT, a.repeat)
+    after["process"] = process(ROOT, max(3, a.repeat // 3))
+    before = {}
+    if a.before:
+        before = run_tree(a.before.resolve(), a.repeat)
+        before["process"] = process(a.before.resolve(), max(3, a.repeat // 3))
+    print(f"{'row':<12}{'before [ms]':>12}{'after [ms]':>12}{'before/after':>14}")
+    for k in ("process", "cli", "estimate", "servo"):
+        b = before.get(k)
+        print(f"{k:<12}{(f'{1e3 * b:.1f}' if b else '-'):>12}{1e3 * after[k]:>12.1f}"
+              f"{(f'{b / after[k]:.2f}' if b else '-'):>14}")
+    if "servo_loop" in after:
+        print(f"servo: sequential loop (fall-back) / linear path, same process: "
+              f"{after['servo_loop'] / after['servo']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
