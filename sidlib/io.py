@@ -712,6 +712,27 @@ def _parse_numeric(raw, csv_path):
     return out
 
 
+def _parse_clean(csv_path, header):
+    """The columns as floats when every cell is a finite number, else None.
+
+    The fast path of :func:`read_maneuver`: pandas' C parser straight to
+    floats (its precise float parser, the one ``pandas.to_numeric`` uses on
+    the strict path; a test checks they agree).  Anything it does not accept cleanly (a
+    non-numeric or empty cell, a ragged row, NaN/Inf, no rows) returns None
+    and the strict reader (:func:`_parse_numeric`) finds and names it.
+    """
+    try:
+        df = pd.read_csv(csv_path, dtype=float, keep_default_na=False,
+                         skipinitialspace=True, encoding="utf-8")
+    except (ValueError, TypeError, pd.errors.ParserError, pd.errors.EmptyDataError,
+            UnicodeDecodeError):
+        return None
+    arr = df.to_numpy(dtype=float)
+    if arr.shape[0] == 0 or arr.shape[1] != len(header) or not np.isfinite(arr).all():
+        return None
+    return {c: arr[:, i].copy() for i, c in enumerate(header)}
+
+
 def _check_time(t, sample_rate_hz, csv_path):
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
@@ -788,20 +809,22 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     generic = "inputs" in meta
     header = _read_header(csv_path)
     _check_columns(meta, header, file=json_path, csv_file=csv_path, required=required)
-    try:
-        raw = pd.read_csv(csv_path, dtype=str, keep_default_na=False,
-                          skipinitialspace=True, encoding="utf-8")
-    except pd.errors.EmptyDataError:
-        raise ManeuverError("empty file (no header row)", file=csv_path) from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise ManeuverError(f"not a readable CSV: {str(exc).splitlines()[0]}",
-                            file=csv_path) from None
-    raw.columns = header
+    values = _parse_clean(csv_path, header)
+    if values is None:                    # something is wrong: find and name it
+        try:
+            raw = pd.read_csv(csv_path, dtype=str, keep_default_na=False,
+                              skipinitialspace=True, encoding="utf-8")
+        except pd.errors.EmptyDataError:
+            raise ManeuverError("empty file (no header row)", file=csv_path) from None
+        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+            raise ManeuverError(f"not a readable CSV: {str(exc).splitlines()[0]}",
+                                file=csv_path) from None
+        raw.columns = header
     factors = validate_units(meta["units"], file=json_path, generic=generic)
-    if raw.shape[0] == 0:
-        raise ManeuverError("no data rows", file=csv_path)
-
-    values = _parse_numeric(raw, csv_path)
+    if values is None:
+        if raw.shape[0] == 0:
+            raise ManeuverError("no data rows", file=csv_path)
+        values = _parse_numeric(raw, csv_path)
     t = values.pop("t") * factors["t"]
     _check_time(t, meta["sample_rate_hz"], csv_path)
 

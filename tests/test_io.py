@@ -314,3 +314,22 @@ class TestGenericRecord:
         m = read_maneuver(__import__("pathlib").Path(__file__).resolve().parents[1]
                           / "data" / "hawk" / "bench_sweep_1.csv")
         assert m.axis == "bench" and m.airspeed_mps == 0.0
+
+
+def test_the_fast_reader_gives_the_strict_readers_values(tmp_path):
+    # issue 12: the C-parser fast path must agree bit for bit with the strict path
+    import pandas as pd
+    from sidlib.io import _parse_clean, _parse_numeric, _read_header   # noqa: PLC2701
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((500, 3)) * 10.0 ** rng.integers(-8, 8, (500, 3))
+    text = ["t,a,b"] + [f"{0.01 * i!r}, {a:.17g},{b:.6e}" for i, (_, a, b) in enumerate(x)]
+    f = tmp_path / "r.csv"
+    f.write_text("\n".join(text) + "\n")
+    header = _read_header(f)
+    raw = pd.read_csv(f, dtype=str, keep_default_na=False, skipinitialspace=True)
+    raw.columns = header
+    fast, strict = _parse_clean(f, header), _parse_numeric(raw, f)
+    for c in header:
+        assert np.array_equal(fast[c], strict[c]), c
+    f.write_text("\n".join(text[:10] + ["0.1,1.0,oops"]) + "\n")
+    assert _parse_clean(f, header) is None          # the strict path names the cell
