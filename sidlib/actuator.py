@@ -43,7 +43,6 @@ from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
-import scipy.optimize
 
 from . import hawk
 from .exceptions import EstimationError, ManeuverError, ModelError
@@ -972,6 +971,7 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     >>> bool(rel["wn_rad_s"] < 0.01), bool(rel["zeta"] < 0.02)
     (True, True)
     """
+    import scipy.optimize  # scipy.optimize costs ~0.3 s to import and sidlib estimate never needs it
     fr = freq_response.band(band_hz)
     g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
     keep = (g2 >= min_coherence) & np.isfinite(fr.H)

@@ -42,6 +42,9 @@ LAZY_SUBMODULES = {
     "scipy.signal",
     # ~0.2 s at import, for one moving-average filter
     "scipy.ndimage",
+    # ~0.3 s at import; only the servo fit and the nonlinear trim use it, never
+    # ``sidlib estimate`` (whose optimiser is sidlib.mle)
+    "scipy.optimize",
 }
 #: The command line may also defer core packages, so that it starts quickly.
 CLI_DEFERRED = {"pandas", "numpy", "scipy"}

@@ -39,7 +39,6 @@ import textwrap
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.optimize
 
 from ..exceptions import ModelError
 
@@ -491,6 +490,7 @@ def longitudinal_model(airspeed_mps=50.0, coefficients=None):
     >>> round(trim["alpha"], 4), len(model.free_names)
     (0.0331, 11)
     """
+    import scipy.optimize  # scipy.optimize costs ~0.3 s to import and sidlib estimate never needs it
     coef = dict(LONGITUDINAL_TRUTH if coefficients is None else coefficients)
     V = float(airspeed_mps)
 
