@@ -8,7 +8,6 @@ change of the servo simulation moves them by that much (the snapshot shows 1e-5 
 import warnings, numpy as np, sidlib as sid, sys
 warnings.simplefilter("ignore")
 m = sid.read_maneuver("data/hawk/yaw_3211.csv")
-model = sid.models.yaw_model(30.0) if hasattr(sid.models, "yaw_model") else None
 r0 = sid.estimate(m, "yaw", method="fem")
 # perturb the gyro record by 1e-15 relative (rounding level)
 m.data["r"] = m.data["r"] * (1 + 1e-15)
