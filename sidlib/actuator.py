@@ -39,7 +39,7 @@ import pandas as pd
 from . import hawk
 from .exceptions import ManeuverError, ModelError
 from .io import SURFACE_COLUMNS
-from .models import discretise, simulate_states
+from .models import discretise, propagate, simulate_states
 
 __all__ = [
     "Servo",
@@ -239,6 +239,26 @@ class Servo:
         X = simulate_states(A, B, t, (cmd - cmd[0])[None, :], method="foh")
         return X[0] + self.gain * cmd[0]
 
+    def _linear_unless_limits_bind(self, P, G0, G1, fine, n_sub, R, L, dmax):
+        """The limited loop's output when no limit binds (then it is linear), else None.
+
+        The same fine-grid recursion as :meth:`_simulate_limited`, run at once
+        by the discretisation core (:func:`sidlib.models.propagate`) from the
+        rest state at the first command, and checked afterwards against the
+        rate, step and position limits exactly as the loop tests them.
+        """
+        u = np.asarray(fine) - fine[0]
+        d0 = self.gain * fine[0]
+        if abs(d0) > L:
+            return None
+        W = np.outer(u[:-1], G0) + np.outer(u[1:], G1)
+        X = propagate(P[None], W[None], np.zeros((1, 2)))[0]
+        d, v = X[:, 0] + d0, X[:, 1]
+        if (np.abs(v[1:]).max(initial=0.0) > R or np.abs(d).max() > L
+                or np.abs(np.diff(d)).max(initial=0.0) > dmax):
+            return None
+        return d[::n_sub].copy()
+
     def _simulate_limited(self, dt, cmd, max_step_s):
         n_sub = max(1, int(math.ceil(dt / max_step_s - 1e-9)))
         h = dt / n_sub
@@ -254,6 +274,9 @@ class Servo:
         dmax = R * h
         fine = np.interp(np.arange(n_sub * (cmd.size - 1) + 1) / n_sub,
                          np.arange(cmd.size), cmd).tolist()
+        linear = self._linear_unless_limits_bind(P, G0, G1, fine, n_sub, R, L, dmax)
+        if linear is not None:
+            return linear
         d = min(max(self.gain * cmd[0], -L), L)
         v = 0.0
         out = np.empty(cmd.size)

@@ -53,8 +53,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.fft
-import scipy.signal
-from scipy.ndimage import uniform_filter1d
 
 from .exceptions import InputError, ManeuverError
 
@@ -347,6 +345,9 @@ class FourierTransform:
         step = _uniform_step(f)
         if step is not None and f.size > 1:
             fs = 1.0 / self.dt
+            # scipy.signal pulls in scipy.stats, interpolate and spatial (~0.8 s): loaded
+            # when a transform is first set up, not when sidlib is imported
+            import scipy.signal
             self._zoom = scipy.signal.ZoomFFT(self.n, [f[0], f[-1]], m=f.size, fs=fs,
                                               endpoint=True)
             self._kernel = None
@@ -638,6 +639,7 @@ def _end_value(x, L):
 
 
 def _smooth_1d(x, dt, f_max_hz, noise_band_hz, smooth_ends):
+    from scipy.ndimage import uniform_filter1d  # scipy.ndimage costs ~0.2 s to import: load when used
     n = x.size
     M = n - 1
     f = np.arange(1, M) / (2.0 * M * dt)

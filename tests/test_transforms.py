@@ -72,6 +72,7 @@ def test_chirp_z_sum_equals_the_direct_dft_sum():
     assert_allclose(X, _direct(x, T, f), rtol=1e-10, atol=1e-10 * np.abs(X).max())
 
 
+
 def test_time_axis_can_be_any_axis_and_the_class_matches_the_function():
     rng = np.random.default_rng(1)
     x = rng.standard_normal((T.size, 2))
