@@ -61,12 +61,6 @@ def _write_json(obj, path):
     path.write_text(json.dumps(obj, indent=2) + "\n")
 
 
-def _not_built(name, issue):
-    def run(args):
-        raise _UserError(f"'sidlib {name}' is not built yet (planned: {issue})")
-    return run
-
-
 # -- subcommands -------------------------------------------------------------
 
 def _cmd_check(args):

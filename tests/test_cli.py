@@ -1,6 +1,7 @@
 """The command line: subcommands of the brief, exit status 2 with one line for user errors."""
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -70,9 +71,14 @@ def test_unknown_option_is_status_2(capsys):
     assert info.value.code == 2
 
 
-def test_unbuilt_subcommands_say_so(capsys):
-    assert main(["validate", "model.json", "m.csv"]) == 2
-    assert "not built yet" in capsys.readouterr().err
+def test_every_subcommand_is_built_and_a_missing_file_is_one_line(capsys):
+    # validate and campaign were stubs that said "not built yet"
+    for argv in (["validate", "model.json", "m.csv"], ["campaign", "no_such_sweep.toml",
+                                                      "--out", "unused_dir"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "not built yet" not in err[0], err
+    assert not pathlib.Path("unused_dir").exists()
 
 
 def test_json_output_never_overwrites_the_input(tmp_path, capsys):
