@@ -92,15 +92,19 @@ def _series_from_dict(d, key, name=None):
         raise InputError(f"result JSON: {key!r} holds a value that is not a number") from None
 
 
-def fit_metrics(z, y):
+def fit_metrics(z, y, *, centre=True):
     """Residual RMS, normalised RMS, R² and Theil inequality coefficient per output.
 
     Parameters
     ----------
     z : array_like (n_outputs, N) or (N,)
-        Measured outputs (any unit; the RMS comes out in it).
+        Measured outputs (any unit; the RMS comes out in it); complex
+        transforms on a band are measured by their magnitudes.
     y : array_like, same shape
         Model outputs.
+    centre : bool
+        Remove the mean of ``z`` in R²'s total sum of squares (False for
+        transforms on a band, which have no mean to remove).
 
     Returns
     -------
@@ -116,18 +120,19 @@ def fit_metrics(z, y):
     >>> fit_metrics(z, z + 0.5).round(3).iloc[0].to_dict()
     {'rms': 0.5, 'nrmse': 0.167, 'r2': 0.8, 'tic': 0.12}
     """
-    z = np.atleast_2d(np.asarray(z, dtype=float))
-    y = np.atleast_2d(np.asarray(y, dtype=float))
+    z, y = np.atleast_2d(np.asarray(z)), np.atleast_2d(np.asarray(y))
     if z.shape != y.shape:
         raise InputError(f"z and y must have the same shape, got {z.shape} and {y.shape}")
+    power = lambda x: np.abs(x) ** 2  # noqa: E731 - real or complex alike
     v = z - y
-    rms = np.sqrt(np.mean(v ** 2, axis=-1))
-    rng = np.ptp(z, axis=-1)
-    ss_tot = np.sum((z - z.mean(axis=-1, keepdims=True)) ** 2, axis=-1)
-    denom = np.sqrt(np.mean(z ** 2, axis=-1)) + np.sqrt(np.mean(y ** 2, axis=-1))
+    rms = np.sqrt(np.mean(power(v), axis=-1))
+    rng = np.ptp(z, axis=-1) if np.isrealobj(z) else np.full(z.shape[0], np.nan)
+    zc = z - z.mean(axis=-1, keepdims=True) if centre else z
+    ss_tot = np.sum(power(zc), axis=-1)
+    denom = np.sqrt(np.mean(power(z), axis=-1)) + np.sqrt(np.mean(power(y), axis=-1))
     with np.errstate(divide="ignore", invalid="ignore"):
         nrmse = np.where(rng > 0, rms / rng, np.nan)
-        r2 = np.where(ss_tot > 0, 1.0 - np.sum(v ** 2, axis=-1) / ss_tot, np.nan)
+        r2 = np.where(ss_tot > 0, 1.0 - np.sum(power(v), axis=-1) / ss_tot, np.nan)
         tic = np.where(denom > 0, rms / denom, np.nan)
     return pd.DataFrame({"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic})
 

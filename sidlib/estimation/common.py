@@ -35,7 +35,7 @@ from ..exceptions import (
     IdentifiabilityError,
     ManeuverError,
 )
-from ..results import EstimationResult
+from ..results import EstimationResult, fit_metrics
 
 __all__ = [
     "MIN_R_SQUARED",
@@ -333,23 +333,14 @@ def fit_statistics(measured, modelled, *, frequency=False):
     -----
     ``R² = 1 - Σ|z - y|² / Σ|z - z̄|²`` and Theil's inequality coefficient
     ``U = rms(z - y) / (rms(z) + rms(y))`` (0 perfect, 1 no skill), as in
-    Klein & Morelli, *Aircraft System Identification*, Sec. 5.5 and 10.
+    Klein & Morelli, *Aircraft System Identification*, Sec. 5.5 and 10,
+    computed by :func:`sidlib.results.fit_metrics`.
     """
-    out = {}
-    for k in measured.columns:
-        if k not in modelled.columns:
-            continue
-        z = measured[k].to_numpy()
-        y = modelled[k].to_numpy()
-        e = z - y
-        zc = z if frequency else z - z.mean()
-        ss = float(np.sum(np.abs(zc) ** 2))
-        rms = lambda x: float(np.sqrt(np.mean(np.abs(x) ** 2)))  # noqa: E731
-        den = rms(z) + rms(y)
-        out[str(k)] = {"rms": rms(e),
-                       "r_squared": 1.0 - float(np.sum(np.abs(e) ** 2)) / ss if ss > 0 else np.nan,
-                       "theil": rms(e) / den if den > 0 else np.nan}
-    return out
+    cols = [k for k in measured.columns if k in modelled.columns]
+    m = fit_metrics(measured[cols].to_numpy().T, modelled[cols].to_numpy().T,
+                    centre=not frequency)
+    return {str(k): {"rms": float(m["rms"].iloc[i]), "r_squared": float(m["r2"].iloc[i]),
+                     "theil": float(m["tic"].iloc[i])} for i, k in enumerate(cols)}
 
 
 def _check_fit(res):
