@@ -15,14 +15,13 @@ attitudes), Eq. 12 and Table 1 (gyro errors).
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal as _signal
 
 from . import hawk
-from .exceptions import ModelError, SaturationWarning
+from .exceptions import ModelError
 from .io import GYRO_COLUMNS
 
 __all__ = ["IMU", "complementary_filter"]

@@ -115,7 +115,7 @@ from __future__ import annotations
 import math
 import pathlib
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import linalg as _la

@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-import scipy.integrate
+from scipy.integrate import trapezoid
 
 from .estimation import prepare_maneuver
-from .exceptions import EstimationError, InputError
+from .exceptions import EstimationError
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
@@ -98,9 +98,9 @@ def residual_spectrum(v, dt_s, *, band_hz=None, segment_s=None):
     frac = np.full(v.shape[0], np.nan)
     if band_hz is not None:
         inside = (f >= band_hz[0]) & (f <= band_hz[1])
-        total = scipy.integrate.trapezoid(P, f, axis=-1)
+        total = trapezoid(P, f, axis=-1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            frac = scipy.integrate.trapezoid(np.where(inside, P, 0.0), f, axis=-1) / total
+            frac = trapezoid(np.where(inside, P, 0.0), f, axis=-1) / total
     return f, P, frac
 
 
