@@ -14,11 +14,13 @@ and an output folder is only ever cleaned of files an earlier run wrote
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import dataclasses
 import html
 import json
 import logging
+import multiprocessing
 import os
 import pathlib
 import re
@@ -31,11 +33,14 @@ import pandas as pd
 from .exceptions import SidlibError
 
 __all__ = ["book_dir", "notebooks", "notebook_parameters", "run_book", "save_table",
-           "save_figure", "read_manifest", "write_index", "BookRun", "NotebookRun",
-           "MANIFEST", "RUN_MANIFEST", "FIGURE_DPI"]
+           "save_figure", "SavedFigure", "read_manifest", "write_index", "BookRun", "NotebookRun",
+           "MANIFEST", "RUN_MANIFEST", "NOTEBOOK_ENV", "FIGURE_DPI"]
 
 MANIFEST = "manifest.json"
 """File, in the artefact folder, listing each saved table and figure with its caption."""
+
+NOTEBOOK_ENV = "SIDLIB_BOOK_NOTEBOOK"
+"""Environment variable naming, in a kernel :func:`run_book` started, the notebook it runs."""
 
 RUN_MANIFEST = ".sidlib-book.json"
 """File, in a ``book --out`` folder, listing every file the book runs wrote there."""
@@ -143,13 +148,15 @@ def _paper_number(name):
     return ("Table " if m.group(1) == "table" else "Fig. ") + m.group(2)
 
 
-def read_manifest(folder):
+def read_manifest(folder, *, path=None):
     """The artefacts recorded in a folder's ``manifest.json``.
 
     Parameters
     ----------
     folder : str or path-like
         An artefact folder (``output_dir`` of the notebooks).
+    path : path-like, optional
+        Read this manifest file instead of ``folder/manifest.json``.
 
     Returns
     -------
@@ -159,7 +166,7 @@ def read_manifest(folder):
         a chapter-only artefact), ``caption``, ``files`` and, once
         :func:`run_book` has seen it, ``notebook``.
     """
-    path = pathlib.Path(folder) / MANIFEST
+    path = pathlib.Path(path) if path is not None else pathlib.Path(folder) / MANIFEST
     if not path.is_file():
         return []
     try:
@@ -175,14 +182,25 @@ def _write_json_atomic(path, obj):
     os.replace(tmp, path)
 
 
+def _fragment(folder, notebook):
+    """The manifest fragment a notebook writes while :func:`run_book` runs it."""
+    return pathlib.Path(folder) / f".{MANIFEST}.{notebook}"
+
+
 def _record(out, name, kind, files, caption, number):
-    entries = {e["name"]: e for e in read_manifest(out)}
+    # Under run_book each kernel knows its notebook (NOTEBOOK_ENV) and writes
+    # only its own fragment, so that notebooks can run at the same time
+    # without racing on one file; run_book merges the fragments in chapter order.
+    notebook = os.environ.get(NOTEBOOK_ENV)
+    path = _fragment(out, notebook) if notebook else out / MANIFEST
+    entries = {e["name"]: e for e in read_manifest(out, path=path)}
     old = entries.get(name, {})
     entries[name] = {"name": name, "kind": kind,
                      "number": number if number is not None else _paper_number(name),
                      "caption": caption, "files": [p.name for p in files],
-                     **({"notebook": old["notebook"]} if "notebook" in old else {})}
-    _write_json_atomic(out / MANIFEST, {"artefacts": list(entries.values())})
+                     **({"notebook": notebook} if notebook else
+                        {"notebook": old["notebook"]} if "notebook" in old else {})}
+    _write_json_atomic(path, {"artefacts": list(entries.values())})
 
 
 def _check_name(name):
@@ -244,8 +262,13 @@ def save_table(table, name, output_dir, *, caption=None, number=None, float_form
 
 
 def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("png", "svg"),
-                dpi=FIGURE_DPI):
+                dpi=FIGURE_DPI, close=True):
     """Write a figure as PNG and SVG into ``output_dir``.
+
+    A notebook cell that ends with this call shows the figure from the PNG
+    just written: with ``close=True`` the figure is closed, so Jupyter does
+    not draw it a second time (a multi-panel figure costs a second or more
+    per drawing, the largest part of the book's run time).
 
     Parameters
     ----------
@@ -254,7 +277,8 @@ def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("p
     name : str
         Stable file stem, e.g. ``"fig_06_fourier"``.
     output_dir : str or path-like
-        Folder to write into; ``""`` or None writes nothing.
+        Folder to write into; ``""`` or None writes nothing and leaves the
+        figure open (Jupyter then shows it as usual).
     caption : str, optional
         What the figure shows, for the book's index.
     number : str, optional
@@ -265,10 +289,14 @@ def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("p
         index shows.
     dpi : float
         Resolution of raster formats [dots per inch].
+    close : bool
+        Close the figure once written (default).
 
     Returns
     -------
-    None
+    SavedFigure or None
+        The files written, displayed in Jupyter as the PNG (None when
+        nothing was written).
     """
     if not output_dir:
         return None
@@ -276,10 +304,54 @@ def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("p
     out = pathlib.Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = [out / f"{name}.{fmt}" for fmt in formats]
-    for path in files:
-        fig.savefig(path, bbox_inches="tight", dpi=dpi)
+    import matplotlib.pyplot as plt  # heavy (matplotlib): only when a figure is saved
+
+    fig.savefig(files[0], bbox_inches="tight", dpi=dpi)
+    if len(files) > 1:
+        # The tight box once: after the first save the layout is settled, so the
+        # other formats reuse it instead of laying the figure out again (for a
+        # multi-panel figure that costs as much as drawing it).
+        tight = fig.get_tightbbox(fig.canvas.get_renderer()).padded(plt.rcParams["savefig.pad_inches"])
+        for path in files[1:]:
+            fig.savefig(path, bbox_inches=tight, dpi=dpi)
     _record(out, name, "figure", files, caption, number)
-    return None
+    if close:
+
+        plt.close(fig)
+    return SavedFigure(files=files, dpi=dpi, display_dpi=fig.get_dpi())
+
+
+@dataclasses.dataclass
+class SavedFigure:
+    """The files :func:`save_figure` wrote; Jupyter shows the PNG among them.
+
+    Parameters
+    ----------
+    files : list of pathlib.Path
+        The files written, in the order of ``formats``.
+    dpi : float
+        Resolution of the PNG [dots per inch].
+    display_dpi : float
+        Resolution the figure is shown at [dots per inch]: the PNG is
+        displayed at its size in inches times this.
+    """
+
+    files: list
+    dpi: float
+    display_dpi: float
+
+    def _repr_png_(self):
+        png = next((p for p in self.files if p.suffix == ".png"), None)
+        if png is None:
+            return None
+        data = png.read_bytes()
+        # the PNG header (IHDR) holds the size in pixels, big-endian, at bytes 16-24
+        w, h = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+        scale = self.display_dpi / self.dpi
+        return data, {"width": round(w * scale), "height": round(h * scale)}
+
+    def __repr__(self):
+        return "SavedFigure(" + ", ".join(p.name for p in self.files) + ")"
 
 
 # -- the index page -----------------------------------------------------------
@@ -556,12 +628,25 @@ def _prepare_out(out, clean):
     return ours
 
 
-def _save_run_manifest(out, ours):
+def _save_run_manifest(out, ours, seconds=None):
     for sub in ("notebooks", "artefacts"):
         ours |= {p.relative_to(out).as_posix() for p in (out / sub).rglob("*") if p.is_file()}
     if (out / "index.html").is_file():
         ours.add("index.html")
-    _write_json_atomic(out / RUN_MANIFEST, {"written_by": "sidlib book", "files": sorted(ours)})
+    record = {"written_by": "sidlib book", "files": sorted(ours)}
+    times = {**_previous_seconds(out), **(seconds or {})}
+    if times:
+        record["seconds"] = times
+    _write_json_atomic(out / RUN_MANIFEST, record)
+
+
+def _previous_seconds(out):
+    """Execution time [s] per notebook from the last run into ``out``, if any."""
+    try:
+        times = json.loads((out / RUN_MANIFEST).read_text()).get("seconds", {})
+        return {str(k): float(v) for k, v in times.items()}
+    except (ValueError, TypeError, AttributeError, OSError):
+        return {}
 
 
 @contextlib.contextmanager
@@ -605,7 +690,12 @@ def _execute(nb, target, params, cwd):
         try:
             papermill.execute_notebook(str(nb), str(target), parameters=params,
                                        kernel_name="python3", progress_bar=False,
-                                       cwd=str(cwd), kernel_manager_class=_ipc_kernel_manager(tmp))
+                                       cwd=str(cwd), kernel_manager_class=_ipc_kernel_manager(tmp),
+                                       # jupyter_client interrupts every kernel it shuts down; on a
+                                       # busy machine the kernel is still handling a message and
+                                       # logs "KeyboardInterrupt caught in kernel" to the terminal.
+                                       # A failing cell is reported through papermill instead.
+                                       extra_arguments=["--IPKernelApp.log_level=CRITICAL"])
         except papermill.PapermillExecutionError as exc:
             first = next((line for line in exc.source.splitlines()
                           if line.strip() and not line.startswith("# NBVAL")), "")
@@ -616,13 +706,42 @@ def _execute(nb, target, params, cwd):
     return None
 
 
+def _run_notebook(nb, target, params, cwd):
+    """Execute one notebook in this process; return (error or None, seconds).
+
+    Module level so that a process pool can run it; the kernel inherits
+    ``NOTEBOOK_ENV`` and so writes its own manifest fragment.
+    """
+    t0 = time.perf_counter()
+    old = os.environ.get(NOTEBOOK_ENV)
+    os.environ[NOTEBOOK_ENV] = nb.name
+    try:
+        with _kernel_env():
+            error = _execute(nb, target, params, cwd)
+    finally:
+        if old is None:
+            os.environ.pop(NOTEBOOK_ENV, None)
+        else:
+            os.environ[NOTEBOOK_ENV] = old
+    return error, time.perf_counter() - t0
+
+
+def _default_jobs(n_notebooks):
+    """Notebooks at once: one per core, at most one per notebook."""
+    return max(1, min(n_notebooks, os.cpu_count() or 1))
+
+
 def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
-             notebook_dir=None, progress=None):
+             notebook_dir=None, progress=None, jobs=None):
     """Execute the notebooks with papermill, render them and index the artefacts.
 
     A failing notebook does not stop the run: the others still run, its
     executed copy (up to the failing cell) is rendered, and the failure is
-    in the returned :class:`BookRun` (``failed``).
+    in the returned :class:`BookRun` (``failed``).  Notebooks are independent
+    (each reads the committed campaign, none another's output), so ``jobs``
+    of them run at once, each in its own kernel; the longest (by the
+    previous run's times) start first.  The artefact manifest and the index
+    are in chapter order whatever the order the notebooks finish in.
 
     Parameters
     ----------
@@ -646,6 +765,10 @@ def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
         Folder of the notebooks (default: the repository's ``book/``).
     progress : bool, optional
         Show a progress bar on stderr (default: when stderr is a terminal).
+    jobs : int, optional
+        Notebooks executed at once (default: the number of cores, at most
+        the number of notebooks); 1 runs them one after the other in this
+        process.
 
     Returns
     -------
@@ -655,55 +778,86 @@ def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
     ------
     SidlibError
         For an unknown parameter, a parameters cell papermill cannot parse,
-        or an output folder the book did not write; raised before anything
-        is written or removed.
+        a ``jobs`` below 1, or an output folder the book did not write;
+        raised before anything is written or removed.
     """
     from tqdm.auto import tqdm  # optional display dependency: only for the progress bar
 
     out = pathlib.Path(out).resolve()
     nbs = notebooks(only, folder=notebook_dir)
+    if jobs is None:
+        jobs = _default_jobs(len(nbs))
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise SidlibError(f"jobs must be a whole number of at least 1, got {jobs!r}")
     fixed = {"output_dir": str(out / "artefacts"), "smoke": bool(smoke)}
     if seed is not None:
         fixed["seed"] = int(seed)
     per_nb = _notebook_params(nbs, dict(parameters or {}), fixed)
+    previous = _previous_seconds(out)
     ours = _prepare_out(out, clean=only is None)
     nb_out, art = out / "notebooks", out / "artefacts"
     cwd = pathlib.Path(notebook_dir) if notebook_dir is not None else book_dir()
+    chapter_order = [nb.name for nb in notebooks(folder=notebook_dir)]
+    runs = {nb: NotebookRun(name=nb.name, title=_chapter_title(nb)) for nb in nbs}
     exporter = None
-    chapters = []
-    bar = tqdm(nbs, desc="book", unit="notebook", file=sys.stderr,
+    bar = tqdm(total=len(nbs), desc="book", unit="notebook", file=sys.stderr,
                disable=(not progress) if progress is not None else None)
-    with _kernel_env():
-        for nb in bar:
-            bar.set_postfix_str(nb.stem)
-            run = NotebookRun(name=nb.name, title=_chapter_title(nb))
-            target = nb_out / nb.name
+
+    def finish(nb, error, seconds):
+        nonlocal exporter
+        run, target = runs[nb], nb_out / nb.name
+        run.error, run.seconds = error, seconds
+        if target.is_file():
+            run.notebook = target
             t0 = time.perf_counter()
-            run.error = _execute(nb, target, per_nb[nb], cwd)
-            run.seconds = time.perf_counter() - t0
-            if target.is_file():
-                run.notebook = target
-                t0 = time.perf_counter()
-                if exporter is None:
-                    from nbconvert import HTMLExporter  # one exporter, in this process
-                    exporter = HTMLExporter()
-                body, _ = exporter.from_filename(str(target))
-                run.html = target.with_suffix(".html")
-                run.html.write_text(body, encoding="utf-8")
-                run.html_seconds = time.perf_counter() - t0
-            _claim_artefacts(art, nb.name)
-            chapters.append(run)
-            _save_run_manifest(out, ours)
+            if exporter is None:
+                from nbconvert import HTMLExporter  # one exporter, in this process
+                exporter = HTMLExporter()
+            body, _ = exporter.from_filename(str(target))
+            run.html = target.with_suffix(".html")
+            run.html.write_text(body, encoding="utf-8")
+            run.html_seconds = time.perf_counter() - t0
+        _merge_fragment(art, nb.name, chapter_order)
+        _save_run_manifest(out, ours)
+        bar.set_postfix_str(nb.stem)
+        bar.update()
+
+    # longest first (by the previous run), so that the last to finish is short
+    queue = sorted(nbs, key=lambda nb: -previous.get(nb.name, float("inf")))
+    if jobs == 1:
+        for nb in queue:
+            finish(nb, *_run_notebook(nb, nb_out / nb.name, per_nb[nb], cwd))
+    else:
+        # spawn: a clean interpreter per worker on every platform (no forked
+        # ZeroMQ or matplotlib state); each worker runs one kernel at a time
+        ctx = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            futures = {pool.submit(_run_notebook, nb, nb_out / nb.name, per_nb[nb], cwd): nb
+                       for nb in queue}
+            for fut in concurrent.futures.as_completed(futures):
+                nb = futures[fut]
+                try:
+                    error, seconds = fut.result()
+                except Exception as exc:  # a dead worker fails this chapter, not the book
+                    error, seconds = f"{type(exc).__name__}: {exc}", 0.0
+                finish(nb, error, seconds)
     bar.close()
+    chapters = [runs[nb] for nb in nbs]
     index = write_index(out, chapters)
-    _save_run_manifest(out, ours)
+    _save_run_manifest(out, ours, seconds={c.name: round(c.seconds, 2) for c in chapters})
     return BookRun(out=out, index=index, chapters=chapters)
 
 
-def _claim_artefacts(art, name):
-    """Attribute the manifest entries a notebook has just written to it."""
-    entries = read_manifest(art)
-    if any("notebook" not in e for e in entries):
-        for e in entries:
-            e.setdefault("notebook", name)
-        _write_json_atomic(art / MANIFEST, {"artefacts": entries})
+def _merge_fragment(art, name, chapter_order):
+    """Move a notebook's manifest fragment into the manifest, in chapter order."""
+    frag = _fragment(art, name)
+    mine = read_manifest(art, path=frag)
+    if not frag.is_file():
+        return
+    names = {e["name"] for e in mine}
+    entries = [e for e in read_manifest(art)
+               if e["name"] not in names and e.get("notebook") != name] + mine
+    rank = {nb: i for i, nb in enumerate(chapter_order)}
+    entries.sort(key=lambda e: rank.get(e.get("notebook"), len(rank)))  # stable: save order kept
+    _write_json_atomic(art / MANIFEST, {"artefacts": entries})
+    frag.unlink()

@@ -241,7 +241,7 @@ def _cmd_book(args):
 
     params = {name: value(text) for name, text in args.parameter or []}
     book = run_book(args.out, smoke=args.smoke, only=args.only, parameters=params,
-                    notebook_dir=args.notebooks)
+                    notebook_dir=args.notebooks, jobs=args.jobs)
     print(book.summary())
     for ch in book.failed:
         print(f"sidlib book: error: {ch.name}: {ch.error}", file=sys.stderr)
@@ -377,6 +377,8 @@ def build_parser():
                    help="set a notebook parameter in every notebook that declares it "
                         "(VALUE as JSON, else a string); repeatable")
     s.add_argument("--notebooks", metavar="DIR", help="folder of the notebooks (default book/)")
+    s.add_argument("-j", "--jobs", type=int, metavar="N",
+                   help="notebooks executed at once (default: one per core)")
     s.set_defaults(func=_cmd_book)
     return p
 

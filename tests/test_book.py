@@ -139,10 +139,18 @@ def test_save_table_and_figure_write_every_format_and_record_number_and_caption(
     ax.plot([0, 1], [0, 1])
     table = pd.DataFrame({"estimate": [1.23456, -2.5]}, index=["m_w", "m_q"])
     assert sid.book.save_table(table, "table_2_pitch", tmp_path, caption="Pitch <estimates>") is None
-    assert sid.book.save_figure(fig, "fig_11_residuals", tmp_path, caption="Residuals") is None
-    assert sid.book.save_figure(fig, "ch04_fig_extra", tmp_path, caption="Extra",
-                                number="Fig. 99") is None
-    plt.close(fig)
+    assert sid.book.save_figure(fig, "nothing", "", caption="c") is None
+    assert plt.fignum_exists(fig.number), "nothing written: the figure stays for Jupyter to show"
+    kept = sid.book.save_figure(fig, "fig_11_residuals", tmp_path, caption="Residuals", close=False)
+    assert plt.fignum_exists(fig.number)
+    saved = sid.book.save_figure(fig, "ch04_fig_extra", tmp_path, caption="Extra", number="Fig. 99")
+    assert not plt.fignum_exists(fig.number), "closed: Jupyter shows the PNG, not a second drawing"
+    data, size = saved._repr_png_()
+    assert data == (tmp_path / "ch04_fig_extra.png").read_bytes()
+    px = Image.open(tmp_path / "ch04_fig_extra.png").size
+    assert (size["width"], size["height"]) == (round(px[0] / 2), round(px[1] / 2)), \
+        "shown at the figure's own size (100 dpi), not twice it"
+    assert [f.name for f in kept.files] == ["fig_11_residuals.png", "fig_11_residuals.svg"]
     names = {p.name for p in tmp_path.iterdir()}
     assert {"table_2_pitch.csv", "table_2_pitch.md", "table_2_pitch.tex", "fig_11_residuals.png",
             "fig_11_residuals.svg", sid.book.MANIFEST} <= names
@@ -186,6 +194,65 @@ def test_book_chapter_gets_its_parameter_html_and_an_index_of_every_captioned_ar
     assert "notebooks/00_scaling.html" in index and "Dynamic scaling laws" in index
     assert "<table" in index, "tables are shown inline"
     assert "00_scaling.ipynb" in book.summary()
+
+
+def write_parallel_book(folder, n=4):
+    """``n`` notebooks that each save a table and a figure, the early ones slowest."""
+    folder.mkdir(parents=True, exist_ok=True)
+    meta = {"kernelspec": {"name": "python3", "language": "python", "display_name": "Python 3"},
+            "language_info": {"name": "python"}}
+    for i in range(1, n + 1):
+        params = nbformat.v4.new_code_cell('output_dir: str = ""  # folder for artefacts',
+                                           metadata={"tags": ["parameters"]})
+        table = nbformat.v4.new_code_cell(
+            f"import time\nimport pandas as pd\nimport sidlib as sid\ntime.sleep({0.6 * (n - i)})\n"
+            f'sid.book.save_table(pd.DataFrame({{"x": [{i}]}}), "ch{i:02d}_table", output_dir,\n'
+            f'                    caption="table of chapter {i}")')
+        figure = nbformat.v4.new_code_cell(
+            "import matplotlib.pyplot as plt\nfig, ax = plt.subplots()\nax.plot([0, 1])\n"
+            f'sid.book.save_figure(fig, "ch{i:02d}_fig", output_dir, caption="figure of chapter {i}")')
+        cells = [nbformat.v4.new_markdown_cell(f"# Chapter {i}"), params, table, figure]
+        nbformat.write(nbformat.v4.new_notebook(cells=cells, metadata=meta),
+                       folder / f"{i:02d}_chapter.ipynb")
+    return folder
+
+
+def test_notebooks_run_at_once_and_the_manifest_stays_in_chapter_order(tmp_path):
+    nb, out = write_parallel_book(tmp_path / "nb"), tmp_path / "out"
+    book = sid.book.run_book(out, notebook_dir=nb, progress=False, jobs=2)
+    assert not book.failed
+    assert [c.name for c in book.chapters] == [f"{i:02d}_chapter.ipynb" for i in range(1, 5)]
+    entries = sid.book.read_manifest(out / "artefacts")
+    assert [e["name"] for e in entries] == [f"ch{i:02d}_{k}" for i in range(1, 5)
+                                             for k in ("table", "fig")], "chapter, then save order"
+    assert all(e["notebook"] == f"{e['name'][2:4]}_chapter.ipynb" for e in entries)
+    assert not [p for p in (out / "artefacts").iterdir() if p.name.startswith(".")], \
+        "no manifest fragment is left behind"
+    seconds = json.loads((out / sid.book.RUN_MANIFEST).read_text())["seconds"]
+    assert set(seconds) == {c.name for c in book.chapters} and seconds["01_chapter.ipynb"] > 1.0
+    executed = nbformat.read(out / "notebooks" / "02_chapter.ipynb", as_version=4)
+    shown = [o for o in executed.cells[-1].outputs if "image/png" in o.get("data", {})]
+    assert len(shown) == 1, "the figure is shown once, from the saved PNG"
+    assert shown[0]["metadata"]["image/png"]["width"] > 0
+
+    serial = sid.book.run_book(tmp_path / "serial", notebook_dir=nb, progress=False, jobs=1)
+    assert sid.book.read_manifest(tmp_path / "serial" / "artefacts") == entries
+    assert [c.name for c in serial.chapters] == [c.name for c in book.chapters]
+
+
+def test_a_rerun_of_one_chapter_replaces_only_its_own_manifest_entries(tmp_path):
+    nb, out = write_parallel_book(tmp_path / "nb", n=3), tmp_path / "out"
+    sid.book.run_book(out, notebook_dir=nb, progress=False, jobs=2)
+    before = sid.book.read_manifest(out / "artefacts")
+    sid.book.run_book(out, notebook_dir=nb, only=["02"], progress=False)
+    assert sid.book.read_manifest(out / "artefacts") == before
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
+def test_a_jobs_count_below_one_or_not_whole_is_refused(tmp_path, jobs):
+    with pytest.raises(SidlibError, match="jobs must be a whole number"):
+        sid.book.run_book(tmp_path / "out", notebook_dir=write_tiny_book(tmp_path / "nb"), jobs=jobs)
+    assert not (tmp_path / "out").exists()
 
 
 def test_unknown_or_mistyped_parameter_is_refused_before_anything_is_written(tmp_path):
