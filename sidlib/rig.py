@@ -251,8 +251,7 @@ def rig_vibration(n, dt_s, *, rms_rad, frequency_hz=hawk.VIBRATION_FREQUENCY_HZ,
     x = np.empty((n, 2))
     x[0] = np.linalg.cholesky(P) @ e[0]
     noise = e @ L.T
-    for k in range(1, n):
-        x[k] = phi @ x[k - 1] + noise[k]
+    x[1:] = models.propagate(phi[None], noise[None, 1:], x[:1])[0, 1:]   # x[k] = phi x[k-1] + noise[k]
     scale = rms_rad / math.sqrt(P[0, 0])
     return scale * x[:, 0], scale * x[:, 1]
 
@@ -551,7 +550,19 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
         k_stiff = 0.0 if j_air is None else float(stiffness_alpha2) * A[j_rate, j_air]
         b_acc = models.discretise(A, np.eye(nx)[:, [j_rate]], dtf, "zoh")[1][:, 0]
         c_rate, c_att_j = C[i_rate, j_rate], c_att[j_att]
-    for k in range(1, n):
+    k0 = 1
+    if not rough:
+        # linear unless the stop binds: the exact recursion as one vectorised scan
+        # (models.propagate), checked afterwards; the loop below only from the first
+        # sample past the stop
+        x = models.propagate(Ad[None], drive_t[None, :-1], xk[None])[0]
+        if lim is None:
+            k0 = n
+        else:
+            over = np.nonzero(np.abs(x[:, j_att]) > lim)[0]
+            k0 = int(over[0]) if over.size else n
+            xk = x[k0 - 1].copy()
+    for k in range(k0, n):
         xk = Ad @ xk + drive_t[k - 1]
         if rough:
             # Coulomb friction of the gimbal (smoothed over +-_FRICTION_RATE_RAD_S)
