@@ -40,15 +40,11 @@ import numpy as np
 
 from .. import mle
 from ..exceptions import EstimationError
-from ..models import (NonlinearModel, delay_inputs, rk4_scalar, rk4_sensitivities,
-                      rk4_simulate, simulate_linear_batch)
+from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_simulate,
+                      simulate_linear_batch)
 from .common import ParamMap, as_record, build_result, start_mapping
 
 __all__ = ["tdoe"]
-
-
-class _UseBatch(Exception):
-    """The model function cannot take floats: fall back to batched differences."""
 
 
 class _TimeProblem:
@@ -80,6 +76,8 @@ class _TimeProblem:
             self.model_free = list(free)
             base_x0 = model.initial_state(Z) if x0 is None else np.asarray(x0, float)
         self.base_x0 = base_x0
+        self._traj = None        # (theta, X, S) of the last nonlinear trajectory
+        self._last = None        # (theta bytes, v, dv) of the last jacobian call
         self.names = (self.model_free + [f"x0_{s}" for s in self.x0_names]
                       + [f"bias_{o}" for o in self.bias_names])
         self.n_model = len(self.model_free)
@@ -151,33 +149,57 @@ class _TimeProblem:
         return p
 
     def jacobian(self, th):
-        """Residuals and sensitivities of a nonlinear model: sequential nominal
-        trajectory in floats, sensitivities from the linearised one-step maps."""
+        """Residuals and sensitivities of a nonlinear model.
+
+        The RK4 trajectory and its sensitivities come together from Newton's
+        method over all samples at once (:func:`sidlib.models.rk4_newton`),
+        started from the last trajectory moved by its sensitivities (the
+        first time from the sequential integration); the sequential
+        integration also whenever Newton does not converge."""
+        key = th.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1].copy(), self._last[2].copy()
         p = self._params(th)
         x0 = self.base_x0.copy()
         for i, j in enumerate(self.x0_idx):
             x0[j] = th[self.n_model + i]
-        X = rk4_scalar(self.model.f, self.t, self.U, x0, p)
-        if X is None:                      # f does not take floats: array path
-            self.jacobian = None
-            raise _UseBatch()
-        n, N = X.shape
+        f, t, U = self.model.f, self.t, self.U
+        n, N, P = len(x0), t.size, len(self.names)
         npar = self.n_model
-        scale = np.maximum(np.max(np.abs(X), axis=1), 1e-3)
-        h_x = 1e-6 * scale
-        h_p = 1e-6 * np.maximum(np.abs(th[:npar]), self.typ[:npar])
-        S = np.zeros((N, n, len(self.names)))
+        S0 = np.zeros((n, P))
         for i, j in enumerate(self.x0_idx):
-            S[0, j, npar + i] = 1.0
-        if npar or self.x0_idx:
-            Phi, Gam = rk4_sensitivities(self.model.f, self.t, self.U, X, p,
-                                          self.model_free, h_x, h_p)
-            Sk = S[0]
-            G = np.zeros((n, len(self.names)))
-            for k in range(N - 1):
-                G[:, :npar] = Gam[k]
-                Sk = Phi[k] @ Sk + G
-                S[k + 1] = Sk
+            S0[j, npar + i] = 1.0
+        h_p = 1e-6 * np.maximum(np.abs(th[:npar]), self.typ[:npar])
+        if self._traj is not None:
+            # the last trajectory moved by its sensitivities: off by O(dtheta**2)
+            th_prev, X_prev, S_prev = self._traj
+            move = np.einsum("knp,p->nk", S_prev, th - th_prev)
+            guess = X_prev + move
+            scale = np.maximum(np.max(np.abs(X_prev), axis=1), 1e-3)
+            full_first = float(np.max(np.abs(move) / scale[:, None])) <= 1e-4
+        else:
+            # the measured outputs that are states, the initial state elsewhere
+            guess = np.repeat(x0[:, None], N, axis=1)
+            if self.model.h is None:
+                for i, o in enumerate(self.model.outputs):
+                    guess[self.model.states.index(o)] = self.Z[i]
+            scale = np.maximum(np.max(np.abs(guess), axis=1), 1e-3)
+            full_first = False
+        guess[:, 0] = x0
+        h_x = 1e-6 * scale
+        X, S = rk4_newton(f, t, U, guess, p, self.model_free, h_x, h_p, S0,
+                          full_first=full_first, max_iter=12 if self._traj is not None else 8)
+        if X is None:
+            X = rk4_scalar(f, t, U, x0, p)
+            if X is None:                      # f does not take floats: the array path
+                X = rk4_simulate(f, t, U, x0[:, None], {k: np.array([v]) for k, v in p.items()})[..., 0]
+            h_x = 1e-6 * np.maximum(np.max(np.abs(X), axis=1), 1e-3)
+            if np.all(np.isfinite(X)):
+                X, S = rk4_newton(f, t, U, X, p, self.model_free, h_x, h_p, S0, full_first=True)
+            if X is None or S is None:         # diverged: residuals not finite, step refused
+                nan = np.full((len(self.model.outputs), N), np.nan)
+                return nan, np.full(nan.shape + (P,), np.nan)
+        self._traj = (th.copy(), X, S)
         pb = {k: np.array([v]) for k, v in p.items()}
         Y = self.model.outputs_of(X[:, :, None], self.U, pb)[..., 0]        # (r, N)
         if self.model.h is None:
@@ -188,7 +210,9 @@ class _TimeProblem:
         for i, o in enumerate(self.bias_idx):
             Y[o] += th[self.n_model + len(self.x0_names) + i]
             dY[o, :, self.n_model + len(self.x0_names) + i] = 1.0
-        return self.Z - Y, -dY
+        v, dv = self.Z - Y, -dY
+        self._last = (key, v, dv)
+        return v.copy(), dv.copy()
 
     def _output_sensitivity(self, X, S, p, th):
         """dy/dθ = ∂h/∂x S + ∂h/∂θ by central differences of h, all samples at once."""
@@ -307,7 +331,14 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     prob = _TimeProblem(model, t, U, Z, list(free), x0=x0, estimate_x0=estimate_x0, bias=bias)
     th0 = prob.start(start)
 
-    def refuse_unstable(th, where):
+    if sensitivities not in ("linearised", "batch"):
+        raise EstimationError(f"sensitivities must be 'linearised' or 'batch', got "
+                              f"{sensitivities!r}")
+    lo, hi = prob.bounds()
+    prob.typ = prob.typical(th0)
+    jac = prob.jacobian if not prob.linear and sensitivities == "linearised" else None
+
+    def refuse_unstable(th, where, y=None):
         # output error simulates open loop: an unstable model's response diverges and the
         # fit drifts to a stable, confidently wrong answer (issue 13), so refuse it
         if prob.linear:
@@ -320,8 +351,9 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
                     "system because its simulated response diverges: use method='fem' (the "
                     "filter-error method), or start from stable values if the aircraft is "
                     "stable")
-        with np.errstate(all="ignore"):
-            y = prob.outputs(th[None])[0]
+        if y is None:
+            with np.errstate(all="ignore"):
+                y = prob.outputs(th[None])[0]
         zmax = float(np.max(np.abs(Z))) or 1.0
         if not np.all(np.isfinite(y)) or float(np.max(np.abs(y))) > 1e3 * zmax:
             raise EstimationError(
@@ -329,24 +361,13 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
                 f"{float(np.max(np.abs(y))):.3g} against {zmax:.3g} measured); output error "
                 "cannot fit an unstable system: use method='fem' (the filter-error method)")
 
-    refuse_unstable(th0, "starting values")
-    lo, hi = prob.bounds()
-    prob.typ = prob.typical(th0)
-    jac = None
-    if not prob.linear and sensitivities == "linearised":
-        try:
-            prob.jacobian(th0)
-            jac = prob.jacobian
-        except _UseBatch:
-            jac = None
-    elif sensitivities not in ("linearised", "batch"):
-        raise EstimationError(f"sensitivities must be 'linearised' or 'batch', got "
-                              f"{sensitivities!r}")
+    # the starting point's outputs: from the sensitivity call minimize_ml repeats (cached)
+    refuse_unstable(th0, "starting values", None if jac is None else Z - jac(th0)[0])
     mp = mle.MLProblem(residuals=prob.residuals, jacobian=jac, names=prob.names, lower=lo,
                            upper=hi, typical=prob.typ, fd_step=fd_step)
     fit = mle.minimize_ml(mp, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
                               warn=warn)
-    refuse_unstable(fit.theta, "solution")
+    refuse_unstable(fit.theta, "solution", Z - fit.v)   # fit.v: residuals at fit.theta
     cov_c = None
     if colored and not fit.unidentifiable:
         cov_c = mle.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)

@@ -35,6 +35,7 @@ simulated data.
 
 from __future__ import annotations
 
+import math
 import textwrap
 from dataclasses import dataclass, field, replace
 
@@ -46,6 +47,9 @@ __all__ = [
     "LONGITUDINAL_TRUTH",
     "NonlinearModel",
     "longitudinal_model",
+    "linear_recursion",
+    "rk4_linearise",
+    "rk4_newton",
     "rk4_scalar",
     "rk4_sensitivities",
     "rk4_simulate",
@@ -366,8 +370,36 @@ def rk4_sensitivities(f, t_s, u, X, p, free, h_x, h_p):
 
     The one-step maps x_{k+1} = F(x_k, u, θ) are differentiated by central
     differences at every sample simultaneously (one batched RK4 step over
-    ``(N-1)·(2(n + n_p) + 1)`` parameter/state sets), then the linear
-    recursion ``S_{k+1} = Φ_k S_k + Γ_k`` can be run by the caller.
+    ``(N-1)·2(n + n_p)`` parameter/state sets, :func:`rk4_linearise`), then
+    the linear recursion ``S_{k+1} = Φ_k S_k + Γ_k`` can be run by the caller
+    (:func:`linear_recursion`).
+
+    Parameters
+    ----------
+    f, t_s, u, X, p, free, h_x, h_p
+        As for :func:`rk4_linearise`; ``X`` is the nominal trajectory (e.g.
+        from :func:`rk4_scalar`), ``h_x`` and ``h_p`` the central-difference
+        steps.
+
+    Returns
+    -------
+    Phi : ndarray, shape (N - 1, n_states, n_states)
+        ``dF/dx`` of each step.
+    Gamma : ndarray, shape (N - 1, n_states, len(free))
+        ``dF/dtheta`` of each step.
+    """
+    _, Phi, Gam = rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, central=True)
+    return Phi, Gam
+
+
+def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
+    """The one-step RK4 maps along a trajectory and their derivatives, all samples at once.
+
+    ``x_{k+1} = F(x_k, u, θ)`` is evaluated at every sample ``X[:, k]`` of the
+    given trajectory together with its perturbations, in one batched RK4 step
+    (columns ordered perturbation-major): forward differences from the
+    nominal ``F`` (``1 + n + n_p`` sets per sample), or central ones
+    (``2 (n + n_p)`` sets, no nominal).
 
     Parameters
     ----------
@@ -378,48 +410,187 @@ def rk4_sensitivities(f, t_s, u, X, p, free, h_x, h_p):
     u : ndarray, shape (n_inputs, N)
         Inputs at the samples.
     X : ndarray, shape (n_states, N)
-        Nominal trajectory (e.g. from :func:`rk4_scalar`).
-    p : dict of str to float
+        The trajectory (need not be an RK4 solution: Newton iterates are not).
+    p : dict of str to float or ndarray (1,)
         Nominal parameters.
-    free : list of str
-        Parameters differentiated.
+    free : sequence of str
+        Parameters differentiated (may be empty).
     h_x : ndarray, shape (n_states,)
-        Central-difference steps of the states (state units).
+        Difference steps of the states (state units).
     h_p : ndarray, shape (len(free),)
-        Central-difference steps of the free parameters.
+        Difference steps of the free parameters.
+    central : bool
+        Central differences (and no nominal map) instead of forward ones.
 
     Returns
     -------
+    F : ndarray, shape (N - 1, n_states), or None
+        ``F(X[:, k])``; None when ``central``.
     Phi : ndarray, shape (N - 1, n_states, n_states)
         ``dF/dx`` of each step.
     Gamma : ndarray, shape (N - 1, n_states, len(free))
         ``dF/dtheta`` of each step.
     """
     n, N = X.shape
-    npar = len(free)
-    dt = float(t_s[1] - t_s[0])
     K = N - 1
-    m = 2 * (n + npar)
-    xs = np.repeat(X[:, :-1, None], m, axis=2)                    # (n, K, m)
+    free = list(free)
+    nd = n + len(free)
+    m = 2 * nd if central else 1 + nd
+    xs = np.repeat(X[:, None, :-1], m, axis=1)       # (n, m, K)
     for i in range(n):
-        xs[i, :, 2 * i] += h_x[i]
-        xs[i, :, 2 * i + 1] -= h_x[i]
-    pb = {k: np.full((K, m), float(np.asarray(v).ravel()[0])) for k, v in p.items()}
+        if central:
+            xs[i, 2 * i] += h_x[i]
+            xs[i, 2 * i + 1] -= h_x[i]
+        else:
+            xs[i, 1 + i] += h_x[i]
+    pf = {k: float(np.asarray(v).ravel()[0]) for k, v in p.items()}
+    pb = {k: np.full(m * K, v) for k, v in pf.items()}
     for j, k in enumerate(free):
-        c = 2 * (n + j)
-        pb[k][:, c] += h_p[j]
-        pb[k][:, c + 1] -= h_p[j]
-    u0 = u[:, :-1, None]
-    u1 = u[:, 1:, None]
-    um = 0.5 * (u0 + u1)
-    Xn = rk4_step_batch(f, xs.reshape(n, -1), np.broadcast_to(u0, (u.shape[0], K, m)).reshape(u.shape[0], -1),
-                         np.broadcast_to(um, (u.shape[0], K, m)).reshape(u.shape[0], -1),
-                         np.broadcast_to(u1, (u.shape[0], K, m)).reshape(u.shape[0], -1),
-                         {k: v.ravel() for k, v in pb.items()}, dt).reshape(n, K, m)
-    D = (Xn[:, :, 0::2] - Xn[:, :, 1::2])                         # (n, K, n + npar)
-    Phi = D[:, :, :n] / (2.0 * h_x)[None, None, :]                # (n, K, n): dF_i/dx_j
-    Gam = D[:, :, n:] / (2.0 * h_p)[None, None, :]                # (n, K, npar)
-    return np.moveaxis(Phi, 1, 0), np.moveaxis(Gam, 1, 0)         # (K, n, n), (K, n, npar)
+        col = np.full(m, pf[k])
+        if central:
+            col[2 * (n + j)] += h_p[j]
+            col[2 * (n + j) + 1] -= h_p[j]
+        else:
+            col[1 + n + j] += h_p[j]
+        pb[k] = np.repeat(col, K)
+    u0 = np.tile(u[:, :-1], (1, m))
+    u1 = np.tile(u[:, 1:], (1, m))
+    um = 0.5 * (u1 + u0)
+    dt = float(t_s[1] - t_s[0])
+    Xn = rk4_step_batch(f, xs.reshape(n, m * K), u0, um, u1, pb, dt).reshape(n, m, K)
+    if central:
+        F, D = None, Xn[:, 0::2] - Xn[:, 1::2]
+        steps = 2.0 * np.concatenate([h_x, h_p])
+    else:
+        F, D = Xn[:, 0].T, Xn[:, 1:] - Xn[:, :1]
+        steps = np.concatenate([h_x, h_p])
+    J = np.moveaxis(D / steps[None, :, None], 2, 0)  # (K, n, n + n_p)
+    return F, J[:, :, :n], J[:, :, n:]
+
+
+def linear_recursion(Phi, G, M0):
+    """Run ``M[k+1] = Phi[k] M[k] + G[k]`` (a time-varying linear recursion).
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (K, n, n)
+        Step matrices.
+    G : ndarray, shape (K, n, c)
+        Input terms.
+    M0 : ndarray, shape (n, c)
+        Initial value.
+
+    Returns
+    -------
+    M : ndarray, shape (K + 1, n, c)
+    """
+    # blocked, by hand (numpy has no matrix recursion): ~sqrt(K) blocks run side by side from
+    # zero, then their ends chained, then each block's start carried through it; 2 sqrt(K)
+    # Python steps instead of K, and no product longer than a block (no growth of rounding)
+    K, n, _ = Phi.shape
+    c = G.shape[2]
+    L = max(1, math.isqrt(K))
+    nb = -(-K // L)
+    pad = nb * L - K
+    if pad:
+        Phi = np.concatenate([Phi, np.broadcast_to(np.eye(n), (pad, n, n))])
+        G = np.concatenate([G, np.zeros((pad, n, c))])
+    Pb = Phi.reshape(nb, L, n, n)
+    Gb = G.reshape(nb, L, n, c)
+    loc = np.empty((nb, L, n, c))                # the recursion within each block from 0
+    prod = np.empty((nb, L, n, n))               # Phi products within each block
+    loc[:, 0] = Gb[:, 0]
+    prod[:, 0] = Pb[:, 0]
+    for j in range(1, L):
+        loc[:, j] = Pb[:, j] @ loc[:, j - 1] + Gb[:, j]
+        prod[:, j] = Pb[:, j] @ prod[:, j - 1]
+    starts = np.empty((nb, n, c))
+    s = np.asarray(M0, dtype=float)
+    for b in range(nb):
+        starts[b] = s
+        s = prod[b, -1] @ s + loc[b, -1]
+    M = np.empty((K + 1, n, c))
+    M[0] = M0
+    M[1:] = (loc + prod @ starts[:, None]).reshape(nb * L, n, c)[:K]
+    return M
+
+
+def rk4_newton(f, t_s, u, X_guess, p, free, h_x, h_p, S0, *, tol=1e-8, max_iter=12,
+               full_first=False):
+    """An RK4 trajectory and its sensitivities by Newton's method over all samples at once.
+
+    The sequential recursion ``x_{k+1} = F(x_k, θ)`` (``x_0`` fixed) is
+    solved as one nonlinear system in all samples: each Newton iteration
+    evaluates the one-step maps and their state derivatives at every sample
+    in one batched call (:func:`rk4_linearise`) and corrects the trajectory
+    by the linear recursion ``δ_{k+1} = Φ_k δ_k + (F(x_k) − x_{k+1})``.  From
+    a good guess (the previous trajectory moved by its sensitivities) one or
+    two iterations reach the RK4 solution to rounding, at the cost of a few
+    large numpy calls instead of ``4 (N − 1)`` small ones.  The last
+    iteration also differentiates by the parameters, and the same recursion
+    gives the sensitivities ``S_{k+1} = Φ_k S_k + Γ_k``.
+
+    Parameters
+    ----------
+    f, t_s, u, p
+        As for :func:`rk4_linearise`.
+    X_guess : ndarray, shape (n_states, N)
+        Starting trajectory; its first column is the initial state.
+    free : sequence of str
+        Parameters differentiated (the first ``len(free)`` columns of ``S``).
+    h_x : ndarray, shape (n_states,)
+        Forward-difference steps of the states.
+    h_p : ndarray, shape (len(free),)
+        Forward-difference steps of the parameters.
+    S0 : ndarray, shape (n_states, P)
+        Sensitivities of the initial state (``P >= len(free)`` columns).
+    tol : float
+        Convergence: the last correction at most ``tol`` times each state's
+        largest magnitude.
+    max_iter : int
+        Iteration limit.
+    full_first : bool
+        Differentiate by the parameters from the first iteration (when the
+        guess is already close).
+
+    Returns
+    -------
+    X : ndarray, shape (n_states, N), or None
+        The RK4 trajectory; None when Newton did not converge (then
+        integrate sequentially, :func:`rk4_scalar`).
+    S : ndarray, shape (N, n_states, P), or None
+        ``dX/dθ``.
+    """
+    X = np.array(X_guess, dtype=float)
+    n, N = X.shape
+    P = S0.shape[1]
+    npar = len(free)
+    scale = np.maximum(np.max(np.abs(X), axis=1), 1e-3)
+    full = full_first
+    with np.errstate(all="ignore"):
+        for _ in range(max_iter):
+            F, Phi, Gam = rk4_linearise(f, t_s, u, X, p, free if full else (), h_x,
+                                        h_p if full else h_p[:0])
+            r = F - X[:, 1:].T                                        # defects (K, n)
+            if not np.all(np.isfinite(r)) or not np.all(np.isfinite(Phi)):
+                return None, None
+            if full:
+                G = np.zeros((N - 1, n, 1 + P))
+                G[:, :, 0] = r
+                G[:, :, 1:1 + npar] = Gam
+                M0 = np.zeros((n, 1 + P))
+                M0[:, 1:] = S0
+            else:
+                G, M0 = r[:, :, None], np.zeros((n, 1))
+            M = linear_recursion(Phi, G, M0)
+            X += M[:, :, 0].T
+            small = float(np.max(np.abs(M[:, :, 0]) / scale))
+            if not np.isfinite(small):
+                return None, None
+            if full and small <= tol:
+                return X, M[:, :, 1:]
+            full = small <= 1e-4            # Newton is quadratic: the next one is ~small**2
+    return None, None
 
 
 # -- a nonlinear longitudinal aircraft, for examples, tests and benchmarks --------
