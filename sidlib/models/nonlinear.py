@@ -397,9 +397,9 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
 
     ``x_{k+1} = F(x_k, u, θ)`` is evaluated at every sample ``X[:, k]`` of the
     given trajectory together with its perturbations, in one batched RK4 step
-    (columns ordered perturbation-major): forward differences from the
-    nominal ``F`` (``1 + n + n_p`` sets per sample), or central ones
-    (``2 (n + n_p)`` sets, no nominal).
+    (columns ordered perturbation-major): the nominal ``F`` and forward
+    differences from it (``1 + n + n_p`` sets per sample), or central
+    differences (``1 + 2 (n + n_p)`` sets).
 
     Parameters
     ----------
@@ -420,12 +420,12 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     h_p : ndarray, shape (len(free),)
         Difference steps of the free parameters.
     central : bool
-        Central differences (and no nominal map) instead of forward ones.
+        Central differences instead of forward ones.
 
     Returns
     -------
-    F : ndarray, shape (N - 1, n_states), or None
-        ``F(X[:, k])``; None when ``central``.
+    F : ndarray, shape (N - 1, n_states)
+        ``F(X[:, k])``.
     Phi : ndarray, shape (N - 1, n_states, n_states)
         ``dF/dx`` of each step.
     Gamma : ndarray, shape (N - 1, n_states, len(free))
@@ -435,23 +435,20 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     K = N - 1
     free = list(free)
     nd = n + len(free)
-    m = 2 * nd if central else 1 + nd
+    m = 1 + (2 if central else 1) * nd              # nominal, +steps, (-steps)
+    steps = np.concatenate([h_x, h_p])
     xs = np.repeat(X[:, None, :-1], m, axis=1)       # (n, m, K)
     for i in range(n):
+        xs[i, 1 + i] += h_x[i]
         if central:
-            xs[i, 2 * i] += h_x[i]
-            xs[i, 2 * i + 1] -= h_x[i]
-        else:
-            xs[i, 1 + i] += h_x[i]
+            xs[i, 1 + nd + i] -= h_x[i]
     pf = {k: float(np.asarray(v).ravel()[0]) for k, v in p.items()}
     pb = {k: np.full(m * K, v) for k, v in pf.items()}
     for j, k in enumerate(free):
         col = np.full(m, pf[k])
+        col[1 + n + j] += h_p[j]
         if central:
-            col[2 * (n + j)] += h_p[j]
-            col[2 * (n + j) + 1] -= h_p[j]
-        else:
-            col[1 + n + j] += h_p[j]
+            col[1 + nd + n + j] -= h_p[j]
         pb[k] = np.repeat(col, K)
     u0 = np.tile(u[:, :-1], (1, m))
     u1 = np.tile(u[:, 1:], (1, m))
@@ -459,13 +456,11 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     dt = float(t_s[1] - t_s[0])
     Xn = rk4_step_batch(f, xs.reshape(n, m * K), u0, um, u1, pb, dt).reshape(n, m, K)
     if central:
-        F, D = None, Xn[:, 0::2] - Xn[:, 1::2]
-        steps = 2.0 * np.concatenate([h_x, h_p])
+        D = (Xn[:, 1:1 + nd] - Xn[:, 1 + nd:]) / (2.0 * steps)[None, :, None]
     else:
-        F, D = Xn[:, 0].T, Xn[:, 1:] - Xn[:, :1]
-        steps = np.concatenate([h_x, h_p])
-    J = np.moveaxis(D / steps[None, :, None], 2, 0)  # (K, n, n + n_p)
-    return F, J[:, :, :n], J[:, :, n:]
+        D = (Xn[:, 1:] - Xn[:, :1]) / steps[None, :, None]
+    J = np.moveaxis(D, 2, 0)                         # (K, n, n + n_p)
+    return Xn[:, 0].T, J[:, :, :n], J[:, :, n:]
 
 
 def linear_recursion(Phi, G, M0):
@@ -516,7 +511,7 @@ def linear_recursion(Phi, G, M0):
 
 
 def rk4_newton(f, t_s, u, X_guess, p, free, h_x, h_p, S0, *, tol=1e-8, max_iter=12,
-               full_first=False):
+               full_first=False, central=True):
     """An RK4 trajectory and its sensitivities by Newton's method over all samples at once.
 
     The sequential recursion ``x_{k+1} = F(x_k, θ)`` (``x_0`` fixed) is
@@ -552,6 +547,10 @@ def rk4_newton(f, t_s, u, X_guess, p, free, h_x, h_p, S0, *, tol=1e-8, max_iter=
     full_first : bool
         Differentiate by the parameters from the first iteration (when the
         guess is already close).
+    central : bool
+        Central differences in the last iteration, which gives the
+        sensitivities (the others, which only correct the trajectory, use
+        forward differences).
 
     Returns
     -------
@@ -570,7 +569,7 @@ def rk4_newton(f, t_s, u, X_guess, p, free, h_x, h_p, S0, *, tol=1e-8, max_iter=
     with np.errstate(all="ignore"):
         for _ in range(max_iter):
             F, Phi, Gam = rk4_linearise(f, t_s, u, X, p, free if full else (), h_x,
-                                        h_p if full else h_p[:0])
+                                        h_p if full else h_p[:0], central=full and central)
             r = F - X[:, 1:].T                                        # defects (K, n)
             if not np.all(np.isfinite(r)) or not np.all(np.isfinite(Phi)):
                 return None, None
