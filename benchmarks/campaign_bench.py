@@ -33,15 +33,25 @@ def _spec(n, duration_s):
                   "duration_s": duration_s, "method": "fdoe"}})
 
 
+def simulate(seed, duration_s=12.0):
+    """The maneuver of one run: pitch 3-2-1-1 on the virtual rig."""
+    return sid.rig.simulate_maneuver("pitch", "3-2-1-1", pulse_width_s=0.3,
+                                     duration_s=duration_s, seed=seed)
+
+
+def one_run(seed, duration_s=12.0):
+    """One run of the sweep: simulate, compat, fdoe."""
+    m = simulate(seed, duration_s)
+    c = sid.compat.estimate_compatibility(m, gyros=["q"])
+    return sid.estimation.estimate(m, "pitch", method="fdoe", compat=c)
+
+
 def _serial(n, duration_s):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for seed in range(n):
-            m = sid.rig.simulate_maneuver("pitch", "3-2-1-1", pulse_width_s=0.3,
-                                          duration_s=duration_s, seed=seed)
-            c = sid.compat.estimate_compatibility(m, gyros=["q"])
-            sid.estimation.estimate(m, "pitch", method="fdoe", compat=c)
+            one_run(seed, duration_s)
     return time.perf_counter() - t0
 
 

@@ -15,7 +15,12 @@ Times, on one core and in the same process:
 
 and prints the ratios baseline / method.  Then it fits the nonlinear
 longitudinal aircraft model (4 states V, α, θ, q; 11 aerodynamic parameters;
-600 samples at 10 Hz) by tdoe and prints the time per fit.
+600 samples at 10 Hz) by tdoe and prints the time per fit against its named
+baseline, a plain scalar-Python loop (:func:`scalar_tdoe`: RK4 over Python
+floats, one extra trajectory per parameter for forward-difference
+sensitivities, Gauss-Newton with the noise re-estimated, the same stopping
+rule).  ``python benchmarks/speed_bench.py --before DIR`` times the same
+nonlinear fit against the previous implementation.
 """
 
 import os
@@ -107,7 +112,23 @@ def main(repeat=5):
         print(f"  {k:<8} truth {truth[k]:>9.4f}  fdoe {r_oe.params[k]:>9.4f}  fdee "
               f"{r_ee.params[k]:>9.4f}  tdoe {r_td.params[k]:>9.4f}  baseline {p_base[k]:>9.4f}")
 
-    # nonlinear longitudinal aircraft: 4 states, 11 aerodynamic parameters, 600 samples, 10 Hz
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lon, tl, de, z, lstart = longitudinal_case()
+        t_lon, r_lon = _timeit(lambda: sid.estimation.tdoe(tl, de[None], z, lon, start=lstart),
+                               max(1, repeat // 2))
+        t_sc, (p_sc, it_sc) = _timeit(lambda: scalar_tdoe(lon, tl, de, z, lstart),
+                                      max(1, repeat // 4))
+    print(f"\nnonlinear longitudinal model by tdoe ({len(r_lon.params)} parameters, "
+          f"{tl.size} samples at 10 Hz, start 1.1 x truth): {1e3 * t_lon:.0f} ms per fit, "
+          f"{r_lon.iterations} iterations, converged={r_lon.converged}")
+    print(f"baseline plain scalar-Python loop: {1e3 * t_sc:.0f} ms per fit ({it_sc} iterations); "
+          f"baseline / tdoe {t_sc / t_lon:.1f}; largest estimate difference "
+          f"{max(abs(p_sc[k] / r_lon.params[k] - 1) for k in p_sc):.1e} relative")
+
+
+def longitudinal_case():
+    """The nonlinear benchmark case: model, t [s], elevator [rad], noisy outputs, start."""
     lon, trim = sid.models.longitudinal_model()
     tl = np.arange(600) * 0.1
     de = trim["de"] + np.deg2rad(sid.inputs.multistep("3-2-1-1", tl, pulse_width_s=1.0,
@@ -116,11 +137,56 @@ def main(repeat=5):
     sig = np.array([0.1, np.deg2rad(0.1), np.deg2rad(0.1), np.deg2rad(0.2)])
     z = y + np.random.default_rng(0).normal(size=y.shape) * sig[:, None]
     lstart = {k: 1.1 * v for k, v in sid.models.LONGITUDINAL_TRUTH.items()}
-    t_lon, r_lon = _timeit(lambda: sid.estimation.tdoe(tl, de[None], z, lon, start=lstart),
-                           max(1, repeat // 2))
-    print(f"\nnonlinear longitudinal model by tdoe ({len(r_lon.params)} parameters, "
-          f"{tl.size} samples at 10 Hz, start 1.1 x truth): {1e3 * t_lon:.0f} ms per fit, "
-          f"{r_lon.iterations} iterations, converged={r_lon.converged}")
+    return lon, tl, de, z, lstart
+
+
+def scalar_tdoe(model, t, de, z, start, tol=1e-6, max_iter=50):
+    """The named baseline: output error written as a plain scalar-Python loop.
+
+    RK4 over Python floats (the model function called on floats), the
+    sensitivities by forward differences (one more trajectory per
+    parameter), Gauss-Newton on the ML cost with S_vv re-estimated from the
+    residuals each iteration, stopped when the relative cost change is below
+    ``tol`` (the paper's rule).  Returns (estimates, iterations).
+    """
+    f = model.f
+    names = model.free_names
+    dt = float(t[1] - t[0])
+    ul = de.tolist()
+    um = (0.5 * (de[1:] + de[:-1])).tolist()
+    x0 = model.initial_state().tolist()
+    n = len(x0)
+
+    def trajectory(theta):
+        p = dict(model.params)
+        p.update(zip(names, theta))
+        x, out = x0, [x0]
+        for k in range(len(ul) - 1):
+            k1 = f(x, [ul[k]], p)
+            k2 = f([x[i] + 0.5 * dt * k1[i] for i in range(n)], [um[k]], p)
+            k3 = f([x[i] + 0.5 * dt * k2[i] for i in range(n)], [um[k]], p)
+            k4 = f([x[i] + dt * k3[i] for i in range(n)], [ul[k + 1]], p)
+            x = [x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(n)]
+            out.append(x)
+        return np.array(out).T
+
+    theta = np.array([start[k] for k in names])
+    y = trajectory(theta)
+    for it in range(1, max_iter + 1):
+        v = z - y
+        w = 1.0 / np.mean(v ** 2, axis=1)                 # S_vv from the residuals
+        q0 = float(np.sum(w[:, None] * v ** 2))
+        h = 1e-6 * np.maximum(np.abs(theta), 1e-2)
+        J = np.stack([(trajectory(theta + h[j] * np.eye(theta.size)[j]) - y) / h[j]
+                      for j in range(theta.size)], axis=-1)          # (n_out, N, n_p)
+        H = np.einsum("onp,o,onq->pq", J, w, J)
+        g = np.einsum("onp,o,on->p", J, w, v)
+        theta = theta + np.linalg.solve(H, g)
+        y = trajectory(theta)
+        q = float(np.sum(w[:, None] * (z - y) ** 2))      # same S_vv: the paper's rule
+        if abs(q0 - q) < tol * q0:
+            break
+    return dict(zip(names, theta)), it
 
 
 if __name__ == "__main__":

@@ -13,7 +13,12 @@ ratio before / after printed.  Rows:
 * ``estimate`` — ``sid.estimate(maneuver, "pitch")`` on a loaded maneuver
   (prepare + fdoe);
 * ``servo``    — a rate-limited servo whose limits do not bind, 12 s at 100 Hz,
-  also against its own sequential loop (the fall-back) in the same process.
+  also against its own sequential loop (the fall-back) in the same process;
+* ``tdoe_nl``  — tdoe of the nonlinear longitudinal model (4 states, 11
+  parameters, 600 samples; :func:`estimation_bench.longitudinal_case`);
+* ``run``      — one Monte Carlo run of ``benchmarks/campaign_bench.py``:
+  ``sid.rig.simulate_maneuver`` (pitch 3-2-1-1, 12 s) + compat + fdoe;
+* ``simulate`` — the ``simulate_maneuver`` of that run alone.
 
 Medians of N repeats.  ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` are set
 to 1 for stable small-matrix timings; the machine may be shared, so read the
@@ -72,6 +77,14 @@ def in_process(repeat):
         t = np.arange(1201) * 0.01
         c = np.deg2rad(0.5) * np.sign(np.sin(2 * np.pi * 0.4 * t))
         out["servo"] = _median(lambda: servo.simulate(t, c), repeat)
+        from estimation_bench import longitudinal_case
+        lon, tl, de, z, start = longitudinal_case()
+        out["tdoe_nl"] = _median(lambda: sid.estimation.tdoe(tl, de[None], z, lon, start=start),
+                                 max(3, repeat // 3))
+        from campaign_bench import one_run, simulate
+        seeds = iter(range(10 ** 6))
+        out["simulate"] = _median(lambda: simulate(next(seeds)), repeat)
+        out["run"] = _median(lambda: one_run(next(seeds)), repeat)
         if hasattr(Servo, "_linear_unless_limits_bind"):
             Servo._linear_unless_limits_bind = lambda *a, **k: None   # force the loop
             out["servo_loop"] = _median(lambda: servo.simulate(t, c), repeat)
@@ -113,7 +126,7 @@ def main():
         before = run_tree(a.before.resolve(), a.repeat)
         before["process"] = process(a.before.resolve(), max(3, a.repeat // 3))
     print(f"{'row':<12}{'before [ms]':>12}{'after [ms]':>12}{'before/after':>14}")
-    for k in ("process", "cli", "estimate", "servo"):
+    for k in ("process", "cli", "estimate", "servo", "tdoe_nl", "run", "simulate"):
         b = before.get(k)
         print(f"{k:<12}{(f'{1e3 * b:.1f}' if b else '-'):>12}{1e3 * after[k]:>12.1f}"
               f"{(f'{b / after[k]:.2f}' if b else '-'):>14}")

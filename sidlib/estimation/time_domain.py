@@ -14,15 +14,18 @@ variances re-estimated from the residuals.  Two kinds of model are accepted:
   (midpoint values for the two middle stages).
 
 Initial states and output biases can be estimated as nuisance parameters
-(named ``x0_<state>`` and ``bias_<output>``).  Sensitivities of a nonlinear
-model come from finite differences of the one-step RK4 map, evaluated at
-every sample *at once* (one batched call of the model function over all
-samples and perturbations) and chained along the trajectory; the nominal
-trajectory itself is integrated with the model function called on Python
-floats, which keeps the sequential part cheap.  (``sensitivities="batch"``
-instead integrates all perturbed parameter sets together.)  So the model
-functions must be written in numpy broadcast style, working on floats and on
-arrays alike (see :class:`sidlib.models.NonlinearModel`, which shows how to write
+(named ``x0_<state>`` and ``bias_<output>``).  The trajectory of a nonlinear
+model and its sensitivities come together from Newton's method on all samples
+at once (:func:`sidlib.models.rk4_newton`): the one-step RK4 maps and their
+finite-difference derivatives are evaluated at every sample in one batched
+call of the model function and the corrections and sensitivities chained
+along the trajectory, ``S_{k+1} = Φ_k S_k + Γ_k``; each fit iteration starts
+from the last trajectory moved by its sensitivities, so one or two Newton
+iterations reach the RK4 solution to rounding.  The sequential integration
+(the model function called on Python floats) is the fall-back.
+(``sensitivities="batch"`` instead integrates all perturbed parameter sets
+together.)  So the model functions must be written in numpy broadcast style
+(see :class:`sidlib.models.NonlinearModel`, which shows how to write
 one and fit it).  The standard errors are reported both as the
 conventional Cramér–Rao bounds and corrected for coloured residuals
 (Morelli & Klein 1997), which is what real residuals need.
@@ -293,11 +296,12 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     warn : bool
         Warn when not converged.
     sensitivities : {"linearised", "batch"}
-        Nonlinear models: ``"linearised"`` (default) integrates the nominal
-        trajectory alone, with the model function called on Python floats,
-        and obtains the output sensitivities from the one-step RK4 maps
-        differentiated at all samples at once (one big batched call) and
-        chained, ``S_{k+1} = Φ_k S_k + Γ_k``; ``"batch"`` integrates all
+        Nonlinear models: ``"linearised"`` (default) solves for the RK4
+        trajectory by Newton's method on all samples at once and obtains the
+        output sensitivities from the one-step RK4 maps differentiated at
+        all samples at once (one big batched call) and chained,
+        ``S_{k+1} = Φ_k S_k + Γ_k`` (:func:`sidlib.models.rk4_newton`);
+        ``"batch"`` integrates all
         perturbed parameter sets together (central differences).  Both give
         the derivatives of the same RK4 discretisation.  Linear models always
         use the batched exact discretisation.

@@ -5,8 +5,12 @@ A :class:`NonlinearModel` is ``x' = f(x, u, p)``, ``y = h(x, u, p)`` with
 integrates it by a fixed-step fourth-order Runge-Kutta at the data rate,
 inputs interpolated linearly (midpoint values for the two middle stages).
 The time-domain output-error estimator (:func:`sidlib.estimation.tdoe`)
-fits such models; :func:`rk4_scalar` and :func:`rk4_sensitivities` are the
-pieces it uses for a cheap nominal trajectory and its sensitivities.
+fits such models; :func:`rk4_newton` is how it gets a trajectory and its
+sensitivities together: Newton's method on all samples at once, each
+iteration one batched call of ``f`` over every sample and perturbation
+(:func:`rk4_linearise`) and one linear recursion (:func:`linear_recursion`),
+instead of ``4 (N - 1)`` sequential small calls; :func:`rk4_scalar` (Python
+floats) is the sequential fall-back.
 :func:`longitudinal_model` is a worked nonlinear aircraft (V, alpha, theta,
 q) for examples, tests and benchmarks.
 
@@ -209,8 +213,10 @@ class NonlinearModel:
         p.update({k: float(v) for k, v in (theta or {}).items()})
         pb = {k: np.array([v]) for k, v in p.items()}
         u = np.atleast_2d(np.asarray(u, float))
+        t = np.asarray(t_s, float)
         x0 = self.initial_state() if x0 is None else np.asarray(x0, float)
-        X = rk4_simulate(self.f, np.asarray(t_s, float), u, x0[:, None], pb)
+        X = rk4_scalar(self.f, t, u, x0, p)         # one set: Python floats are fastest
+        X = rk4_simulate(self.f, t, u, x0[:, None], pb) if X is None else X[:, :, None]
         return self.outputs_of(X, u, pb)[..., 0]
 
 
