@@ -43,6 +43,7 @@ from .exceptions import (
 __all__ = [
     "MLFit",
     "MLProblem",
+    "block_residual_covariance",
     "colored_residual_covariance",
     "covariance",
     "estimate_noise",
@@ -447,6 +448,85 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
     return 2.0 * M_inv @ mid @ M_inv
 
 
+def block_residual_covariance(v, dv, s, M_inv, *, block):
+    """Covariance of a frequency-domain fit from residuals grouped in frequency blocks.
+
+    A cluster-robust sandwich with the jackknife correction (CR3, Bell &
+    McCaffrey 2002; the delete-one-block jackknife to first order): the band
+    is cut into contiguous blocks of ``block`` frequencies, all outputs
+    together, and with ``x_b`` the real and imaginary parts of a block's
+    residuals, ``g_b`` those of its sensitivities and ``W_b`` the weights
+    ``1/s_o``,
+
+        cov = A⁻¹ [Σ_b g_bᵀ W_b ũ_b ũ_bᵀ W_b g_b] A⁻¹,
+        ũ_b = (I − H_bb)⁻¹ x_b,   H_bb = g_b A⁻¹ g_bᵀ W_b,
+
+    ``A = Re Σ G^H S⁻¹ G`` (``A⁻¹ = 2 M_inv``).  Within a block the residual
+    covariance is taken as it comes (any spectrum, any correlation between
+    outputs and between neighbouring frequencies); between blocks it is
+    neglected, which needs blocks of at least about two natural resolutions
+    1/T.  The factor ``(I − H_bb)⁻¹`` gives back the power the fit absorbed
+    from the block: under turbulence the fitted residuals at a resonance
+    hold only 40–60 % of the disturbance's power there, because the
+    parameters the resonance identifies have moved to follow it, and a
+    sandwich built from those residuals (however smoothed) is optimistic by
+    as much.
+
+    Parameters
+    ----------
+    v : complex ndarray, shape (n_out, F)
+        Residuals on the band at the estimate.
+    dv : complex ndarray, shape (n_out, F, n_p)
+        Residual sensitivities at the estimate.
+    s : ndarray, shape (n_out,)
+        The S_vv used in the fit.
+    M_inv : ndarray, shape (n_p, n_p)
+        Independent-frequency bound ``(2 Re Σ G^H S⁻¹ G)⁻¹``.
+    block : int
+        Frequencies per block (the last blocks may be one shorter).
+
+    Returns
+    -------
+    ndarray, shape (n_p, n_p)
+
+    Notes
+    -----
+    Monte Carlo evidence (rig pitch, yaw and roll models, first-order
+    gusts, 100 seeds, 12 s records, blocks of 9 frequencies on the 0.02 Hz
+    grid): corrected s.e. / scatter 0.88–1.25, against 0.64–1.05 for the
+    smoothed cross-spectrum of :func:`spectral_residual_covariance`; blocks
+    of 5 are optimistic (0.74–1.0), of 17 pessimistic (up to 1.4).  See
+    :mod:`sidlib.estimation.output_error`.
+
+    References
+    ----------
+    Bell, R. M. and McCaffrey, D. F., "Bias reduction in standard errors for
+    linear regression with multi-stage samples", Survey Methodology 28(2),
+    2002; MacKinnon, J. G., Nielsen, M. Ø. and Webb, M. D., "Cluster-robust
+    inference: a guide to empirical practice", J. Econometrics 232, 2023.
+    """
+    v = np.asarray(v)
+    dv = np.asarray(dv)
+    n_out, F, n_p = dv.shape
+    w = 1.0 / np.asarray(s, float)
+    A_inv = 2.0 * np.asarray(M_inv, float)
+    meat = np.zeros((n_p, n_p))
+    n_blocks = max(1, int(np.ceil(F / max(int(block), 1))))
+    for idx in np.array_split(np.arange(F), n_blocks):
+        gb = dv[:, idx, :].reshape(-1, n_p)
+        xb = v[:, idx].reshape(-1)
+        wb = np.tile(np.repeat(w, idx.size), 2)
+        g = np.vstack([gb.real, gb.imag])                 # real-linear form of the fit
+        x = np.concatenate([xb.real, xb.imag])
+        gw = g * wb[:, None]
+        Hbb = g @ A_inv @ gw.T
+        u = np.linalg.solve(np.eye(x.size) - Hbb, x)
+        score = gw.T @ u
+        meat += np.outer(score, score)
+    cov = A_inv @ meat @ A_inv
+    return 0.5 * (cov + cov.T)
+
+
 def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None,
                                  kernel=None, complementary=None, cross=True, leverage=True):
     """Frequency-domain covariance corrected for a residual spectrum that is not flat.
@@ -508,6 +588,12 @@ def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None
     corrected bound of ``V_T`` 2.5 times the Monte Carlo scatter and the
     one of ``m_q`` 0.7 of it (first-order gusts, 100 seeds; see
     :mod:`sidlib.estimation.output_error`).
+
+    Even with the cross-spectrum and the leverage this sandwich stays
+    optimistic for damping derivatives under turbulence (yaw ``n_r`` 0.64),
+    because the fitted residuals at a resonance have lost the power the
+    fit absorbed there; the frequency-domain estimators now report
+    :func:`block_residual_covariance` instead.
     """
     from scipy.ndimage import uniform_filter1d  # scipy.ndimage costs ~0.2 s to import: load when used
 

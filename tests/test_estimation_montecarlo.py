@@ -4,9 +4,9 @@
   matches its mean Cramér–Rao standard error within 20 % and the mean lies
   within 0.2 standard errors of the truth.
 * fdoe, white noise, records of 10 s and of 30 s (the 0.02 Hz grid 5 and
-  1.7 times finer than 1/T), 150 records: the exact bounds (noise kernel
+  1.7 times finer than 1/T), 400 records: the exact bounds (noise kernel
   of the grid, :func:`sidlib.estimation.common.noise_kernel`) within
-  [0.85, 1.15] of the scatter.
+  [0.9, 1.1] of the scatter.
 * fdoe with first-order gusts, pitch, yaw and roll models, 60 records: the
   corrected bounds (residual cross-spectrum, leverage) within [0.55, 1.3] of
   the scatter where the plain ones are off by more than 1.6 somewhere.
@@ -138,20 +138,26 @@ def _fdoe_monte_carlo(m, t, u, Z_time):
 @pytest.mark.slow
 @pytest.mark.parametrize("T_s", [10.0, 30.0])
 def test_fdoe_white_noise_bounds_exact_for_any_record_length(T_s):
+    """Exact white-noise bounds within [0.9, 1.1] of the scatter, 400 seeds.
+
+    With 2400 seeds the scatter / mean s.e. is 0.99-1.02 at 10 s and
+    0.99-1.01 at 30 s (see the fdoe module docstring); the tau_eta excess
+    of 1.04-1.16 seen before with 150 seeds was sampling scatter.
+    """
     m = sid.models.pitch_model()
     t, eta, y = _multistep_record(m, T_s, 0.3, 1.5)
     sig = np.deg2rad([0.2, 1.0])
     rng = np.random.default_rng(int(T_s))
-    Zt = y[None] + rng.normal(size=(150, 2, t.size)) * sig[None, :, None]
+    Zt = y[None] + rng.normal(size=(400, 2, t.size)) * sig[None, :, None]
     est, se, _ = _fdoe_monte_carlo(m, t, eta, Zt)
     scatter = est.std(axis=0, ddof=1)
     ratio = scatter / se.mean(axis=0)
     bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
     names = m.free_names
-    # 150 seeds: the scatter itself is uncertain by 1/sqrt(2·149) = 5.8 % (1 sigma);
-    # tau_eta sits at 1.04-1.16 over seeds (see the module docstring of fdoe)
-    assert np.all((ratio > 0.85) & (ratio < 1.15)), dict(zip(names, ratio.round(3)))
-    assert np.all(np.abs(bias) < 0.3), dict(zip(names, bias.round(3)))
+    # 400 seeds: a scatter is uncertain by 1/sqrt(2·399) = 3.5 % (1 sigma), so
+    # [0.9, 1.1] is 2.8 sigma; the grid-blind bounds this replaced were 0.65-0.70
+    assert np.all((ratio > 0.9) & (ratio < 1.1)), dict(zip(names, ratio.round(3)))
+    assert np.all(np.abs(bias) < 0.2), dict(zip(names, bias.round(3)))
 
 
 _GUST_ENTRY = {"pitch": (sid.models.pitch_model, 1, 0),    # w_g into q' via m_w
@@ -159,23 +165,29 @@ _GUST_ENTRY = {"pitch": (sid.models.pitch_model, 1, 0),    # w_g into q' via m_w
                "roll": (sid.models.roll_model, 0, 0)}      # p_g into p' via l_p
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
-def test_fdoe_corrected_bounds_with_turbulence(case):
-    """Corrected fdoe bounds under first-order gusts (0.5 s), 60 seeds.
-
-    With 100 seeds the corrected s.e. / scatter is 0.76-0.87 (pitch),
-    0.65-0.86 (yaw) and 0.74-0.83 (roll), against 0.39-2.5 for the
-    per-output spectral sandwich it replaces and 0.29-1.9 for the plain
-    bounds; the issue-13 target [0.8, 1.25] is not met everywhere yet (see
-    the output_error module docstring), so this guards what is reached.
-    """
+def _gust_case(case, n, seed):
+    """Rig model ``case``, its 3-2-1-1 input and ``n`` records with first-order gusts (0.5 s)."""
     make, row, col = _GUST_ENTRY[case]
     m = make()
     t = np.arange(0, 12, DT)
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
     eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
-    Z = _turbulent_records(m, t, eta, np.random.default_rng(11), 60, tc_s=0.5, row=row, col=col)
+    Z = _turbulent_records(m, t, eta, np.random.default_rng(seed), n, tc_s=0.5, row=row, col=col)
+    return m, t, eta, Z
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
+def test_fdoe_corrected_bounds_with_turbulence(case):
+    """Corrected fdoe bounds under first-order gusts (0.5 s), 60 seeds.
+
+    With 100 seeds (two independent sets) the corrected s.e. / scatter is
+    0.93-1.19 (pitch), 0.88-1.25 (yaw) and 0.91-1.08 (roll), against
+    0.29-2.2 for the plain bounds and 0.64-1.05 for the smoothed
+    cross-spectrum sandwich the block jackknife replaced (see the
+    output_error module docstring).  These 60 seeds give 0.81-1.32.
+    """
+    m, t, eta, Z = _gust_case(case, 60, 11)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         est, se, sec = _fdoe_monte_carlo(m, t, eta, Z)
@@ -183,9 +195,10 @@ def test_fdoe_corrected_bounds_with_turbulence(case):
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
     bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
     names = m.free_names
-    # 60 seeds: a scatter is uncertain by 1/sqrt(2·59) = 9 % (1 sigma)
-    assert np.all((corrected > 0.55) & (corrected < 1.3)), dict(zip(names, corrected.round(3)))
+    # 60 seeds: a scatter is uncertain by 1/sqrt(2·59) = 9 % (1 sigma); the
+    # cross-spectrum sandwich this replaced reached 0.6-0.65 for yaw's n_r
+    assert np.all((corrected > 0.75) & (corrected < 1.4)), dict(zip(names, corrected.round(3)))
     assert np.any(np.abs(np.log(plain)) > np.log(1.6)), dict(zip(names, plain.round(3)))
-    # the estimator's own bias under gusts (yaw n_r: 0.29 of the scatter at 100 seeds,
+    # the estimator's own bias under gusts (yaw n_r: 0.18 of the scatter at 100 seeds,
     # 0.46 at these 60), not a property of the bounds
     assert np.all(np.abs(bias) < 0.5), dict(zip(names, bias.round(3)))

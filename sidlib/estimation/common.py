@@ -918,12 +918,11 @@ def frequency_covariances(fit, data):
         kernel_residual_covariance`).  NaN where ``fit.cov`` is.
     cov_corrected : ndarray (n_p, n_p) or None
         For residuals whose spectrum is not flat and that are correlated
-        between outputs: the same with ``C_(ok),(pl) = Σ_j Q_ojk K_kl
-        conj(Q_pjl) / sqrt(K_kk K_ll)``, ``Q_k Q_k^H = P_k`` the residual
-        cross-spectral matrix smoothed over two natural resolutions 1/T
-        either side after each residual is divided by ``sqrt(1 − h)`` for
-        its leverage (:func:`sidlib.mle.spectral_residual_covariance`);
-        None when some parameter is unidentifiable.
+        between outputs and frequencies: the cluster-robust sandwich over
+        blocks of two natural resolutions 1/T (at least 9 frequencies), each block's residuals
+        divided by ``I − H_bb`` for the power the fit absorbed there
+        (:func:`sidlib.mle.block_residual_covariance`); None when some
+        parameter is unidentifiable.
     """
     K, L = data.kernel
     keep = [i for i in range(fit.theta.size) if np.all(np.isfinite(fit.cov[i]))]
@@ -940,10 +939,10 @@ def frequency_covariances(fit, data):
     if fit.unidentifiable or len(keep) < fit.theta.size:
         return cov, None
     per_resolution = 1.0 / max(data.duration_s * data.df_hz, 1e-3)
-    window = int(2 * round(per_resolution)) + 1
-    # the leverage correction replaces the degrees-of-freedom factor here
-    cov_c = mle.spectral_residual_covariance(fit.v, dv, fit.s, fit.cov, window=window,
-                                             kernel=K, complementary=L)
+    # blocks of two natural resolutions 1/T and at least 9 frequencies (Monte Carlo:
+    # with 5 frequencies, 30 s white-noise records come out 10 % optimistic)
+    block = max(int(2 * round(per_resolution)) + 1, 9)
+    cov_c = mle.block_residual_covariance(fit.v, dv, fit.s, fit.cov, block=block)
     return cov, cov_c
 
 

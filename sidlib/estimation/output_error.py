@@ -56,58 +56,100 @@ Why a sandwich and not generalised least squares with ``K⁻¹`` weighting
 oversampled grid K has numerical rank ≈ T·(f1 − f0), a quarter of F at
 0.02 Hz and 12 s, so ``K⁻¹`` needs a truncation, and it would change the
 estimates the paper and SIDPAC define; the sandwich keeps them and is exact
-(Monte Carlo, ``tests/test_estimation_montecarlo.py``: scatter/s.e. 0.95–
-1.11 for 10 s and 30 s records, 150 seeds, where the 1-sigma uncertainty of
-a scatter from 150 seeds is 5.8 %).
+(Monte Carlo, pitch model, 3-2-1-1, 2400 seeds: scatter/s.e. 0.99–1.02 for
+10 s records and 0.99–1.01 for 30 s; ``tests/test_estimation_montecarlo.py``
+checks [0.9, 1.1] with 400 seeds).
 
-``std_errors_corrected`` is the same sandwich with the residual covariance
-estimated from the residuals (:func:`sidlib.mle.spectral_residual_covariance`):
-``C_(ok),(pl) = Σ_j Q_ojk K_kl conj(Q_pjl) / sqrt(K_kk K_ll)`` with ``Q_k
-Q_k^H = P_k`` the residual *cross*-spectral matrix of all outputs, smoothed
-over two natural resolutions either side, after each residual is divided
-by ``sqrt(1 − h)`` for its leverage (the fit absorbs most noise where the
-sensitivities are largest, the rigid-body band, so one global
-degrees-of-freedom factor under-corrects there).
+The delay ``tau_eta`` (issue 13): with 150 seeds its scatter/s.e. had come
+out at 1.04–1.16 over several seed sets; with 2400 seeds it is 0.997 (10 s)
+and 0.991 (30 s), and 150-seed sets of the same estimator range from 0.92
+to 1.12 for tau and 0.87 to 1.23 for other parameters — sampling scatter,
+not a wrong bound.  Separately measured (2400 seeds): the estimator scatters
+1.3 % (10 s) and 0.4 % (30 s) more than its linearisation about the truth
+(the nonlinearity of ``e^{-jωτ}`` and of the damping), and the bound
+evaluated at the estimate is 1.1 % (10 s) smaller than the exact one at the
+truth; both are finite-sample effects of order 1/T, too small to correct.
+
+Coloured residuals: ``std_errors_corrected``
+--------------------------------------------
+``std_errors_corrected`` is a cluster-robust sandwich over frequency blocks
+with the jackknife correction (:func:`sidlib.mle.block_residual_covariance`,
+CR3 of Bell & McCaffrey 2002): the band is cut into blocks of two natural
+resolutions 1/T (at least 9 frequencies), every output of a block together,
+and each block's residuals ``x_b`` enter the meat as ``(I − H_bb)⁻¹ x_b``,
+``H_bb`` the block of the fit's hat matrix.  No model of the residual
+spectrum is needed: within a block the residuals' own outer product carries
+any spectrum and any coupling between outputs (one gust drives θ and q
+coherently, and ``V_T`` is identified from the kinematic link between them)
+and between neighbouring frequencies; correlation between blocks is
+neglected.
+
+Why the hat-matrix factor.  The exact covariance of the residuals at the
+truth (known in a simulation: the gust's response through the model and
+the transform matrix) gives a sandwich that matches the scatter of the
+linearised estimator (yaw, 100 seeds: 0.92–1.05).  Sandwiches built from
+the *fitted* residuals came out 12–30 % below it, because at the resonance
+the fitted residuals keep only 40–60 % of the disturbance's power (the
+damping and frequency parameters move to follow the gust there) while
+above it they hold up to 1.8 times too much; smoothing cannot restore
+that, the hat-matrix block does.
 
 Turbulence: what was tried, and the evidence
 --------------------------------------------
 Monte Carlo, pitch, yaw and roll models, first-order gusts (0.5 s) entering
-like the wind-axis velocity, 100 seeds; mean corrected s.e. / scatter (1 is
-honest; ``tests/test_estimation_montecarlo.py`` guards the last row):
+like the wind-axis velocity, 12 s records, 100 seeds; mean corrected s.e. /
+scatter (1 is honest; ``tests/test_estimation_montecarlo.py`` guards the
+last row with 60 seeds):
 
 =====================================  ===========  ===========  ===========
 corrected bound                        pitch        yaw          roll
 =====================================  ===========  ===========  ===========
-plain bounds (white-noise sandwich)    0.50–1.81    0.29–1.90    0.39–0.58
-per-output smoothed power (before)     0.63–2.47    0.49–3.11    0.64–0.74
+plain bounds (white-noise sandwich)    0.48–2.07    0.29–2.16    0.45–0.70
+per-output smoothed power              0.63–2.47    0.49–3.11    0.64–0.74
 same, ``boundary=True`` (leakage)      0.63–2.46    0.47–3.07    0.59–0.65
-cross-spectrum                         0.72–0.87    0.56–0.86    not run
-cross-spectrum + leverage (used)       0.76–0.87    0.65–0.86    0.74–0.83
+smoothed cross-spectrum                0.72–0.87    0.56–0.86    not run
+cross-spectrum + leverage              0.76–1.01    0.64–0.86    0.74–1.05
+same + absorption from the hat matrix  not run      0.70–0.93    not run
+block jackknife, blocks of 5           0.81–1.00    0.74–0.99    0.79–0.98
+block jackknife, 9 (used)              0.93–1.19    0.88–1.25    0.91–1.08
+block jackknife, 17                    1.05–1.39    1.07–1.38    0.99–1.21
 =====================================  ===========  ===========  ===========
+
+(The "used" row spans two independent 100-seed sets.)  White-noise records
+with the block jackknife: 0.98–1.02 (10 s, 11 frequencies per block) and
+0.96–1.03 (30 s, 9); with 5 frequencies per block 30 s records came out at
+0.86–0.91, hence the floor of 9.
 
 1. Boundary terms change nothing: the leakage of unfinished gust
    responses is not what made the bounds wrong.
-2. The dominant error was treating the outputs as independent.  One gust
-   drives θ and q (ψ and r) coherently, and ``V_T`` is identified from the
-   kinematic link between them, so the per-output sandwich put its bound at
-   2.5–3.1 times the scatter.  The cross-spectrum fixes it (0.86–0.87).
-3. A time-domain-equivalent sandwich (the score written as ``Σ_n r_n b_n``
-   with ``b`` the transform's adjoint applied to the sensitivities, then
-   Morelli–Klein on the simulated-output residuals) reached 0.80–1.07 for
-   pitch but 0.62–1.09 for yaw and 1.6–2.8 for roll, whose roll angle
-   integrates the gust (a residual that is not stationary); not used.
+2. Treating the outputs as independent put ``V_T``'s bound at 2.5–3.1
+   times the scatter; the cross-spectrum fixed that, but every sandwich
+   built from smoothed fitted residuals stayed optimistic for the damping
+   derivatives (yaw ``n_r`` 0.64) for the absorption described above.
+3. A time-domain-equivalent sandwich (Morelli–Klein on the simulated-output
+   residuals) reached 0.80–1.07 for pitch but 0.62–1.09 for yaw and 1.6–2.8
+   for roll, whose roll angle integrates the gust; not used.
 4. Iterated frequency-dependent weighting (ML with the estimated residual
-   spectrum, Pintelon & Schoukens 2012, ch. 9) was not tried yet; it would
-   change the estimates the paper defines and is the next step.
+   cross-spectrum, Pintelon & Schoukens 2012, ch. 9), measured on yaw with
+   100 seeds: it changes the estimates, and for the better (scatter of
+   ``V_T`` and ``tau_zeta`` 0.23–0.31 of plain fdoe's, ``n_zeta`` 0.5–0.6,
+   ``n_v``, ``n_r`` 0.74–0.89), but its own bounds were 0.34–0.57 of its
+   scatter with the spectrum smoothed over 9 frequencies (weights 1/P̂ from
+   a spectrum with a few degrees of freedom overstate the information) and
+   0.66–1.05 over 25–81.  Not offered yet: it needs a smoother (parametric)
+   spectrum and its own bound.
+5. The estimator itself is nonlinear under gusts: yaw's ``n_v`` and
+   ``tau_zeta`` scatter 14–18 % more than the linearised estimator (roll's
+   ``l_p`` 12 %), so no first-order bound can be exact there.
 
-The remaining optimism (0.65–0.87; the issue-13 target is [0.8, 1.25]) is
-largest for the damping derivatives (yaw ``n_r`` 0.65), where the residual
-spectrum peaks at the resonance as sharply as the smoothing window.  For
-turbulent records prefer the filter-error method.
+For turbulent records the filter-error method models the disturbance, but
+only when its model matches it (see :mod:`sidlib.estimation.filter_error`).
 
 References
 ----------
-Klein & Morelli, *Aircraft System Identification*, AIAA, 2006, ch. 7;
+Bell, R. M. and McCaffrey, D. F., Survey Methodology 28(2), 2002 (CR2/CR3
+cluster-robust covariances); Klein & Morelli, *Aircraft System
+Identification*, AIAA, 2006, ch. 7;
 Morelli, E. A., "Frequency domain system identification", SIDPAC ``fdoe``;
 Pintelon, R. and Schoukens, J., *System Identification: A Frequency Domain
 Approach*, 2nd ed., Wiley/IEEE, 2012, sec. 2.2 (leakage, covariance of the
