@@ -8,8 +8,11 @@
   of the grid, :func:`sidlib.estimation.common.noise_kernel`) within
   [0.9, 1.1] of the scatter.
 * fdoe with first-order gusts, pitch, yaw and roll models, 60 records: the
-  corrected bounds (residual cross-spectrum, leverage) within [0.55, 1.3] of
-  the scatter where the plain ones are off by more than 1.6 somewhere.
+  corrected bounds (block jackknife over frequency blocks) within [0.75, 1.4]
+  of the scatter where the plain ones are off by more than 1.6 somewhere.
+* tdoe with the same gusts on the rig models, 60 records: the plain bounds
+  below half the scatter everywhere; the Morelli–Klein corrected ones within
+  [0.75, 1.33] for pitch, only within [0.45, 1.6] for yaw and roll.
 * tdoe with tunnel turbulence (coloured residuals), 200 records: the
   coloured-residual correction brings the bounds within 30 % of the scatter,
   where the conventional bounds are far too small.
@@ -26,6 +29,7 @@ import pytest
 
 import sidlib as sid
 from sidlib.estimation import FrequencyData, simulate_linear_batch
+from sidlib.exceptions import EstimationError
 
 N_RUNS = 200
 DT = 0.01
@@ -202,3 +206,46 @@ def test_fdoe_corrected_bounds_with_turbulence(case):
     # the estimator's own bias under gusts (yaw n_r: 0.18 of the scatter at 100 seeds,
     # 0.46 at these 60), not a property of the bounds
     assert np.all(np.abs(bias) < 0.5), dict(zip(names, bias.round(3)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
+def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
+    """tdoe under first-order gusts (0.5 s) on the rig models, 60 seeds.
+
+    Measured with 100 seeds: plain s.e. / scatter 0.13-0.43 (pitch),
+    0.07-0.45 (yaw), 0.10-0.27 (roll); Morelli–Klein corrected 0.85-1.08
+    (pitch), 0.60-1.06 (yaw: n_r 0.60, tau_zeta 0.69, n_zeta 0.73) and
+    0.59-1.13 (roll: tau_xi 0.59).  So the correction is honest within the
+    issue-13 band [0.75, 1.33] for pitch only; for yaw's damping and the
+    delays it is still up to 1.85 times optimistic, roll's l_xi up to 1.5
+    pessimistic (a frequency-block
+    jackknife of the time-domain residuals, as fdoe's, came out 1.0-2.4:
+    the roll angle integrates the gust).  This guards what is reached.
+    """
+    m, t, eta, Z = _gust_case(case, 60, 11)
+    est, se, sec = [], [], []
+    refused = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in range(Z.shape[0]):
+            try:
+                r = sid.estimation.tdoe(t, eta[None], Z[i], m, warn=False)
+            except EstimationError as e:
+                # a gust can leave the roll model's near-zero eigenvalue slightly
+                # positive at the solution, and tdoe refuses an unstable model (1 of 60)
+                assert "method='fem'" in str(e)
+                refused += 1
+                continue
+            est.append(r.params.to_numpy())
+            se.append(r.std_errors.to_numpy())
+            sec.append(r.std_errors_corrected.to_numpy())
+    est, se, sec = map(np.array, (est, se, sec))
+    scatter = est.std(axis=0, ddof=1)
+    plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
+    names = m.free_names
+    assert refused <= 3
+    assert np.all(plain < 0.5), dict(zip(names, plain.round(3)))
+    # these 60 seeds: roll 0.54-1.48 (the 100 others: 0.59-1.13)
+    lo, hi = (0.75, 1.33) if case == "pitch" else (0.45, 1.6)
+    assert np.all((corrected > lo) & (corrected < hi)), dict(zip(names, corrected.round(3)))
