@@ -89,6 +89,23 @@ def _turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):
     return Y + rng.normal(size=Y.shape) * np.deg2rad([0.05, 0.35])[None, :, None]
 
 
+def _tdoe_monte_carlo(m, t, u, Z):
+    """tdoe on every record of Z (n, n_out, N): estimates, s.e., corrected, refusals."""
+    out, refused = [], 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in range(Z.shape[0]):
+            try:
+                r = sid.estimation.tdoe(t, u[None], Z[i], m, warn=False)
+            except EstimationError as e:
+                assert "method='fem'" in str(e)        # refused as unstable
+                refused += 1
+                continue
+            out.append((r.params.to_numpy(), r.std_errors.to_numpy(),
+                        r.std_errors_corrected.to_numpy()))
+    return [np.array(x) for x in zip(*out)] + [refused]
+
+
 @pytest.mark.slow
 def test_tdoe_colored_residual_correction_with_turbulence():
     m = sid.models.pitch_model()
@@ -96,15 +113,8 @@ def test_tdoe_colored_residual_correction_with_turbulence():
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
     eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
     Z = _turbulent_records(m, t, eta, np.random.default_rng(7), N_RUNS)
-    est, se, sec = [], [], []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for i in range(N_RUNS):
-            r = sid.estimation.tdoe(t, eta[None], Z[i], m)
-            est.append(r.params.to_numpy())
-            se.append(r.std_errors.to_numpy())
-            sec.append(r.std_errors_corrected.to_numpy())
-    est, se, sec = map(np.array, (est, se, sec))
+    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
+    assert refused == 0
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
     assert np.all(np.abs(corrected - 1) < 0.3), dict(zip(m.free_names, corrected.round(3)))
@@ -224,23 +234,9 @@ def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
     the roll angle integrates the gust).  This guards what is reached.
     """
     m, t, eta, Z = _gust_case(case, 60, 11)
-    est, se, sec = [], [], []
-    refused = 0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for i in range(Z.shape[0]):
-            try:
-                r = sid.estimation.tdoe(t, eta[None], Z[i], m, warn=False)
-            except EstimationError as e:
-                # a gust can leave the roll model's near-zero eigenvalue slightly
-                # positive at the solution, and tdoe refuses an unstable model (1 of 60)
-                assert "method='fem'" in str(e)
-                refused += 1
-                continue
-            est.append(r.params.to_numpy())
-            se.append(r.std_errors.to_numpy())
-            sec.append(r.std_errors_corrected.to_numpy())
-    est, se, sec = map(np.array, (est, se, sec))
+    # a gust can leave the roll model's near-zero eigenvalue slightly positive at
+    # the solution, and tdoe refuses an unstable model (1 of these 60)
+    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
     names = m.free_names
