@@ -84,6 +84,20 @@ check (the coloured-residual correction is reported too, as a diagnostic).
 Cost: per evaluation one matrix exponential, one Riccati solution and one
 filter pass per parameter set; a rig-model fit takes about a second.
 
+When the process-noise model does not match the disturbance
+-----------------------------------------------------------
+The Monte Carlo tests check white process noise, which the model assumes.
+On the rig models (pitch, yaw, roll, 12 s, 3-2-1-1) with *first-order*
+gusts of 0.5 s correlation time entering like the wind-axis velocity, and
+``process_noise={"gust": column}`` (white noise where the gust enters),
+16 seeds: fem's estimates scatter 1.2–33 times less than output error's,
+but they are biased by up to 3.7 (pitch), 2.6 (yaw) and 6.3 (roll) times
+that scatter (pitch ``m_w`` by 19 % of its value) and its bounds are
+0.29–1.04 of the scatter.  A 0.5 s gust is not
+white next to a 1 Hz short period; model it as a state (a shaping filter)
+before trusting fem there.  (A first try with the gust state in the model
+and its intensity estimated gave erratic fits on 4 seeds; not pursued yet.)
+
 Only linear models (:class:`sidlib.models.LinearModel`: the rig models and
 user models) are supported; an extended Kalman filter for a
 :class:`~sidlib.estimation.NonlinearModel` is not implemented and is refused.
