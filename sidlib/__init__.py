@@ -15,7 +15,7 @@ actuator     servo model and its limits (Eq. 13)
 bench        the servo's bench tests: sweeps, frequency response, fit, rate limit
 imu          the rig's IMU: gyro errors (Eq. 12), noise, quantisation, attitude filter
 rig          the virtual wind-tunnel rig: dynamics, vibration, turbulence, campaigns
-transforms   finite Fourier transforms by chirp-z, Fourier smoothing (Sec. VI.C)
+transforms   finite Fourier transforms on a band, Fourier smoothing (Sec. VI.C)
 compat       data compatibility check of gyros and attitudes (Sec. VI.B)
 estimation   equation error and output error, frequency and time domain
 validation   prediction of other maneuvers with an identified model (Figs. 12-13)

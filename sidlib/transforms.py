@@ -1,4 +1,4 @@
-"""Finite Fourier transforms by chirp-z, Fourier sine series and optimal smoothing.
+"""Finite Fourier transforms on a band, Fourier sine series and optimal smoothing.
 
 The frequency-domain stages of the paper (Sec. VI.C) work with the finite
 Fourier transform of a record of length T,
@@ -6,15 +6,16 @@ Fourier transform of a record of length T,
 .. math:: \\tilde x(f) = \\int_{t_0}^{t_0+T} x(t)\\, e^{-j 2\\pi f (t - t_0)}\\, dt ,
 
 evaluated on a uniform grid of frequencies inside a band (the paper: 2/T to
-3 Hz at 0.02 Hz).  The discrete sum on that grid is a chirp-z transform
-(:class:`scipy.signal.ZoomFFT`); a cubic end correction turns the sum into
+3 Hz at 0.02 Hz).  The discrete sum on that grid is computed directly, as
+a matrix product with ``e^{-jω_k t_j}`` (O(F·N), cheaper than a chirp-z
+transform for the few hundred frequencies of a band); a cubic end correction turns the sum into
 an accurate approximation of the integral for records that do not start and
 end at zero.
 
 Contents
 --------
 fourier_transform          finite Fourier transform of a record on a band
-FourierTransform           the same, with the chirp-z set-up precomputed
+FourierTransform           the same, with its set-up (the DFT matrix) precomputed
 default_band               the paper's band (2/T, 3 Hz) on the df grid
 fourier_sine_coefficients  sine-series coefficients of a detrended record (Fig. 6)
 smooth                     optimal Fourier (Wiener) smoothing, noise estimate
@@ -52,7 +53,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.fft
 
 from .exceptions import InputError, ManeuverError
 
@@ -262,15 +262,53 @@ def _quadrature_weights(theta, rule):
     return W, d
 
 
+#: Largest DFT matrix kept [complex elements] (16 bytes each), and how many are kept.
+_DFT_CACHE_ELEMENTS = 4_000_000
+_DFT_CACHE_SIZE = 4
+_DFT_MATRICES = {}
+
+
+def _dft_matrix(theta, n):
+    """``E[k, j] = e^{-jθ_k j}`` (F, n); the last few are remembered (a campaign reuses one)."""
+    key = (n, theta.size, theta.tobytes())
+    E = _DFT_MATRICES.get(key)
+    if E is None:
+        E = np.exp(-1j * np.outer(theta, np.arange(n)))
+        if E.size <= _DFT_CACHE_ELEMENTS:
+            if len(_DFT_MATRICES) >= _DFT_CACHE_SIZE:
+                _DFT_MATRICES.pop(next(iter(_DFT_MATRICES)))
+            E.setflags(write=False)
+            _DFT_MATRICES[key] = E
+    return E
+
+
+def _direct_dft(x, theta, n):
+    """``Σ_j x_j e^{-jθ_k j}`` over the last axis of ``x``, for every θ_k.
+
+    The definition of the transform at the chosen frequencies, written by hand
+    as one (…, n) × (n, F) matrix product: O(F·n), cheaper than a chirp-z
+    transform for F up to a few hundred and free of scipy.signal's import
+    (SIDPAC's ``fint`` sums directly too).  Large F·n go in blocks of
+    frequencies so that no matrix beyond :data:`_DFT_CACHE_ELEMENTS` exists.
+    """
+    F = theta.size
+    if F * n <= _DFT_CACHE_ELEMENTS:
+        return x @ _dft_matrix(theta, n).T
+    step = max(1, _DFT_CACHE_ELEMENTS // n)
+    return np.concatenate([x @ np.exp(-1j * np.outer(theta[i:i + step], np.arange(n))).T
+                           for i in range(0, F, step)], axis=-1)
+
+
 class FourierTransform:
-    """Finite Fourier transform on a frequency band, with chirp-z set-up cached.
+    """Finite Fourier transform on a frequency band, with its set-up cached.
 
     Computes, for records of ``n`` samples at interval ``dt``,
 
     .. math:: \\tilde x(f_k) = \\int_{t_0}^{t_0 + (n-1)dt} x(t) e^{-j 2\\pi f_k (t-t_0)} dt
 
-    on ``f_k = band_hz[0] + k·df_hz`` up to ``band_hz[1]``.  The uniform sum
-    is a chirp-z transform (:class:`scipy.signal.ZoomFFT`); the end
+    on ``f_k = band_hz[0] + k·df_hz`` up to ``band_hz[1]``.  The sum is
+    evaluated directly (a matrix product with ``e^{-jθ_k j}``, the matrix
+    remembered for the last few grids); the end
     correction (``"cubic"`` by default) makes it an accurate integral.
 
     Parameters
@@ -300,10 +338,11 @@ class FourierTransform:
 
     Notes
     -----
-    Implements the chirp-z finite Fourier transform of Sec. VI.C; the end
-    correction follows the cubic scheme of Numerical Recipes Sec. 13.9, in
+    Implements the finite Fourier transform of Sec. VI.C (the paper uses a
+    chirp-z transform; the direct sum gives the same numbers at O(F·N)); the
+    end correction follows the cubic scheme of Numerical Recipes Sec. 13.9, in
     the spirit of SIDPAC's ``fint`` (which applies third-order Filon-type
-    end corrections to a chirp-z sum) [1]_.  The phase is referred to the
+    end corrections to the sum) [1]_.  The phase is referred to the
     first sample.
 
     References
@@ -342,18 +381,7 @@ class FourierTransform:
         self._W, self._d = _quadrature_weights(theta, end_correction)
         M = self.n - 1
         self._endphase = np.exp(-1j * theta * M)
-        step = _uniform_step(f)
-        if step is not None and f.size > 1:
-            fs = 1.0 / self.dt
-            # scipy.signal pulls in scipy.stats, interpolate and spatial (~0.8 s): loaded
-            # when a transform is first set up, not when sidlib is imported
-            import scipy.signal
-            self._zoom = scipy.signal.ZoomFFT(self.n, [f[0], f[-1]], m=f.size, fs=fs,
-                                              endpoint=True)
-            self._kernel = None
-        else:
-            self._zoom = None
-            self._kernel = np.exp(-1j * np.outer(theta, np.arange(self.n)))
+        self._theta = theta
 
     def __repr__(self):
         return (f"FourierTransform(n={self.n}, dt={self.dt:g}, band_hz=({self.band_hz[0]:g}, "
@@ -387,10 +415,7 @@ class FourierTransform:
         if x.shape[-1] != self.n:
             raise InputError(f"x has {x.shape[-1]} samples along axis {axis}, "
                              f"this transform was set up for n = {self.n}")
-        if self._zoom is not None:
-            S = self._zoom(x, axis=-1)
-        else:
-            S = x @ self._kernel.T
+        S = _direct_dft(x, self._theta, self.n)
         return np.moveaxis(S, -1, axis)
 
     def __call__(self, x, axis=-1):
@@ -435,8 +460,7 @@ def fourier_transform(x, t, *, band_hz=None, df_hz=0.02, f_hz=None, axis=-1,
     df_hz : float, Hz
         Frequency resolution of the band grid.
     f_hz : array_like, Hz, optional
-        Explicit frequencies instead of a band (a uniform grid uses the
-        chirp-z transform, any other set a direct sum).
+        Explicit frequencies instead of a band (any set; the sum is direct).
     axis : int
         Time axis of ``x``.
     end_correction : {"cubic", "trapezoid", "none"}
@@ -487,10 +511,16 @@ def _endpoint_line(x, x0, xM):
     return x0[..., None] + (xM - x0)[..., None] * s
 
 
+def _scipy_fft():
+    """scipy.fft, imported on first use (the sine series and the smoother only)."""
+    import scipy.fft  # pulls in scipy.special (~0.3 s); the band transform never needs it
+    return scipy.fft
+
+
 def _sine_coefficients(g):
     """b_k, k = 1..M-1, with g_j = Σ_k b_k sin(π k j / M) for j = 0..M."""
     M = g.shape[-1] - 1
-    return scipy.fft.dst(g[..., 1:M], type=1, axis=-1) / M
+    return _scipy_fft().dst(g[..., 1:M], type=1, axis=-1) / M
 
 
 def fourier_sine_coefficients(x, t, *, n_max=None, axis=-1):
@@ -605,7 +635,7 @@ class SmoothResult:
         c = self.weights * self.b_k * (np.pi * np.arange(1, M) / T)
         padded = np.concatenate([np.zeros(c.shape[:-1] + (1,)), c,
                                  np.zeros(c.shape[:-1] + (1,))], axis=-1)
-        series = scipy.fft.dct(padded, type=1, axis=-1) / 2.0
+        series = _scipy_fft().dct(padded, type=1, axis=-1) / 2.0
         return series + ((xM - x0) / T)[..., None]
 
 
@@ -669,7 +699,7 @@ def _smooth_1d(x, dt, f_max_hz, noise_band_hz, smooth_ends):
     kc = int(passed[-1]) + 1 if passed.size else 0
     xs = _endpoint_line(x, np.asarray(x0), np.asarray(xM))
     series = np.zeros(n)
-    series[1:M] = scipy.fft.idst(w * b * M, type=1)
+    series[1:M] = _scipy_fft().idst(w * b * M, type=1)
     xs = xs + series
     sigma = math.sqrt(M * N2 / 2.0)
     cutoff = float(f[kc - 1]) if kc > 0 else 0.0

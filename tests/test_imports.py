@@ -45,6 +45,9 @@ LAZY_SUBMODULES = {
     # ~0.3 s at import; only the servo fit and the nonlinear trim use it, never
     # ``sidlib estimate`` (whose optimiser is sidlib.mle)
     "scipy.optimize",
+    # ~0.3 s at import (it pulls in scipy.special); only the sine series and the
+    # smoother use it, not the band transform of ``sidlib estimate`` (issue 12)
+    "scipy.fft",
 }
 #: The command line may also defer core packages, so that it starts quickly.
 CLI_DEFERRED = {"pandas", "numpy", "scipy"}

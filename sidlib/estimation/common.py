@@ -7,7 +7,7 @@
   (commands through the actuator model) and outputs (gyros corrected by the
   compatibility result), as perturbations about the initial trim.
 * :class:`FrequencyData` and :func:`frequency_data` — a record on a
-  frequency band (chirp-z transforms of inputs and outputs).
+  frequency band (finite Fourier transforms of inputs and outputs).
 * :func:`build_result` and :func:`frequency_result` — an
   :class:`sidlib.results.EstimationResult` from the core's fit.
 

@@ -1,7 +1,7 @@
 """Frequency-domain output error with per-input time delays (Eqs. 14–17, 20–23).
 
 The measured outputs and the inputs are transformed to the frequency domain
-on a band (chirp-z finite Fourier transform, :mod:`sidlib.transforms`); the
+on a band (finite Fourier transform, :mod:`sidlib.transforms`); the
 model output is
 
     ỹ(ω_k) = [C (jω_k I − A)⁻¹ B + D] ũ(ω_k) e^{−jω_k τ}          (Eqs. 14–15)
