@@ -44,7 +44,64 @@ import pandas as pd
 from . import __version__, modelfile
 from .exceptions import InputError, ManeuverError
 
-__all__ = ["FitResult", "EstimationResult", "compare", "fit_metrics"]
+__all__ = ["FitResult", "EstimationResult", "axis_index", "compare", "fit_metrics", "labels"]
+
+
+#: pandas.Index objects already built (immutable, so safe to share): building one
+#: from a list of strings costs ~0.1 ms, more than a whole small fit's arithmetic.
+_INDEXES = {}
+
+
+def _remembered(key, make):
+    idx = _INDEXES.get(key)
+    if idx is None:
+        if len(_INDEXES) >= 256:
+            _INDEXES.clear()
+        idx = _INDEXES[key] = make()
+    return idx
+
+
+def labels(names, name=None):
+    """A pandas.Index of the given names, shared between calls.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Labels (parameter, output or column names).
+    name : str, optional
+        Name of the index.
+
+    Returns
+    -------
+    pandas.Index
+        The same (immutable) object for the same names.
+
+    Examples
+    --------
+    >>> labels(["a", "b"]) is labels(("a", "b"))
+    True
+    """
+    names = tuple(names)
+    return _remembered(("labels", names, name), lambda: pd.Index(list(names), name=name))
+
+
+def axis_index(values, name):
+    """A pandas.Index of a numeric axis (sample times [s], frequencies [Hz]), shared.
+
+    Parameters
+    ----------
+    values : ndarray (N,)
+        The axis values (s or Hz).
+    name : str
+        Name of the index (``"t"``, ``"f_hz"``).
+
+    Returns
+    -------
+    pandas.Index
+        The same (immutable) object for the same values and name.
+    """
+    a = np.ascontiguousarray(values, dtype=float)
+    return _remembered(("axis", a.size, a.tobytes(), name), lambda: pd.Index(a.copy(), name=name))
 
 
 def _series(x, name=None):
@@ -92,7 +149,7 @@ def _series_from_dict(d, key, name=None):
         raise InputError(f"result JSON: {key!r} holds a value that is not a number") from None
 
 
-def fit_metrics(z, y, *, centre=True):
+def fit_metrics(z, y, *, centre=True, as_frame=True):
     """Residual RMS, normalised RMS, R² and Theil inequality coefficient per output.
 
     Parameters
@@ -105,10 +162,13 @@ def fit_metrics(z, y, *, centre=True):
     centre : bool
         Remove the mean of ``z`` in R²'s total sum of squares (False for
         transforms on a band, which have no mean to remove).
+    as_frame : bool
+        Return a DataFrame (default) or a dict of arrays (what an estimator
+        records for every fit, without building a table).
 
     Returns
     -------
-    pandas.DataFrame
+    pandas.DataFrame or dict of str to ndarray
         One row per output (``0, 1, ...``), columns ``rms``, ``nrmse``,
         ``r2``, ``tic``.  ``nrmse`` and ``r2`` are NaN for an output with no
         range or variance.
@@ -134,7 +194,8 @@ def fit_metrics(z, y, *, centre=True):
         nrmse = np.where(rng > 0, rms / rng, np.nan)
         r2 = np.where(ss_tot > 0, 1.0 - np.sum(power(v), axis=-1) / ss_tot, np.nan)
         tic = np.where(denom > 0, rms / denom, np.nan)
-    return pd.DataFrame({"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic})
+    out = {"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic}
+    return pd.DataFrame(out) if as_frame else out
 
 
 #: Keys of one output's fit statistics in the JSON ``fit`` block.
@@ -266,15 +327,15 @@ class FitResult:
             An instance of the class it is called on.
         """
         params = _series(params)
-        names = list(params.index)
-        cov = pd.DataFrame(np.asarray(cov, dtype=float), index=names, columns=names)
-        se = pd.Series(np.sqrt(np.clip(np.diag(cov.to_numpy()), 0, None)), index=names)
+        names = labels(params.index)
+        c = np.asarray(cov, dtype=float)
+        cov = pd.DataFrame(c, index=names, columns=names)
+        se = pd.Series(np.sqrt(np.clip(np.diag(c), 0, None)), index=names)
         if "std_errors_corrected" not in kwargs and kwargs.get("cov_corrected") is not None:
-            cc = pd.DataFrame(np.asarray(kwargs["cov_corrected"], dtype=float),
-                              index=names, columns=names)
-            kwargs["cov_corrected"] = cc
+            cc = np.asarray(kwargs["cov_corrected"], dtype=float)
+            kwargs["cov_corrected"] = pd.DataFrame(cc, index=names, columns=names)
             kwargs["std_errors_corrected"] = pd.Series(
-                np.sqrt(np.clip(np.diag(cc.to_numpy()), 0, None)), index=names)
+                np.sqrt(np.clip(np.diag(cc), 0, None)), index=names)
         if kwargs.get("band_hz") is not None:
             kwargs["band_hz"] = tuple(float(b) for b in kwargs["band_hz"])
         kwargs["reference"] = {k: _series(v, k) for k, v in kwargs.get("reference", {}).items()

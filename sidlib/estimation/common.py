@@ -35,7 +35,7 @@ from ..exceptions import (
     IdentifiabilityError,
     ManeuverError,
 )
-from ..results import EstimationResult, fit_metrics
+from ..results import EstimationResult, axis_index, fit_metrics, labels
 
 __all__ = [
     "MIN_R_SQUARED",
@@ -124,8 +124,10 @@ class ParamMap:
 
     def fixed(self):
         """Fixed parameter values (Series)."""
-        nom = self.m.nominal
-        return nom[[k for k in self.m.param_names if k not in self.names]]
+        vals = self.m.values()
+        keep = [k for k in self.m.param_names if k not in self.names]
+        return pd.Series([vals[k] for k in keep], index=labels(keep), dtype=float,
+                         name="nominal")
 
     def fitted_model(self, th):
         """The original model with the estimates as nominal values."""
@@ -337,19 +339,20 @@ def fit_statistics(measured, modelled, *, frequency=False):
     computed by :func:`sidlib.results.fit_metrics`.
     """
     cols = [k for k in measured.columns if k in modelled.columns]
-    m = fit_metrics(measured[cols].to_numpy().T, modelled[cols].to_numpy().T,
-                    centre=not frequency)
-    return {str(k): {"rms": float(m["rms"].iloc[i]), "r_squared": float(m["r2"].iloc[i]),
-                     "theil": float(m["tic"].iloc[i])} for i, k in enumerate(cols)}
+    return _statistics(cols, measured[cols].to_numpy().T, modelled[cols].to_numpy().T,
+                       frequency)
 
 
-def _check_fit(res):
+def _statistics(names, Z, Y, frequency):
+    """:func:`fit_statistics` of arrays (n_outputs, N), one row per name."""
+    m = fit_metrics(Z, Y, centre=not frequency, as_frame=False)
+    return {str(k): {"rms": float(m["rms"][i]), "r_squared": float(m["r2"][i]),
+                     "theil": float(m["tic"][i])} for i, k in enumerate(names)}
+
+
+def _check_fit(res, stats, domain):
     """Record fit statistics in ``res.info`` and warn when R² < MIN_R_SQUARED."""
-    if res.measured is not None and res.outputs is not None:
-        stats, domain = fit_statistics(res.measured, res.outputs), "time"
-    elif res.measured_f is not None and res.outputs_f is not None:
-        stats, domain = fit_statistics(res.measured_f, res.outputs_f, frequency=True), "band"
-    else:
+    if stats is None:
         return res
     res.info["fit"] = stats
     res.info["fit_domain"] = domain
@@ -569,9 +572,8 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
 def _frame(X, index, names, index_name):
     if X is None:
         return None
-    df = pd.DataFrame(np.asarray(X).T, index=pd.Index(index, name=index_name),
-                      columns=list(names))
-    return df
+    return pd.DataFrame(np.asarray(X).T, index=axis_index(index, index_name),
+                        columns=labels(names))
 
 
 def build_result(fit, names, *, method, model, model_name=None, maneuver="", units=None,
@@ -630,7 +632,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     -------
     sidlib.results.EstimationResult
     """
-    params = pd.Series(fit.theta, index=list(names), dtype=float)
+    params = pd.Series(fit.theta, index=labels(names), dtype=float)
     if units is None:
         mu = getattr(model, "units", {}) or {}
         units = {k: mu.get(k, "") for k in names}
@@ -650,15 +652,20 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
             fixed = pd.Series({k: v for k, v in model.params.items() if k not in names},
                               dtype=float)
     refs = {}
+    fitted_names = set(names)
     for k, v in dict(reference or {}).items():
         if v is None:
             continue
-        s = pd.Series(dict(v), dtype=float)
-        s = s[[i for i in s.index if i in params.index]]
-        if len(s):
-            refs[k] = s
+        kept = {i: float(x) for i, x in dict(v).items() if i in fitted_names}
+        if kept:
+            refs[k] = pd.Series(list(kept.values()), index=labels(kept), dtype=float)
     output_names = list(output_names or getattr(model, "outputs", []))
     noise_names = list(noise_names or output_names)
+    stats = domain = None
+    if t is not None and Z is not None and Y is not None:
+        stats, domain = _statistics(output_names, Z, Y, False), "time"
+    elif Zf is not None and Yf is not None:
+        stats, domain = _statistics(freq_names or output_names, Zf, Yf, True), "band"
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
     res = EstimationResult.from_covariance(
@@ -668,7 +675,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         units=dict(units), cost_history=tuple(float(c) for c in fit.cost_history),
         reason=fit.reason, cov_corrected=cov_corrected, reference=refs,
         fixed=pd.Series(dtype=float) if fixed is None else fixed,
-        noise=pd.Series(fit.s, index=noise_names[:len(fit.s)], dtype=float),
+        noise=pd.Series(fit.s, index=labels(noise_names[:len(fit.s)]), dtype=float),
         residuals=None if (t is None or Z is None or Y is None) else _frame(Z - Y, t, output_names, "t"),
         outputs=None if (t is None or Y is None) else _frame(Y, t, output_names, "t"),
         measured=None if (t is None or Z is None) else _frame(Z, t, output_names, "t"),
@@ -676,7 +683,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         outputs_f=None if Yf is None else _frame(Yf, f_hz, freq_names or output_names, "f_hz"),
         measured_f=None if Zf is None else _frame(Zf, f_hz, freq_names or output_names, "f_hz"),
         model_object=fitted, info=inf)
-    return _check_fit(res)
+    return _check_fit(res, stats, domain)
 
 
 def _geometric_sum(delta, n):
