@@ -94,8 +94,50 @@ class _StateEE:
         return v, dv.transpose(1, 2, 0)
 
 
+def _charpoly(A, dA):
+    """Coefficients of det(sI − A), highest power first, and their derivatives.
+
+    Faddeev–LeVerrier: ``M_k = A M_{k-1} + c_{k-1} I``, ``c_k = −tr(A M_k)/k``,
+    differentiated term by term, so the derivatives by every parameter are
+    exact and come in the same n small steps (numpy.poly goes through the
+    eigenvalues and has no derivatives; written by hand for that).  Fine for
+    the low orders of transfer-function models.
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        State matrix.
+    dA : ndarray (p, n, n)
+        Its derivatives by the parameters.
+
+    Returns
+    -------
+    c : ndarray (n + 1,)
+        ``[1, c_1, ..., c_n]``.
+    dc : ndarray (p, n + 1)
+        Their derivatives.
+    """
+    n = A.shape[0]
+    c = np.zeros(n + 1)
+    dc = np.zeros((dA.shape[0], n + 1))
+    c[0] = 1.0
+    M = np.zeros_like(A)
+    dM = np.zeros_like(dA)
+    eye = np.eye(n)
+    for k in range(1, n + 1):
+        dM = np.matmul(dA, M) + np.matmul(A, dM) + dc[:, k - 1, None, None] * eye
+        M = A @ M + c[k - 1] * eye
+        c[k] = -np.trace(A @ M) / k
+        dc[:, k] = -(np.einsum("pij,ji->p", dA, M) + np.einsum("ij,pji->p", A, dM)) / k
+    return c, dc
+
+
 class _TransferEE:
-    """Levy equation error d(jω) z̃ − n(jω) ũ e^{−jωτ} for SISO models."""
+    """Levy equation error d(jω) z̃ − n(jω) ũ e^{−jωτ} for SISO models.
+
+    ``d`` and ``n`` are polynomials in jω whose coefficients and analytic
+    derivatives come from the state-space matrices (:func:`_charpoly`).
+    """
 
     def __init__(self, pm, fd):
         if pm.m.n_inputs != 1 or pm.m.n_outputs != 1:
@@ -111,32 +153,28 @@ class _TransferEE:
         self.measured = None
 
     def _polys(self, th):
+        """den, num (n+1,) and their derivatives (p, n+1)."""
         A, B, C, D = self.pm.matrices(th)
-        den = np.real(np.poly(A)) if A.size else np.ones(1)
-        num = np.real(np.poly(A - B @ C)) - den + D[0, 0] * den
-        return den, num
+        dA, dB, dC, dD = self.pm.jacobians(th)
+        den, dden = _charpoly(A, dA)
+        # det(sI − A + BC) − d(s) = d(s) C (sI − A)⁻¹ B (matrix determinant lemma)
+        e, de = _charpoly(A - B @ C, dA - np.matmul(dB, C) - np.matmul(B, dC))
+        d0, dd0 = D[0, 0], dD[:, 0, 0]
+        num = e - den + d0 * den
+        dnum = de - dden + dd0[:, None] * den + d0 * dden
+        return den, num, dden, dnum
 
     def __call__(self, th):
         pm, fd, jw = self.pm, self.fd, self.jw
         tau = pm.delays(th)
         Ue = fd.U[0] * np.exp(-1j * fd.omega_rad_s * tau[0])
-        den, num = self._polys(th)
-        dv = np.zeros((1, jw.size, th.size), dtype=complex)
+        den, num, dden, dnum = self._polys(th)
         dval = self.P @ den
         nval = self.P @ num
         v = dval * fd.Z[0] - nval * Ue
-        for i in range(th.size):
-            if i in self.delay_idx:
-                dv[0, :, i] = nval * jw * Ue * pm.delay_jac[i, 0]
-                continue
-            h = 1e-4 * max(1.0, abs(th[i]))
-            tp, tm = th.copy(), th.copy()
-            tp[i] += h
-            tm[i] -= h
-            dp, np_ = self._polys(tp)
-            dm, nm = self._polys(tm)
-            dd, dn = (dp - dm) / (2 * h), (np_ - nm) / (2 * h)
-            dv[0, :, i] = (self.P @ dd) * fd.Z[0] - (self.P @ dn) * Ue
+        dv = ((self.P @ dden.T) * fd.Z[0][:, None] - (self.P @ dnum.T) * Ue[:, None])[None]
+        for i in self.delay_idx:
+            dv[0, :, i] = nval * jw * Ue * pm.delay_jac[i, 0]
         self.measured = (dval * fd.Z[0])[None]
         return v[None], dv
 
