@@ -381,6 +381,16 @@ def build_parser():
     return p
 
 
+_PARSERS = []
+
+
+def _parser():
+    """The parser, built once per process (argparse set-up costs more than a fit)."""
+    if not _PARSERS:
+        _PARSERS.append(build_parser())
+    return _PARSERS[0]
+
+
 def main(argv=None):
     """Run the command line.
 
@@ -394,7 +404,7 @@ def main(argv=None):
     int
         Exit status: 0 on success, 2 on bad input.
     """
-    parser = build_parser()
+    parser = _parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_usage(sys.stderr)

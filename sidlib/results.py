@@ -124,7 +124,8 @@ def _unnum(x):
 
 def _matrix_to_dict(df):
     names = list(df.index)
-    return {a: {b: json_number(df.loc[a, b]) for b in names} for a in names}
+    rows = df.to_numpy(dtype=float).tolist()
+    return {a: {b: json_number(x) for b, x in zip(names, row)} for a, row in zip(names, rows)}
 
 
 def _matrix_from_dict(d, names, key):
@@ -466,11 +467,15 @@ class FitResult:
             the subclass.  NaN and Inf are None.
         """
         names = list(self.params.index)
+        est = self.params.to_numpy(dtype=float).tolist()
+        se = self.std_errors.reindex(names).to_numpy(dtype=float).tolist()
+        sec = (None if self.std_errors_corrected is None
+               else self.std_errors_corrected.reindex(names).to_numpy(dtype=float).tolist())
         params = {}
-        for n in names:
-            params[n] = {"estimate": json_number(self.params[n]), "std_error": json_number(self.std_errors[n])}
-            if self.std_errors_corrected is not None:
-                params[n]["std_error_corrected"] = json_number(self.std_errors_corrected[n])
+        for i, n in enumerate(names):
+            params[n] = {"estimate": json_number(est[i]), "std_error": json_number(se[i])}
+            if sec is not None:
+                params[n]["std_error_corrected"] = json_number(sec[i])
         d = {
             "params": params,
             "correlation": _matrix_to_dict(self.corr),
@@ -787,13 +792,17 @@ class EstimationResult(FitResult):
         """The JSON ``fit`` block: per output RMS, R², TIC with the RMS unit named."""
         units = self.info.get("output_units") or {}
         if self.measured is not None and self.outputs is not None:
-            raw, unbiased = (self.identification_metrics(biases=False),
-                             self.identification_metrics(biases=True))
-            return {str(o): {**{k: json_number(raw.loc[o, k]) for k in _FIT_KEYS},
+            # identification_metrics(biases=False / True), on the arrays
+            cols = [c for c in self.measured.columns if c in self.outputs.columns]
+            z = self.measured[cols].to_numpy(dtype=float).T
+            v = z - self.outputs[cols].to_numpy(dtype=float).T
+            raw = fit_metrics(z, z - v, as_frame=False)
+            unbiased = fit_metrics(z, z - (v - v.mean(axis=1, keepdims=True)), as_frame=False)
+            return {str(o): {**{k: json_number(raw[k][i]) for k in _FIT_KEYS},
                              "unit": str(units.get(o, "")), "domain": "time",
-                             "bias_removed": {k: json_number(unbiased.loc[o, k])
+                             "bias_removed": {k: json_number(unbiased[k][i])
                                               for k in _FIT_KEYS}}
-                    for o in raw.index}
+                    for i, o in enumerate(cols)}
         fit = self.info.get("fit")
         if fit and self.info.get("fit_domain") == "band":
             # transforms on the band: the RMS is in the output's unit times s
