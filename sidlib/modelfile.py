@@ -568,6 +568,16 @@ def _rig(name, airspeed_mps):
     return models.rig_model(name, airspeed_mps=v)
 
 
+@functools.lru_cache(maxsize=None)
+def _rig_param_names_cached(name):
+    return tuple(_rig(name, 1.0).param_names)
+
+
+def _rig_param_names(name):
+    """Parameter names of a rig model (they do not depend on the airspeed), built once."""
+    return list(_rig_param_names_cached(name))
+
+
 def _rig_airspeed(model):
     b = getattr(model, "build", None)
     if isinstance(b, functools.partial):
@@ -613,7 +623,7 @@ def model_definition(model_or_spec, *, airspeed_mps=None):
         model_or_spec = load_model(s)
     m = model_or_spec
     b = getattr(m, "build", None)
-    raw = m.nominal if isinstance(m, models.LinearModel) else getattr(m, "params", {})
+    raw = m.values() if isinstance(m, models.LinearModel) else getattr(m, "params", {})
     values = {k: float(v) for k, v in dict(raw).items()}
     if isinstance(b, _Defined):
         d = copy.deepcopy(b.definition)
@@ -626,7 +636,7 @@ def model_definition(model_or_spec, *, airspeed_mps=None):
     name = getattr(m, "name", None)
     if isinstance(m, models.LinearModel) and name in models.RIG_MODELS:
         v = _rig_airspeed(m)
-        if list(_rig(name, v if v is not None else 1.0).param_names) == m.param_names:
+        if _rig_param_names(name) == m.param_names:
             d = {"rig": name}
             if v is not None:
                 d["airspeed_mps"] = float(v)

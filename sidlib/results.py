@@ -104,6 +104,19 @@ def axis_index(values, name):
     return _remembered(("axis", a.size, a.tobytes(), name), lambda: pd.Index(a.copy(), name=name))
 
 
+def _values(x, names):
+    """Values of a Series (by ``names``) or DataFrame (columns ``names``) as a float array.
+
+    Selecting by a list of labels re-indexes (~0.2 ms); most results are already
+    in that order, and then the values are taken as they are.
+    """
+    own = x.columns if isinstance(x, pd.DataFrame) else x.index
+    if list(own) == list(names):
+        return x.to_numpy(dtype=float)
+    return (x[list(names)] if isinstance(x, pd.DataFrame) else x.reindex(names)).to_numpy(
+        dtype=float)
+
+
 def _series(x, name=None):
     if x is None:
         return None
@@ -468,9 +481,9 @@ class FitResult:
         """
         names = list(self.params.index)
         est = self.params.to_numpy(dtype=float).tolist()
-        se = self.std_errors.reindex(names).to_numpy(dtype=float).tolist()
+        se = _values(self.std_errors, names).tolist()
         sec = (None if self.std_errors_corrected is None
-               else self.std_errors_corrected.reindex(names).to_numpy(dtype=float).tolist())
+               else _values(self.std_errors_corrected, names).tolist())
         params = {}
         for i, n in enumerate(names):
             params[n] = {"estimate": json_number(est[i]), "std_error": json_number(se[i])}
@@ -794,8 +807,8 @@ class EstimationResult(FitResult):
         if self.measured is not None and self.outputs is not None:
             # identification_metrics(biases=False / True), on the arrays
             cols = [c for c in self.measured.columns if c in self.outputs.columns]
-            z = self.measured[cols].to_numpy(dtype=float).T
-            v = z - self.outputs[cols].to_numpy(dtype=float).T
+            z = _values(self.measured, cols).T
+            v = z - _values(self.outputs, cols).T
             raw = fit_metrics(z, z - v, as_frame=False)
             unbiased = fit_metrics(z, z - (v - v.mean(axis=1, keepdims=True)), as_frame=False)
             return {str(o): {**{k: json_number(raw[k][i]) for k in _FIT_KEYS},

@@ -299,6 +299,22 @@ def _direct_dft(x, theta, n):
                            for i in range(0, F, step)], axis=-1)
 
 
+_WEIGHTS = {}
+
+
+def _cached_weights(theta, rule):
+    """:func:`_quadrature_weights`, remembered (read-only) for the last few grids."""
+    key = (rule, theta.size, theta.tobytes())
+    if key not in _WEIGHTS:
+        if len(_WEIGHTS) >= 16:
+            _WEIGHTS.pop(next(iter(_WEIGHTS)))
+        W, d = _quadrature_weights(theta, rule)
+        W.setflags(write=False)
+        d.setflags(write=False)
+        _WEIGHTS[key] = (W, d)
+    return _WEIGHTS[key]
+
+
 class FourierTransform:
     """Finite Fourier transform on a frequency band, with its set-up cached.
 
@@ -378,7 +394,7 @@ class FourierTransform:
         self.band_hz = (float(f[0]), float(f[-1]))
         self.df_hz = float(df_hz) if f_hz is None else _uniform_step(f)
         theta = self.omega_rad_s * self.dt
-        self._W, self._d = _quadrature_weights(theta, end_correction)
+        self._W, self._d = _cached_weights(theta, end_correction)
         M = self.n - 1
         self._endphase = np.exp(-1j * theta * M)
         self._theta = theta

@@ -71,6 +71,13 @@ class _StateEE:
         self.names = [f"{s}_dot" for s in pm.m.states]
         self.measured = None
 
+    def on(self, fd):
+        """The same residuals on other transforms of the same grid (checks done once)."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.fd, new._X0, new.measured = fd, self.Cinv @ fd.Z, None
+        return new
+
     def __call__(self, th):
         pm, fd, jw = self.pm, self.fd, self.jw
         A, B, _, D = pm.matrices(th)
@@ -152,6 +159,13 @@ class _TransferEE:
         self.delay_idx = [pm.names.index(k) for k in pm.delay_free]
         self.measured = None
 
+    def on(self, fd):
+        """The same residuals on other transforms of the same grid."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.fd, new.measured = fd, None
+        return new
+
     def _polys(self, th):
         """den, num (n+1,) and their derivatives (p, n+1)."""
         A, B, C, D = self.pm.matrices(th)
@@ -220,6 +234,7 @@ def _is_affine(jac, th, idx):
 
 
 def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
+    # make_ee(FrequencyData) -> the residual object on those transforms
     """Coarse grid over each delay with the linear sub-problem solved at every point.
 
     Equation-error residuals are linear in the data, ``v = v_z + Σ_m v_{u_m}
@@ -256,11 +271,13 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
             v = v + vu[None] * E
             J = J + Ju[None][..., lin_idx] * E[..., None]
         s = np.mean(np.abs(v) ** 2, axis=-1)                                # (G, r)
-        Jc = J.conj()
+        G, r, F, q = J.shape
+        Jf = J.reshape(G, r * F, q)
         for _ in range(2):
-            w = 1.0 / s
-            H = np.real(np.einsum("grfp,grfq,gr->gpq", Jc, J, w))
-            g = np.real(np.einsum("grfp,grf,gr->gp", Jc, v, w))
+            # Σ_r w_r J_r^H J_r and Σ_r w_r J_r^H v_r for every grid point: batched BLAS
+            JwH = (J.conj() * (1.0 / s)[:, :, None, None]).reshape(G, r * F, q).transpose(0, 2, 1)
+            H = np.real(JwH @ Jf)
+            g = np.real(JwH @ v.reshape(G, r * F, 1))[..., 0]
             d = np.sqrt(np.einsum("gpp->gp", H))
             d[d == 0] = 1.0
             Hs = H / (d[:, :, None] * d[:, None, :]) + 1e-12 * np.eye(len(lin_idx))
@@ -394,11 +411,9 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     """
     try:
         ee = _StateEE(pm, data)
-        kind = _StateEE
     except EstimationError:
         if pm.m.n_inputs == 1 and pm.m.n_outputs == 1:
             ee = _TransferEE(pm, data)
-            kind = _TransferEE
         else:
             raise
 
@@ -433,8 +448,7 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
                             unidentifiable=bad)
     else:
         if delay_idx and affine and delay_start == "grid":
-            th0 = _delay_grid_start(lambda d: kind(pm, d), data, th0, lin_idx, delay_idx, pm,
-                                    delay_grid_s)
+            th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s)
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
