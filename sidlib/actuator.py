@@ -247,11 +247,11 @@ class Servo:
         rest state at the first command, and checked afterwards against the
         rate, step and position limits exactly as the loop tests them.
         """
-        u = np.asarray(fine) - fine[0]
+        u = fine - fine[0]
         d0 = self.gain * fine[0]
         if abs(d0) > L:
             return None
-        W = np.outer(u[:-1], G0) + np.outer(u[1:], G1)
+        W = u[:-1, None] * G0 + u[1:, None] * G1
         X = propagate(P[None], W[None], np.zeros((1, 2)))[0]
         d, v = X[:, 0] + d0, X[:, 1]
         if (np.abs(v[1:]).max(initial=0.0) > R or np.abs(d).max() > L
@@ -272,11 +272,13 @@ class Servo:
         L = math.inf if self.position_limit_deg is None else math.radians(
             self.position_limit_deg)
         dmax = R * h
-        fine = np.interp(np.arange(n_sub * (cmd.size - 1) + 1) / n_sub,
-                         np.arange(cmd.size), cmd).tolist()
+        fine = (cmd if n_sub == 1 else
+                np.interp(np.arange(n_sub * (cmd.size - 1) + 1) / n_sub,
+                          np.arange(cmd.size), cmd))
         linear = self._linear_unless_limits_bind(P, G0, G1, fine, n_sub, R, L, dmax)
         if linear is not None:
             return linear
+        fine = fine.tolist()                 # the loop below runs on Python floats
         d = min(max(self.gain * cmd[0], -L), L)
         v = 0.0
         out = np.empty(cmd.size)
