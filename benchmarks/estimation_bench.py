@@ -13,7 +13,11 @@ Times, on one core and in the same process:
   interpolating the input), finite-difference Jacobian, same starting values
   as tdoe;
 
-and prints the ratios baseline / method.  Then it fits the nonlinear
+and prints the ratios baseline / method.  The same for the transfer-function
+case of issue 12 (:func:`tf_case`: the LOES model of ``data/examples/loes.toml``,
+1 input, 1 output, with delay, a 164 s record at 32 Hz = 5241 samples, a band of
+50 frequencies): fdoe with its fdee start and time response against the same
+do-it-yourself baseline.  Then it fits the nonlinear
 longitudinal aircraft model (4 states V, α, θ, q; 11 aerodynamic parameters;
 600 samples at 10 Hz) by tdoe and prints the time per fit.
 """
@@ -24,6 +28,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")          # one core
 
 import argparse
+import pathlib
 import time
 import warnings
 
@@ -36,9 +41,9 @@ def _timeit(fn, repeat):
     fn()                                   # warm-up (imports, caches)
     ts = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()           # CPU time: one thread, steadier on a shared machine
         out = fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(time.process_time() - t0)
     return float(np.median(ts)), out
 
 
@@ -51,6 +56,29 @@ def _pitch_data():
     model = sid.models.pitch_model(m.airspeed_mps or 30.0)
     t, U, Z = sid.estimation.prepare_maneuver(m, model, compat=compat)
     return m, model, t, U, Z
+
+
+#: True values of the transfer-function case (those of data/examples/loes_record.json).
+TF_TRUTH = {"b1": -0.05, "b0": -0.32, "a1": 4.8, "a0": 16.0, "tau": 0.06}
+#: Its band: 50 frequencies at 0.02 Hz.
+TF_BAND_HZ = (0.1, 1.08)
+
+
+def tf_case():
+    """The issue's transfer-function case: (model, t [s], U [cm], Z [rad/s]).
+
+    ``q/dx = (b1 s + b0) e^{-sτ} / (s² + a1 s + a0)`` (data/examples/loes.toml),
+    a logarithmic stick sweep 0.05–1.5 Hz of 2 cm, 5241 samples at 32 Hz
+    (163.8 s), pitch-rate noise 0.05 deg/s (seed 0).
+    """
+    root = pathlib.Path(__file__).resolve().parents[1]
+    model = sid.modelfile.load_model(root / "data" / "examples" / "loes.toml")
+    t = np.arange(5241) / 32.0
+    dx = sid.inputs.frequency_sweep(t, f0_hz=0.05, f1_hz=1.5, amplitude=2.0,
+                                    method="logarithmic", start_s=2.0, duration_s=150.0)
+    q = model.with_values(TF_TRUTH).simulate(t, dx[None])[0]
+    q = q + np.random.default_rng(0).normal(0.0, np.deg2rad(0.05), t.size)
+    return model, t, dx[None], q[None]
 
 
 def _baseline(model, t, U, Z, start):
@@ -106,6 +134,24 @@ def main(repeat=5):
     for k in model.free_names:
         print(f"  {k:<8} truth {truth[k]:>9.4f}  fdoe {r_oe.params[k]:>9.4f}  fdee "
               f"{r_ee.params[k]:>9.4f}  tdoe {r_td.params[k]:>9.4f}  baseline {p_base[k]:>9.4f}")
+
+    # transfer function with delay, 5241 samples, 50 frequencies
+    tf, tt, tu, tz = tf_case()
+    tstart = np.array([0.8 * TF_TRUTH[k] for k in tf.free_names])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t_tf, r_tf = _timeit(lambda: sid.estimation.fdoe(tt, tu, tz, tf, band_hz=TF_BAND_HZ),
+                             repeat)
+        t_tfb, (p_tfb, nfev_tf) = _timeit(lambda: _baseline(tf, tt, tu, tz, tstart),
+                                          max(1, repeat // 2))
+    print(f"\ntransfer function with delay ({tt.size} samples at 32 Hz, "
+          f"{r_tf.info['n_freq']} frequencies):")
+    print(f"{'fdoe (fdee start, time response)':<34}{1e3 * t_tf:>10.2f}{t_tfb / t_tf:>20.1f}")
+    print(f"{'baseline least_squares+control':<34}{1e3 * t_tfb:>10.2f}{1.0:>20.1f}"
+          f"   ({nfev_tf} simulations)")
+    for k in tf.free_names:
+        print(f"  {k:<8} truth {TF_TRUTH[k]:>9.4f}  fdoe {r_tf.params[k]:>9.4f}  "
+              f"baseline {p_tfb[k]:>9.4f}")
 
     # nonlinear longitudinal aircraft: 4 states, 11 aerodynamic parameters, 600 samples, 10 Hz
     lon, trim = sid.models.longitudinal_model()

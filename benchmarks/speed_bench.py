@@ -3,9 +3,10 @@
 Run:  ``python benchmarks/speed_bench.py [--before DIR] [--repeat N]``
 
 ``--before DIR`` is a checkout of the previous implementation (for example
-``git archive 90b16d6 | tar -x -C /tmp/before``); every row is then timed
-in both trees in this one run (each in its own process, alternately) and the
-ratio before / after printed.  Rows:
+``git archive main | tar -x -C /tmp/before12a``); every row is then timed
+in both trees in this one run (each in its own process, the trees taking
+turns: two rounds of the in-process rows, the smaller median kept, and the
+fresh processes alternating run by run) and the ratio before / after printed.  Rows:
 
 * ``process``  — ``sidlib estimate data/hawk/pitch_3211.csv --model pitch``
   as a fresh process (wall time, median of N);
@@ -13,9 +14,15 @@ ratio before / after printed.  Rows:
 * ``estimate`` — ``sid.estimate(maneuver, "pitch")`` on a loaded maneuver
   (prepare + fdoe);
 * ``servo``    — a rate-limited servo whose limits do not bind, 12 s at 100 Hz,
-  also against its own sequential loop (the fall-back) in the same process.
+  also against its own sequential loop (the fall-back) in the same process;
+* ``tf``       — fdoe (fdee start and time response included) of the
+  transfer-function case of :func:`estimation_bench.tf_case` (1 in 1 out with
+  delay, 164 s at 32 Hz = 5241 samples, 50 frequencies);
+* ``estimate_fit`` — the ``estimate`` row with the servo's deflections given
+  (``servo="none"`` on a record whose command already passed the servo): the
+  fit alone, preparation without the actuator model.
 
-Medians of N repeats.  ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` are set
+Medians of N repeats; the in-process rows in CPU time (one thread).  ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` are set
 to 1 for stable small-matrix timings; the machine may be shared, so read the
 ratios, not the absolute times.
 """
@@ -26,6 +33,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")          # one core: stable small-matrix timings
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import subprocess
@@ -43,9 +51,9 @@ def _median(fn, repeat):
     fn()                                    # warm-up (imports, caches)
     ts = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()            # CPU time: one thread, steadier on a shared machine
         fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(time.process_time() - t0)
     return float(np.median(ts))
 
 
@@ -56,6 +64,7 @@ def in_process(repeat):
 
     import sidlib as sid
     import sidlib.cli
+    from estimation_bench import TF_BAND_HZ, tf_case       # the tree's sidlib, on sys.path
     from sidlib.actuator import Servo
 
     out = {}
@@ -63,6 +72,15 @@ def in_process(repeat):
         warnings.simplefilter("ignore")
         m = sid.read_maneuver(CSV)
         out["estimate"] = _median(lambda: sid.estimate(m, "pitch"), repeat)
+        # the same record with the deflections the servo gives, taken as they are
+        t, U, _ = sid.estimation.prepare_maneuver(m, sid.models.pitch_model(29.0), detrend=False)
+        md = m.data.copy()
+        md["eta_cmd"] = U[0]
+        m_fit = dataclasses.replace(m, data=md)
+        out["estimate_fit"] = _median(lambda: sid.estimate(m_fit, "pitch", servo="none"), repeat)
+        tf, tt, tu, tz = tf_case()
+        out["tf"] = _median(lambda: sid.estimation.fdoe(tt, tu, tz, tf, band_hz=TF_BAND_HZ),
+                            repeat)
 
         def cli():
             with contextlib.redirect_stdout(io.StringIO()):
@@ -78,16 +96,21 @@ def in_process(repeat):
     return out
 
 
-def process(tree, repeat):
-    """Median wall time [s] of ``sidlib estimate`` as a fresh process in ``tree``."""
-    env = dict(os.environ, PYTHONPATH=str(tree))
+def process(trees, repeat):
+    """Median wall time [s] of ``sidlib estimate`` as a fresh process in each tree.
+
+    The trees take turns, run by run, so that a change of the machine's load
+    falls on both.
+    """
     cmd = [sys.executable, "-m", "sidlib", "estimate", str(CSV), "--model", "pitch"]
-    ts = []
+    ts = {tree: [] for tree in trees}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, cwd=tree)
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+        for tree in trees:
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, cwd=tree)
+            ts[tree].append(time.perf_counter() - t0)
+    return {tree: float(np.median(v)) for tree, v in ts.items()}
 
 
 def run_tree(tree, repeat):
@@ -106,14 +129,17 @@ def main():
     if a.in_process:
         print(json.dumps(in_process(a.repeat)))
         return
-    after = run_tree(ROOT, a.repeat)
-    after["process"] = process(ROOT, max(3, a.repeat // 3))
-    before = {}
-    if a.before:
-        before = run_tree(a.before.resolve(), a.repeat)
-        before["process"] = process(a.before.resolve(), max(3, a.repeat // 3))
+    trees = [ROOT] + ([a.before.resolve()] if a.before else [])
+    # in-process rows: two rounds, the trees taking turns; the smaller median of each
+    rounds = [{tree: run_tree(tree, a.repeat) for tree in trees} for _ in range(2)]
+    res = {tree: {k: min(r[tree][k] for r in rounds) for k in rounds[0][tree]}
+           for tree in trees}
+    for tree, wall in process(trees, max(3, a.repeat // 3)).items():
+        res[tree]["process"] = wall
+    after = res[ROOT]
+    before = res[trees[-1]] if a.before else {}
     print(f"{'row':<12}{'before [ms]':>12}{'after [ms]':>12}{'before/after':>14}")
-    for k in ("process", "cli", "estimate", "servo"):
+    for k in ("process", "cli", "estimate", "estimate_fit", "tf", "servo"):
         b = before.get(k)
         print(f"{k:<12}{(f'{1e3 * b:.1f}' if b else '-'):>12}{1e3 * after[k]:>12.1f}"
               f"{(f'{b / after[k]:.2f}' if b else '-'):>14}")
