@@ -262,41 +262,59 @@ def _quadrature_weights(theta, rule):
     return W, d
 
 
-#: Largest DFT matrix kept [complex elements] (16 bytes each), and how many are kept.
-_DFT_CACHE_ELEMENTS = 4_000_000
+#: Largest DFT matrix formed [complex elements, 16 bytes each]; beyond it the
+#: phase is factored (:func:`_direct_dft`).  How many matrices / tables are kept.
+_DFT_MATRIX_ELEMENTS = 4_000_000
 _DFT_CACHE_SIZE = 4
-_DFT_MATRICES = {}
+_DFT_TABLES = {}
 
 
-def _dft_matrix(theta, n):
-    """``E[k, j] = e^{-jθ_k j}`` (F, n); the last few are remembered (a campaign reuses one)."""
+def _dft_tables(theta, n):
+    """The DFT matrix ``e^{-jθ_k j}`` (F, n), or for a large F·n the factored tables.
+
+    Remembered for the last few grids (a campaign reuses one).  The factored form
+    is ``R[r, k] = e^{-jθ_k r}`` (B, F) and ``P[q, k] = e^{-jθ_k qB}`` (Q, F) with
+    ``B ≈ √n``, ``B·Q ≥ n``.
+    """
     key = (n, theta.size, theta.tobytes())
-    E = _DFT_MATRICES.get(key)
-    if E is None:
-        E = np.exp(-1j * np.outer(theta, np.arange(n)))
-        if E.size <= _DFT_CACHE_ELEMENTS:
-            if len(_DFT_MATRICES) >= _DFT_CACHE_SIZE:
-                _DFT_MATRICES.pop(next(iter(_DFT_MATRICES)))
-            E.setflags(write=False)
-            _DFT_MATRICES[key] = E
-    return E
+    if key not in _DFT_TABLES:
+        if len(_DFT_TABLES) >= _DFT_CACHE_SIZE:
+            _DFT_TABLES.pop(next(iter(_DFT_TABLES)))
+        if theta.size * n <= _DFT_MATRIX_ELEMENTS:
+            tables = (np.exp(-1j * np.outer(theta, np.arange(n))),)
+        else:
+            B = max(1, math.isqrt(n - 1) + 1)
+            Q = -(-n // B)
+            tables = (np.exp(-1j * np.outer(np.arange(B), theta)),
+                      np.exp(-1j * np.outer(np.arange(Q) * B, theta)))
+        for a in tables:
+            a.setflags(write=False)
+        _DFT_TABLES[key] = tables
+    return _DFT_TABLES[key]
 
 
 def _direct_dft(x, theta, n):
     """``Σ_j x_j e^{-jθ_k j}`` over the last axis of ``x``, for every θ_k.
 
-    The definition of the transform at the chosen frequencies, written by hand
-    as one (…, n) × (n, F) matrix product: O(F·n), cheaper than a chirp-z
-    transform for F up to a few hundred and free of scipy.signal's import
-    (SIDPAC's ``fint`` sums directly too).  Large F·n go in blocks of
-    frequencies so that no matrix beyond :data:`_DFT_CACHE_ELEMENTS` exists.
+    The definition of the transform at the chosen frequencies, O(F·n) (cheaper
+    than a chirp-z transform for F up to a few hundred, and free of
+    scipy.signal's import; SIDPAC's ``fint`` sums directly too), written by
+    hand: one (…, n) × (n, F) matrix product.  When the F × n matrix would be
+    large (long records with many frequencies) the phase is split as
+    ``e^{-jθ(qB + r)} = e^{-jθqB} e^{-jθr}``, ``B ≈ √n``: one (…, Q, B) × (B, F)
+    product and a weighted sum over ``q``, F (B + Q) exponentials instead of
+    F·n and no F × n matrix.
     """
-    F = theta.size
-    if F * n <= _DFT_CACHE_ELEMENTS:
-        return x @ _dft_matrix(theta, n).T
-    step = max(1, _DFT_CACHE_ELEMENTS // n)
-    return np.concatenate([x @ np.exp(-1j * np.outer(theta[i:i + step], np.arange(n))).T
-                           for i in range(0, F, step)], axis=-1)
+    tables = _dft_tables(theta, n)
+    if len(tables) == 1:
+        return x @ tables[0].T
+    R, P = tables
+    B, Q = R.shape[0], P.shape[0]
+    pad = Q * B - n
+    if pad:
+        x = np.concatenate([x, np.zeros(x.shape[:-1] + (pad,), x.dtype)], axis=-1)
+    Y = x.reshape(x.shape[:-1] + (Q, B)) @ R                  # (..., Q, F)
+    return np.einsum("...qf,qf->...f", Y, P)
 
 
 _WEIGHTS = {}

@@ -72,6 +72,20 @@ def test_chirp_z_sum_equals_the_direct_dft_sum():
     assert_allclose(X, _direct(x, T, f), rtol=1e-10, atol=1e-10 * np.abs(X).max())
 
 
+def test_long_record_with_many_frequencies_sums_without_the_full_matrix():
+    # 40 001 samples x 150 frequencies is beyond the largest DFT matrix formed:
+    # the factored phase must give the same sum (checked at a few frequencies)
+    rng = np.random.default_rng(3)
+    n, dt = 40001, 0.005
+    x = rng.standard_normal(n)
+    ft = FourierTransform(n, dt, band_hz=(0.02, 3.0), df_hz=0.02, end_correction="none")
+    assert ft.f_hz.size * n > 4_000_000
+    X = ft(x)
+    pick = [0, 37, ft.f_hz.size - 1]
+    ref = np.exp(-2j * np.pi * np.outer(ft.f_hz[pick], np.arange(n) * dt)) @ x * dt
+    assert_allclose(X[pick], ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
+
+
 
 def test_time_axis_can_be_any_axis_and_the_class_matches_the_function():
     rng = np.random.default_rng(1)
