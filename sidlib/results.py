@@ -44,7 +44,77 @@ import pandas as pd
 from . import __version__, modelfile
 from .exceptions import InputError, ManeuverError
 
-__all__ = ["FitResult", "EstimationResult", "compare", "fit_metrics"]
+__all__ = ["FitResult", "EstimationResult", "axis_index", "compare", "fit_metrics", "labels"]
+
+
+#: pandas.Index objects already built (immutable, so safe to share): building one
+#: from a list of strings costs ~0.1 ms, more than a whole small fit's arithmetic.
+_INDEXES = {}
+
+
+def _remembered(key, make):
+    idx = _INDEXES.get(key)
+    if idx is None:
+        if len(_INDEXES) >= 256:
+            _INDEXES.clear()
+        idx = _INDEXES[key] = make()
+    return idx
+
+
+def labels(names, name=None):
+    """A pandas.Index of the given names, shared between calls.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Labels (parameter, output or column names).
+    name : str, optional
+        Name of the index.
+
+    Returns
+    -------
+    pandas.Index
+        The same (immutable) object for the same names.
+
+    Examples
+    --------
+    >>> labels(["a", "b"]) is labels(("a", "b"))
+    True
+    """
+    names = tuple(names)
+    return _remembered(("labels", names, name), lambda: pd.Index(list(names), name=name))
+
+
+def axis_index(values, name):
+    """A pandas.Index of a numeric axis (sample times [s], frequencies [Hz]), shared.
+
+    Parameters
+    ----------
+    values : ndarray (N,)
+        The axis values (s or Hz).
+    name : str
+        Name of the index (``"t"``, ``"f_hz"``).
+
+    Returns
+    -------
+    pandas.Index
+        The same (immutable) object for the same values and name.
+    """
+    a = np.ascontiguousarray(values, dtype=float)
+    return _remembered(("axis", a.size, a.tobytes(), name), lambda: pd.Index(a.copy(), name=name))
+
+
+def _values(x, names):
+    """Values of a Series (by ``names``) or DataFrame (columns ``names``) as a float array.
+
+    Selecting by a list of labels re-indexes (~0.2 ms); most results are already
+    in that order, and then the values are taken as they are.
+    """
+    own = x.columns if isinstance(x, pd.DataFrame) else x.index
+    if list(own) == list(names):
+        return x.to_numpy(dtype=float)
+    return (x[list(names)] if isinstance(x, pd.DataFrame) else x.reindex(names)).to_numpy(
+        dtype=float)
 
 
 def _series(x, name=None):
@@ -67,7 +137,8 @@ def _unnum(x):
 
 def _matrix_to_dict(df):
     names = list(df.index)
-    return {a: {b: json_number(df.loc[a, b]) for b in names} for a in names}
+    rows = df.to_numpy(dtype=float).tolist()
+    return {a: {b: json_number(x) for b, x in zip(names, row)} for a, row in zip(names, rows)}
 
 
 def _matrix_from_dict(d, names, key):
@@ -92,7 +163,7 @@ def _series_from_dict(d, key, name=None):
         raise InputError(f"result JSON: {key!r} holds a value that is not a number") from None
 
 
-def fit_metrics(z, y, *, centre=True):
+def fit_metrics(z, y, *, centre=True, as_frame=True):
     """Residual RMS, normalised RMS, R² and Theil inequality coefficient per output.
 
     Parameters
@@ -105,10 +176,13 @@ def fit_metrics(z, y, *, centre=True):
     centre : bool
         Remove the mean of ``z`` in R²'s total sum of squares (False for
         transforms on a band, which have no mean to remove).
+    as_frame : bool
+        Return a DataFrame (default) or a dict of arrays (what an estimator
+        records for every fit, without building a table).
 
     Returns
     -------
-    pandas.DataFrame
+    pandas.DataFrame or dict of str to ndarray
         One row per output (``0, 1, ...``), columns ``rms``, ``nrmse``,
         ``r2``, ``tic``.  ``nrmse`` and ``r2`` are NaN for an output with no
         range or variance.
@@ -134,7 +208,8 @@ def fit_metrics(z, y, *, centre=True):
         nrmse = np.where(rng > 0, rms / rng, np.nan)
         r2 = np.where(ss_tot > 0, 1.0 - np.sum(power(v), axis=-1) / ss_tot, np.nan)
         tic = np.where(denom > 0, rms / denom, np.nan)
-    return pd.DataFrame({"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic})
+    out = {"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic}
+    return pd.DataFrame(out) if as_frame else out
 
 
 #: Keys of one output's fit statistics in the JSON ``fit`` block.
@@ -266,15 +341,15 @@ class FitResult:
             An instance of the class it is called on.
         """
         params = _series(params)
-        names = list(params.index)
-        cov = pd.DataFrame(np.asarray(cov, dtype=float), index=names, columns=names)
-        se = pd.Series(np.sqrt(np.clip(np.diag(cov.to_numpy()), 0, None)), index=names)
+        names = labels(params.index)
+        c = np.asarray(cov, dtype=float)
+        cov = pd.DataFrame(c, index=names, columns=names)
+        se = pd.Series(np.sqrt(np.clip(np.diag(c), 0, None)), index=names)
         if "std_errors_corrected" not in kwargs and kwargs.get("cov_corrected") is not None:
-            cc = pd.DataFrame(np.asarray(kwargs["cov_corrected"], dtype=float),
-                              index=names, columns=names)
-            kwargs["cov_corrected"] = cc
+            cc = np.asarray(kwargs["cov_corrected"], dtype=float)
+            kwargs["cov_corrected"] = pd.DataFrame(cc, index=names, columns=names)
             kwargs["std_errors_corrected"] = pd.Series(
-                np.sqrt(np.clip(np.diag(cc.to_numpy()), 0, None)), index=names)
+                np.sqrt(np.clip(np.diag(cc), 0, None)), index=names)
         if kwargs.get("band_hz") is not None:
             kwargs["band_hz"] = tuple(float(b) for b in kwargs["band_hz"])
         kwargs["reference"] = {k: _series(v, k) for k, v in kwargs.get("reference", {}).items()
@@ -405,11 +480,15 @@ class FitResult:
             the subclass.  NaN and Inf are None.
         """
         names = list(self.params.index)
+        est = self.params.to_numpy(dtype=float).tolist()
+        se = _values(self.std_errors, names).tolist()
+        sec = (None if self.std_errors_corrected is None
+               else _values(self.std_errors_corrected, names).tolist())
         params = {}
-        for n in names:
-            params[n] = {"estimate": json_number(self.params[n]), "std_error": json_number(self.std_errors[n])}
-            if self.std_errors_corrected is not None:
-                params[n]["std_error_corrected"] = json_number(self.std_errors_corrected[n])
+        for i, n in enumerate(names):
+            params[n] = {"estimate": json_number(est[i]), "std_error": json_number(se[i])}
+            if sec is not None:
+                params[n]["std_error_corrected"] = json_number(sec[i])
         d = {
             "params": params,
             "correlation": _matrix_to_dict(self.corr),
@@ -726,13 +805,17 @@ class EstimationResult(FitResult):
         """The JSON ``fit`` block: per output RMS, R², TIC with the RMS unit named."""
         units = self.info.get("output_units") or {}
         if self.measured is not None and self.outputs is not None:
-            raw, unbiased = (self.identification_metrics(biases=False),
-                             self.identification_metrics(biases=True))
-            return {str(o): {**{k: json_number(raw.loc[o, k]) for k in _FIT_KEYS},
+            # identification_metrics(biases=False / True), on the arrays
+            cols = [c for c in self.measured.columns if c in self.outputs.columns]
+            z = _values(self.measured, cols).T
+            v = z - _values(self.outputs, cols).T
+            raw = fit_metrics(z, z - v, as_frame=False)
+            unbiased = fit_metrics(z, z - (v - v.mean(axis=1, keepdims=True)), as_frame=False)
+            return {str(o): {**{k: json_number(raw[k][i]) for k in _FIT_KEYS},
                              "unit": str(units.get(o, "")), "domain": "time",
-                             "bias_removed": {k: json_number(unbiased.loc[o, k])
+                             "bias_removed": {k: json_number(unbiased[k][i])
                                               for k in _FIT_KEYS}}
-                    for o in raw.index}
+                    for i, o in enumerate(cols)}
         fit = self.info.get("fit")
         if fit and self.info.get("fit_domain") == "band":
             # transforms on the band: the RMS is in the output's unit times s

@@ -1,4 +1,4 @@
-"""Finite Fourier transforms by chirp-z, Fourier sine series and optimal smoothing.
+"""Finite Fourier transforms on a band, Fourier sine series and optimal smoothing.
 
 The frequency-domain stages of the paper (Sec. VI.C) work with the finite
 Fourier transform of a record of length T,
@@ -6,15 +6,16 @@ Fourier transform of a record of length T,
 .. math:: \\tilde x(f) = \\int_{t_0}^{t_0+T} x(t)\\, e^{-j 2\\pi f (t - t_0)}\\, dt ,
 
 evaluated on a uniform grid of frequencies inside a band (the paper: 2/T to
-3 Hz at 0.02 Hz).  The discrete sum on that grid is a chirp-z transform
-(:class:`scipy.signal.ZoomFFT`); a cubic end correction turns the sum into
+3 Hz at 0.02 Hz).  The discrete sum on that grid is computed directly, as
+a matrix product with ``e^{-jω_k t_j}`` (O(F·N), cheaper than a chirp-z
+transform for the few hundred frequencies of a band); a cubic end correction turns the sum into
 an accurate approximation of the integral for records that do not start and
 end at zero.
 
 Contents
 --------
 fourier_transform          finite Fourier transform of a record on a band
-FourierTransform           the same, with the chirp-z set-up precomputed
+FourierTransform           the same, with its set-up (the DFT matrix) precomputed
 default_band               the paper's band (2/T, 3 Hz) on the df grid
 fourier_sine_coefficients  sine-series coefficients of a detrended record (Fig. 6)
 smooth                     optimal Fourier (Wiener) smoothing, noise estimate
@@ -52,7 +53,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.fft
 
 from .exceptions import InputError, ManeuverError
 
@@ -262,15 +262,87 @@ def _quadrature_weights(theta, rule):
     return W, d
 
 
+#: Largest DFT matrix formed [complex elements, 16 bytes each]; beyond it the
+#: phase is factored (:func:`_direct_dft`).  How many matrices / tables are kept.
+_DFT_MATRIX_ELEMENTS = 4_000_000
+_DFT_CACHE_SIZE = 4
+_DFT_TABLES = {}
+
+
+def _dft_tables(theta, n):
+    """The DFT matrix ``e^{-jθ_k j}`` (F, n), or for a large F·n the factored tables.
+
+    Remembered for the last few grids (a campaign reuses one).  The factored form
+    is ``R[r, k] = e^{-jθ_k r}`` (B, F) and ``P[q, k] = e^{-jθ_k qB}`` (Q, F) with
+    ``B ≈ √n``, ``B·Q ≥ n``.
+    """
+    key = (n, theta.size, theta.tobytes())
+    if key not in _DFT_TABLES:
+        if len(_DFT_TABLES) >= _DFT_CACHE_SIZE:
+            _DFT_TABLES.pop(next(iter(_DFT_TABLES)))
+        if theta.size * n <= _DFT_MATRIX_ELEMENTS:
+            tables = (np.exp(-1j * np.outer(theta, np.arange(n))),)
+        else:
+            B = max(1, math.isqrt(n - 1) + 1)
+            Q = -(-n // B)
+            tables = (np.exp(-1j * np.outer(np.arange(B), theta)),
+                      np.exp(-1j * np.outer(np.arange(Q) * B, theta)))
+        for a in tables:
+            a.setflags(write=False)
+        _DFT_TABLES[key] = tables
+    return _DFT_TABLES[key]
+
+
+def _direct_dft(x, theta, n):
+    """``Σ_j x_j e^{-jθ_k j}`` over the last axis of ``x``, for every θ_k.
+
+    The definition of the transform at the chosen frequencies, O(F·n) (cheaper
+    than a chirp-z transform for F up to a few hundred, and free of
+    scipy.signal's import; SIDPAC's ``fint`` sums directly too), written by
+    hand: one (…, n) × (n, F) matrix product.  When the F × n matrix would be
+    large (long records with many frequencies) the phase is split as
+    ``e^{-jθ(qB + r)} = e^{-jθqB} e^{-jθr}``, ``B ≈ √n``: one (…, Q, B) × (B, F)
+    product and a weighted sum over ``q``, F (B + Q) exponentials instead of
+    F·n and no F × n matrix.
+    """
+    tables = _dft_tables(theta, n)
+    if len(tables) == 1:
+        return x @ tables[0].T
+    R, P = tables
+    B, Q = R.shape[0], P.shape[0]
+    pad = Q * B - n
+    if pad:
+        x = np.concatenate([x, np.zeros(x.shape[:-1] + (pad,), x.dtype)], axis=-1)
+    Y = x.reshape(x.shape[:-1] + (Q, B)) @ R                  # (..., Q, F)
+    return np.einsum("...qf,qf->...f", Y, P)
+
+
+_WEIGHTS = {}
+
+
+def _cached_weights(theta, rule):
+    """:func:`_quadrature_weights`, remembered (read-only) for the last few grids."""
+    key = (rule, theta.size, theta.tobytes())
+    if key not in _WEIGHTS:
+        if len(_WEIGHTS) >= 16:
+            _WEIGHTS.pop(next(iter(_WEIGHTS)))
+        W, d = _quadrature_weights(theta, rule)
+        W.setflags(write=False)
+        d.setflags(write=False)
+        _WEIGHTS[key] = (W, d)
+    return _WEIGHTS[key]
+
+
 class FourierTransform:
-    """Finite Fourier transform on a frequency band, with chirp-z set-up cached.
+    """Finite Fourier transform on a frequency band, with its set-up cached.
 
     Computes, for records of ``n`` samples at interval ``dt``,
 
     .. math:: \\tilde x(f_k) = \\int_{t_0}^{t_0 + (n-1)dt} x(t) e^{-j 2\\pi f_k (t-t_0)} dt
 
-    on ``f_k = band_hz[0] + k·df_hz`` up to ``band_hz[1]``.  The uniform sum
-    is a chirp-z transform (:class:`scipy.signal.ZoomFFT`); the end
+    on ``f_k = band_hz[0] + k·df_hz`` up to ``band_hz[1]``.  The sum is
+    evaluated directly (a matrix product with ``e^{-jθ_k j}``, the matrix
+    remembered for the last few grids); the end
     correction (``"cubic"`` by default) makes it an accurate integral.
 
     Parameters
@@ -300,10 +372,11 @@ class FourierTransform:
 
     Notes
     -----
-    Implements the chirp-z finite Fourier transform of Sec. VI.C; the end
-    correction follows the cubic scheme of Numerical Recipes Sec. 13.9, in
+    Implements the finite Fourier transform of Sec. VI.C (the paper uses a
+    chirp-z transform; the direct sum gives the same numbers at O(F·N)); the
+    end correction follows the cubic scheme of Numerical Recipes Sec. 13.9, in
     the spirit of SIDPAC's ``fint`` (which applies third-order Filon-type
-    end corrections to a chirp-z sum) [1]_.  The phase is referred to the
+    end corrections to the sum) [1]_.  The phase is referred to the
     first sample.
 
     References
@@ -339,21 +412,10 @@ class FourierTransform:
         self.band_hz = (float(f[0]), float(f[-1]))
         self.df_hz = float(df_hz) if f_hz is None else _uniform_step(f)
         theta = self.omega_rad_s * self.dt
-        self._W, self._d = _quadrature_weights(theta, end_correction)
+        self._W, self._d = _cached_weights(theta, end_correction)
         M = self.n - 1
         self._endphase = np.exp(-1j * theta * M)
-        step = _uniform_step(f)
-        if step is not None and f.size > 1:
-            fs = 1.0 / self.dt
-            # scipy.signal pulls in scipy.stats, interpolate and spatial (~0.8 s): loaded
-            # when a transform is first set up, not when sidlib is imported
-            import scipy.signal
-            self._zoom = scipy.signal.ZoomFFT(self.n, [f[0], f[-1]], m=f.size, fs=fs,
-                                              endpoint=True)
-            self._kernel = None
-        else:
-            self._zoom = None
-            self._kernel = np.exp(-1j * np.outer(theta, np.arange(self.n)))
+        self._theta = theta
 
     def __repr__(self):
         return (f"FourierTransform(n={self.n}, dt={self.dt:g}, band_hz=({self.band_hz[0]:g}, "
@@ -387,10 +449,7 @@ class FourierTransform:
         if x.shape[-1] != self.n:
             raise InputError(f"x has {x.shape[-1]} samples along axis {axis}, "
                              f"this transform was set up for n = {self.n}")
-        if self._zoom is not None:
-            S = self._zoom(x, axis=-1)
-        else:
-            S = x @ self._kernel.T
+        S = _direct_dft(x, self._theta, self.n)
         return np.moveaxis(S, -1, axis)
 
     def __call__(self, x, axis=-1):
@@ -435,8 +494,7 @@ def fourier_transform(x, t, *, band_hz=None, df_hz=0.02, f_hz=None, axis=-1,
     df_hz : float, Hz
         Frequency resolution of the band grid.
     f_hz : array_like, Hz, optional
-        Explicit frequencies instead of a band (a uniform grid uses the
-        chirp-z transform, any other set a direct sum).
+        Explicit frequencies instead of a band (any set; the sum is direct).
     axis : int
         Time axis of ``x``.
     end_correction : {"cubic", "trapezoid", "none"}
@@ -487,10 +545,16 @@ def _endpoint_line(x, x0, xM):
     return x0[..., None] + (xM - x0)[..., None] * s
 
 
+def _scipy_fft():
+    """scipy.fft, imported on first use (the sine series and the smoother only)."""
+    import scipy.fft  # pulls in scipy.special (~0.3 s); the band transform never needs it
+    return scipy.fft
+
+
 def _sine_coefficients(g):
     """b_k, k = 1..M-1, with g_j = Σ_k b_k sin(π k j / M) for j = 0..M."""
     M = g.shape[-1] - 1
-    return scipy.fft.dst(g[..., 1:M], type=1, axis=-1) / M
+    return _scipy_fft().dst(g[..., 1:M], type=1, axis=-1) / M
 
 
 def fourier_sine_coefficients(x, t, *, n_max=None, axis=-1):
@@ -605,7 +669,7 @@ class SmoothResult:
         c = self.weights * self.b_k * (np.pi * np.arange(1, M) / T)
         padded = np.concatenate([np.zeros(c.shape[:-1] + (1,)), c,
                                  np.zeros(c.shape[:-1] + (1,))], axis=-1)
-        series = scipy.fft.dct(padded, type=1, axis=-1) / 2.0
+        series = _scipy_fft().dct(padded, type=1, axis=-1) / 2.0
         return series + ((xM - x0) / T)[..., None]
 
 
@@ -669,7 +733,7 @@ def _smooth_1d(x, dt, f_max_hz, noise_band_hz, smooth_ends):
     kc = int(passed[-1]) + 1 if passed.size else 0
     xs = _endpoint_line(x, np.asarray(x0), np.asarray(xM))
     series = np.zeros(n)
-    series[1:M] = scipy.fft.idst(w * b * M, type=1)
+    series[1:M] = _scipy_fft().idst(w * b * M, type=1)
     xs = xs + series
     sigma = math.sqrt(M * N2 / 2.0)
     cutoff = float(f[kc - 1]) if kc > 0 else 0.0
