@@ -439,10 +439,11 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
         else:
             d = np.sqrt(np.maximum(np.asarray(power, float), 0.0) / kdiag[None, :])
         H = dv * (d / s[:, None])[:, :, None]              # D_o S⁻¹ G_o, (n_out, F, n_p)
-    # two-operand einsums (F² n_p work, no N·F arrays)
-    mid = np.real(np.einsum("ofp,ofq->pq", H.conj(), np.einsum("fg,ogq->ofq", kernel, H)))
+    # F² n_p work, no N·F arrays; the kernel product as a broadcast matmul
+    # (BLAS, an order of magnitude faster than the same einsum)
+    mid = np.real(np.einsum("ofp,ofq->pq", H.conj(), kernel @ H))
     if complementary is not None:
-        KcH = np.einsum("fg,ogq->ofq", complementary, H.conj())
+        KcH = complementary @ H.conj()
         mid = mid + np.real(np.einsum("ofp,ofq->pq", H.conj(), KcH))
     mid = 0.5 * (mid + mid.T)
     return 2.0 * M_inv @ mid @ M_inv
