@@ -77,7 +77,8 @@ from .exceptions import (ConvergenceWarning, IdentifiabilityError, Identifiabili
 from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, saturated_samples
 from .mle import MLProblem, minimize_ml
 from .transforms import smooth
-from .results import FitResult, frame_from_dict, frame_to_dict, json_number, with_fit_fields_doc
+from .results import (FitResult, axis_index, frame_from_dict, frame_to_dict, json_number, labels,
+                      with_fit_fields_doc)
 
 __all__ = [
     "estimate_compatibility",
@@ -711,14 +712,14 @@ def _reconstructions(problem, th, mans, attitudes):
     frames, rframes = [], []
     for s, y, m in zip(segments, sims, mans):
         meas = s.measured()
-        d = {}
-        for i, a in enumerate(attitudes):
-            d[f"{a}_measured"] = meas[i]
-            d[f"{a}_reconstructed"] = y[0, i]
-        idx = pd.Index(s.t + m.t[0], name="t")
-        frames.append(pd.DataFrame(d, index=idx))
-        rframes.append(pd.DataFrame({a: meas[i] - y[0, i] for i, a in enumerate(attitudes)},
-                                    index=idx))
+        cols = [c for a in attitudes for c in (f"{a}_measured", f"{a}_reconstructed")]
+        both = np.empty((len(s.t), 2 * len(attitudes)))
+        both[:, 0::2] = np.asarray(meas[:len(attitudes)], float).T
+        both[:, 1::2] = y[0, :len(attitudes)].T
+        idx = axis_index(s.t + m.t[0], "t")
+        frames.append(pd.DataFrame(both, index=idx, columns=labels(cols)))
+        rframes.append(pd.DataFrame(both[:, 0::2] - both[:, 1::2], index=idx,
+                                    columns=labels(attitudes)))
     if len(segments) == 1:
         return frames[0], rframes[0]
     keys = [s.name for s in segments]
@@ -845,13 +846,18 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     k = problem.n_main
     main = names[:k]
     se_all = np.sqrt(np.diag(cov_all))
-    params = pd.Series(th[:k], index=main, dtype=float)
-    se = pd.Series(se_all[:k], index=main)
-    cov = pd.DataFrame(cov_all[:k, :k], index=main, columns=main)
-    cr = pd.Series(np.sqrt(np.diag(cov_cr))[:k], index=main)
-    se_methods = pd.DataFrame({key: np.sqrt(np.diag(covs[key]))[:k] for key in _COVARIANCES},
-                              index=main)
-    nuis = pd.DataFrame({"estimate": th[k:], "std_error": se_all[k:]}, index=names[k:])
+    # shared Index objects and 2-D blocks: building an Index from a list of names
+    # costs more than the small arrays inside (results.labels)
+    idx = labels(main)
+    params = pd.Series(th[:k], index=idx, dtype=float)
+    se = pd.Series(se_all[:k], index=idx)
+    cov = pd.DataFrame(cov_all[:k, :k], index=idx, columns=idx)
+    cr = pd.Series(np.sqrt(np.diag(cov_cr))[:k], index=idx)
+    se_methods = pd.DataFrame(np.array([np.sqrt(np.diag(covs[key]))[:k]
+                                        for key in _COVARIANCES]).T,
+                              index=idx, columns=labels(_COVARIANCES))
+    nuis = pd.DataFrame(np.array([th[k:], se_all[k:]], dtype=float).T, index=labels(names[k:]),
+                        columns=labels(("estimate", "std_error")))
     if attitude_errors:
         _check_attitude_errors(problem, cov_all)
 

@@ -511,19 +511,28 @@ def block_residual_covariance(v, dv, s, M_inv, *, block):
     n_out, F, n_p = dv.shape
     w = 1.0 / np.asarray(s, float)
     A_inv = 2.0 * np.asarray(M_inv, float)
-    meat = np.zeros((n_p, n_p))
     n_blocks = max(1, int(np.ceil(F / max(int(block), 1))))
-    for idx in np.array_split(np.arange(F), n_blocks):
-        gb = dv[:, idx, :].reshape(-1, n_p)
-        xb = v[:, idx].reshape(-1)
-        wb = np.tile(np.repeat(w, idx.size), 2)
-        g = np.vstack([gb.real, gb.imag])                 # real-linear form of the fit
-        x = np.concatenate([xb.real, xb.imag])
+    # np.array_split's blocks: the first F % n_blocks one longer; each run of
+    # equal blocks is solved as one batch (one LAPACK call instead of one per block)
+    q, extra = divmod(F, n_blocks)
+    scores = []
+    for start, size, count in ((0, q + 1, extra), (extra * (q + 1), q, n_blocks - extra)):
+        if count == 0 or size == 0:
+            continue
+        stop = start + size * count
+        gb = dv[:, start:stop, :].reshape(n_out, count, size, n_p).transpose(1, 0, 2, 3)
+        gb = gb.reshape(count, n_out * size, n_p)
+        xb = v[:, start:stop].reshape(n_out, count, size).transpose(1, 0, 2)
+        xb = xb.reshape(count, n_out * size)
+        wb = np.tile(np.repeat(w, size), 2)
+        g = np.concatenate([gb.real, gb.imag], axis=1)   # real-linear form of the fit
+        x = np.concatenate([xb.real, xb.imag], axis=1)
         gw = g * wb[:, None]
-        Hbb = g @ A_inv @ gw.T
-        u = np.linalg.solve(np.eye(x.size) - Hbb, x)
-        score = gw.T @ u
-        meat += np.outer(score, score)
+        Hbb = g @ A_inv @ np.swapaxes(gw, 1, 2)
+        u = np.linalg.solve(np.eye(x.shape[1]) - Hbb, x[..., None])
+        scores.append((np.swapaxes(gw, 1, 2) @ u)[..., 0])
+    score = np.concatenate(scores) if scores else np.zeros((0, n_p))
+    meat = score.T @ score
     cov = A_inv @ meat @ A_inv
     return 0.5 * (cov + cov.T)
 

@@ -702,8 +702,27 @@ def _end_value(x, L):
     return coef[-1]
 
 
+def _moving_mean(x, size):
+    """Mean over ``size`` (odd) neighbours along the last axis, ends repeated.
+
+    ``scipy.ndimage.uniform_filter1d(x, size, mode="nearest")`` to rounding;
+    a sum of shifted slices (no running sum, whose cancellation would lose
+    the small values of a spectrum with a large dynamic range), and no
+    scipy.ndimage import (~0.2 s) for five additions.
+
+    >>> _moving_mean(np.array([0.0, 0.0, 5.0, 0.0, 0.0]), 5).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0]
+    """
+    h = size // 2
+    p = np.pad(x, [(0, 0)] * (x.ndim - 1) + [(h, h)], mode="edge")
+    n = x.shape[-1]
+    total = p[..., :n].copy()
+    for j in range(1, size):
+        total += p[..., j:j + n]
+    return total / size
+
+
 def _smooth_1d(x, dt, f_max_hz, noise_band_hz, smooth_ends):
-    from scipy.ndimage import uniform_filter1d  # scipy.ndimage costs ~0.2 s to import: load when used
     n = x.size
     M = n - 1
     f = np.arange(1, M) / (2.0 * M * dt)
@@ -713,7 +732,7 @@ def _smooth_1d(x, dt, f_max_hz, noise_band_hz, smooth_ends):
     def pass_(x0, xM):
         b = _sine_coefficients(x - _endpoint_line(x, np.asarray(x0), np.asarray(xM)))
         N2 = float(_noise_power(b, f, band))
-        P = uniform_filter1d(b ** 2, size=5, mode="nearest")
+        P = _moving_mean(b ** 2, 5)
         w = np.clip(1.0 - N2 / np.maximum(P, 1e-300), 0.0, 1.0)
         strong = np.flatnonzero(P > _SIGNAL_THRESHOLD * N2)
         w[(strong[-1] + 1) if strong.size else 0:] = 0.0

@@ -193,9 +193,14 @@ def _first_order_scan(lam, s):
     """
     y = np.array(s)
     p = np.array(lam)[..., None]
+    K = y.shape[-1]
+    t = np.empty(np.broadcast_shapes(p.shape[:-1] + (K,), y.shape), dtype=np.result_type(p, y))
     d = 1
-    while d < y.shape[-1]:
-        y[..., d:] = y[..., d:] + p * y[..., :-d]
+    while d < K:
+        # in place, into one work array: the same products and sums as
+        # y[d:] = y[d:] + p y[:-d] (bit for bit), without two temporaries per pass
+        np.multiply(p, y[..., :-d], out=t[..., :K - d])
+        y[..., d:] += t[..., :K - d]
         p = p * p
         d *= 2
     return y
