@@ -441,10 +441,11 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
         H = dv * (d / s[:, None])[:, :, None]              # D_o S⁻¹ G_o, (n_out, F, n_p)
     # F² n_p work, no N·F arrays; the kernel product as a broadcast matmul
     # (BLAS, an order of magnitude faster than the same einsum)
-    mid = np.real(np.einsum("ofp,ofq->pq", H.conj(), kernel @ H))
+    n_p = H.shape[-1]
+    Hh = H.conj().reshape(-1, n_p).T                       # Σ_o,f as one BLAS product
+    mid = np.real(Hh @ (kernel @ H).reshape(-1, n_p))
     if complementary is not None:
-        KcH = complementary @ H.conj()
-        mid = mid + np.real(np.einsum("ofp,ofq->pq", H.conj(), KcH))
+        mid = mid + np.real(Hh @ (complementary @ H.conj()).reshape(-1, n_p))
     mid = 0.5 * (mid + mid.T)
     return 2.0 * M_inv @ mid @ M_inv
 

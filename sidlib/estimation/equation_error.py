@@ -282,7 +282,7 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
             d[d == 0] = 1.0
             Hs = H / (d[:, :, None] * d[:, None, :]) + 1e-12 * np.eye(len(lin_idx))
             delta = -np.linalg.solve(Hs, (g / d)[..., None])[..., 0] / d
-            vv = v + np.einsum("grfp,gp->grf", J, delta)
+            vv = v + (Jf @ delta[:, :, None]).reshape(v.shape)      # BLAS, not einsum
             s = np.mean(np.abs(vv) ** 2, axis=-1)
         cost = np.sum(np.log(s), axis=-1)
         th[j] = grid[int(np.argmin(cost))]
