@@ -142,6 +142,7 @@ __all__ = [
     "rig_vibration",
     "gauss_markov",
     "turbulence",
+    "gust_state",
     "rig_servo",
     "truth_model",
     "fly",
@@ -325,6 +326,48 @@ def turbulence(n, dt_s, *, intensity, airspeed_mps=hawk.AIRSPEED_MPS,
         "w_g": gauss_markov(n, dt_s, rms=sigma, time_constant_s=T, rng=r[1]),
         "v_g": gauss_markov(n, dt_s, rms=sigma, time_constant_s=T, rng=r[2]),
     }
+
+
+def gust_state(axis, *, airspeed_mps=hawk.AIRSPEED_MPS, length_scale_m=TURBULENCE_SCALE_M,
+               span_m=SPAN_M, estimate_tau=False):
+    """The rig's gust of one axis as a shaping-filter state for ``fem(gust_state=...)``.
+
+    The same first-order gust :func:`turbulence` flies, entering where
+    :func:`fly` applies it (``q' += m_w w_g``, ``r' += n_v v_g``,
+    ``p' -= l_p p_g``), with the correlation time of the run's airspeed.
+
+    Parameters
+    ----------
+    axis : {"pitch", "yaw", "roll"}
+    airspeed_mps : float, m/s
+        Tunnel speed of the run (the correlation times are L/V and 4b/(πV)).
+    length_scale_m : float, m
+        Turbulence scale length L.
+    span_m : float, m
+        Wing span b (roll gust).
+    estimate_tau : bool
+        Estimate the correlation time too (starting at the rig's).
+
+    Returns
+    -------
+    dict
+        ``{gust name: {"enters", "tau_s", "estimate_tau", "unit"}}``.
+
+    Examples
+    --------
+    >>> from sidlib import rig
+    >>> spec = rig.gust_state("pitch", airspeed_mps=25.0)
+    >>> spec["w_g"]["enters"], round(spec["w_g"]["tau_s"], 3)
+    ({'q': 'w'}, 0.02)
+    """
+    _check_axis(axis)
+    v = _arg("airspeed_mps", airspeed_mps, "m/s", above=0.0)
+    if axis == "roll":
+        return {"p_g": {"enters": {"p": "-p"}, "tau_s": 4.0 * span_m / (math.pi * v),
+                        "estimate_tau": bool(estimate_tau), "unit": "rad/s"}}
+    air, rate, name = {"pitch": ("w", "q", "w_g"), "yaw": ("v", "r", "v_g")}[axis]
+    return {name: {"enters": {rate: air}, "tau_s": length_scale_m / v,
+                   "estimate_tau": bool(estimate_tau), "unit": "m/s"}}
 
 
 # ---------------------------------------------------------------------------

@@ -156,23 +156,69 @@ from .common import ParamMap, as_record, build_result, start_mapping
 __all__ = ["fem"]
 
 _HOLDS = ("foh", "zoh")
+#: After the relaxation has converged (``tol``, ``relax_tol``), polishing cycles of at
+#: most ``_POLISH_ITER`` Gauss–Newton steps (relative cost change ``_POLISH_TOL``) and
+#: an F–R compensation continue until a cycle moves the parameters and ``R`` by less
+#: than ``_PIN_STEP`` relative (or less than ``_FLOOR_STEP`` and no longer shrinking:
+#: the rounding floor of the finite-difference sensitivities), at most ``_MAX_POLISH`` cycles: the result is then the
+#: optimum itself, not the point the stopping rule happened to reach (which differed
+#: by up to ~1e-4 with the path).  The alternation converges linearly, so one Newton
+#: step per cycle is enough, with an Aitken jump every third cycle.
+_POLISH_TOL = 1e-10
+_POLISH_ITER = 1
+_PIN_STEP = 1e-8
+_FLOOR_STEP = 1e-6
+_MAX_POLISH = 30
 
 
 def _noise_covariances(A, Gf, dt):
     """Discrete process-noise covariances Qd (nb, n, n) of ``x' = A x + Gf w``.
 
-    By :func:`sidlib.models.discretise_noise` (its Cholesky factor), with a
-    floor column ``1e-6`` of the noise scale on every state so that a
-    distribution with an intensity at zero (a singular ``Qd``) still has a
-    factor; it changes ``Qd`` by 1e-12 relative.
+    By :func:`sidlib.models.discretise_noise` (its Cholesky factor), all
+    parameter sets in one batch, with a floor column ``1e-6`` of the noise
+    scale on every state so that a distribution with an intensity at zero
+    (a singular ``Qd``) still has a factor; it changes ``Qd`` by 1e-12
+    relative.
     """
     nb, n, _ = Gf.shape
-    Qd = np.empty((nb, n, n))
-    for b in range(nb):
-        floor = 1e-6 * max(float(np.abs(Gf[b]).max()), 1e-6)
-        _, Lq = discretise_noise(A[b], np.hstack([Gf[b], floor * np.eye(n)]), dt)
-        Qd[b] = Lq @ Lq.T
-    return Qd
+    floor = 1e-6 * np.maximum(np.abs(Gf).max(axis=(1, 2)), 1e-6)
+    _, Lq = discretise_noise(A, np.concatenate([Gf, floor[:, None, None] * np.eye(n)], axis=2), dt)
+    return Lq @ np.swapaxes(Lq, 1, 2)
+
+
+def _filter_dare(Phi, C, Q, R, *, max_iter=64, rtol=1e-14):
+    """Stabilising solutions P (nb, n, n) of the filter Riccati equations, all at once.
+
+    ``P = Φ P Φᵀ − Φ P Cᵀ (C P Cᵀ + R)⁻¹ C P Φᵀ + Q`` by the structure-preserving
+    doubling algorithm (Chu, Fan, Lin & Wang 2004; quadratic convergence, a
+    few batched n×n products per step).  Written by hand because
+    :func:`scipy.linalg.solve_discrete_are` solves one equation at a time
+    (a generalised Schur form each, ~4 ms; fem needs 2·n_p + 1 per
+    iteration); it gives the same ``P`` to rounding.  Members that do not
+    converge, or whose predictor ``Φ (I − K C)`` is not stable (no
+    stabilising solution), are NaN.
+    """
+    nb, n, _ = Phi.shape
+    eye = np.eye(n)
+    Ak = np.array(np.swapaxes(Phi, 1, 2))                       # control form: A = Φᵀ, B = Cᵀ
+    Gk = np.swapaxes(C, 1, 2) @ np.linalg.solve(R, C)
+    Hk = np.array(Q)
+    done = np.zeros(nb, bool)
+    for _ in range(max_iter):
+        W = eye + Gk @ Hk
+        WiA = np.linalg.solve(W, Ak)
+        WiG = np.linalg.solve(W, Gk)
+        At = np.swapaxes(Ak, 1, 2)
+        H1 = Hk + At @ Hk @ WiA
+        Gk = Gk + Ak @ WiG @ At
+        Ak = Ak @ WiA
+        change = np.abs(H1 - Hk).max(axis=(1, 2))
+        Hk = 0.5 * (H1 + np.swapaxes(H1, 1, 2))
+        done = change <= rtol * np.abs(Hk).max(axis=(1, 2))
+        if np.all(done | ~np.isfinite(change)):
+            break
+    Hk[~done] = np.nan
+    return Hk
 
 
 def _noise_columns(model, process_noise):
@@ -202,15 +248,92 @@ def _noise_columns(model, process_noise):
     return G, names
 
 
+@dataclasses.dataclass(frozen=True)
+class _Gust:
+    """One shaping-filter state: ``w_g' = −w_g/τ + f_g e`` entering ``x'`` by a column."""
+
+    name: str
+    terms: tuple          # ((row index or None for every row, like index, sign), ...)
+    fixed: object         # fixed column (n,) or None
+    tau_s: float
+    estimate_tau: bool
+    unit: str
+
+    def column(self, A):
+        """Entry columns (nb, n) for the state matrices A (nb, n, n)."""
+        if self.fixed is not None:
+            return np.broadcast_to(self.fixed, A.shape[:2]).copy()
+        col = np.zeros(A.shape[:2])
+        for row, like, sign in self.terms:
+            if row is None:
+                col += sign * A[:, :, like]
+            else:
+                col[:, row] += sign * A[:, row, like]
+        return col
+
+
+def _state_ref(states, ref, where):
+    """(index, sign) of a state named ``ref`` or ``-ref``."""
+    sign = -1.0 if ref.startswith("-") else 1.0
+    key = ref[1:] if ref.startswith("-") else ref
+    if key not in states:
+        raise EstimationError(f"{where}: {key!r} is not a state of the model ({states})")
+    return states.index(key), sign
+
+
+def _gust_states(model, gust_state):
+    """Parse ``gust_state`` (see :func:`fem`) into :class:`_Gust` records."""
+    if not gust_state:
+        return []
+    if not isinstance(gust_state, dict):
+        raise EstimationError("gust_state must be a mapping gust name -> {'enters': ..., "
+                              "'tau_s': ...}")
+    states = list(model.states)
+    n = len(states)
+    out = []
+    for name, spec in gust_state.items():
+        where = f"gust_state[{name!r}]"
+        if not isinstance(spec, dict) or "enters" not in spec or "tau_s" not in spec:
+            raise EstimationError(f"{where} must be a mapping with 'enters' and 'tau_s'")
+        unknown = set(spec) - {"enters", "tau_s", "estimate_tau", "unit"}
+        if unknown:
+            raise EstimationError(f"{where}: unknown keys {sorted(unknown)}")
+        tau = float(spec["tau_s"])
+        if not np.isfinite(tau) or tau <= 0:
+            raise EstimationError(f"{where}['tau_s'] must be a positive time in s, got {tau}")
+        enters, terms, fixed = spec["enters"], (), None
+        if isinstance(enters, str):
+            j, sg = _state_ref(states, enters, where)
+            terms = ((None, j, sg),)
+        elif isinstance(enters, dict):
+            terms = tuple((_state_ref(states, row, where)[0],) + _state_ref(states, like, where)
+                          for row, like in enters.items())
+        else:
+            fixed = np.asarray(enters, float).ravel()
+            if fixed.size != n or not np.all(np.isfinite(fixed)) or not np.any(fixed):
+                raise EstimationError(f"{where}['enters'] must be a state name, a mapping "
+                                      f"row state -> state, or a nonzero column of {n} values")
+        if str(name) in states:
+            raise EstimationError(f"{where}: the gust name must differ from the states {states}")
+        out.append(_Gust(str(name), terms, fixed, tau, bool(spec.get("estimate_tau", False)),
+                         str(spec.get("unit", "gust unit"))))
+    return out
+
+
 class _FilterProblem:
     """Innovations of the steady-state Kalman filter, batched over parameter sets."""
 
-    def __init__(self, model, t, U, Z, free, G, gust_names, *, x0, bias, hold):
+    def __init__(self, model, t, U, Z, free, G, gust_names, *, x0, bias, hold, gusts=()):
         self.t, self.U, self.Z, self.hold = t, U, Z, hold
         self.dt = float(t[1] - t[0])
         self.pm = ParamMap(model, free)
-        self.G = G
-        self.f_names = [f"f_{g}" for g in gust_names]
+        self.n_x = len(model.states)
+        self.gusts = list(gusts)
+        ng = len(self.gusts)
+        # white noise (columns G) on the model's states, unit white noise on each gust state
+        self.G = np.block([[G, np.zeros((self.n_x, ng))],
+                           [np.zeros((ng, G.shape[1])), np.eye(ng)]])
+        self.f_names = [f"f_{g}" for g in gust_names] + [f"f_{g.name}" for g in self.gusts]
         self.bias_idx = []
         for o in bias:
             if o not in model.outputs:
@@ -219,8 +342,12 @@ class _FilterProblem:
             self.bias_idx.append(list(model.outputs).index(o))
         self.n_model = len(self.pm.names)
         self.n_f = len(self.f_names)
-        self.names = self.pm.names + self.f_names + [f"bias_{o}" for o in bias]
-        self.x0 = np.zeros(len(model.states)) if x0 is None else np.asarray(x0, float).ravel()
+        self.tau_names = [f"tau_{g.name}" for g in self.gusts if g.estimate_tau]
+        self.names = (self.pm.names + self.f_names + [f"bias_{o}" for o in bias]
+                      + self.tau_names)
+        self.n_tau0 = len(self.names) - len(self.tau_names)
+        x0 = np.zeros(self.n_x) if x0 is None else np.asarray(x0, float).ravel()
+        self.x0 = np.concatenate([x0, np.zeros(ng)])
         self.R = None          # measurement-noise variances (r,), set by the relaxation
         self.Linv = None       # inverse Cholesky factor of the weighting B̂
 
@@ -229,42 +356,74 @@ class _FilterProblem:
         hi = np.full(len(self.names), np.inf)
         lo[:self.n_model], hi[:self.n_model] = self.pm.lower, self.pm.upper
         lo[self.n_model:self.n_model + self.n_f] = 0.0
+        lo[self.n_tau0:] = self.dt           # a correlation time below a sample is white noise
         return lo, hi
+
+    def taus(self, thetas):
+        """Correlation times (nb, n_gusts) of the gust states, s."""
+        out = np.empty((thetas.shape[0], len(self.gusts)))
+        k = self.n_tau0
+        for j, g in enumerate(self.gusts):
+            if g.estimate_tau:
+                out[:, j] = thetas[:, k]
+                k += 1
+            else:
+                out[:, j] = g.tau_s
+        return out
+
+    def matrices(self, thetas):
+        """State-space matrices (nb, ...) of the model augmented by the gust states."""
+        mats = [self.pm.matrices(th) for th in thetas[:, :self.n_model]]
+        A, B, C, D = (np.stack([mm[k] for mm in mats]) for k in range(4))
+        if not self.gusts:
+            return A, B, C, D
+        nb, n = A.shape[:2]
+        ng = len(self.gusts)
+        Aa = np.zeros((nb, n + ng, n + ng))
+        Aa[:, :n, :n] = A
+        for j, g in enumerate(self.gusts):
+            Aa[:, :n, n + j] = g.column(A)
+        idx = n + np.arange(ng)
+        Aa[:, idx, idx] = -1.0 / self.taus(thetas)
+        Ba = np.concatenate([B, np.zeros((nb, ng, B.shape[2]))], axis=1)
+        Ca = np.concatenate([C, np.zeros((nb, C.shape[1], ng))], axis=2)
+        return Aa, Ba, Ca, D
 
     def filters(self, thetas):
         """Innovations (nb, r, N) and the a-priori covariances P (nb, n, n)."""
         nb = thetas.shape[0]
         th_m = thetas[:, :self.n_model]
         f = thetas[:, self.n_model:self.n_model + self.n_f]
-        mats = [self.pm.matrices(th) for th in th_m]
-        A, B, C, D = (np.stack([mm[k] for mm in mats]) for k in range(4))
+        A, B, C, D = self.matrices(thetas)
         Gf = self.G[None, :, :] * f[:, None, :]
         Phi, G0, G1 = discretise(A, B, self.dt, self.hold)
         Qd = _noise_covariances(A, Gf, self.dt)
-        Z = self.Z
-        r, N = Z.shape
+        r, N = self.Z.shape
         n = A.shape[1]
-        out = np.full((nb, r, N), np.nan)
-        Ps = np.full((nb, n, n), np.nan)
         Rm = np.diag(self.R)
-        for b in range(nb):
-            Zb = Z.copy()
-            for i, o in enumerate(self.bias_idx):
-                Zb[o] -= thetas[b, self.n_model + self.n_f + i]
-            Ud = delay_inputs(self.t, self.U, self.pm.delays(th_m[b]))
-            try:
-                P = scipy.linalg.solve_discrete_are(Phi[b].T, C[b].T, Qd[b], Rm)
-            except (np.linalg.LinAlgError, ValueError):
-                continue
-            Bk = C[b] @ P @ C[b].T + Rm
-            K = np.linalg.solve(Bk, C[b] @ P).T                    # P Cᵀ B⁻¹ (B symmetric)
-            Af = Phi[b] @ (np.eye(n) - K @ C[b])
-            zd = Zb - D[b] @ Ud
-            W = Phi[b] @ K @ zd[:, :-1] + G0[b] @ Ud[:, :-1] + G1[b] @ Ud[:, 1:]
-            X = propagate(Af[None], W.T[None], self.x0[None])[0].T
-            out[b] = zd - C[b] @ X
-            Ps[b] = P
-        return out, Ps
+        with np.errstate(all="ignore"):
+            P = _filter_dare(Phi, C, Qd, Rm)
+            CT = np.swapaxes(C, 1, 2)
+            Bk = C @ P @ CT + Rm
+            K = np.swapaxes(np.linalg.solve(Bk, C @ P), 1, 2)       # P Cᵀ B⁻¹ (B symmetric)
+            Af = Phi @ (np.eye(n) - K @ C)
+            stable = np.all(np.isfinite(Af), axis=(1, 2))
+            stable[stable] = np.max(np.abs(np.linalg.eigvals(Af[stable])), axis=1) < 1.0
+        Zb = np.repeat(self.Z[None], nb, axis=0)
+        for i, o in enumerate(self.bias_idx):
+            Zb[:, o] -= thetas[:, self.n_model + self.n_f + i, None]
+        delays = [tuple(self.pm.delays(th)) for th in th_m]
+        cache = {}
+        Ud = np.stack([cache.setdefault(d, delay_inputs(self.t, self.U, d)) for d in delays])
+        zd = Zb - D @ Ud
+        ok = np.flatnonzero(stable)
+        W = (Phi[ok] @ K[ok] @ zd[ok, :, :-1] + G0[ok] @ Ud[ok, :, :-1]
+             + G1[ok] @ Ud[ok, :, 1:])
+        X = propagate(Af[ok], np.swapaxes(W, 1, 2), np.repeat(self.x0[None], ok.size, axis=0))
+        out = np.full((nb, r, N), np.nan)
+        out[ok] = zd[ok] - C[ok] @ np.swapaxes(X, 1, 2)
+        P[~stable] = np.nan
+        return out, P
 
     def residuals(self, thetas):
         """Whitened innovations L⁻¹ ν (unit weighting for :func:`sidlib.mle.minimize_ml`)."""
@@ -273,7 +432,7 @@ class _FilterProblem:
 
     def gain_and_c(self, theta):
         """(C, P, K) of the filter at one parameter vector."""
-        C = self.pm.matrices(theta[:self.n_model])[2]
+        C = self.matrices(theta[None, :])[2][0]
         _, P = self.filters(theta[None, :])
         P = P[0]
         Bk = C @ P @ C.T + np.diag(self.R)
@@ -327,24 +486,41 @@ def _noise_level(Z):
     return np.maximum(s, 1e-12 * np.maximum(np.var(Z, axis=1), 1e-30))
 
 
-def _start_intensities(prob, th_model):
-    """Starting process-noise intensities: state scale × √(2/1 s) × 0.1 (heuristic)."""
+def _start_intensities(prob, th):
+    """Starting process-noise intensities (heuristic).
+
+    White noise on a state: a tenth of the state's excursion per √(0.5 s).
+    A gust state: a gust of rms a tenth of the one that would move a state it
+    enters by its excursion within the correlation time, as an intensity
+    ``σ √(2/τ)``.
+    """
+    th_model = th[:prob.n_model]
     try:
         _, X = prob.pm.fitted_model(th_model).simulate(prob.t, prob.U, return_states=True)
         scale = np.std(X, axis=1)
     except Exception:  # noqa: BLE001 - an unstable start diverges; fall back to the data
-        scale = np.full(prob.G.shape[0], np.nan)
+        scale = np.full(prob.n_x, np.nan)
     if not np.all(np.isfinite(scale)) or np.max(scale) > 1e3 * max(np.max(np.abs(prob.Z)), 1e-12):
         C = prob.pm.matrices(th_model)[2]
         zs = np.std(prob.Z, axis=1)
         scale = np.abs(np.linalg.pinv(C)) @ zs
     scale = np.maximum(scale, 1e-6)
-    col = np.abs(prob.G) * scale[:, None]
-    return 0.1 * np.sqrt(2.0) * np.max(col, axis=0)
+    nw = prob.G.shape[1] - len(prob.gusts)
+    col = np.abs(prob.G[:prob.n_x, :nw]) * scale[:, None]
+    f0 = list(0.1 * np.sqrt(2.0) * np.max(col, axis=0)) if nw else []
+    if prob.gusts:
+        A = prob.matrices(th[None])[0][0]
+        taus = prob.taus(th[None])[0]
+        for j in range(len(prob.gusts)):
+            c = np.abs(A[:prob.n_x, prob.n_x + j])
+            hit = c > 0
+            sg = np.min(scale[hit] / (c[hit] * taus[j])) if np.any(hit) else 1.0
+            f0.append(0.1 * sg * np.sqrt(2.0 / taus[j]))
+    return np.asarray(f0, float)
 
 
-def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None, bias=(),
-        hold="foh", tol=1e-6, max_iter=50, relax_tol=1e-3, max_relax=30, colored=True,
+def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_state=None,
+        x0=None, bias=(), hold="foh", tol=1e-6, max_iter=50, relax_tol=1e-3, max_relax=30, colored=True,
         on_singular="raise", name="", model_name=None, units=None, reference=None,
         fd_step=1e-5, warn=True):
     """Filter-error estimation: output error with a steady-state Kalman filter.
@@ -370,6 +546,22 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
         ``f_<state>`` each (default: every state); or a mapping gust name ->
         distribution column (n_states values, state unit/s per unit gust),
         one intensity ``f_<gust>`` each.  An empty list gives output error.
+        Default: every state, or none when ``gust_state`` is given.
+    gust_state : dict, optional
+        Coloured (first-order Gauss–Markov) gusts as extra states of the
+        filter (shaping filters): gust name -> mapping with ``"tau_s"``
+        (correlation time τ, s; the starting value when estimated),
+        ``"enters"`` and optionally ``"estimate_tau"`` (bool, default False:
+        τ known; True estimates ``tau_<name>``, s) and ``"unit"`` (of the
+        gust, e.g. "m/s").  ``w_g' = −w_g/τ + f_<name> e`` with ``e`` unit
+        white noise; ``f_<name>`` (gust unit per √s, rms ``f √(τ/2)``) is
+        estimated as a process-noise intensity.  ``"enters"`` says how the
+        gust enters ``x'``: a state name (``"w"``: like that state, the
+        column ``A[:, w]`` at the current parameters, the air-velocity gust
+        of flight mechanics; ``"-p"`` with the opposite sign), a mapping row
+        state -> state (``{"q": "w"}``: only ``q' += A[q, w] w_g``), or a
+        fixed column of n_states values (state unit/s per gust unit).
+        :func:`sidlib.rig.gust_state` gives the virtual rig's.
     x0 : array_like, shape (n_states,), optional
         Initial state of the filter (SI), default zeros.
     bias : sequence of str
@@ -414,7 +606,9 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
         (``process_<name>``, state unit² per s).  ``residuals`` are the
         innovations, ``outputs`` the one-step predictions.  ``info`` has
         ``innovation_covariance``, ``kalman_gain``, ``state_covariance``,
-        ``measurement_noise`` and ``relaxation_cycles``.
+        ``measurement_noise``, ``relaxation_cycles`` and ``gust_states``
+        (name -> ``tau_s``, ``rms``, ``unit``).  With gust states the
+        filter's matrices include them (after the model's states).
 
     Raises
     ------
@@ -437,12 +631,19 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
         raise EstimationError(f"hold must be one of {_HOLDS}, got {hold!r}")
     t, U, Z = as_record(t_s, u, z, model)
     free = list(model.free_names if free is None else free)
-    G, gusts = _noise_columns(model, process_noise)
-    prob = _FilterProblem(model, t, U, Z, free, G, gusts, x0=x0, bias=tuple(bias), hold=hold)
+    shaping = _gust_states(model, gust_state)
+    if shaping and process_noise is None:
+        process_noise = []          # the gust states carry the process noise
+    G, white = _noise_columns(model, process_noise)
+    prob = _FilterProblem(model, t, U, Z, free, G, white, x0=x0, bias=tuple(bias), hold=hold,
+                          gusts=shaping)
     sm = start_mapping(start)
     th = np.zeros(len(prob.names))
     th[:prob.n_model] = prob.pm.start(start)
-    f0 = _start_intensities(prob, th[:prob.n_model])
+    for j, k in enumerate(prob.tau_names):
+        g = [g for g in shaping if f"tau_{g.name}" == k][0]
+        th[prob.n_tau0 + j] = sm.get(k, g.tau_s)
+    f0 = _start_intensities(prob, th)
     for j, k in enumerate(prob.f_names):
         th[prob.n_model + j] = sm.get(k, f0[j])
     for i, o in enumerate(bias):
@@ -461,29 +662,65 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
     mp = mle.MLProblem(residuals=prob.residuals, names=prob.names, lower=lo, upper=hi,
                        typical=typ, fd_step=fd_step)
     history, iterations, floored = [], 0, []
-    converged, reason, fit = False, "", None
-    for cycle in range(1, max_relax + 1):
+    converged, reason, fit, pinned = False, "", None, False
+    cycle, polish, last, trail = 0, 0, np.inf, []
+    while cycle < max_relax + (_MAX_POLISH if converged else 0):
+        cycle += 1
+        th_prev = th.copy()
         Bhat = nu[0] @ nu[0].T / N
         prob.Linv = np.linalg.inv(np.linalg.cholesky(Bhat))
         history.append(float(N * r + N * np.linalg.slogdet(Bhat)[1]))
         with warnings.catch_warnings():
             # the bounds are computed once at the end, intensities at zero removed
             warnings.simplefilter("ignore", IdentifiabilityWarning)
-            fit = mle.minimize_ml(mp, th, s_vv=np.ones(r), tol=tol, max_iter=max_iter,
+            fit = mle.minimize_ml(mp, th, s_vv=np.ones(r), tol=_POLISH_TOL if converged else tol,
+                                  max_iter=_POLISH_ITER if converged else max_iter,
                                   on_singular="warn", warn=False)
         th, iterations = fit.theta, iterations + fit.iterations
         nu, _ = prob.filters(th[None])
-        th, change, low = _fr_compensation(prob, th, np.diag(nu[0] @ nu[0].T / N))
+        th, change, low = _fr_compensation(prob, th, np.diag(nu[0] @ nu[0].T / N),
+                                           rtol=_PIN_STEP if converged else 1e-8)
         floored = [o for o, f in zip(model.outputs, low) if f]
         nu, _ = prob.filters(th[None])
-        if change < relax_tol and fit.converged:
+        step = float(np.max(np.abs(th - th_prev) / np.maximum(np.abs(th), typ)))
+        if converged:
+            # polishing: the optimum pinned to rounding, so that it does not depend on the path.
+            # The alternation converges linearly (ratio ρ per cycle, up to ~0.7 on the rig
+            # models); every third cycle an Aitken jump y + ρ/(1−ρ) Δy along the last step
+            # (y = parameters and log R) removes the slow mode.
+            polish += 1
+            moved = max(step, change)
+            y = np.concatenate([th, np.log(prob.R)])
+            trail.append(y)
+            if moved < _PIN_STEP or (moved < _FLOOR_STEP and moved >= 0.9 * last):
+                pinned = True       # below the pin, or at the rounding floor (steps stop shrinking)
+                break
+            last = moved
+            if len(trail) == 3:
+                d1, d2 = trail[1] - trail[0], trail[2] - trail[1]
+                rho = float(d2 @ d1 / (d1 @ d1)) if d1 @ d1 > 0 else 0.0
+                if 0.0 < rho < 0.95:
+                    y = trail[2] + rho / (1.0 - rho) * d2
+                    th_try = np.minimum(np.maximum(y[:th.size], lo), hi)
+                    R_old, prob.R = prob.R, np.exp(y[th.size:])
+                    nu_try, _ = prob.filters(th_try[None])
+                    if np.all(np.isfinite(nu_try)):
+                        th, nu = th_try, nu_try
+                    else:
+                        prob.R = R_old
+                trail = []
+        elif change < relax_tol and fit.converged:
             converged = True
             reason = (f"relaxation converged in {cycle} cycles (R changed by {change:.1e}); "
                       f"last Gauss–Newton stage: {fit.reason}")
-            break
-    else:
+    if not converged:
         reason = (f"max_relax={max_relax} relaxation cycles reached (R still changing by "
                   f"{change:.1e}); last Gauss–Newton stage: {fit.reason}")
+    elif pinned:
+        reason += f"; optimum pinned by {polish} polishing cycles (last step {step:.1e} relative)"
+    else:
+        reason += (f"; after {polish} polishing cycles the optimum still moves by {step:.1e} "
+                   f"relative (R by {change:.1e})")
     if floored:
         warnings.warn(f"fem: the process noise explains all of the innovations of {floored}; "
                       "their measurement noise sits at its floor, 1e-3 of the innovation "
@@ -517,16 +754,24 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, x0=None,
                        pd.Series({prob.names[j]: 0.0 for j in at_zero}, dtype=float)])
     mu = model.units
     f_units = {k: f"{model.state_units.get(s, 'state unit')}/√s" if s in model.states
-               else "per √s" for k, s in zip(prob.f_names, gusts)}
+               else "per √s" for k, s in zip(prob.f_names, white)}
+    f_units.update({f"f_{g.name}": f"{g.unit}/√s" for g in shaping})
+    f_units.update({k: "s" for k in prob.tau_names})
+    taus = prob.taus(th[None])[0]
+    f_gust = f[len(white):]
+    gust_info = {g.name: {"tau_s": float(tg), "rms": float(fg * np.sqrt(tg / 2.0)),
+                          "unit": g.unit} for g, tg, fg in zip(shaping, taus, f_gust)}
     all_units = {k: mu.get(k, f_units.get(k, "")) for k in names}
     if units:
         all_units.update(units)
     return build_result(
         final, names, method="fem", model=model, model_name=model_name, maneuver=name,
         units=all_units, reference=reference, t=t, Z=Z, Y=Z - nu[0], output_names=outputs,
-        noise_names=outputs + [f"process_{g}" for g in gusts], cov_corrected=cov_c,
+        noise_names=outputs + [f"process_{g}" for g in white + [g.name for g in shaping]],
+        cov_corrected=cov_c,
         param_map=prob.pm, n_model=prob.n_model, fixed=fixed,
         band_hz=(0.0, 0.5 / float(t[1] - t[0])),
         info={"innovation_covariance": Bhat, "kalman_gain": K, "state_covariance": P,
               "measurement_noise": pd.Series(prob.R, index=outputs),
-              "relaxation_cycles": cycle, "process_noise_columns": G})
+              "relaxation_cycles": cycle, "process_noise_columns": G,
+              "gust_states": gust_info})

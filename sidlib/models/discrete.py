@@ -137,18 +137,18 @@ def discretise_noise(A, G, dt_s):
 
     Parameters
     ----------
-    A : array_like, shape (n, n), 1/s
-        State matrix.
-    G : array_like, shape (n, q)
+    A : array_like, shape (..., n, n), 1/s
+        State matrix (a batch broadcasts over the leading axes).
+    G : array_like, shape (..., n, q)
         Noise input matrix.
     dt_s : float, s
         Step.
 
     Returns
     -------
-    Phi : ndarray, shape (n, n)
+    Phi : ndarray, shape (..., n, n)
         ``exp(A dt)``.
-    L : ndarray, shape (n, n)
+    L : ndarray, shape (..., n, n)
         Lower Cholesky factor of the discrete noise covariance
         ``Qd = int_0^dt exp(A s) G G' exp(A' s) ds``, so that
         ``x+ = Phi x + L e`` with ``e`` standard normal.
@@ -166,15 +166,16 @@ def discretise_noise(A, G, dt_s):
     """
     A = np.asarray(A, dtype=float)
     G = np.asarray(G, dtype=float)
-    n = A.shape[0]
-    M = np.zeros((2 * n, 2 * n))
-    M[:n, :n] = -A
-    M[:n, n:] = G @ G.T
-    M[n:, n:] = A.T
+    n = A.shape[-1]
+    batch = np.broadcast_shapes(A.shape[:-2], G.shape[:-2])
+    M = np.zeros(batch + (2 * n, 2 * n))
+    M[..., :n, :n] = -A
+    M[..., :n, n:] = G @ np.swapaxes(G, -1, -2)
+    M[..., n:, n:] = np.swapaxes(A, -1, -2)
     E = scipy.linalg.expm(M * dt_s)
-    phi = E[n:, n:].T
-    qd = phi @ E[:n, n:]
-    qd = 0.5 * (qd + qd.T)
+    phi = np.swapaxes(E[..., n:, n:], -1, -2)
+    qd = phi @ E[..., :n, n:]
+    qd = 0.5 * (qd + np.swapaxes(qd, -1, -2))
     return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(n))
 
 
