@@ -4,6 +4,7 @@ Run from the repository root: ``python benchmarks/fem_rounding_sensitivity.py LA
 On 90b16d6 it printed a shift of 3.4e-5 (estimates) and 9.6e-5 (standard errors) after 151
 iterations: fem results are defined only to ~1e-5 by its stopping rule, so any rounding-level
 change of the servo simulation moves them by that much (the snapshot shows 1e-5 on yaw/roll fem).
+Since fem pins its optimum (polishing cycles, issue 13) it prints 3.2e-9 and 2.2e-9 (69 iterations).
 """
 import warnings, numpy as np, sidlib as sid, sys
 warnings.simplefilter("ignore")
