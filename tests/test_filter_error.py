@@ -165,3 +165,131 @@ def test_fem_bounds_match_the_scatter_under_turbulence():
     bias = (est_fe.mean(axis=0) - np.array(list(STABLE.values()))) / scatter
     assert np.all(np.abs(bias) < 0.3), dict(zip(names, bias))
     assert np.all(scatter < est_oe.std(axis=0, ddof=1)), (scatter, est_oe.std(axis=0, ddof=1))
+
+
+# ---------------------------------------------------------------------------
+# coloured gusts as shaping-filter states (gust_state)
+# ---------------------------------------------------------------------------
+
+TAU_G = 0.5     # gust correlation time, s
+
+
+def simulate_gust(truth, seed, *, gust_rms=1.0, tau_s=TAU_G, sigma=(0.002, 0.005),
+                  duration_s=12.0, amplitude_rad=0.03):
+    """Exact zoh simulation with a first-order gust ``w_g`` entering like ``w``.
+
+    ``x' = A x + A[:, w] w_g + B de``, ``w_g' = −w_g/τ + f e``, ``f = rms √(2/τ)``:
+    the augmented system is discretised exactly (its noise by Van Loan).
+    """
+    rng = np.random.default_rng(seed)
+    N = int(round(duration_s / DT))
+    t = np.arange(N) * DT
+    A, B, C, _ = uav_model(truth).matrices()
+    Aa = np.zeros((3, 3))
+    Aa[:2, :2], Aa[:2, 2], Aa[2, 2] = A, A[:, 0], -1.0 / tau_s
+    Ba = np.vstack([B, [[0.0]]])
+    f = gust_rms * np.sqrt(2.0 / tau_s)
+    Phi, Lq = sid.models.discretise_noise(Aa, np.array([[0.0], [0.0], [f]]), DT)
+    _, G0, _ = sid.models.discretise(Aa, Ba, DT, "zoh")
+    de = np.zeros(N)
+    for k0, k1, s in ((100, 220, 1), (220, 300, -1), (300, 340, 1), (340, 380, -1)):
+        de[k0:k1] = amplitude_rad * s
+    x = np.array([0.0, 0.0, gust_rms * rng.normal()])
+    Z = np.zeros((2, N))
+    for k in range(N):
+        Z[:, k] = C @ x[:2] + rng.normal(0.0, sigma)
+        x = Phi @ x + G0[:, 0] * de[k] + Lq @ rng.normal(size=3)
+    return t, de[None], Z
+
+
+GUST = {"w_g": {"enters": "w", "tau_s": TAU_G, "unit": "m/s"}}
+
+
+def test_gust_state_augments_the_model():
+    from sidlib.estimation import filter_error as fe
+    model = uav_model(STABLE)
+    spec = {"w_g": {"enters": "w", "tau_s": 0.5}, "q_g": {"enters": {"q": "-w"}, "tau_s": 2.0,
+                                                         "estimate_tau": True},
+            "c_g": {"enters": [0.0, 3.0], "tau_s": 1.0}}
+    gusts = fe._gust_states(model, spec)
+    t = np.arange(10) * DT
+    prob = fe._FilterProblem(model, t, np.zeros((1, 10)), np.zeros((2, 10)), list(STABLE),
+                             np.zeros((2, 0)), [], x0=None, bias=(), hold="zoh", gusts=gusts)
+    assert prob.names == list(STABLE) + ["f_w_g", "f_q_g", "f_c_g", "tau_q_g"]
+    th = np.array([STABLE[k] for k in STABLE] + [1.0, 1.0, 1.0, 3.0])
+    A, B, C, D = prob.matrices(th[None])
+    A0, B0, C0, _ = model.matrices()
+    np.testing.assert_allclose(A[0, :2, :2], A0)
+    np.testing.assert_allclose(A[0, :2, 2], A0[:, 0])                    # like w
+    np.testing.assert_allclose(A[0, :2, 3], [0.0, -A0[1, 0]])           # q' -= M_w q_g
+    np.testing.assert_allclose(A[0, :2, 4], [0.0, 3.0])                 # fixed column
+    np.testing.assert_allclose(np.diag(A[0])[2:], [-2.0, -1.0 / 3.0, -1.0])   # tau_q_g estimated
+    assert np.all(B[0, 2:] == 0) and np.all(C[0, :, 2:] == 0)
+    assert prob.G.shape == (5, 3) and np.all(prob.G[2:] == np.eye(3))
+    for bad, match in (({"x": {"enters": "z", "tau_s": 1.0}}, "not a state"),
+                       ({"x": {"enters": "w", "tau_s": -1.0}}, "positive"),
+                       ({"x": {"enters": "w"}}, "tau_s"),
+                       ({"x": {"enters": [0.0], "tau_s": 1.0}}, "column"),
+                       ({"w": {"enters": "w", "tau_s": 1.0}}, "differ"),
+                       ({"x": {"enters": "w", "tau_s": 1.0, "tau": 2}}, "unknown keys")):
+        with pytest.raises(EstimationError, match=match):
+            fe._gust_states(model, bad)
+
+
+def test_rig_gust_state_matches_where_the_rig_applies_its_gust():
+    from sidlib import rig
+    from sidlib.estimation import filter_error as fe
+    for axis, name in (("pitch", "w_g"), ("yaw", "v_g"), ("roll", "p_g")):
+        model = rig.truth_model(axis)
+        spec = rig.gust_state(axis, airspeed_mps=29.0)
+        (g,) = fe._gust_states(model, spec)
+        A = model.matrices()[0]
+        np.testing.assert_allclose(g.column(A[None])[0], rig._gust_column(model, axis, A))
+        assert g.name == name and g.tau_s > 0
+
+
+def test_fem_with_a_gust_state_recovers_the_truth():
+    t, U, Z = simulate_gust(STABLE, 11, gust_rms=1.0)
+    r = fem(t, U, Z, uav_model({k: 0.8 * v for k, v in STABLE.items()}), hold="zoh",
+            gust_state=GUST)
+    assert r.converged and "f_w_g" in r.params and "f_w" not in r.params
+    truth = dict(STABLE, f_w_g=np.sqrt(2.0 / TAU_G))
+    err = (r.params[list(truth)] - np.array(list(truth.values()))) / r.std_errors[list(truth)]
+    assert (err.abs() < 3.0).all(), err
+    assert r.info["gust_states"]["w_g"]["tau_s"] == TAU_G
+    assert abs(r.info["gust_states"]["w_g"]["rms"] - 1.0) < 3 * r.std_errors["f_w_g"] * np.sqrt(TAU_G / 2)
+    assert r.units["f_w_g"] == "m/s/√s"
+    # the correlation time estimated too
+    r2 = fem(t, U, Z, uav_model(STABLE), hold="zoh",
+             gust_state={"w_g": dict(GUST["w_g"], tau_s=0.3, estimate_tau=True)})
+    assert r2.converged
+    assert abs(r2.params["tau_w_g"] - TAU_G) < 3 * r2.std_errors["tau_w_g"]
+
+
+@pytest.mark.slow
+def test_fem_with_a_gust_state_is_honest_under_coloured_gusts():
+    """Monte Carlo, a 0.5 s gust: with the shaping-filter state fem's bounds are honest.
+
+    24 seeds (the ratio is known to ~15 %, hence [0.7, 1.45]; a bias to ~0.2
+    scatter, hence 0.6).  Measured on 32 seeds: ratios 0.82–1.21, biases
+    below 0.37 scatter; the same fits with white process noise instead are
+    biased by 1.4–9.8 scatters with ratios 1.4–2.1 (the module docstring).
+    """
+    names = list(STABLE)
+    truth = np.array(list(STABLE.values()) + [np.sqrt(2.0 / TAU_G)])
+    est, se, est_oe = [], [], []
+    for s in range(24):
+        t, U, Z = simulate_gust(STABLE, 1000 + s, gust_rms=1.0, duration_s=10.0)
+        r = fem(t, U, Z, uav_model(STABLE), hold="zoh", gust_state=GUST, warn=False,
+                on_singular="warn")
+        est.append(r.params[names + ["f_w_g"]].to_numpy())
+        se.append(r.std_errors[names + ["f_w_g"]].to_numpy())
+        est_oe.append(tdoe(t, U, Z, uav_model(STABLE), warn=False,
+                           on_singular="warn").params[names].to_numpy())
+    est, se, est_oe = map(np.array, (est, se, est_oe))
+    scatter = est.std(axis=0, ddof=1)
+    ratio = scatter / se.mean(axis=0)
+    assert np.all((ratio > 0.7) & (ratio < 1.45)), ratio
+    bias = (est.mean(axis=0) - truth) / scatter
+    assert np.all(np.abs(bias) < 0.6), bias
+    assert np.all(scatter[:4] < est_oe.std(axis=0, ddof=1)), (scatter, est_oe.std(axis=0, ddof=1))

@@ -235,7 +235,7 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         (sidecar ``"campaign": "hawk"``).
     **kwargs
         Passed to the method (``boundary``, ``estimate_x0``, ``bias``,
-        ``delay_start``, fem's ``process_noise`` ...).
+        ``delay_start``, fem's ``process_noise`` and ``gust_state`` ...).
 
     Returns
     -------
