@@ -81,22 +81,61 @@ of the innovations ``Σ (∂ν/∂θ)ᵀ B̂⁻¹ (∂ν/∂θ)``; with a correc
 innovations are white and these bounds are honest, which the Monte Carlo tests
 check (the coloured-residual correction is reported too, as a diagnostic).
 
-Cost: per evaluation one matrix exponential, one Riccati solution and one
-filter pass per parameter set; a rig-model fit takes about a second.
+Cost: per iteration one batched discretisation, one batched Riccati
+solution (structure-preserving doubling, all ``2 n_p + 1`` parameter sets
+at once) and one batched filter pass; a rig-model fit takes 1–3 s.  After
+the relaxation has converged, polishing cycles pin the optimum to ~1e-8
+relative (module constants ``_PIN_STEP`` etc.), so the result does not
+depend on the path of the iterations.
 
-When the process-noise model does not match the disturbance
------------------------------------------------------------
-The Monte Carlo tests check white process noise, which the model assumes.
-On the rig models (pitch, yaw, roll, 12 s, 3-2-1-1) with *first-order*
-gusts of 0.5 s correlation time entering like the wind-axis velocity, and
-``process_noise={"gust": column}`` (white noise where the gust enters),
-16 seeds: fem's estimates scatter 1.2–33 times less than output error's,
-but they are biased by up to 3.7 (pitch), 2.6 (yaw) and 6.3 (roll) times
-that scatter (pitch ``m_w`` by 19 % of its value) and its bounds are
-0.29–1.04 of the scatter.  A 0.5 s gust is not
-white next to a 1 Hz short period; model it as a state (a shaping filter)
-before trusting fem there.  (A first try with the gust state in the model
-and its intensity estimated gave erratic fits on 4 seeds; not pursued yet.)
+Coloured gusts as states
+------------------------
+White process noise cannot represent a disturbance correlated over times
+comparable with the aircraft's.  ``gust_state`` adds, per gust, a
+shaping-filter state ``w_g' = −w_g/τ + f_g e`` (first-order Gauss–Markov,
+rms ``f_g √(τ/2)``) entering the state equations through a column: like a
+state (``"w"``: ``A[:, w]``, the air-velocity gust), through chosen rows
+(``{"q": "w"}``), or a fixed column; ``τ`` known or estimated
+(``tau_<name>``) and ``f_g`` estimated as the process-noise intensity
+(Jategaonkar 2015, sec. 5.2; Maine & Iliff, ch. 8).  The augmented model
+is filtered as above (the gust state is not measured).  The rig's own gusts
+are given by :func:`sidlib.rig.gust_state`.
+
+What the Monte Carlo says
+-------------------------
+*The disturbance the model assumes.*  White process noise (small-UAV
+short period, 40 seeds, the slow test): bounds within [0.75, 1.33] of the
+scatter, bias under 0.3 scatter, less scatter than output error.  A
+first-order gust of 0.5 s correlation time entering like ``w``
+(``x' = A x + A[:, w] w_g``, rms 1 m/s at 25 m/s, 10 s, 32 seeds): with
+``gust_state`` the scatter/s.e. is 0.82–1.21 and the bias at most 0.37
+scatter (``M_de``; the bias is known to ±0.18), output error scatters 40–4000
+times more (its fits wander); the same fits with white process noise on
+every state instead are biased by 1.4–9.8 scatters with scatter/s.e.
+1.4–2.1 — a coloured gust needs its state.
+
+*The virtual rig (12 s, pitch and yaw 3-2-1-1, roll doublet, turbulence
+0.4 %, default process noise, 8 seeds each — few: ratios known to ±25 %).*
+The rig's gusts are not slow: their correlation times are L/V = 0.017 s
+(pitch, yaw) and 4b/(πV) = 0.033 s (roll), one to three samples, so white
+process noise is the right model for them and the gust state
+(:func:`sidlib.rig.gust_state`) brings nothing: it is worse (pitch, yaw:
+biases up to 5 scatters, scatter/s.e. 0.3–1.5; roll: erratic fits).
+What biases fem on pitch and yaw is the 8 Hz structural vibration, a lightly
+damped motion of the model in neither the model nor the noise model: with
+it fem's ``m_q`` is −4.52 against −3.79 (3.6 scatters) and ``n_r`` −1.84
+against −1.67 (1.9), and on yaw its scatter/s.e. is 0.53–0.79 (bounds
+pessimistic); with ``vibration=False`` they are −3.78 and −1.67 (0.2 and 0.1 scatter),
+scatter/s.e. 0.48–1.35.  The other biases (pitch ``m_w``,
+``m_eta`` 1.1–1.4 scatters, yaw ``n_v``, ``n_zeta`` 5–8, roll ``l_xi`` 9,
+and ``V_T``) are shared by output error on the same records (a property
+of the records — uncorrected gyro errors or the rig's kinematics, not
+examined here), not fem's.  Roll is
+different: ``l_p`` scatters 0.7–0.9 (20 %), scatter/s.e. 3.3–3.9,
+with or without vibration (output error's too).  So on rig data trust fem
+only once the structural mode is filtered out of the record or modelled;
+the issue-13 targets are met for the coloured gust of the small-UAV case,
+not on the rig models.
 
 Only linear models (:class:`sidlib.models.LinearModel`: the rig models and
 user models) are supported; an extended Kalman filter for a
