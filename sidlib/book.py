@@ -14,7 +14,6 @@ and an output folder is only ever cleaned of files an earlier run wrote
 
 from __future__ import annotations
 
-import concurrent.futures
 import contextlib
 import dataclasses
 import html
@@ -690,6 +689,10 @@ def _execute(nb, target, params, cwd):
         try:
             papermill.execute_notebook(str(nb), str(target), parameters=params,
                                        kernel_name="python3", progress_bar=False,
+                                       # written once at the end (and on failure), not after
+                                       # every cell: a chapter with a dozen figures is re-encoded
+                                       # and re-validated a dozen times otherwise
+                                       request_save_on_cell_execute=False,
                                        cwd=str(cwd), kernel_manager_class=_ipc_kernel_manager(tmp),
                                        # jupyter_client interrupts every kernel it shuts down; on a
                                        # busy machine the kernel is still handling a message and
@@ -724,6 +727,15 @@ def _run_notebook(nb, target, params, cwd):
         else:
             os.environ[NOTEBOOK_ENV] = old
     return error, time.perf_counter() - t0
+
+
+def _run_notebook_task(task):
+    """:func:`_run_notebook` for a pool: ``(index, error, seconds)``, never raising."""
+    i, *args = task
+    try:
+        return (i, *_run_notebook(*args))
+    except Exception as exc:  # a worker's failure fails this chapter, not the book
+        return i, f"{type(exc).__name__}: {exc}", 0.0
 
 
 def _default_jobs(n_notebooks):
@@ -800,8 +812,7 @@ def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
     chapter_order = [nb.name for nb in notebooks(folder=notebook_dir)]
     runs = {nb: NotebookRun(name=nb.name, title=_chapter_title(nb)) for nb in nbs}
     exporter = None
-    bar = tqdm(total=len(nbs), desc="book", unit="notebook", file=sys.stderr,
-               disable=(not progress) if progress is not None else None)
+    bar = None
 
     def finish(nb, error, seconds):
         nonlocal exporter
@@ -822,25 +833,27 @@ def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
         bar.set_postfix_str(nb.stem)
         bar.update()
 
+    def progress_bar():
+        return tqdm(total=len(nbs), desc="book", unit="notebook", file=sys.stderr,
+                    disable=(not progress) if progress is not None else None)
+
     # longest first (by the previous run), so that the last to finish is short
     queue = sorted(nbs, key=lambda nb: -previous.get(nb.name, float("inf")))
     if jobs == 1:
+        bar = progress_bar()
         for nb in queue:
             finish(nb, *_run_notebook(nb, nb_out / nb.name, per_nb[nb], cwd))
     else:
-        # spawn: a clean interpreter per worker on every platform (no forked
-        # ZeroMQ or matplotlib state); each worker runs one kernel at a time
-        ctx = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            futures = {pool.submit(_run_notebook, nb, nb_out / nb.name, per_nb[nb], cwd): nb
-                       for nb in queue}
-            for fut in concurrent.futures.as_completed(futures):
-                nb = futures[fut]
-                try:
-                    error, seconds = fut.result()
-                except Exception as exc:  # a dead worker fails this chapter, not the book
-                    error, seconds = f"{type(exc).__name__}: {exc}", 0.0
-                finish(nb, error, seconds)
+        # Each worker runs one kernel at a time; the kernels are always fresh
+        # processes. Spawned workers, on every platform: a worker forked from a
+        # process that has already run kernels (a notebook, a test session)
+        # inherits ZeroMQ and asyncio state and can hang.
+        tasks = [(i, nb, nb_out / nb.name, per_nb[nb], cwd) for i, nb in enumerate(queue)]
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            done = pool.imap_unordered(_run_notebook_task, tasks)
+            bar = progress_bar()
+            for i, error, seconds in done:
+                finish(queue[i], error, seconds)
     bar.close()
     chapters = [runs[nb] for nb in nbs]
     index = write_index(out, chapters)
