@@ -20,9 +20,8 @@ import pathlib
 import sys
 import warnings
 
-import numpy as np
-
 import sidlib as sid
+from estimation_bench import longitudinal_case  # same folder: the nonlinear case, once
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -45,13 +44,7 @@ def snapshot():
         for method in ("fdee", "fdoe"):
             out[f"loes/{method}"] = _row(sid.estimate(loes, model, method=method,
                                                       band_hz=(0.02, 1.0)))
-        lon, trim = sid.models.longitudinal_model()
-        t = np.arange(600) * 0.1
-        de = trim["de"] + np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=1.0,
-                                                          amplitude=2.0, start_s=2.0))
-        y = lon.simulate(t, de[None])
-        sig = np.array([0.1, np.deg2rad(0.1), np.deg2rad(0.1), np.deg2rad(0.2)])
-        z = y + np.random.default_rng(0).normal(size=y.shape) * sig[:, None]
+        lon, t, de, z, _ = longitudinal_case()   # the benchmark's record, started further out
         start = {k: 1.2 * v for k, v in sid.models.LONGITUDINAL_TRUTH.items()}
         out["longitudinal/tdoe"] = _row(sid.estimation.tdoe(t, de[None], z, lon, start=start))
     return out

@@ -864,9 +864,9 @@ def run_book(out="build", *, smoke=False, only=None, seed=None, parameters=None,
 def _merge_fragment(art, name, chapter_order):
     """Move a notebook's manifest fragment into the manifest, in chapter order."""
     frag = _fragment(art, name)
-    mine = read_manifest(art, path=frag)
     if not frag.is_file():
         return
+    mine = read_manifest(art, path=frag)
     names = {e["name"] for e in mine}
     entries = [e for e in read_manifest(art)
                if e["name"] not in names and e.get("notebook") != name] + mine
