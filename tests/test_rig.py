@@ -387,6 +387,28 @@ def test_plot_sensor_errors_reuses_given_axes():
     assert axes[0].get_ylabel() == "gyro error [deg/s]"
 
 
+def test_plot_overlay_draws_one_signal_of_each_maneuver_in_display_units():
+    import matplotlib.pyplot as plt
+    import sidlib.plotting as splt
+    quiet = rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0)
+    gusty = rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0,
+                                  turbulence_intensity=0.003)
+    fig = splt.plot_overlay({"quiet": quiet, "gusty": gusty}, "theta", title="gusts")
+    ax = fig.axes[0]
+    assert [line.get_label() for line in ax.lines] == ["quiet", "gusty"]
+    assert ax.get_ylabel() == "θ [deg]" and ax.get_title() == "gusts"
+    np.testing.assert_allclose(ax.lines[1].get_ydata(), np.rad2deg(gusty["theta"]))
+    assert splt.plot_overlay({"q": quiet}, "q").axes[0].get_ylabel() == "q [deg/s]"
+    fig2, ax2 = plt.subplots()
+    assert splt.plot_overlay({"quiet": quiet}, "theta", ax=ax2) is fig2
+    with pytest.raises(ValueError, match="'gusty' has no column 'alpha'"):
+        splt.plot_overlay({"gusty": gusty}, "alpha")
+    with pytest.raises(ValueError, match="no maneuvers"):
+        splt.plot_overlay({}, "theta")
+    with pytest.raises(TypeError):
+        splt.plot_overlay({"quiet": quiet}, "theta", colour="red")
+
+
 # -- model error of the rough rig (issue 13 item 1) ---------------------------------------
 
 def test_gimbal_friction_slows_the_roll_and_stiffness_nonlinearity_stiffens_pitch():

@@ -307,3 +307,13 @@ def test_plot_fourier_coefficients_draws_the_coefficients():
     assert plot_fourier_coefficients(x, T, ax=ax2) is fig2
     with pytest.raises(TypeError, match="unexpected"):
         plot_fourier_coefficients(x, T, colour="red")
+
+
+def test_plot_fourier_coefficients_marks_a_structural_mode():
+    from sidlib.plotting.transforms import plot_fourier_coefficients
+
+    x = np.deg2rad(2) * np.sin(2 * np.pi * 0.6 * T)
+    ax = plot_fourier_coefficients(x, T, f_max_hz=12.0, band_hz=(None, 3.0), mark_hz=[8.0]).axes[0]
+    marks = sorted(line.get_xdata()[0] for line in ax.lines[1:])
+    assert marks == [3.0, 8.0]
+    assert [line.get_linestyle() for line in ax.lines[1:]] == ["--", "-."]

@@ -10,6 +10,7 @@ plot_inputs                    inputs        input time histories
 plot_input_spectrum            inputs        input energy spectra (Fig. 4)
 plot_maneuver                  rig           a maneuver's signals
 plot_sensor_errors             rig           IMU error model
+plot_overlay                   rig           one signal of several maneuvers
 plot_bench_runs                actuator      servo bench runs
 plot_frequency_response        actuator      servo frequency response (Eq. 13)
 plot_rate_limit                actuator      servo rate limit
@@ -35,7 +36,7 @@ from ._base import rcParams, subplots  # noqa: F401
 
 _WHERE = {
     "plot_inputs": "inputs", "plot_input_spectrum": "inputs",
-    "plot_maneuver": "rig", "plot_sensor_errors": "rig",
+    "plot_maneuver": "rig", "plot_sensor_errors": "rig", "plot_overlay": "rig",
     "plot_bench_runs": "actuator", "plot_frequency_response": "actuator",
     "plot_rate_limit": "actuator",
     "plot_fourier_coefficients": "transforms",

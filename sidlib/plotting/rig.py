@@ -7,7 +7,7 @@ import numpy as np
 from ..actuator import surface_deflection
 from ._base import check_kwargs, style, subplots
 
-__all__ = ["plot_maneuver", "plot_sensor_errors"]
+__all__ = ["plot_maneuver", "plot_overlay", "plot_sensor_errors"]
 
 _LABELS = {
     "eta": "elevator η", "zeta": "rudder ζ", "xi": "aileron ξ",
@@ -139,4 +139,65 @@ def plot_sensor_errors(flight, *, ax=None, title="IMU errors", **kwargs):
         if title:
             fig.suptitle(title)
         fig.align_ylabels(list(axes))
+    return fig
+
+
+def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
+    """Plot one signal of several maneuvers on one axes, to compare them.
+
+    Parameters
+    ----------
+    maneuvers : mapping of str to sidlib.io.Maneuver
+        Legend label -> maneuver (e.g. the same input without and with
+        turbulence).
+    column : str
+        The column to plot (SI inside: rad and rad/s are shown in deg and
+        deg/s, other units as they are).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into.
+    title : str, optional
+        Axes title.
+    **kwargs
+        ``figsize`` of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        When ``maneuvers`` is empty or a maneuver has no column ``column``.
+
+    Examples
+    --------
+    >>> import sidlib as sid, sidlib.plotting as splt
+    >>> quiet = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0)
+    >>> gusty = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0,
+    ...                                   turbulence_intensity=0.003)
+    >>> fig = splt.plot_overlay({"quiet": quiet, "gusty": gusty}, "theta")
+    >>> len(fig.axes[0].lines)
+    2
+    """
+
+    check_kwargs(kwargs, ("figsize",), "plot_overlay")
+    if not maneuvers:
+        raise ValueError("plot_overlay: no maneuvers given")
+    for label, m in maneuvers.items():
+        if column not in m.data.columns:
+            raise ValueError(f"plot_overlay: maneuver {label!r} has no column {column!r}")
+    units = {m.data_units.get(column) for m in maneuvers.values()}
+    unit = units.pop() if len(units) == 1 else None
+    scale, shown = {"rad": (np.rad2deg(1.0), "deg"),
+                    "rad/s": (np.rad2deg(1.0), "deg/s")}.get(unit, (1.0, unit))
+    with style():
+        fig, a = subplots(ax=ax, figsize=kwargs.get("figsize", (7.0, 3.0)))
+        for i, (label, m) in enumerate(maneuvers.items()):
+            a.plot(m.t, m[column] * scale, lw=1.2 if i == 0 else 0.8, label=label)
+        a.set_xlabel("time [s]")
+        name = _LABELS.get(column, column)
+        a.set_ylabel(f"{name} [{shown}]" if shown else name)
+        if title:
+            a.set_title(title)
+        a.legend()
     return fig

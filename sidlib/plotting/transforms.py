@@ -9,8 +9,8 @@ __all__ = ["plot_fourier_coefficients"]
 
 
 def plot_fourier_coefficients(data, t=None, *, column="theta", ax=None, f_max_hz=15.0,
-                              band_hz=(None, 3.0), deg=True, logy=False, label=None,
-                              title=None, **kwargs):
+                              band_hz=(None, 3.0), mark_hz=(), deg=True, logy=False,
+                              label=None, title=None, **kwargs):
     """Plot |b_k| of a record's Fourier sine series against frequency (Fig. 6).
 
     Parameters
@@ -29,6 +29,9 @@ def plot_fourier_coefficients(data, t=None, *, column="theta", ax=None, f_max_hz
     band_hz : (float or None, float or None), Hz
         Frequencies marked by vertical lines (default the 3 Hz upper limit
         of the analysis band); None entries are skipped.
+    mark_hz : sequence of float, Hz
+        Other frequencies to mark (red, dash-dotted), e.g. a structural mode
+        read off the spectrum.
     deg : bool
         Show angles/rates in deg (the record is in rad).
     logy : bool
@@ -66,6 +69,8 @@ def plot_fourier_coefficients(data, t=None, *, column="theta", ax=None, f_max_hz
         for fb in band_hz or ():
             if fb is not None:
                 axis.axvline(fb, color="0.5", lw=0.8, ls="--")
+        for fm in mark_hz or ():
+            axis.axvline(fm, color="C3", lw=0.8, ls="-.")
         if logy:
             axis.set_yscale("log")
         axis.set_xlim(0, f_max_hz)
