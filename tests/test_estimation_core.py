@@ -141,6 +141,36 @@ def test_colored_correction_reduces_to_plain_for_white_residuals():
     assert cc2[0, 0] > 5 * fit2.cov[0, 0]
 
 
+def test_autoregressive_correction_matches_the_exact_sandwich():
+    """AR(1) residuals (phi 0.9, from rest) on a slow regressor: the exact covariance is known.
+
+    The mean corrected variance of 50 fits is compared with the exact
+    ``(XᵀX)⁻¹ Xᵀ Σ X (XᵀX)⁻¹``.  Measured on five sets of 100 fits: 0.95-1.01
+    of it (without the absorption correction 0.92-0.97, Morelli–Klein
+    0.70-0.88, the plain bounds 0.05); 50 fits scatter by ~3.5 %, so
+    [0.87, 1.12] is over three sigma either side."""
+    from scipy.signal import lfilter
+    rng = np.random.default_rng(3)
+    N, phi = 1000, 0.9
+    tt = np.arange(N)
+    X = np.column_stack([np.ones(N), np.sin(2 * np.pi * tt / 200.0)])
+    XtX_inv = np.linalg.inv(X.T @ X)
+    first = np.minimum(tt[:, None], tt[None, :]) + 1
+    cov_e = phi ** np.abs(tt[:, None] - tt[None, :]) * (1 - phi ** (2 * first)) / (1 - phi ** 2)
+    exact = np.diag(XtX_inv @ X.T @ cov_e @ X @ XtX_inv)
+    noise = lfilter([1.0], [1.0, -phi], rng.normal(size=(50, N)), axis=1)
+    var, plain = [], []
+    for e in noise:
+        fit = nr.minimize_ml(_linear_problem(X, X @ [0.5, 1.0] + e), np.zeros(2))
+        var.append(np.diag(nr.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)))
+        plain.append(np.diag(fit.cov))
+    ratio = np.mean(var, axis=0) / exact
+    assert np.all((ratio > 0.87) & (ratio < 1.12)), ratio
+    assert np.all(np.mean(plain, axis=0) / exact < 0.1)
+    # the same residuals give the same bound (the bootstrap draws are seeded)
+    c1 = nr.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
+    assert_allclose(nr.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov), c1)
+
 def test_no_warning_when_converged():
     X = np.ones((20, 1))
     z = np.arange(20.0)

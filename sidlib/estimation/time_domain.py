@@ -27,14 +27,58 @@ iterations reach the RK4 solution to rounding.  The sequential integration
 together.)  So the model functions must be written in numpy broadcast style
 (see :class:`sidlib.models.NonlinearModel`, which shows how to write
 one and fit it).  The standard errors are reported both as the
-conventional Cramér–Rao bounds and corrected for coloured residuals
-(Morelli & Klein 1997), which is what real residuals need.
+conventional Cramér–Rao bounds and corrected for coloured residuals, which
+is what real residuals need.
+
+The correction
+--------------
+The estimate's error is to first order ``−M⁻¹ Gᵀ W v``, so its covariance is
+the sandwich ``M⁻¹ Gᵀ W Σ_vv W G M⁻¹`` and the work is in ``Σ_vv``.  By
+default (:func:`sidlib.mle.autoregressive_residual_covariance`) the residuals
+of all outputs are modelled together as a vector autoregression (den Haan &
+Levin's VARHAC, run from rest over the record), every lag of the record
+kept, and a parametric bootstrap corrects for the residual power the fit
+absorbs.  Morelli & Klein's lag-window sum of the sample autocorrelations
+(``colored="morelli-klein"``, :func:`sidlib.mle.colored_residual_covariance`)
+stays available.
+
+Why (issue 13; ``benchmarks/tdoe_gust_bounds.py``, the rig models under a
+0.5 s first-order gust entering like the stiffness state, 12 s 3-2-1-1,
+seeds 11 and 12, 100 records each; mean corrected s.e. / scatter of the
+estimates):
+
+* the *exact* linearised sandwich (``Σ_vv`` from the gust model) is
+  0.93–1.05 of the scatter for pitch and yaw: there the estimator is linear
+  enough and only the estimate of ``Σ_vv`` can be at fault;
+* Morelli–Klein gave 0.81–1.05 (pitch) and 0.58–1.09 (yaw: n_r 0.58–0.62,
+  n_zeta 0.66–0.73).  Its automatic lag is not the cause: 6× the first lag
+  with |ρ| < 0.05 already reaches its N/4 cap (300 of 1200 samples) in most
+  records, and all lags untapered are no better (yaw n_r 0.65 of the exact
+  bound).  On the truth-level residuals the same window gives 0.80: the
+  fit absorbs the residual power where the sensitivities are (``Gᵀ W v̂ =
+  0``; the gust excites the aircraft's own mode), and a 3 s residual
+  correlation in a 12 s record is beyond what a Bartlett window recovers;
+* the autoregression on the truth-level residuals gives 0.92–1.0 of the
+  exact bound, on the fitted residuals 0.70–0.92 (the absorption), and with
+  the bootstrap correction 0.91–1.03 (pitch) and 0.76–1.09 (yaw: n_r
+  0.76–0.82, the correction evaluated at the already-reduced spectrum
+  restores most, not all, of the absorbed power);
+* roll is beyond any linearised bound: its angle integrates the gust and
+  the estimates spread wide and skewed (l_p 5–95 % from −13.9 to −0.17
+  around −3.7; a few records do not separate l_p from l_xi), so the exact
+  linearised sandwich is only 0.43 (l_p), 0.58 (l_xi) and 0.83 (tau_xi)
+  of their standard deviation.  The autoregressive bound is 2.0–2.2
+  times the scatter for l_p and l_xi there (pessimistic, where
+  Morelli–Klein's 0.57 for tau_xi was optimistic); use fem for such
+  records.
 
 References
 ----------
 Klein, V. and Morelli, E. A., *Aircraft System Identification*, AIAA 2006,
 ch. 6 (output error) and sec. 6.5 (coloured residuals); Morelli, E. A. and
-Klein, V., J. Guidance, Control, and Dynamics 20(1), 1997.
+Klein, V., J. Guidance, Control, and Dynamics 20(1), 1997; den Haan, W. J.
+and Levin, A. T., "A practitioner's guide to robust covariance matrix
+estimation", *Handbook of Statistics* 15, 1997.
 """
 
 from __future__ import annotations
@@ -274,10 +318,19 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         Relative cost change for convergence (paper's rule).
     max_iter : int
         Iteration limit.
-    colored : bool
-        Also compute the coloured-residual correction of the bounds.
+    colored : bool or {"autoregressive", "morelli-klein"}
+        Also compute the coloured-residual correction of the bounds:
+        ``True`` or ``"autoregressive"`` (default) models the residuals as
+        a vector autoregression, with the bootstrap correction for the
+        power the fit absorbs
+        (:func:`sidlib.mle.autoregressive_residual_covariance`);
+        ``"morelli-klein"`` is the lag-window sum of Morelli & Klein
+        (:func:`sidlib.mle.colored_residual_covariance`), optimistic by up
+        to 1.6 on the yaw rig model under gusts (see the module docstring);
+        ``False`` for none.
     max_lag : "auto", int or None
-        Largest residual-autocorrelation lag in the correction (see
+        ``colored="morelli-klein"`` only: the largest
+        residual-autocorrelation lag in the correction (see
         :func:`sidlib.mle.colored_residual_covariance`;
         ``None`` for all lags as in Morelli & Klein).
     on_singular : {"raise", "warn"}
@@ -329,6 +382,11 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     Implements the output-error method of Klein & Morelli ch. 6 with the
     modified Newton–Raphson of Eqs. 22–23 and S_vv from Eq. 21.
     """
+    if colored is True:
+        colored = "autoregressive"
+    if colored not in (False, None, "autoregressive", "morelli-klein"):
+        raise EstimationError(f"colored must be True, False, 'autoregressive' or "
+                              f"'morelli-klein', got {colored!r}")
     t, U, Z = as_record(t_s, u, z, model)
     if free is None:
         free = model.free_names
@@ -373,7 +431,9 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
                               warn=warn)
     refuse_unstable(fit.theta, "solution", Z - fit.v)   # fit.v: residuals at fit.theta
     cov_c = None
-    if colored and not fit.unidentifiable:
+    if colored == "autoregressive" and not fit.unidentifiable:
+        cov_c = mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
+    elif colored == "morelli-klein" and not fit.unidentifiable:
         cov_c = mle.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)
     Y = Z - fit.v
     return build_result(
