@@ -368,40 +368,53 @@ def colored_residual_covariance(v, dv, s, M_inv, *, max_lag="auto", taper="bartl
     return M_inv @ total @ M_inv
 
 
+def _lagged(x, order, first):
+    """Targets ``x_k`` and regressors ``[x_{k−1} … x_{k−order}]`` for ``k ≥ first``."""
+    N = x.shape[-1]
+    Y = np.swapaxes(x[..., first:], -1, -2)
+    X = np.concatenate([np.swapaxes(x[..., first - k:N - k], -1, -2)
+                        for k in range(1, order + 1)], axis=-1)
+    return X, Y
+
+
 def _var_fit(x, order):
     """Least-squares VAR(``order``) of ``x`` (..., n, N): ``A`` (..., order, n, n), ``Σ_e``.
 
-    A batch (leading axes) is solved by its normal equations in one call,
-    a single record by ``lstsq``."""
-    n, N = x.shape[-2:]
-    Y = np.swapaxes(x[..., order:], -1, -2)
-    X = np.concatenate([np.swapaxes(x[..., order - k:N - k], -1, -2)
-                        for k in range(1, order + 1)], axis=-1)
-    if x.ndim == 2:
-        coef = np.linalg.lstsq(X, Y, rcond=None)[0]
-    else:
-        Xt = np.swapaxes(X, -1, -2)
-        try:
-            coef = np.linalg.solve(Xt @ X, Xt @ Y)
-        except np.linalg.LinAlgError:          # a degenerate draw: one at a time
-            coef = np.stack([np.linalg.lstsq(a, b, rcond=None)[0] for a, b in zip(X, Y)])
+    By the normal equations (a batch in one call; LAPACK's least squares is
+    ~30 times slower here with threaded BLAS on a busy machine), one record
+    at a time by ``lstsq`` if they are singular."""
+    n = x.shape[-2]
+    X, Y = _lagged(x, order, order)
+    Xt = np.swapaxes(X, -1, -2)
+    try:
+        coef = np.linalg.solve(Xt @ X, Xt @ Y)
+    except np.linalg.LinAlgError:              # a degenerate record
+        XX, YY = X.reshape((-1,) + X.shape[-2:]), Y.reshape((-1,) + Y.shape[-2:])
+        coef = np.stack([np.linalg.lstsq(a, b, rcond=None)[0] for a, b in zip(XX, YY)])
+        coef = coef.reshape(X.shape[:-2] + coef.shape[-2:])
     E = Y - X @ coef
     A = np.swapaxes(coef, -1, -2).reshape(x.shape[:-2] + (n, order, n))
     return np.swapaxes(A, -3, -2), np.swapaxes(E, -1, -2) @ E / E.shape[-2]
 
 
 def _var_order(x, max_order):
-    """The VAR order of ``x`` (n, N) minimising the BIC (Schwarz), all orders on one sample."""
-    n, N = x.shape
-    Y = x[:, max_order:].T
-    X = np.concatenate([x[:, max_order - k:N - k].T for k in range(1, max_order + 1)], axis=1)
+    """The VAR order of ``x`` (n, N) minimising the BIC (Schwarz), all orders on one sample.
+
+    Every order from one Gram matrix of the longest regression (its leading
+    blocks)."""
+    n = x.shape[0]
+    X, Y = _lagged(x, max_order, max_order)
     m = Y.shape[0]
+    XX, XY, YY = X.T @ X, X.T @ Y, Y.T @ Y
     best, best_bic = 1, np.inf
     for p in range(1, max_order + 1):
-        coef, *_ = np.linalg.lstsq(X[:, :n * p], Y, rcond=None)
-        E = Y - X[:, :n * p] @ coef
-        sign, logdet = np.linalg.slogdet(E.T @ E / m)
-        bic = (logdet if sign > 0 else -np.inf) + np.log(m) * n * n * p / m
+        k = n * p
+        try:
+            coef = np.linalg.solve(XX[:k, :k], XY[:k])
+        except np.linalg.LinAlgError:
+            break
+        sign, logdet = np.linalg.slogdet((YY - XY[:k].T @ coef) / m)
+        bic = (logdet if sign > 0 else -np.inf) + np.log(m) * n * k / m
         if bic < best_bic:
             best, best_bic = p, bic
     return best

@@ -263,3 +263,22 @@ def test_nonlinear_model_with_output_function():
     assert a.converged and list(a.noise.index) == ["alpha", "q", "az"]
     assert_allclose(a.params, b.params, rtol=1e-5)
     assert np.all(np.abs((a.params - pd.Series(truth)) / a.std_errors) < 3.0)
+
+
+def test_tdoe_colored_options():
+    """The autoregressive correction by default, Morelli–Klein on request, none, or an error."""
+    m = sid.models.roll_model()
+    t = np.arange(0, 6, 0.01)
+    xi = sid.actuator.PAPER_SERVO.simulate(
+        t, np.deg2rad(sid.inputs.multistep("doublet", t, pulse_width_s=0.15, amplitude=1.5)))
+    z = m.simulate(t, xi[None]) + np.random.default_rng(2).normal(0, 1, (2, t.size)) * [[5e-4], [5e-3]]
+    ar = tdoe(t, xi[None], z, m)
+    mk = tdoe(t, xi[None], z, m, colored="morelli-klein")
+    assert tdoe(t, xi[None], z, m, colored=False).std_errors_corrected is None
+    assert ar.params.equals(mk.params)        # the same fit: only the bounds differ
+    # white residuals: both corrections near the plain bound, and different from each other
+    for r in (ar, mk):
+        assert np.all(np.abs(r.std_errors_corrected / r.std_errors - 1) < 0.25)
+    assert not np.allclose(ar.std_errors_corrected, mk.std_errors_corrected)
+    with pytest.raises(EstimationError, match="colored"):
+        tdoe(t, xi[None], z, m, colored="window")

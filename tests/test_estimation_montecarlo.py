@@ -11,8 +11,10 @@
   corrected bounds (block jackknife over frequency blocks) within [0.75, 1.4]
   of the scatter where the plain ones are off by more than 1.6 somewhere.
 * tdoe with the same gusts on the rig models, 60 records: the plain bounds
-  below half the scatter everywhere; the Morelli–Klein corrected ones within
-  [0.75, 1.33] for pitch, only within [0.45, 1.6] for yaw and roll.
+  below half the scatter everywhere; the corrected ones (autoregressive,
+  with the bootstrap correction for the power the fit absorbs) within
+  [0.75, 1.33] for pitch and yaw, never optimistic for roll (whose
+  estimates are too nonlinear in the gust for any linearised bound).
 * tdoe with tunnel turbulence (coloured residuals), 200 records: the
   coloured-residual correction brings the bounds within 30 % of the scatter,
   where the conventional bounds are far too small.
@@ -218,20 +220,28 @@ def test_fdoe_corrected_bounds_with_turbulence(case):
     assert np.all(np.abs(bias) < 0.5), dict(zip(names, bias.round(3)))
 
 
+#: roll: not optimistic (Morelli–Klein's tau_xi 0.54 fails it) and at most the
+#: pessimism measured (l_xi 2.03-2.18 at most in the three sets, heavy-tailed estimates)
+ROLL_BAND = (0.75, 2.6)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
 def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
     """tdoe under first-order gusts (0.5 s) on the rig models, 60 seeds.
 
-    Measured with 100 seeds: plain s.e. / scatter 0.13-0.43 (pitch),
-    0.07-0.45 (yaw), 0.10-0.27 (roll); Morelli–Klein corrected 0.85-1.08
-    (pitch), 0.60-1.06 (yaw: n_r 0.60, tau_zeta 0.69, n_zeta 0.73) and
-    0.59-1.13 (roll: tau_xi 0.59).  So the correction is honest within the
-    issue-13 band [0.75, 1.33] for pitch only; for yaw's damping and the
-    delays it is still up to 1.85 times optimistic, roll's l_xi up to 1.5
-    pessimistic (a frequency-block
-    jackknife of the time-domain residuals, as fdoe's, came out 1.0-2.4:
-    the roll angle integrates the gust).  This guards what is reached.
+    Measured by ``benchmarks/tdoe_gust_bounds.py`` with two independent sets
+    of 100 seeds (11 and 12), mean corrected s.e. / scatter: pitch
+    0.91-1.03, yaw 0.76-1.09 (n_r 0.76-0.82), roll l_p 1.78-2.02, l_xi
+    1.72-2.18, tau_xi 0.95-1.02; the plain bounds 0.07-0.46 and the
+    Morelli–Klein correction this replaced 0.81-1.05 (pitch), 0.58-1.09
+    (yaw: n_r 0.58-0.62) and 0.57-1.19 (roll: tau_xi 0.57-0.61).  These 60
+    seeds: pitch 0.87-1.06, yaw 0.82-0.94, roll 0.83 (tau_xi) to 2.03
+    (l_xi); Morelli–Klein on them: yaw n_r 0.62, roll tau_xi 0.54.  Roll: the exact linearised sandwich (the residual
+    covariance from the gust model) is itself only 0.43-0.83 of the
+    scatter, the estimates spreading wide and skewed as the roll angle
+    integrates the gust, so no linearised bound is honest there; the test
+    asks that it is not optimistic (time_domain module docstring).
     """
     m, t, eta, Z = _gust_case(case, 60, 11)
     # a gust can leave the roll model's near-zero eigenvalue slightly positive at
@@ -239,9 +249,14 @@ def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
     est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
+    bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
     names = m.free_names
     assert refused <= 3
     assert np.all(plain < 0.5), dict(zip(names, plain.round(3)))
-    # these 60 seeds: roll 0.54-1.48 (the 100 others: 0.59-1.13)
-    lo, hi = (0.75, 1.33) if case == "pitch" else (0.45, 1.6)
+    # 60 seeds: a ratio is uncertain by ~9 % (1 sigma); the Morelli–Klein
+    # correction gives yaw n_r 0.62 on these seeds, outside the band
+    lo, hi = (0.75, 1.33) if case != "roll" else ROLL_BAND
     assert np.all((corrected > lo) & (corrected < hi)), dict(zip(names, corrected.round(3)))
+    # the estimator's own bias under gusts (yaw n_r 0.25-0.30 of the scatter with
+    # 100 seeds, 0.46 on these 60), not a property of the bounds
+    assert np.all(np.abs(bias) < 0.6), dict(zip(names, bias.round(3)))

@@ -47,9 +47,10 @@ Why (issue 13; ``benchmarks/tdoe_gust_bounds.py``, the rig models under a
 seeds 11 and 12, 100 records each; mean corrected s.e. / scatter of the
 estimates):
 
-* the *exact* linearised sandwich (``Σ_vv`` from the gust model) is
-  0.93–1.05 of the scatter for pitch and yaw: there the estimator is linear
-  enough and only the estimate of ``Σ_vv`` can be at fault;
+* the *exact* linearised sandwich (``Σ_vv`` from the gust model; seed 11,
+  as the rest of this diagnosis) is 0.93–1.05 of the scatter for pitch
+  and yaw: there the estimator is linear enough and only the estimate of
+  ``Σ_vv`` can be at fault;
 * Morelli–Klein gave 0.81–1.05 (pitch) and 0.58–1.09 (yaw: n_r 0.58–0.62,
   n_zeta 0.66–0.73).  Its automatic lag is not the cause: 6× the first lag
   with |ρ| < 0.05 already reaches its N/4 cap (300 of 1200 samples) in most
@@ -60,17 +61,18 @@ estimates):
   correlation in a 12 s record is beyond what a Bartlett window recovers;
 * the autoregression on the truth-level residuals gives 0.92–1.0 of the
   exact bound, on the fitted residuals 0.70–0.92 (the absorption), and with
-  the bootstrap correction 0.91–1.03 (pitch) and 0.76–1.09 (yaw: n_r
-  0.76–0.82, the correction evaluated at the already-reduced spectrum
-  restores most, not all, of the absorbed power);
+  the bootstrap correction (both seed sets) 0.91–1.03 (pitch) and
+  0.76–1.09 (yaw: n_r 0.76–0.82; the correction, evaluated at the
+  already-reduced spectrum, restores most, not all, of the absorbed
+  power);
 * roll is beyond any linearised bound: its angle integrates the gust and
   the estimates spread wide and skewed (l_p 5–95 % from −13.9 to −0.17
   around −3.7; a few records do not separate l_p from l_xi), so the exact
   linearised sandwich is only 0.43 (l_p), 0.58 (l_xi) and 0.83 (tau_xi)
-  of their standard deviation.  The autoregressive bound is 2.0–2.2
-  times the scatter for l_p and l_xi there (pessimistic, where
-  Morelli–Klein's 0.57 for tau_xi was optimistic); use fem for such
-  records.
+  of their standard deviation.  The autoregressive bound is 1.7–2.2
+  times the scatter for l_p and l_xi there and 0.95–1.02 for tau_xi
+  (pessimistic, where Morelli–Klein's 0.57–0.61 for tau_xi was
+  optimistic); use fem for such records.
 
 References
 ----------
