@@ -17,13 +17,22 @@ rule), divergence and non-convergence (reported, with a
 :class:`~sidlib.exceptions.ConvergenceWarning`), and singular information
 matrices (reported with the parameters responsible, never inverted).
 
+The bounds of time-domain fits with coloured residuals come from
+:func:`autoregressive_residual_covariance` (a vector autoregression of the
+residuals and a bootstrap correction for the power the fit absorbs, what
+tdoe reports) or :func:`colored_residual_covariance` (Morelli & Klein's
+lag-window sum, optimistic by up to 1.6 on the yaw rig model under gusts:
+see :mod:`sidlib.estimation.time_domain`).
+
 References
 ----------
 Klein, V. and Morelli, E. A., *Aircraft System Identification: Theory and
 Practice*, AIAA, 2006, ch. 6 (output error, modified Newton–Raphson) and
 ch. 7 (frequency domain).  Morelli, E. A. and Klein, V., "Accuracy of
 aerodynamic model parameters estimated from flight test data", J. Guidance,
-Control, and Dynamics 20(1), 1997 (coloured residuals).
+Control, and Dynamics 20(1), 1997 (coloured residuals).  den Haan, W. J. and
+Levin, A. T., "A practitioner's guide to robust covariance matrix
+estimation", Handbook of Statistics 15, 1997 (VARHAC).
 """
 
 from __future__ import annotations
@@ -341,6 +350,14 @@ def colored_residual_covariance(v, dv, s, M_inv, *, max_lag="auto", taper="bartl
     the fitted residuals have zero mean, and can come out negative; the
     tapered, truncated default avoids that and is what the Monte Carlo test
     validates.
+
+    The same identity makes every lag-window estimate low when the
+    residual's correlated power sits where the sensitivities are (the fit
+    absorbs it): on the yaw rig model under 0.5 s gusts this bound is
+    0.58–0.73 of the scatter for n_r, n_zeta and tau_zeta, whatever the lag
+    (the automatic one already reaches N/4 there).  tdoe therefore reports
+    :func:`autoregressive_residual_covariance`; this one stays for
+    comparison and for fem's whitened innovations.
     """
     from scipy.signal import fftconvolve  # scipy.signal pulls in scipy.stats etc. (~0.8 s): load when used
     n_out, N = v.shape
