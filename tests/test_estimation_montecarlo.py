@@ -28,8 +28,13 @@ import numpy as np
 import pytest
 
 import sidlib as sid
-from sidlib.estimation import FrequencyData, simulate_linear_batch
+from sidlib.estimation import FrequencyData
 from sidlib.exceptions import EstimationError
+
+# the gust records (shared with tests/test_filter_error.py and benchmarks/fem_gust_montecarlo.py)
+from gust_cases import GUST_ENTRY as _GUST_ENTRY  # noqa: F401
+from gust_cases import gust_case as _gust_case
+from gust_cases import turbulent_records as _turbulent_records
 
 N_RUNS = 200
 DT = 0.01
@@ -65,28 +70,6 @@ def test_fdoe_standard_errors_match_monte_carlo_scatter():
     bias = (est.mean(axis=0) - truth) / se.mean(axis=0)
     assert np.all(np.abs(ratio - 1) < 0.2), dict(zip(m.free_names, ratio.round(3)))
     assert np.all(np.abs(bias) < 0.2), dict(zip(m.free_names, bias.round(3)))
-
-
-def _turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):
-    """Responses with a first-order Gauss-Markov gust entering state ``row`` like state ``col``.
-
-    The defaults are the pitch model's w_g entering q' via m_w; yaw's v_g via
-    n_v is the same, roll's p_g via l_p is ``row=0, col=0``.
-    """
-    A, B, C, _ = m.matrices()
-    etad = np.interp(t - m.delays_s()[0], t, eta)
-    a = np.exp(-DT / tc_s)
-    e = rng.normal(size=(n, t.size)) * gust_mps * np.sqrt(1 - a * a)
-    wg = np.zeros((n, t.size))
-    for k in range(1, t.size):
-        wg[:, k] = a * wg[:, k - 1] + e[:, k]
-    bg = np.zeros((2, 1))
-    bg[row, 0] = A[row, col]
-    Bg = np.hstack([B, bg])
-    U = np.stack([np.broadcast_to(etad, (n, t.size)), wg], axis=1)
-    Y = simulate_linear_batch(np.broadcast_to(A, (n, 2, 2)), np.broadcast_to(Bg, (n, 2, 2)),
-                              np.broadcast_to(C, (n, 2, 2)), np.zeros((n, 2, 2)), t, U)
-    return Y + rng.normal(size=Y.shape) * np.deg2rad([0.05, 0.35])[None, :, None]
 
 
 def _tdoe_monte_carlo(m, t, u, Z):
@@ -172,22 +155,6 @@ def test_fdoe_white_noise_bounds_exact_for_any_record_length(T_s):
     # [0.9, 1.1] is 2.8 sigma; the grid-blind bounds this replaced were 0.65-0.70
     assert np.all((ratio > 0.9) & (ratio < 1.1)), dict(zip(names, ratio.round(3)))
     assert np.all(np.abs(bias) < 0.2), dict(zip(names, bias.round(3)))
-
-
-_GUST_ENTRY = {"pitch": (sid.models.pitch_model, 1, 0),    # w_g into q' via m_w
-               "yaw": (sid.models.yaw_model, 1, 0),        # v_g into r' via n_v
-               "roll": (sid.models.roll_model, 0, 0)}      # p_g into p' via l_p
-
-
-def _gust_case(case, n, seed):
-    """Rig model ``case``, its 3-2-1-1 input and ``n`` records with first-order gusts (0.5 s)."""
-    make, row, col = _GUST_ENTRY[case]
-    m = make()
-    t = np.arange(0, 12, DT)
-    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
-    eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
-    Z = _turbulent_records(m, t, eta, np.random.default_rng(seed), n, tc_s=0.5, row=row, col=col)
-    return m, t, eta, Z
 
 
 @pytest.mark.slow
