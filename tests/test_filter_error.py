@@ -3,8 +3,11 @@
 The cases are a small-UAV short period, states ``w`` [m/s] and ``q`` [rad/s],
 outputs ``alpha = w/V`` [rad] and ``q``, elevator ``de`` [rad], simulated
 exactly (zero-order hold, process noise by its exact discrete covariance) so
-that the truth is known.
+that the truth is known.  The last test takes the rig models (pitch, yaw, roll)
+under a first-order gust of 0.5 s, the records of tests/gust_cases.py.
 """
+
+import warnings
 
 import numpy as np
 import pytest
@@ -13,6 +16,9 @@ import scipy.linalg
 import sidlib as sid
 from sidlib.estimation import METHODS, estimate, fem, tdoe
 from sidlib.exceptions import EstimationError
+
+from gust_cases import gust_case, gust_spec
+from test_estimation_montecarlo import _fdoe_monte_carlo
 
 V = 25.0        # airspeed, m/s
 DT = 0.01       # s
@@ -293,3 +299,52 @@ def test_fem_with_a_gust_state_is_honest_under_coloured_gusts():
     bias = (est.mean(axis=0) - truth) / scatter
     assert np.all(np.abs(bias) < 0.6), bias
     assert np.all(scatter[:4] < est_oe.std(axis=0, ddof=1)), (scatter, est_oe.std(axis=0, ddof=1))
+
+
+# ---------------------------------------------------------------------------
+# the rig models (pitch, yaw, roll) under a first-order gust of 0.5 s (issue 13)
+# ---------------------------------------------------------------------------
+
+#: Records per axis of the slow test below: fem + fdoe on each, ~1.5-2.5 s a record.
+N_RIG_GUST = 24
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
+def test_fem_honest_on_the_rig_models_under_a_gust(case):
+    """Monte Carlo on the rig models, gust of 0.5 s (tests/gust_cases.py), tau known.
+
+    With 100 seeds (seed 2024, ``benchmarks/fem_gust_montecarlo.py``; the
+    module docstring) fem's s.e. / scatter is 0.89-1.10 (pitch), 0.93-1.03
+    (yaw), 0.91-0.99 (roll), |bias| / scatter at most 0.26 (pitch m_q), and
+    output error scatters 1.5-36 times more; a second set (seed 7) 0.87-1.20,
+    |bias| at most 0.14.  With 24 seeds a ratio is known
+    to ~15 % (1 sigma) and a bias to ~0.2 scatter, hence the bands below,
+    which the bounds that are not honest miss by far: on the same records
+    tdoe's plain s.e. / scatter is 0.07-0.49, fdoe's plain reaches 0.29-0.44
+    on every axis (and 1.8-2.0 for V_T).
+    """
+    m, t, eta, Z = gust_case(case, N_RIG_GUST, 5)
+    names = m.free_names
+    est, se = [], []
+    for z in Z:
+        r = fem(t, eta[None], z, m, gust_state=gust_spec(case), warn=False)
+        assert r.converged
+        est.append(r.params[names].to_numpy())
+        se.append(r.std_errors[names].to_numpy())
+    est, se = np.array(est), np.array(se)
+    scatter = est.std(axis=0, ddof=1)
+    ratio = se.mean(axis=0) / scatter
+    bias = (est.mean(axis=0) - m.nominal[names].to_numpy()) / scatter
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        est_oe = _fdoe_monte_carlo(m, t, eta, Z)[0]
+    # measured on these 24 seeds (seed 5): s.e. / scatter 0.79-0.94 (pitch), 0.85-1.11
+    # (yaw), 1.05-1.08 (roll); |bias| / scatter at most 0.21, 0.13, 0.36 (roll tau_xi);
+    # fdoe scatters 1.24 (pitch m_q) to 20 times more.  White process noise on every
+    # state instead of the gust state misses both bands (100 seeds: 0.25-0.82, biases
+    # 1.5-4.7 scatters on every axis), as do fdoe's plain bounds (0.35-0.64 somewhere)
+    assert np.all((ratio > 0.7) & (ratio < 1.45)), dict(zip(names, ratio.round(3)))
+    assert np.all(np.abs(bias) < 0.6), dict(zip(names, bias.round(3)))
+    assert np.all(scatter < est_oe.std(axis=0, ddof=1)), dict(zip(names, (est_oe.std(
+        axis=0, ddof=1) / scatter).round(2)))

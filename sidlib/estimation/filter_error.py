@@ -114,6 +114,39 @@ times more (its fits wander); the same fits with white process noise on
 every state instead are biased by 1.4–9.8 scatters with scatter/s.e.
 1.4–2.1 — a coloured gust needs its state.
 
+*The rig models under a slow gust (issue 13).*  The pitch, yaw and roll
+models (Eqs. 2–4) with a first-order gust of 0.5 s entering one state
+equation like the stiffness state (``q' += m_w w_g``, ``r' += n_v v_g``;
+roll ``p' += l_p p_g``), rms 0.4 m/s (roll 0.4 rad/s), 12 s at 100 Hz,
+3-2-1-1 through the paper's servo, white measurement noise
+(``tests/gust_cases.py``; ``benchmarks/fem_gust_montecarlo.py``, 100 seeds
+per axis, seed 2024; every fit started at the model's nominal values, the
+truth), fitted with the gust as a state
+(``gust_state={"g": {"enters": {"q": "w"}, "tau_s": 0.5}}`` and its like):
+s.e./scatter 0.89–1.10 (pitch), 0.93–1.03 (yaw), 0.91–0.99 (roll) for
+every parameter, |bias| at most 0.26 scatter (pitch ``m_q``; ``V_T`` 0.17,
+the others 0.15 or less), the intensity ``f_g`` 0.95–1.10 with bias
+−0.13 to −0.20.  With ``τ`` estimated too (from 0.5 s) the same:
+0.89–1.10, |bias| at most 0.24, and ``tau_g`` itself 0.90–0.97 with
+bias under 0.12 (12 s hold few correlation times: ``tau_g`` scatters by
+37–40 %, correlated −0.4 to −0.5 with ``f_g``, but its bound says so).
+On the same records output error scatters more: tdoe 1.5–36 times fem's
+(``V_T`` 26–28, the delays 4–36), fdoe 1.6–25; their plain bounds are
+0.07–0.49 (tdoe) and 0.29–2.0 (fdoe) of the scatter.  So on these
+records the issue-13 targets for fem hold with the method as described
+above (nothing had to change: starting intensities, relaxation, F–R
+compensation, gust state started at zero like the records' gust).
+A second set (seed 7, 100 seeds per axis, τ known): 0.87–1.20 (pitch
+``m_q`` 1.20), |bias| at most 0.17 (``f_g``), 0.14 for the model
+parameters.  The same records fitted with white process noise on every
+state instead of the gust state: bounds 0.25–0.82 of the scatter and
+biases up to 4.7 scatters (roll ``l_p``) — the 0.5 s gust needs its state.
+The start matters a little: from 0.8 times the truth one of nine records
+(three per axis) ends at a second fixed point of the relaxation (yaw, cost
+0.28 higher, ``n_r`` 0.7 s.e. away); from fdoe's estimate, the start
+:func:`sidlib.estimation.estimate` uses, all nine agree with the fit
+started at the truth to 1e-5 s.e.
+
 *The virtual rig (12 s, pitch and yaw 3-2-1-1, roll doublet, turbulence
 0.4 %, default process noise, 8 seeds each — few: ratios known to ±25 %).*
 The rig's gusts are not slow: their correlation times are L/V = 0.017 s
