@@ -143,6 +143,7 @@ __all__ = [
     "gauss_markov",
     "turbulence",
     "gust_state",
+    "vibration_state",
     "rig_servo",
     "truth_model",
     "fly",
@@ -368,6 +369,43 @@ def gust_state(axis, *, airspeed_mps=hawk.AIRSPEED_MPS, length_scale_m=TURBULENC
     air, rate, name = {"pitch": ("w", "q", "w_g"), "yaw": ("v", "r", "v_g")}[axis]
     return {name: {"enters": {rate: air}, "tau_s": length_scale_m / v,
                    "estimate_tau": bool(estimate_tau), "unit": "m/s"}}
+
+
+def vibration_state(axis, *, estimate_frequency=False, estimate_damping=False):
+    """The rig's structural mode of one axis as an output-disturbance state for fem.
+
+    For ``fem(vibration_state=...)``: the resonator :func:`fly` adds
+    (:func:`rig_vibration`, :data:`VIBRATION_DAMPING`, 8 Hz), its angle to
+    the axis's attitude and its rate to its gyro.  On a real record read the
+    frequency and damping off the spectrum (Fig. 6) and give them yourself.
+
+    Parameters
+    ----------
+    axis : {"pitch", "yaw", "roll"}
+    estimate_frequency : bool
+        Estimate the frequency too (``freq_vib``, Hz, starting at the rig's).
+    estimate_damping : bool
+        Estimate the damping ratio too (``zeta_vib``).
+
+    Returns
+    -------
+    dict
+        ``{"frequency_hz", "damping", "outputs", "estimate_frequency",
+        "estimate_damping", "name"}``.
+
+    Examples
+    --------
+    >>> from sidlib import rig
+    >>> spec = rig.vibration_state("pitch")
+    >>> spec["frequency_hz"], spec["damping"], spec["outputs"]
+    (8.0, 0.02, {'theta': 'angle', 'q': 'rate'})
+    """
+    _check_axis(axis)
+    ax = RIG_AXES[axis]
+    return {"frequency_hz": float(hawk.VIBRATION_FREQUENCY_HZ), "damping": VIBRATION_DAMPING,
+            "outputs": {ax["attitude"]: "angle", ax["rate"]: "rate"},
+            "estimate_frequency": bool(estimate_frequency),
+            "estimate_damping": bool(estimate_damping), "name": "vib"}
 
 
 # ---------------------------------------------------------------------------

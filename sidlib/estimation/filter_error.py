@@ -181,6 +181,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import functools
 import warnings
 
 import numpy as np
@@ -189,7 +190,8 @@ import scipy.linalg
 
 from .. import mle
 from ..exceptions import ConvergenceWarning, EstimationError, IdentifiabilityWarning
-from ..models import LinearModel, delay_inputs, discretise, discretise_noise, propagate
+from ..models import (LinearModel, Parameter, delay_inputs, discretise, discretise_noise,
+                      propagate)
 from .common import ParamMap, as_record, build_result, start_mapping
 
 __all__ = ["fem"]
@@ -357,6 +359,197 @@ def _gust_states(model, gust_state):
         out.append(_Gust(str(name), terms, fixed, tau, bool(spec.get("estimate_tau", False)),
                          str(spec.get("unit", "gust unit"))))
     return out
+
+
+# ---------------------------------------------------------------------------
+# Structural vibration as output-disturbance states (``vibration_state``)
+# ---------------------------------------------------------------------------
+
+_VIB_KEYS = {"frequency_hz", "damping", "outputs", "estimate_frequency", "estimate_damping",
+             "name"}
+_VIB_ROLES = ("angle", "rate")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Vibration:
+    """A noise-driven structural mode adding to outputs: ``a'' + 2ζω a' + ω² a = f e``."""
+
+    name: str
+    frequency_hz: float
+    damping: float
+    outputs: tuple        # ((output index, 0 for the angle / 1 for the rate), ...)
+    estimate_frequency: bool
+    estimate_damping: bool
+
+    @property
+    def states(self):
+        """Names of its two states (angle, rad; rate, rad/s)."""
+        return (f"{self.name}_angle", f"{self.name}_rate")
+
+    @property
+    def params(self):
+        """Names of its frequency (Hz) and damping-ratio parameters."""
+        return (f"freq_{self.name}", f"zeta_{self.name}")
+
+
+def _vibration_spec(model, spec, dt):
+    """Parse ``vibration_state`` (see :func:`fem`) into a :class:`_Vibration`, or None."""
+    if spec is None:
+        return None
+    where = "vibration_state"
+    if not isinstance(spec, dict):
+        raise EstimationError(f"{where} must be a mapping with 'frequency_hz', 'damping' and "
+                              "'outputs' (e.g. sidlib.rig.vibration_state('pitch'))")
+    missing = [k for k in ("frequency_hz", "damping", "outputs") if k not in spec]
+    if missing:
+        raise EstimationError(f"{where}: missing keys {missing}")
+    unknown = set(spec) - _VIB_KEYS
+    if unknown:
+        raise EstimationError(f"{where}: unknown keys {sorted(unknown)}; allowed "
+                              f"{sorted(_VIB_KEYS)}")
+    try:
+        f_hz, zeta = float(spec["frequency_hz"]), float(spec["damping"])
+    except (TypeError, ValueError):
+        raise EstimationError(f"{where}: 'frequency_hz' and 'damping' must be numbers") from None
+    nyq = 0.5 / dt
+    if not (np.isfinite(f_hz) and 0.0 < f_hz < nyq):
+        raise EstimationError(f"{where}['frequency_hz'] must be between 0 and the Nyquist "
+                              f"frequency {nyq:g} Hz of the record, got {f_hz}")
+    if not (np.isfinite(zeta) and 0.0 < zeta < 1.0):
+        raise EstimationError(f"{where}['damping'] must be a damping ratio in (0, 1), got {zeta}")
+    outs = spec["outputs"]
+    if not isinstance(outs, dict) or not outs:
+        raise EstimationError(f"{where}['outputs'] must be a non-empty mapping output -> "
+                              f"'angle' or 'rate', e.g. {{'theta': 'angle', 'q': 'rate'}}")
+    rows = []
+    for o, role in outs.items():
+        if o not in model.outputs:
+            raise EstimationError(f"{where}['outputs']: {o!r} is not an output of "
+                                  f"{model.name} ({list(model.outputs)})")
+        if role not in _VIB_ROLES:
+            raise EstimationError(f"{where}['outputs'][{o!r}] must be 'angle' or 'rate', "
+                                  f"got {role!r}")
+        rows.append((list(model.outputs).index(o), _VIB_ROLES.index(role)))
+    name = str(spec.get("name", "vib"))
+    vib = _Vibration(name, f_hz, zeta, tuple(rows), bool(spec.get("estimate_frequency", False)),
+                     bool(spec.get("estimate_damping", False)))
+    clash = set(vib.states + vib.params) & (set(model.states) | set(model.param_names))
+    if clash or name in model.states:
+        raise EstimationError(f"{where}: the name {name!r} clashes with the model's states or "
+                              f"parameters ({sorted(clash) or name})")
+    return vib
+
+
+def _vibration_build(build, vib, n_out, p):
+    """Matrices of the model with the vibration's two states appended (``LinearModel.build``)."""
+    A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in build(p))
+    n = A.shape[0]
+    w = 2.0 * np.pi * p[vib.params[0]]
+    Aa = np.zeros((n + 2, n + 2))
+    Aa[:n, :n] = A
+    Aa[n:, n:] = [[0.0, 1.0], [-w * w, -2.0 * p[vib.params[1]] * w]]
+    Ca = np.zeros((n_out, n + 2))
+    Ca[:, :n] = C
+    for row, role in vib.outputs:
+        Ca[row, n + role] = 1.0
+    return Aa, np.vstack([B, np.zeros((2, B.shape[1]))]), Ca, D
+
+
+def _with_vibration(model, vib, dt):
+    """The model augmented by the vibration states (unmeasured, driven by process noise)."""
+    extra = [Parameter(vib.params[0], vib.frequency_hz, free=vib.estimate_frequency,
+                       bounds=(0.05 * vib.frequency_hz, 0.5 / dt), unit="Hz",
+                       description=f"natural frequency of the structural mode {vib.name}"),
+             Parameter(vib.params[1], vib.damping, free=vib.estimate_damping,
+                       bounds=(1e-4, 0.99), unit="",
+                       description=f"damping ratio of the structural mode {vib.name}")]
+    return LinearModel(
+        model.name, list(model.states) + list(vib.states), model.inputs, model.outputs,
+        list(model.params) + extra,
+        functools.partial(_vibration_build, model.build, vib, len(model.outputs)),
+        delays=model.delays, input_units=model.input_units,
+        state_units=dict(model.state_units, **{vib.states[0]: "rad", vib.states[1]: "rad/s"}),
+        output_units=model.output_units, description=model.description)
+
+
+def _add_vibration(model, vib, dt, *, process_noise, free, x0, shaping, units):
+    """Augment fem's arguments by the vibration states (unchanged without ``vib``).
+
+    The process noise becomes a mapping (names -> columns of the augmented
+    model) with one more intensity ``f_<name>`` driving the mode's rate
+    state; fixed gust columns and ``x0`` are padded with zeros; an estimated
+    frequency or damping joins ``free``; the intensity's unit joins ``units``.
+    """
+    if vib is None:
+        return model, process_noise, free, x0, shaping, units
+    states = list(model.states)
+    n = len(states)
+    if process_noise is None:
+        process_noise = states
+    if isinstance(process_noise, dict):
+        cols = {k: np.concatenate([np.asarray(c, float).ravel(), np.zeros(2)])
+                if np.size(c) == n else c for k, c in process_noise.items()}
+    else:
+        bad = [s for s in process_noise if s not in states]
+        if bad:
+            raise EstimationError(f"process_noise: {bad} are not states of {model.name} "
+                                  f"({states}); give state names, or a dict gust name -> column")
+        cols = {s: np.eye(n + 2)[states.index(s)] for s in process_noise}
+    if vib.name in cols:
+        raise EstimationError(f"vibration_state: the name {vib.name!r} is already a "
+                              "process-noise name")
+    cols[vib.name] = np.eye(n + 2)[n + 1]
+    aug = _with_vibration(model, vib, dt)
+    if free is not None:
+        free = list(free) + [k for k, on in zip(vib.params, (vib.estimate_frequency,
+                                                            vib.estimate_damping)) if on]
+    if x0 is not None:
+        x0 = np.concatenate([np.asarray(x0, float).ravel(), np.zeros(2)])
+    shaping = [dataclasses.replace(g, fixed=np.concatenate([g.fixed, np.zeros(2)]))
+               if g.fixed is not None else g for g in shaping]
+    units = {f"f_{vib.name}": "rad/s/√s", **dict(units or {})}
+    return aug, cols, free, x0, shaping, units
+
+
+def _vibration_start(prob, f0, vib):
+    """Starting intensity of the vibration from the record (heuristic).
+
+    The rms ``σ_r`` of the mode's rate in the band 0.7–1.3 of its frequency
+    (from a rate output, or ω times an angle output; periodogram by
+    :func:`numpy.fft.rfft`), as the intensity of a resonator of that rate
+    rms, ``f = σ_r √(4 ζ ω)``; half of it, since the band also holds noise.
+    """
+    if vib is None:
+        return f0
+    Z = prob.Z
+    N = Z.shape[1]
+    freq = np.fft.rfftfreq(N, prob.dt)
+    band = (freq > 0.7 * vib.frequency_hz) & (freq < 1.3 * vib.frequency_hz)
+    w = 2.0 * np.pi * vib.frequency_hz
+    sig = []
+    for row, role in vib.outputs:
+        spec = np.fft.rfft(Z[row] - Z[row].mean())
+        rms = np.sqrt(2.0 * np.sum(np.abs(spec[band]) ** 2)) / N
+        sig.append(rms * (w if role == 0 else 1.0))
+    f0 = np.array(f0, float)
+    f0[prob.f_names.index(f"f_{vib.name}")] = 0.5 * max(min(sig), 1e-9) * np.sqrt(
+        4.0 * vib.damping * w)
+    return f0
+
+
+def _vibration_info(vib, prob, th):
+    """``info["vibration_states"]``: frequency, damping, rms of angle and rate."""
+    if vib is None:
+        return {}
+    p = prob.pm.values(th[:prob.n_model])
+    f_hz, zeta = float(p[vib.params[0]]), float(p[vib.params[1]])
+    f = float(th[prob.n_model + prob.f_names.index(f"f_{vib.name}")])
+    w = 2.0 * np.pi * f_hz
+    return {vib.name: {"frequency_hz": f_hz, "damping": zeta,
+                       "rms_angle_rad": f / np.sqrt(4.0 * zeta * w ** 3),
+                       "rms_rate_rad_s": f / np.sqrt(4.0 * zeta * w),
+                       "outputs": {prob.pm.model.outputs[r]: _VIB_ROLES[k]
+                                   for r, k in vib.outputs}}}
 
 
 class _FilterProblem:
@@ -559,7 +752,7 @@ def _start_intensities(prob, th):
 
 
 def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_state=None,
-        x0=None, bias=(), hold="foh", tol=1e-6, max_iter=50, relax_tol=1e-3, max_relax=30, colored=True,
+        vibration_state=None, x0=None, bias=(), hold="foh", tol=1e-6, max_iter=50, relax_tol=1e-3, max_relax=30, colored=True,
         on_singular="raise", name="", model_name=None, units=None, reference=None,
         fd_step=1e-5, warn=True):
     """Filter-error estimation: output error with a steady-state Kalman filter.
@@ -601,6 +794,22 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         state -> state (``{"q": "w"}``: only ``q' += A[q, w] w_g``), or a
         fixed column of n_states values (state unit/s per gust unit).
         :func:`sidlib.rig.gust_state` gives the virtual rig's.
+    vibration_state : dict, optional
+        A lightly damped structural mode (the rig's 8 Hz vibration, Fig. 6)
+        as a coloured *output* disturbance: two unmeasured states, angle
+        ``a`` (rad) and rate ``a'`` (rad/s), of a resonator
+        ``a'' + 2 ζ ω a' + ω² a = f_<name> e`` (``e`` unit white noise,
+        ``ω = 2π frequency_hz``) whose angle adds to attitude outputs and
+        whose rate adds to rate outputs.  Keys: ``"frequency_hz"`` (Hz, read
+        off the spectrum of the record; the starting value when estimated),
+        ``"damping"`` (ratio ζ, 0–1), ``"outputs"`` (output -> ``"angle"`` or
+        ``"rate"``, e.g. ``{"theta": "angle", "q": "rate"}``), optionally
+        ``"estimate_frequency"``, ``"estimate_damping"`` (bool, default
+        False; True estimates ``freq_<name>``, Hz, or ``zeta_<name>``) and
+        ``"name"`` (default ``"vib"``).  The intensity ``f_<name>``
+        (rad/s per √s; rms angle ``f/√(4ζω³)``) is estimated as a
+        process-noise intensity, in addition to ``process_noise``.
+        :func:`sidlib.rig.vibration_state` gives the virtual rig's.
     x0 : array_like, shape (n_states,), optional
         Initial state of the filter (SI), default zeros.
     bias : sequence of str
@@ -646,8 +855,12 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         innovations, ``outputs`` the one-step predictions.  ``info`` has
         ``innovation_covariance``, ``kalman_gain``, ``state_covariance``,
         ``measurement_noise``, ``relaxation_cycles`` and ``gust_states``
-        (name -> ``tau_s``, ``rms``, ``unit``).  With gust states the
-        filter's matrices include them (after the model's states).
+        (name -> ``tau_s``, ``rms``, ``unit``) and ``vibration_states``
+        (name -> ``frequency_hz``, ``damping``, ``rms_angle_rad``,
+        ``rms_rate_rad_s``, ``outputs``).  With gust or vibration states the
+        filter's matrices include them (after the model's states: the
+        vibration's angle and rate, then the gusts), and so does the fitted
+        model of a vibration state.
 
     Raises
     ------
@@ -673,6 +886,10 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
     shaping = _gust_states(model, gust_state)
     if shaping and process_noise is None:
         process_noise = []          # the gust states carry the process noise
+    vib = _vibration_spec(model, vibration_state, float(t[1] - t[0]))
+    model, process_noise, free, x0, shaping, units = _add_vibration(
+        model, vib, float(t[1] - t[0]), process_noise=process_noise, free=free, x0=x0,
+        shaping=shaping, units=units)
     G, white = _noise_columns(model, process_noise)
     prob = _FilterProblem(model, t, U, Z, free, G, white, x0=x0, bias=tuple(bias), hold=hold,
                           gusts=shaping)
@@ -682,7 +899,7 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
     for j, k in enumerate(prob.tau_names):
         g = [g for g in shaping if f"tau_{g.name}" == k][0]
         th[prob.n_tau0 + j] = sm.get(k, g.tau_s)
-    f0 = _start_intensities(prob, th)
+    f0 = _vibration_start(prob, _start_intensities(prob, th), vib)
     for j, k in enumerate(prob.f_names):
         th[prob.n_model + j] = sm.get(k, f0[j])
     for i, o in enumerate(bias):
@@ -813,4 +1030,4 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         info={"innovation_covariance": Bhat, "kalman_gain": K, "state_covariance": P,
               "measurement_noise": pd.Series(prob.R, index=outputs),
               "relaxation_cycles": cycle, "process_noise_columns": G,
-              "gust_states": gust_info})
+              "gust_states": gust_info, "vibration_states": _vibration_info(vib, prob, th)})
