@@ -11,6 +11,7 @@ Run from the repository root, one process per call (at most two at a time on thi
         benchmarks/fem_rig_vibration.py run --axis pitch --config turb --seeds 30 \\
         --methods fem,femvib,tdoe --out build/mc_rig.jsonl
     python benchmarks/fem_rig_vibration.py report build/mc_rig.jsonl
+    python benchmarks/fem_rig_vibration.py synthetic --seeds 30   # the slow test's record
 
 ``run`` appends one JSON line per seed and method (so that a cut-off run keeps what it did);
 ``report`` prints the table.  Seeds are ``first_seed + k`` (default 20_000).  Every record is
@@ -141,6 +142,39 @@ def report(args):
         print(tab.round(3).to_string(index=False))
 
 
+def synthetic(args):
+    """fem with and without the vibration state, and tdoe, on the unit tests' pitch record.
+
+    The rig's pitch truth model simulated exactly plus the 8 Hz resonance and white noise
+    (``tests/test_filter_error_rig.vibration_record``), seeds 100 + k: the slow test's case.
+    """
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
+    from test_filter_error_rig import vibration_record
+
+    from sidlib.estimation import fem, tdoe
+    names = ["V_T", "m_w", "m_q", "m_eta", "tau_eta"]
+    fits = {"fem": lambda t, u, z, m: fem(t, u, z, m, warn=False),
+            "femvib": lambda t, u, z, m: fem(t, u, z, m, warn=False,
+                                             vibration_state=rig.vibration_state("pitch")),
+            "tdoe": lambda t, u, z, m: tdoe(t, u, z, m, warn=False)}
+    est = {k: [] for k in fits}
+    se = {k: [] for k in fits}
+    for s in range(args.seeds):
+        t, u, z, model = vibration_record(100 + s)
+        for k, f in fits.items():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = f(t, u, z, model)
+            est[k].append(r.params[names].to_numpy())
+            se[k].append(r.std_errors[names].to_numpy())
+    truth = np.array([model.values()[k] for k in names])
+    for k in fits:
+        e, s_ = np.array(est[k]), np.array(se[k])
+        sc = e.std(axis=0, ddof=1)
+        print(k, "bias/scatter", np.round((e.mean(0) - truth) / sc, 2),
+              "se/scatter", np.round(s_.mean(0) / sc, 2), "scatter", np.round(sc, 4))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -153,8 +187,10 @@ def main(argv=None):
     r.add_argument("--out", default="build/mc_rig.jsonl")
     p = sub.add_parser("report")
     p.add_argument("files", nargs="+")
+    y = sub.add_parser("synthetic")
+    y.add_argument("--seeds", type=int, default=30)
     args = ap.parse_args(argv)
-    run(args) if args.cmd == "run" else report(args)
+    {"run": run, "report": report, "synthetic": synthetic}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -168,3 +168,36 @@ def test_output_error_without_the_vibration_state_sees_the_peak():
     spec_q = np.abs(np.fft.rfft(q)) ** 2
     f = np.fft.rfftfreq(q.size, DT)
     assert spec_q[(f > 7.0) & (f < 9.0)].mean() > 10.0 * spec_q[(f > 12) & (f < 40)].mean()
+
+
+@pytest.mark.slow
+def test_fem_with_the_vibration_state_is_honest_where_fem_without_is_biased():
+    """Monte Carlo on the pitch record with the rig's 8 Hz resonance (8 seeds, ~25 s).
+
+    Measured on 30 seeds (100-129, by ``benchmarks/fem_rig_vibration.py synthetic``): with the vibration state the bias is at most 0.5 scatter and
+    s.e./scatter 0.98-1.25; fem without it (white process noise on w and q) is biased by
+    2.1-4.4 scatters in m_w, m_q, m_eta, with m_q off by ~0.7 (4.4 x its scatter 0.166)
+    against the vibration-state fit's s.e. of ~0.008.  With 8 seeds a bias is known to
+    ~0.35 scatter and a ratio to ~27 %, hence |bias| < 1.5 and s.e./scatter in
+    [0.5, 2.5]; fem without the state fails the bias check, and on two seeds its m_q
+    misses by more than 10 of the vibration-state fit's standard errors.
+    """
+    names = ["V_T", "m_w", "m_q", "m_eta", "tau_eta"]
+    spec = rig.vibration_state("pitch")
+    est, se = [], []
+    for s in range(8):
+        t, u, z, model = vibration_record(100 + s)
+        r = fem(t, u, z, model, vibration_state=spec, warn=False, on_singular="warn")
+        est.append(r.params[names].to_numpy())
+        se.append(r.std_errors[names].to_numpy())
+    truth = np.array([model.values()[k] for k in names])
+    est, se = np.array(est), np.array(se)
+    scatter = est.std(axis=0, ddof=1)
+    bias = (est.mean(axis=0) - truth) / scatter
+    ratio = se.mean(axis=0) / scatter
+    assert np.all(np.abs(bias) < 1.5), bias
+    assert np.all((ratio > 0.5) & (ratio < 2.5)), ratio
+    for s in range(2):                       # the same records without the state
+        t, u, z, model = vibration_record(100 + s)
+        plain = fem(t, u, z, model, warn=False, on_singular="warn")
+        assert abs(plain.params["m_q"] - truth[2]) > 10 * se[:, 2].mean(), plain.params["m_q"]
