@@ -44,6 +44,10 @@ _WHITE_ATT = dict(attitude_reference_noise_deg=0.05, attitude_time_constant_s=1e
 CONFIGS = {
     "turb": ({"turbulence_intensity": TURB}, True),
     "rough": (dict(rig.ROUGH_RIG), True),
+    "friction": ({"turbulence_intensity": TURB, "friction_dps2": rig.ROUGH_RIG["friction_dps2"]},
+                 True),
+    "stiffness": ({"turbulence_intensity": TURB,
+                   "stiffness_alpha2": rig.ROUGH_RIG["stiffness_alpha2"]}, True),
     "novib": ({"turbulence_intensity": TURB, "vibration": False}, True),
     "noturb": ({}, True),
     "quiet": ({"vibration": False}, True),
@@ -51,6 +55,7 @@ CONFIGS = {
     "att_white": ({"turbulence_intensity": TURB, "imu": IMU(**_WHITE_ATT)}, True),
     "imu_ideal": ({"turbulence_intensity": TURB, "imu": IMU(gyro_errors={}, **_WHITE_ATT)},
                   False),
+    "quiet_imu_ideal": ({"vibration": False, "imu": IMU(gyro_errors={}, **_WHITE_ATT)}, False),
     "servo_ideal": ({"turbulence_intensity": TURB, "servo": Servo()}, True),
     "nobg": ({"turbulence_intensity": TURB, "background": False}, True),
 }

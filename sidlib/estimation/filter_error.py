@@ -101,6 +101,20 @@ state (``"w"``: ``A[:, w]``, the air-velocity gust), through chosen rows
 is filtered as above (the gust state is not measured).  The rig's own gusts
 are given by :func:`sidlib.rig.gust_state`.
 
+A structural mode as output states
+----------------------------------
+A lightly damped structural vibration of the model (the rig's 8 Hz mode,
+Fig. 6) is a coloured disturbance of the *outputs*, not of the rigid-body
+states: white process noise on ``q`` chases it and biases the damping.
+``vibration_state`` adds it as two unmeasured states, the angle ``a`` and
+rate ``a'`` of ``a'' + 2ζω a' + ω² a = f_vib e``, with ``a`` added to the
+named attitude outputs and ``a'`` to the rate outputs; ``f_vib`` is
+estimated as a process-noise intensity, the frequency and damping known
+(read off the spectrum) or estimated (``freq_vib``, ``zeta_vib``).  The
+model is augmented as a :class:`~sidlib.models.LinearModel` (the fitted
+model keeps the states) and filtered as above.  The rig's own mode is
+:func:`sidlib.rig.vibration_state`.
+
 What the Monte Carlo says
 -------------------------
 *The disturbance the model assumes.*  White process noise (small-UAV
@@ -114,28 +128,57 @@ times more (its fits wander); the same fits with white process noise on
 every state instead are biased by 1.4–9.8 scatters with scatter/s.e.
 1.4–2.1 — a coloured gust needs its state.
 
-*The virtual rig (12 s, pitch and yaw 3-2-1-1, roll doublet, turbulence
-0.4 %, default process noise, 8 seeds each — few: ratios known to ±25 %).*
-The rig's gusts are not slow: their correlation times are L/V = 0.017 s
-(pitch, yaw) and 4b/(πV) = 0.033 s (roll), one to three samples, so white
-process noise is the right model for them and the gust state
-(:func:`sidlib.rig.gust_state`) brings nothing: it is worse (pitch, yaw:
-biases up to 5 scatters, scatter/s.e. 0.3–1.5; roll: erratic fits).
-What biases fem on pitch and yaw is the 8 Hz structural vibration, a lightly
-damped motion of the model in neither the model nor the noise model: with
-it fem's ``m_q`` is −4.52 against −3.79 (3.6 scatters) and ``n_r`` −1.84
-against −1.67 (1.9), and on yaw its scatter/s.e. is 0.53–0.79 (bounds
-pessimistic); with ``vibration=False`` they are −3.78 and −1.67 (0.2 and 0.1 scatter),
-scatter/s.e. 0.48–1.35.  The other biases (pitch ``m_w``,
-``m_eta`` 1.1–1.4 scatters, yaw ``n_v``, ``n_zeta`` 5–8, roll ``l_xi`` 9,
-and ``V_T``) are shared by output error on the same records (a property
-of the records — uncorrected gyro errors or the rig's kinematics, not
-examined here), not fem's.  Roll is
-different: ``l_p`` scatters 0.7–0.9 (20 %), scatter/s.e. 3.3–3.9,
-with or without vibration (output error's too).  So on rig data trust fem
-only once the structural mode is filtered out of the record or modelled;
-the issue-13 targets are met for the coloured gust of the small-UAV case,
-not on the rig models.
+*The virtual rig* (``benchmarks/fem_rig_vibration.py``: 12 s, pitch and
+yaw 3-2-1-1, roll doublet, the rough campaign's turbulence 0.9 % without its
+model error, gyros corrected by the compatibility check, default process
+noise, seeds from 20000; fits that did not converge or records that reached
+a rig stop are left out).  The rig's gusts are not slow (correlation times
+L/V = 0.017 s, 4b/(πV) = 0.033 s: one to three samples), so white process
+noise is the right model for them; an earlier 8-seed run found the gust
+state (:func:`sidlib.rig.gust_state`) worse (biases up to 5 scatters).
+What biases fem on pitch and yaw is the 8 Hz structural vibration: fem
+without the mode gives ``m_q`` −4.25 against −3.79 (1.0 scatter, 29
+seeds; on the unit tests' record with only the resonance, 30 seeds,
+``m_w``, ``m_q``, ``m_eta`` are off by 2.1–4.4 scatters) and ``n_r`` −1.91
+against −1.67 (0.75, 23 seeds), scattering up to 1.4 (pitch) and 2.7 (yaw)
+times more than output error, with s.e./scatter 0.33–0.77 (bounds 1.3–3
+times optimistic).  With ``vibration_state=sid.rig.vibration_state(axis)``
+(21 converged fits per axis of 31 seeds, 20000–20030): yaw biases at most
+0.16 scatter, s.e./scatter 0.93–1.42, scatter 0.18–0.93 of tdoe's; pitch
+biases at most 0.52 scatter, s.e./scatter 0.64–0.86 (bounds up to 1.5
+times optimistic), scatter 0.27–1.07 of tdoe's; the mode's rms comes out
+as the rig's (0.02 deg pitch, 0.01 deg yaw).  The cost: the rig's
+attitudes come from the IMU's complementary filter, whose slow error fem
+explains as process noise; with the vibration modelled too, the attitude's
+white measurement noise goes to its floor and the relaxation converges
+slowly (pitch 35 s per fit on a loaded machine; 7 of 28 pitch and 7 of 28
+yaw fits stop at ``max_relax``, left out above; with white attitudes
+6–10 s, all converged).  Roll is different: with turbulence fem's ``l_p``
+is −2.67 against −3.73 (1.7–1.9 scatters, 22 seeds) with or without the
+mode, and also with an ideal IMU (2.6 scatters, 15 seeds) — the roll gust,
+not the sensors, not resolved here; without turbulence the mode cuts fem's
+``l_p`` scatter 3.4-fold (bias −1.0 scatter, 19 seeds).
+
+*The biases shared with output error* in the earlier runs (pitch ``m_w``,
+``m_eta``; yaw ``n_v``, ``n_zeta``; roll ``l_xi``; ``V_T``) come from the
+rough rig's model error, not from the sensors: switching the rig's sources
+off one at a time (tdoe, 16–20 seeds each; ``run --config``) without the
+friction and stiffness of :data:`sidlib.rig.ROUGH_RIG`, every estimate of
+every axis is within 0.7 scatter of the truth with the vibration off, with
+ideal gyros (no scale factor or bias, no compatibility check), with white
+attitudes instead of the complementary filter, and with all of these;
+adding the friction gives ``n_r`` −1.8 and ``m_q`` −0.7 scatters, the
+stiffness nonlinearity ``n_v`` +5.3 and ``m_w`` −1.5 (all of the rough
+rig).  The roll ``l_p`` scatter/s.e. of 3–9 with every method is the
+coloured residual of the turbulence (tdoe's plain bounds 8 times too small,
+its corrected ones 0.66 of the scatter); without turbulence it is still 6
+(corrected bounds 1.04–1.07), from the IMU: with ideal gyros and white
+attitudes the plain bounds match the scatter (1.02, 20 seeds) and the
+scatter is five times smaller.  The servo is not a source (an unlimited
+servo changes nothing: its limits do not bind).  So on rig data
+give fem the structural mode; the issue-13 targets are met for the
+coloured gust of the small-UAV case and, within the seeds run, for fem
+with the vibration state on pitch and yaw, not on roll with turbulence.
 
 Only linear models (:class:`sidlib.models.LinearModel`: the rig models and
 user models) are supported; an extended Kalman filter for a
