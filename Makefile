@@ -7,6 +7,13 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 export MPLBACKEND := Agg
+# One BLAS thread per process: the arrays are small and batched, and threaded
+# OpenBLAS on a busy machine made batched expm ~20x and lstsq ~30x slower; the
+# suite runs on every core instead (pytest-xdist, one notebook or test module
+# per worker: nbval needs a notebook's cells in order, in one kernel).
+export OPENBLAS_NUM_THREADS := 1
+export OMP_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
 
 .PHONY: test book install clean
 
@@ -19,7 +26,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m pytest --doctest-modules sidlib tests --nbval-lax --nbval-current-env --nbval-sanitize-with book/nbval_sanitize.cfg book
+	$(PY) -m pytest -n auto --dist loadscope --doctest-modules sidlib tests --nbval-lax --nbval-current-env --nbval-sanitize-with book/nbval_sanitize.cfg book
 
 book: $(STAMP)
 	$(VENV)/bin/sidlib book --out build

@@ -112,6 +112,21 @@ def test_fem_equals_output_error_without_process_noise():
     np.testing.assert_allclose(r_fe.noise[["alpha", "q"]], r_oe.noise[["alpha", "q"]], rtol=0.05)
 
 
+def test_fem_with_no_process_noise_at_all_is_output_error():
+    """``process_noise=[]`` (no intensity to estimate) is output error itself."""
+    t, U, Z = simulate(STABLE, 2, amplitude_rad=0.03)
+    model = uav_model({k: 0.9 * v for k, v in STABLE.items()})
+    r_oe = tdoe(t, U, Z, model)
+    r_fe = fem(t, U, Z, model, process_noise=[])
+    assert r_fe.converged and not any(k.startswith("f_") for k in r_fe.params.index)
+    names = list(STABLE)
+    # the same optimum up to the two fits' stopping rules (measured 1.4e-3 s.e.); a
+    # 1e-6 floor column keeps the filter's Riccati equation regular (1e-12 of Qd)
+    assert ((r_fe.params[names] - r_oe.params[names]).abs()
+            < 1e-2 * r_oe.std_errors[names]).all()
+    np.testing.assert_allclose(r_fe.std_errors[names], r_oe.std_errors[names], rtol=5e-3)
+
+
 @pytest.fixture(scope="module")
 def unstable_record():
     return simulate(UNSTABLE, 7, f=(0.3, 0.05), feedback=(0.0, 0.2), duration_s=12.0)

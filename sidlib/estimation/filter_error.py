@@ -300,7 +300,7 @@ def _noise_covariances(A, Gf, dt):
     relative.
     """
     nb, n, _ = Gf.shape
-    floor = 1e-6 * np.maximum(np.abs(Gf).max(axis=(1, 2)), 1e-6)
+    floor = 1e-6 * np.maximum(np.abs(Gf).max(axis=(1, 2), initial=0.0), 1e-6)   # no columns: process_noise=[]
     _, Lq = discretise_noise(A, np.concatenate([Gf, floor[:, None, None] * np.eye(n)], axis=2), dt)
     return Lq @ np.swapaxes(Lq, 1, 2)
 
