@@ -72,7 +72,13 @@ estimates):
   of their standard deviation.  The autoregressive bound is 1.7–2.2
   times the scatter for l_p and l_xi there and 0.95–1.02 for tau_xi
   (pessimistic, where Morelli–Klein's 0.57–0.61 for tau_xi was
-  optimistic); use fem for such records.
+  optimistic).  With a milder gust it turns optimistic: at 0.1 and
+  0.2 rad/s instead of 0.4 (seed 11, 100 records each) the autoregressive
+  bound is 0.67, 0.69, 0.47 and 0.79, 0.75, 0.57 of the scatter (l_p,
+  l_xi, tau_xi).  So on a model with a neutral mode (roll: no stiffness)
+  under a disturbance neither of tdoe's corrected bounds can be trusted;
+  use fem with the gust as a state (0.91–0.99 of the scatter on the same
+  0.4 rad/s records, :mod:`sidlib.estimation.filter_error`).
 
 References
 ----------
