@@ -1,6 +1,6 @@
 """tdoe's corrected bounds under first-order gusts on the rig models: s.e. / Monte Carlo scatter.
 
-Run:  ``python benchmarks/tdoe_gust_bounds.py --case yaw --seeds 100 --seed 11 [--out FILE]``
+Run:  ``python benchmarks/tdoe_gust_bounds.py --case yaw --seeds 100 --seed 11 [--gust 0.4] [--out FILE]``
 
 The records are the slow test's (``tests/test_estimation_montecarlo.py::_gust_case``:
 pitch, yaw or roll rig model, 12 s 3-2-1-1 through the paper's servo, a 0.5 s
@@ -33,9 +33,9 @@ sys.path.insert(0, str(ROOT / "tests"))
 from test_estimation_montecarlo import _gust_case  # noqa: E402  the test's records, once
 
 
-def measure(case, n, seed):
+def measure(case, n, seed, gust=0.4):
     """Ratios s.e. / scatter and bias / scatter for ``n`` records of ``case``."""
-    m, t, eta, Z = _gust_case(case, n, seed)
+    m, t, eta, Z = _gust_case(case, n, seed, gust=gust)
     rows, refused = [], 0
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -53,7 +53,7 @@ def measure(case, n, seed):
     est, se, sec, mk = (np.array(x) for x in zip(*rows))
     scatter = est.std(axis=0, ddof=1)
     truth = m.nominal[m.free_names].to_numpy()
-    out = {"case": case, "seeds": n, "seed": seed, "refused": refused,
+    out = {"case": case, "seeds": n, "seed": seed, "gust": gust, "refused": refused,
            "seconds": round(time.perf_counter() - t0, 1), "names": list(m.free_names)}
     for key, val in (("plain", se.mean(0) / scatter), ("autoregressive", sec.mean(0) / scatter),
                      ("morelli-klein", mk.mean(0) / scatter),
@@ -67,9 +67,11 @@ def main(argv=None):
     ap.add_argument("--case", choices=["pitch", "yaw", "roll"], required=True)
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--gust", type=float, default=0.4,
+                    help="gust rms (m/s pitch and yaw, rad/s roll; the slow test's 0.4)")
     ap.add_argument("--out", type=pathlib.Path)
     a = ap.parse_args(argv)
-    res = measure(a.case, a.seeds, a.seed)
+    res = measure(a.case, a.seeds, a.seed, a.gust)
     print(json.dumps(res, indent=1))
     if a.out:
         a.out.write_text(json.dumps(res, indent=1))

@@ -47,14 +47,17 @@ def turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):
     return Y + rng.normal(size=Y.shape) * np.deg2rad([0.05, 0.35])[None, :, None]
 
 
-def gust_case(case, n, seed):
-    """Rig model ``case``, its 3-2-1-1 input and ``n`` records with first-order gusts (0.5 s)."""
+def gust_case(case, n, seed, *, gust=0.4):
+    """Rig model ``case``, its 3-2-1-1 input and ``n`` records with first-order gusts (0.5 s).
+
+    ``gust`` is the gust's rms (m/s for pitch and yaw, rad/s for roll)."""
     make, row, col = GUST_ENTRY[case]
     m = make()
     t = np.arange(0, 12, DT)
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
     eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
-    Z = turbulent_records(m, t, eta, np.random.default_rng(seed), n, tc_s=0.5, row=row, col=col)
+    Z = turbulent_records(m, t, eta, np.random.default_rng(seed), n, tc_s=0.5, gust_mps=gust,
+                          row=row, col=col)
     return m, t, eta, Z
 
 

@@ -73,7 +73,8 @@ estimates):
   times the scatter for l_p and l_xi there and 0.95–1.02 for tau_xi
   (pessimistic, where Morelli–Klein's 0.57–0.61 for tau_xi was
   optimistic).  With a milder gust it turns optimistic: at 0.1 and
-  0.2 rad/s instead of 0.4 (seed 11, 100 records each) the autoregressive
+  0.2 rad/s instead of 0.4 (``tdoe_gust_bounds.py --case roll --gust 0.1``;
+  seed 11, 100 records each) the autoregressive
   bound is 0.67, 0.69, 0.47 and 0.79, 0.75, 0.57 of the scatter (l_p,
   l_xi, tau_xi).  So on a model with a neutral mode (roll: no stiffness)
   under a disturbance neither of tdoe's corrected bounds can be trusted;
