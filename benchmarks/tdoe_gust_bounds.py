@@ -2,7 +2,7 @@
 
 Run:  ``python benchmarks/tdoe_gust_bounds.py --case yaw --seeds 100 --seed 11 [--gust 0.4] [--out FILE]``
 
-The records are the slow test's (``tests/test_estimation_montecarlo.py::_gust_case``:
+The records are the slow test's (``tests/gust_cases.gust_case``:
 pitch, yaw or roll rig model, 12 s 3-2-1-1 through the paper's servo, a 0.5 s
 first-order gust entering like the stiffness state, white measurement noise).
 Every record is fitted by tdoe; printed per parameter: plain and corrected
@@ -30,7 +30,7 @@ from sidlib.exceptions import EstimationError
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from test_estimation_montecarlo import _gust_case  # noqa: E402  the test's records, once
+from gust_cases import gust_case as _gust_case  # noqa: E402  the tests' records, once
 
 
 def measure(case, n, seed, gust=0.4):

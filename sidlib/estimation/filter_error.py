@@ -560,19 +560,9 @@ def _add_vibration(model, vib, dt, *, process_noise, free, x0, shaping, units):
     """
     if vib is None:
         return model, process_noise, free, x0, shaping, units
-    states = list(model.states)
-    n = len(states)
-    if process_noise is None:
-        process_noise = states
-    if isinstance(process_noise, dict):
-        cols = {k: np.concatenate([np.asarray(c, float).ravel(), np.zeros(2)])
-                if np.size(c) == n else c for k, c in process_noise.items()}
-    else:
-        bad = [s for s in process_noise if s not in states]
-        if bad:
-            raise EstimationError(f"process_noise: {bad} are not states of {model.name} "
-                                  f"({states}); give state names, or a dict gust name -> column")
-        cols = {s: np.eye(n + 2)[states.index(s)] for s in process_noise}
+    n = len(model.states)
+    G, names = _noise_columns(model, process_noise)      # parsed and checked on the model
+    cols = {k: np.concatenate([G[:, j], np.zeros(2)]) for j, k in enumerate(names)}
     if vib.name in cols:
         raise EstimationError(f"vibration_state: the name {vib.name!r} is already a "
                               "process-noise name")

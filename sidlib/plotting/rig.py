@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..actuator import surface_deflection
-from ._base import check_kwargs, style, subplots
+from ._base import check_kwargs, display_unit, style, subplots
 
 __all__ = ["plot_maneuver", "plot_overlay", "plot_sensor_errors"]
 
@@ -187,9 +187,7 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
         if column not in m.data.columns:
             raise ValueError(f"plot_overlay: maneuver {label!r} has no column {column!r}")
     units = {m.data_units.get(column) for m in maneuvers.values()}
-    unit = units.pop() if len(units) == 1 else None
-    scale, shown = {"rad": (np.rad2deg(1.0), "deg"),
-                    "rad/s": (np.rad2deg(1.0), "deg/s")}.get(unit, (1.0, unit))
+    shown, scale = display_unit(units.pop()) if len(units) == 1 else (None, 1.0)
     with style():
         fig, a = subplots(ax=ax, figsize=kwargs.get("figsize", (7.0, 3.0)))
         for i, (label, m) in enumerate(maneuvers.items()):
