@@ -742,20 +742,51 @@ def _table_value(v):
     return json.dumps(v) if isinstance(v, (list, dict)) else v
 
 
-def _frame(run_id, seed, keys, spec, rows, extra_cols):
-    head = {"run_id": run_id, "seed": int(seed)}
-    head.update({k: _table_value(keys.get(k)) for k in spec.keys})
-    df = pd.DataFrame([{**head, **r} for r in rows])
-    cols = list(head) + extra_cols
-    for c in cols:
-        if c not in df.columns:
-            df[c] = pd.Series(dtype=object) if df.empty else None
-    return df[cols]
+def _result_types():
+    """Arrow types of the result columns: the same whether a run succeeded or failed."""
+    import pyarrow as pa
+
+    return {"parameter": pa.string(), "stage": pa.string(), "estimate": pa.float64(),
+            "std_error": pa.float64(), "std_error_corrected": pa.float64(),
+            "truth": pa.float64(), "converged": pa.bool_(), "error": pa.string(),
+            "wall_s": pa.float64()}
 
 
-def _write_atomic(df, path):
+def _run_table(run_id, seed, keys, spec, rows, columns, types=None):
+    """One run's rows as an Arrow table: run id, seed, the spec's keys, then ``columns``.
+
+    Built column by column from the rows' Python values (a pandas frame per
+    run cost 4-6x more than the numbers in it, issue 12); the keys' types
+    are inferred, ``types`` fixes those of the given columns."""
+    import pyarrow as pa
+
+    n = len(rows)
+    data = {"run_id": pa.array([run_id] * n, pa.string()),
+            "seed": pa.array([int(seed)] * n, pa.int64())}
+    for k in spec.keys:
+        data[k] = pa.array([_table_value(keys.get(k))] * n)
+    types = types or {}
+    for c in columns:
+        data[c] = pa.array([r.get(c) for r in rows], types.get(c))
+    return pa.table(data)
+
+
+def _write_atomic(table, path, *, small=False):
+    """Write an Arrow table (or a DataFrame) to ``path`` as Parquet, atomically.
+
+    ``small``: a run file of a few rows, written without compression,
+    statistics or dictionaries (each is a fixed cost per file, and nothing
+    reads a run file column by column)."""
+    import pyarrow.parquet as pq
+
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    df.to_parquet(tmp, engine="pyarrow", index=False)
+    if isinstance(table, pd.DataFrame):
+        table.to_parquet(tmp, engine="pyarrow", index=False)
+    elif small:
+        pq.write_table(table, tmp, compression="none", write_statistics=False,
+                       use_dictionary=False)
+    else:
+        pq.write_table(table, tmp)
     os.replace(tmp, path)
 
 
@@ -899,6 +930,7 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
     todo = [r for r in todo_all if r[0] not in done_ids]
     skipped = len(todo_all) - len(todo)
     prog = _Progress()
+    fresh, vfresh = {}, {}              # this call's runs, kept: not read back from their files
     if todo:
         if progress:
             # tqdm is a heavy optional import: only for the progress bar
@@ -912,24 +944,28 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
                               spec.notebook, str(out))
                     for rid, seed, keys in todo]
             index = {rid: (seed, keys) for rid, seed, keys in todo}
+            types = _result_types()
             for fut in cf.as_completed(futs):
                 rid, rows, vrows = fut.result()
                 seed, keys = index[rid]
                 if vrows:
-                    _write_atomic(_frame(rid, seed, keys, spec, vrows, list(vrows[0])),
-                                  runs_dir / f"{rid}.validation.parquet")
+                    vtab = _run_table(rid, seed, keys, spec, vrows, list(vrows[0]))
+                    _write_atomic(vtab, runs_dir / f"{rid}.validation.parquet", small=True)
+                    vfresh[rid] = vtab
                 # the run file is written last: it is what marks the run done
-                _write_atomic(_frame(rid, seed, keys, spec, rows, _RESULT_COLUMNS),
-                              runs_dir / f"{rid}.parquet")
+                tab = _run_table(rid, seed, keys, spec, rows, _RESULT_COLUMNS, types)
+                _write_atomic(tab, runs_dir / f"{rid}.parquet", small=True)
+                fresh[rid] = tab
                 prog.update(rows[0]["error"] is not None)
         finally:
             close()
             if prog.bar is not None:
                 prog.bar.close()
-    results, validation = _assemble(out, todo_all)
+    results, validation = _assemble(out, todo_all, fresh, vfresh)
     _write_atomic(results, out / "results.parquet")
     if len(validation):
         _write_atomic(validation, out / "validation.parquet")
+    results, validation = _to_pandas(results), _to_pandas(validation)
     if csv:
         results.to_csv(out / "results.csv", index=False)
         if len(validation):
@@ -939,18 +975,52 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
                           skipped=skipped, out_dir=out, wall_s=time.perf_counter() - t0)
 
 
-def _assemble(out, run_table):
-    frames, vframes = [], []
-    for rid, _, _ in run_table:
-        p = out / "runs" / f"{rid}.parquet"
-        if p.exists():
-            frames.append(pd.read_parquet(p, engine="pyarrow"))
-        v = out / "runs" / f"{rid}.validation.parquet"
-        if v.exists():
-            vframes.append(pd.read_parquet(v, engine="pyarrow"))
-    results = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-    validation = pd.concat(vframes, ignore_index=True) if vframes else pd.DataFrame()
-    return results, validation
+def _read_run(path):
+    import pyarrow.parquet as pq
+
+    # files of earlier versions carry pandas' schema metadata: not part of the table
+    return pq.read_table(path).replace_schema_metadata(None)
+
+
+def _concat(tables):
+    """The runs' tables in order, as one table (a DataFrame when their columns cannot be unified)."""
+    import pyarrow as pa
+
+    if not tables:
+        return pa.table({})
+    try:
+        # a column null in some runs (a failed run, a key a record lacks) or integer in
+        # some and float in others takes the wider type, as pandas.concat gave
+        return pa.concat_tables(tables, promote_options="permissive")
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+        # a key with values of different kinds (text in one run, a number in
+        # another): an object column, as before
+        return pd.concat([t.to_pandas() for t in tables], ignore_index=True)
+
+
+def _to_pandas(table):
+    return table if isinstance(table, pd.DataFrame) else table.to_pandas()
+
+
+def _assemble(out, run_table, fresh=None, vfresh=None):
+    """Results and validation tables of every finished run, in the spec's run order.
+
+    Runs of this call come from ``fresh``/``vfresh`` (run id -> Arrow table);
+    the others are read from their run files."""
+    def gather(kept, suffix):
+        tables = []
+        for rid, _, _ in run_table:
+            t = kept.get(rid)
+            if t is None:
+                p = out / "runs" / f"{rid}{suffix}"
+                t = _read_run(p) if p.exists() else None
+            if t is not None:
+                tables.append(t)
+        return tables
+
+    tables = gather(fresh or {}, ".parquet")
+    vtables = gather(vfresh or {}, ".validation.parquet")
+    return _concat(tables), _concat(vtables)
 
 
 # -- values recorded by a notebook ---------------------------------------------------

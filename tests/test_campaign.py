@@ -134,6 +134,37 @@ def test_a_raising_run_is_recorded_and_the_rest_complete(tmp_path):
     assert (again.finished, again.failed, again.skipped) == (0, 0, 2)
 
 
+def test_the_table_is_the_same_assembled_in_memory_or_read_back(tmp_path):
+    # the runs of this call are kept in memory and the others read from their files: a
+    # table with a failed run (its text columns all missing) must not depend on which
+    spec = _write(tmp_path, SPEC.format(seeds=[3], sweep="band_hz = [[0.5, 3.0], [0.2, 0.4]]"))
+    first = run_campaign(spec, tmp_path / "out", workers=1, progress=False)
+    assert first.failed == 1
+    for c in ("parameter", "stage", "error"):      # one type, whichever runs failed
+        assert first.results[c].dtype == first.results["run_id"].dtype
+    again = run_campaign(spec, tmp_path / "out", progress=False)      # all read back
+    assert again.skipped == 2
+    pd.testing.assert_frame_equal(again.results, first.results)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "out" / "results.parquet"),
+                                  first.results)
+
+
+def test_run_files_of_the_previous_format_resume(tmp_path):
+    # earlier versions wrote each run with pandas (its metadata, object columns of None)
+    spec = _write(tmp_path, SPEC.format(seeds=2, sweep=PW))
+    ref = run_campaign(spec, tmp_path / "ref", workers=2, progress=False)
+    out = tmp_path / "out"
+    run_campaign(spec, out, workers=2, progress=False)
+    (out / "results.parquet").unlink()
+    for f in sorted((out / "runs").glob("*.parquet"))[:2]:
+        df = pd.read_parquet(f)
+        df["error"] = df["error"].astype(object).where(df["error"].notna(), None)
+        df.to_parquet(f, engine="pyarrow", index=False)
+    res = run_campaign(spec, out, progress=False)
+    assert res.skipped == 4
+    _same(res.results, ref.results)
+
+
 def test_records_glob_over_the_hawk_campaign(tmp_path):
     spec = _write(tmp_path, f"""
         [campaign]
