@@ -936,14 +936,14 @@ def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
     for i, a in enumerate(ATTITUDE_COLUMNS):
         cols[a] = flight.attitudes_rad[i]
 
-    params = {k: float(v) for k, v in models[axis].nominal.items()}
+    params = {k: float(v) for k, v in models[axis].values().items()}
     truth_meta = dict(params)
     truth_meta.update({k: float(imu.gyro_errors.get(k, 0.0)) for k in hawk.TABLE1_GYRO_ERRORS})
     vib = 0.0 if not vibration else (1.0 if vibration is True else float(vibration))
     truth_meta.update({
         "model": axis,
         "seed": int(seed),
-        "off_axis": {a: {k: float(v) for k, v in models[a].nominal.items()}
+        "off_axis": {a: {k: float(v) for k, v in models[a].values().items()}
                      for a in RIG_AXES if a != axis},
         "sensor": imu.to_metadata(),
         "rig": {
