@@ -379,24 +379,138 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
     if not cols:
         raise ManeuverError("no command column (eta_cmd, zeta_cmd, xi_cmd)",
                             file=getattr(maneuver, "path", None), column="eta_cmd")
+    servos = _servos_for(maneuver, servo, cols)
+    out, _ = _deflections(maneuver, servos, cols, hold, oversample)
+    return pd.DataFrame(out, index=maneuver.data.index)
+
+
+def _deflections(maneuver, servos, cols, hold, oversample):
+    """Deflections of the surfaces ``cols`` (dict of arrays [rad]) and their linear part.
+
+    The second dict holds, for ``hold="zoh"``, each servo's response without
+    its limits at the sample instants (:func:`_held_response`, what
+    ``sidlib.estimation`` checks the limits on); it is empty for
+    ``hold="linear"``.
+    """
     if hold not in ("zoh", "linear"):
         raise ModelError(f"hold must be 'zoh' or 'linear', got {hold!r}")
-    servos = _servos_for(maneuver, servo, cols)
     t = maneuver.data.index.to_numpy(dtype=float)
-    out = {}
+    out, linear = {}, {}
     for s in cols:
         cmd = maneuver.data[f"{s}_cmd"].to_numpy(dtype=float)
         if hold == "linear":
             out[s] = servos[s].simulate(t, cmd)
             continue
         k = int(oversample)
+        fast = _held_response(servos[s], t, cmd, k)
+        if fast is not None:
+            linear[s], binds = fast
+            if not binds:
+                out[s] = linear[s]
+                continue
+        # the general path: the fine grid through Servo.simulate (its sequential
+        # loop where a limit binds)
         dt = float(t[1] - t[0])
         tf = t[0] + (np.arange(t.size * k) + 0.5) * dt / k
         y = servos[s].simulate(tf, np.repeat(cmd, k)).reshape(t.size, k)
-        # sample instant t_n lies half-way between fine points k n - 1 and k n
-        prev = np.concatenate([[y[0, 0]], y[:-1, -1]])
-        out[s] = 0.5 * (prev + y[:, 0])
-    return pd.DataFrame(out, index=maneuver.data.index)
+        out[s] = _at_samples(y)
+    return out, linear
+
+
+def _at_samples(y):
+    """Fine-grid values (N, k) at the sample instants: t_n lies half-way between
+    fine points k n - 1 and k n."""
+    prev = np.concatenate([[y[0, 0]], y[:-1, -1]])
+    return 0.5 * (prev + y[:, 0])
+
+
+def _held_response(servo, t, cmd, k, max_step_s=1e-3):
+    """The linear servo's response to a held command, on the coarse grid.
+
+    :func:`surface_deflection` holds each command over its sample interval
+    on a grid ``k`` times finer, and Servo.simulate runs the recursion
+    ``x_{j+1} = Φ x_j + G0 u_j + G1 u_{j+1}`` (first-order hold) over
+    ``s`` sub-steps per fine step (``s = 1`` without limits, else enough to
+    keep each below ``max_step_s``): ``K = k s`` sub-steps per sample, the
+    input constant but for a ramp to the next command over the last ``s``.
+    That collapses exactly to a recursion over the samples,
+
+        x_{n+1} = Φ^K x_n + S_K g c_n + ρ_s (c_{n+1} − c_n),
+
+    ``g = G0 + G1``, ``S_i = Σ_{l<i} Φ^l``, ``ρ_0 = 0``, ``ρ_r = Φ ρ_{r-1} +
+    ((r − 1) G0 + r G1)/s``, propagated by :func:`sidlib.models.propagate`
+    over N samples instead of N·K; the sub-steps within each sample are then
+    one batched affine map, ``x_{Kn+i} = Φ^i x_n + S_i g c_n (+ ρ_{i-K+s}
+    Δc_n on the ramp)``.  The same numbers as the sub-step scan to rounding
+    (tests/test_fast_paths.py); written by hand (no library collapses a
+    piecewise-constant input onto a coarser grid).
+
+    Parameters
+    ----------
+    servo : Servo
+        The actuator model.
+    t : ndarray (N,), s
+        Sample times (uniform).
+    cmd : ndarray (N,), rad
+        Commands, held between samples.
+    k : int
+        Fine steps per sample.
+    max_step_s : float, s
+        Servo.simulate's largest sub-step when limits are set.
+
+    Returns
+    -------
+    (y, binds) or None
+        ``y`` (N,) [rad]: the response without limits at the sample instants;
+        ``binds``: whether a limit binds anywhere (tested on every sub-step as
+        :meth:`Servo._linear_unless_limits_bind` tests the loop's; then the
+        deflection is not ``y``).  None for fewer than two samples or a
+        grid that is not uniform.
+    """
+    if t.size < 2 or k < 1:
+        return None
+    dt = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12):
+        return None
+    h = float(t[0] + 1.5 * dt / k - (t[0] + 0.5 * dt / k))   # the fine grid's step
+    ns = max(1, int(math.ceil(h / max_step_s - 1e-9))) if servo.limited else 1
+    h = h / ns
+    K = k * ns
+    A, B = servo._matrices()
+    P, G0, G1 = discretise(A, B, h, "foh")
+    G0, G1 = G0[:, 0], G1[:, 0]
+    g = G0 + G1
+    powers = np.empty((K + 1, 2, 2))               # Φ^0 .. Φ^K
+    sums = np.zeros((K + 1, 2))                    # S_i g
+    powers[0] = np.eye(2)
+    for i in range(K):
+        powers[i + 1] = P @ powers[i]
+        sums[i + 1] = sums[i] + powers[i] @ g
+    rho = np.zeros((ns + 1, 2))
+    for r in range(1, ns + 1):
+        rho[r] = P @ rho[r - 1] + ((r - 1) * G0 + r * G1) / ns
+    c = cmd - cmd[0]                               # about the rest state at cmd[0]
+    dc = np.diff(c)
+    d0 = servo.gain * cmd[0]
+    W = c[:-1, None] * sums[K] + dc[:, None] * rho[ns]
+    X = propagate(powers[K][None], W[None], np.zeros((1, 2)))[0]       # (N, 2)
+    sub = np.matmul(X[None], powers[:K].transpose(0, 2, 1)) + c[None, :, None] * sums[:K, None]
+    if ns > 1:
+        # the ramp to the next command over the last ns - 1 sub-steps of each sample
+        sub[K - ns + 1:, :-1] += rho[1:ns, None] * dc[None, :, None]
+    d = sub[:, :, 0].T + d0                        # (N, K)
+    binds = False
+    if servo.limited:
+        R = math.inf if servo.rate_limit_dps is None else math.radians(servo.rate_limit_dps)
+        L = math.inf if servo.position_limit_deg is None else math.radians(
+            servo.position_limit_deg)
+        last = t.size * K - ns + 1                 # the sub-steps end at the last fine point
+        v = sub[:, :, 1].T.ravel()[:last]
+        ds = d.ravel()[:last]
+        binds = bool(abs(d0) > L or np.abs(v[1:]).max(initial=0.0) > R
+                     or np.abs(ds).max() > L
+                     or np.abs(np.diff(ds)).max(initial=0.0) > R * h)
+    return _at_samples(d[:, ::ns]), binds
 
 
 def _servos_for(maneuver, servo, cols):

@@ -25,7 +25,8 @@ import numpy as np
 import pandas as pd
 
 from .. import mle, transforms
-from ..actuator import PAPER_SERVO, Servo, surface_deflection
+from ..actuator import PAPER_SERVO, Servo, _deflections
+from ..io import SURFACE_COLUMNS
 from ..compat import apply_compatibility
 from ..exceptions import (
     ActuatorLimitWarning,
@@ -446,14 +447,24 @@ def _servo_meta(meta, src):
                             column="actuator") from None
 
 
-def _warn_limits(m, servos):
-    """Warn (ActuatorLimitWarning) when commands drive a servo into its limits."""
+def _warn_limits(m, servos, linear=None):
+    """Warn (ActuatorLimitWarning) when commands drive a servo into its limits.
+
+    ``linear`` (surface -> array [rad]) holds a servo's response without its
+    limits when the deflections were computed already (the held command of
+    :func:`sidlib.actuator.surface_deflection`); the others are simulated here
+    with the command interpolated linearly.
+    """
     t = m.t
+    linear = linear or {}
     for k, sv in servos.items():
         if sv is None or not sv.limited:
             continue
-        cmd = m.data[f"{k}_cmd"].to_numpy(float)
-        y = dataclasses.replace(sv, rate_limit_dps=None, position_limit_deg=None).simulate(t, cmd)
+        y = linear.get(k)
+        if y is None:
+            cmd = m.data[f"{k}_cmd"].to_numpy(float)
+            y = dataclasses.replace(sv, rate_limit_dps=None,
+                                    position_limit_deg=None).simulate(t, cmd)
         msgs = []
         if sv.position_limit_deg is not None:
             n = int(np.sum(np.abs(np.rad2deg(y)) > sv.position_limit_deg))
@@ -541,11 +552,14 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
     defl = {}
     if need:
         servos = _servo_of(m, servo, need)
-        _warn_limits(m, servos)
         through = {k: sv for k, sv in servos.items() if sv is not None}
+        linear = {}
         if through:
-            d = surface_deflection(m, through, hold=hold, surfaces=list(through))
-            defl = {k: d[k].to_numpy(float) for k in through}
+            # the servo simulated once: the deflections and, for a held command,
+            # the response without limits that the limit warning checks
+            defl, linear = _deflections(m, through, [k for k in SURFACE_COLUMNS if k in through],
+                                        hold, 10)
+        _warn_limits(m, servos, linear)
         defl.update({k: data[f"{k}_cmd"].to_numpy(float) for k, sv in servos.items()
                      if sv is None})
     for k in model.inputs:

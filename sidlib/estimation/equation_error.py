@@ -142,11 +142,16 @@ def _charpoly(A, dA):
 class _TransferEE:
     """Levy equation error d(jω) z̃ − n(jω) ũ e^{−jωτ} for SISO models.
 
-    ``d`` and ``n`` are polynomials in jω whose coefficients and analytic
-    derivatives come from the state-space matrices (:func:`_charpoly`).
+    ``d`` and ``n`` are polynomials in jω.  For a transfer-function model
+    their coefficients are the parameters (:meth:`LinearModel.
+    _transfer_polynomials`): the polynomials, evaluated directly in jω, and
+    their constant sensitivities come without any matrix arithmetic, and the
+    residuals are affine in them by construction (:attr:`affine`).  For other
+    SISO models the coefficients and their analytic derivatives come from the
+    state-space matrices (:func:`_charpoly`, the general path).
     """
 
-    def __init__(self, pm, fd):
+    def __init__(self, pm, fd, *, structure=True):
         if pm.m.n_inputs != 1 or pm.m.n_outputs != 1:
             raise EstimationError(
                 f"model {pm.m.name}: equation error needs C square and fixed (states from "
@@ -158,6 +163,16 @@ class _TransferEE:
         self.names = [f"{pm.m.outputs[0]}_eq"]
         self.delay_idx = [pm.names.index(k) for k in pm.delay_free]
         self.measured = None
+        tf = pm.m._transfer_polynomials() if structure else None
+        #: whether the residuals are affine in the non-delay parameters by construction
+        #: (None: not known from the structure, test numerically)
+        self.affine = None
+        if tf is not None:
+            base, S = tf
+            self._base, self._S = base, S
+            self._Pbase = self.P @ base.T                                 # (F, 2): d, n
+            self._PS = np.matmul(self.P, S)                               # (2, F, p)
+            self.affine = True
 
     def on(self, fd):
         """The same residuals on other transforms of the same grid."""
@@ -168,6 +183,9 @@ class _TransferEE:
 
     def _polys(self, th):
         """den, num (n+1,) and their derivatives (p, n+1)."""
+        if self.affine:
+            base, S = self._base, self._S
+            return (base[0] + S[0] @ th, base[1] + S[1] @ th, S[0].T, S[1].T)
         A, B, C, D = self.pm.matrices(th)
         dA, dB, dC, dD = self.pm.jacobians(th)
         den, dden = _charpoly(A, dA)
@@ -182,14 +200,22 @@ class _TransferEE:
         pm, fd, jw = self.pm, self.fd, self.jw
         tau = pm.delays(th)
         Ue = fd.U[0] * np.exp(-1j * fd.omega_rad_s * tau[0])
-        den, num, dden, dnum = self._polys(th)
-        dval = self.P @ den
-        nval = self.P @ num
-        v = dval * fd.Z[0] - nval * Ue
-        dv = ((self.P @ dden.T) * fd.Z[0][:, None] - (self.P @ dnum.T) * Ue[:, None])[None]
+        Z = fd.Z[0]
+        if self.affine:
+            # the polynomials in jω directly: d(jω) = P base_d + (P S_d) θ, likewise n
+            PS = self._PS
+            dval = self._Pbase[:, 0] + PS[0] @ th
+            nval = self._Pbase[:, 1] + PS[1] @ th
+            dv = (PS[0] * Z[:, None] - PS[1] * Ue[:, None])[None]
+        else:
+            den, num, dden, dnum = self._polys(th)
+            dval = self.P @ den
+            nval = self.P @ num
+            dv = ((self.P @ dden.T) * Z[:, None] - (self.P @ dnum.T) * Ue[:, None])[None]
+        v = dval * Z - nval * Ue
         for i in self.delay_idx:
             dv[0, :, i] = nval * jw * Ue * pm.delay_jac[i, 0]
-        self.measured = (dval * fd.Z[0])[None]
+        self.measured = (dval * Z)[None]
         return v[None], dv
 
 
@@ -428,7 +454,10 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     if not lin_idx:
         affine = False
     elif isinstance(ee, _StateEE):
-        affine = pm.is_affine(th0)
+        # a model declared affine (every rig model) is so by construction
+        affine = pm.m._declared_affine or pm.is_affine(th0)
+    elif ee.affine is not None:
+        affine = ee.affine                   # known from the structure (transfer function)
     else:
         affine = _is_affine(ee, th0, lin_idx)
     prob = mle.MLProblem(residuals=lambda ths: np.stack([ee(th)[0] for th in ths]),

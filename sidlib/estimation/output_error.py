@@ -170,41 +170,105 @@ from .equation_error import equation_error_fit
 __all__ = ["fdoe"]
 
 
-class _FreqResponse:
-    """ỹ(θ) = (C R B + D) ũ e^{-jωτ} and its analytic sensitivities."""
+def _resolvent(jw, A):
+    """``R = (jω_f I − A)⁻¹`` for every frequency, laid out (n, n, F).
 
-    def __init__(self, pm, fd):
+    For one or two states the inverse in closed form (the adjugate over the
+    determinant: a few array operations over all frequencies, where numpy's
+    batched ``inv`` makes one LAPACK call per frequency, ~1.5 µs a 2x2
+    matrix, more than the arithmetic); else :func:`numpy.linalg.inv`.
+
+    Parameters
+    ----------
+    jw : complex ndarray (F,), rad/s
+        ``j ω`` of the grid.
+    A : ndarray (n, n)
+        State matrix.
+
+    Returns
+    -------
+    complex ndarray (n, n, F)
+    """
+    n = A.shape[0]
+    if n == 1:
+        return (1.0 / (jw - A[0, 0]))[None, None, :]
+    if n == 2:
+        m00, m11 = jw - A[0, 0], jw - A[1, 1]
+        r = 1.0 / (m00 * m11 - A[0, 1] * A[1, 0])
+        return np.array([[m11 * r, A[0, 1] * r], [A[1, 0] * r, m00 * r]])
+    return np.linalg.inv(jw[:, None, None] * np.eye(n) - A).transpose(1, 2, 0)
+
+
+class _FreqResponse:
+    """ỹ(θ) = (C R B + D) ũ e^{-jωτ} and its analytic sensitivities.
+
+    Two evaluations, the same numbers to rounding (tests/test_fast_paths.py):
+
+    * a transfer-function model (:meth:`LinearModel._transfer_polynomials`):
+      ``H = n(jω)/d(jω)`` from the coefficients directly, ``∂H/∂θ = (∂n −
+      H ∂d)/d`` with constant ``∂n, ∂d``;
+    * any other model: the resolvent ``R = (jωI − A)⁻¹`` (:func:`_resolvent`)
+      and all sensitivities through it at once.
+    """
+
+    def __init__(self, pm, fd, *, structure=True):
         self.pm, self.fd = pm, fd
         self.jw = 1j * fd.omega_rad_s
         n = pm.m.n_states
         self.eye = np.eye(n)
+        tf = pm.m._transfer_polynomials() if structure else None
+        self.tf = tf is not None
+        if self.tf:
+            base, S = tf
+            P = self.jw[:, None] ** np.arange(n, -1, -1)                  # (F, n+1)
+            self._Pbase = P @ base.T                                      # (F, 2): d, n
+            self._PS = np.matmul(P, S)                                    # (2, F, p)
+            self._delay_jac = pm.delay_jac[:, 0]
+
+    def _polynomial(self, th, jac):
+        fd = self.fd
+        tau = self.pm.delays(th)
+        Ue = fd.U[0] * np.exp(-self.jw * tau[0]) if tau[0] else fd.U[0]
+        PS = self._PS
+        dval = self._Pbase[:, 0] + PS[0] @ th
+        nval = self._Pbase[:, 1] + PS[1] @ th
+        H = nval / dval
+        Y = H * Ue
+        if not jac:
+            return Y[None], None
+        dY = ((PS[1] - H[:, None] * PS[0]) * (Ue / dval)[:, None]
+              - (self.jw * Y)[:, None] * self._delay_jac)
+        return Y[None], dY[None]
 
     def __call__(self, th, jac=True):
+        if self.tf:
+            return self._polynomial(th, jac)
         pm, fd, jw = self.pm, self.fd, self.jw
         A, B, C, D = pm.matrices(th)
         tau = pm.delays(th)
         Ue = fd.U * np.exp(-np.outer(tau, jw)) if np.any(tau) else fd.U    # (m, F)
-        R = np.linalg.inv(jw[:, None, None] * self.eye - A)       # (F, n, n)
-        X = np.matmul(R, (B @ Ue).T[:, :, None])[:, :, 0]         # (F, n)
-        Y = C @ X.T + D @ Ue                                      # (r, F)
+        R = _resolvent(jw, A)                                     # (n, n, F)
+        # products with R frequency by frequency as broadcast sums over the
+        # (few) states: no batched matmul of tiny matrices
+        X = (R * (B @ Ue)[None]).sum(axis=1)                      # (n, F)
+        Y = C @ X + D @ Ue                                        # (r, F)
         if not jac:
             return Y, None
         dA, dB, dC, dD = pm.jacobians(th)
-        # right-hand sides dA x + dB ue + B due, all parameters at once: (F, n, p)
-        rhs = np.matmul(dA, X.T) + np.matmul(dB, Ue)              # (p, n, F)
+        # right-hand sides dA x + dB ue + B due, all parameters at once
+        rhs = np.matmul(dA, X) + np.matmul(dB, Ue)                # (p, n, F)
         if pm.delay_free:
             dUe = pm.delay_jac[:, :, None] * (-jw * Ue)[None]     # (p, m, F)
             rhs = rhs + np.matmul(B, dUe)
-        dX = np.matmul(R, rhs.transpose(2, 1, 0))                 # (F, n, p)
-        dY = np.matmul(C, dX).transpose(1, 0, 2)                  # (r, F, p)
+        dX = (R[None] * rhs[:, None]).sum(axis=2)                 # (p, n, F)
+        dY = np.matmul(C, dX)                                     # (p, r, F)
         if np.any(dC):
-            dY = dY + np.matmul(dC, X.T).transpose(1, 2, 0)
+            dY = dY + np.matmul(dC, X)
         if np.any(dD) or np.any(D):
-            extra = np.matmul(dD, Ue)
+            dY = dY + np.matmul(dD, Ue)
             if pm.delay_free:
-                extra = extra + np.matmul(D, dUe)
-            dY = dY + extra.transpose(1, 2, 0)
-        return Y, dY
+                dY = dY + np.matmul(D, dUe)
+        return Y, dY.transpose(1, 2, 0)
 
 
 class _Boundary:

@@ -239,6 +239,8 @@ class LinearModel:
         self._nominal = {p.name: p.nominal for p in params}
         self._free = tuple(p.name for p in params if p.free)
         self._affine = affine
+        # declared by the caller (not detected): a structural fact the estimators may use
+        self._declared_affine = affine is True
         self._jac_cache = None
         # validate shapes once, at the nominal values
         self.matrices()
@@ -367,6 +369,7 @@ class LinearModel:
                           state_units=self.state_units,
                           output_units=self.output_units,
                           description=self.description, affine=self._affine)
+        new._declared_affine = self._declared_affine
         return new
 
     def with_values(self, values: Mapping | None = None, **kw) -> "LinearModel":
@@ -521,6 +524,47 @@ class LinearModel:
             self._jac_cache = tuple(jac)
             return self._jac_cache
         return tuple(jac)
+
+    def _transfer_polynomials(self):
+        """Denominator and numerator of a transfer-function model, affine in the free vector.
+
+        For a model made by :func:`transfer_function_model` (also through a
+        model file, whose build wraps it) the coefficients of ``d(s) = s^n +
+        a_{n-1} s^{n-1} + ... + a_0`` and of the numerator ``n(s)`` (per rad
+        of input) are the parameters themselves, so ``d = base[0] + S[0] θ``
+        and ``n = base[1] + S[1] θ`` exactly: no eigenvalues, no
+        characteristic polynomial of the canonical form.
+
+        Returns
+        -------
+        base : ndarray (2, n + 1)
+            ``d`` and ``n`` (highest power first) with every free parameter
+            zero (fixed parameters at their nominal values).
+        S : ndarray (2, n + 1, n_free)
+            Their constant derivatives by the free parameters.
+        None
+            When the model is not in transfer-function form.
+        """
+        build = self.build
+        while not isinstance(build, _TFBuild):
+            build = getattr(build, "build", None)      # modelfile's _Defined wraps it
+            if build is None:
+                return None
+        n = len(build.den)
+        p = self.values()
+        free = {k: j for j, k in enumerate(self._free)}
+        base = np.zeros((2, n + 1))
+        S = np.zeros((2, n + 1, len(self._free)))
+        base[0, 0] = 1.0
+        scale = float(self._scale[0])
+        for row, coefs, first, factor in ((0, build.den, 1, 1.0),
+                                          (1, build.num, n + 1 - len(build.num), scale)):
+            for i, c in enumerate(coefs, start=first):
+                if isinstance(c, str) and c in free:
+                    S[row, i, free[c]] += factor
+                else:
+                    base[row, i] += factor * build._val(c, p)
+        return base, S
 
     def ss(self, theta=None):
         """The delay-free system as a :class:`control.StateSpace` (SI inputs)."""
