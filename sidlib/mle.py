@@ -896,11 +896,13 @@ def _weighted_cost(v, w):
     return float(np.sum(np.abs(v) ** 2 * w[:, None]))
 
 
-def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping):
+def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
     """One Levenberg–Marquardt-safeguarded Gauss–Newton step (Eqs. 22–23).
 
     Starts with the damping ``lam`` (0: a full Gauss–Newton step) and raises
-    it tenfold until the weighted cost does not increase.
+    it tenfold until the weighted cost does not increase.  ``gn``, when given,
+    is ``_scaled_solve(Ha, ga)`` already computed by the caller (the full
+    Gauss–Newton step, reused for ``lam = 0``).
 
     Returns
     -------
@@ -918,7 +920,8 @@ def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping):
     predicted = None
     while True:
         try:
-            step_a = -_scaled_solve(Ha + lam * np.diag(da), ga)
+            step_a = -(gn if lam == 0 and gn is not None
+                       else _scaled_solve(Ha + lam * np.diag(da), ga))
         except np.linalg.LinAlgError:
             step_a = np.zeros_like(ga)
         if predicted is None:
@@ -1023,16 +1026,18 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
         if idx is None:
             break
         Ha, ga = H[np.ix_(idx, idx)], g[idx]
+        gn = None
         if lam == 0.0 and it > 1:
             # Gauss-Newton model of the next step: stop when it promises less than tol
-            pred = float(ga @ _scaled_solve(Ha, ga)) / q0 if q0 > 0 else 0.0
+            gn = _scaled_solve(Ha, ga)              # also the step itself, if it is taken
+            pred = float(ga @ gn) / q0 if q0 > 0 else 0.0
             if 0.0 <= pred < 0.5 * tol:
                 converged = True
                 reason = (f"predicted relative cost change {pred:.2e} of the next step "
                           f"below tol {tol:g}")
                 break
         accepted, trial, vt, dvt, qt, lam, predicted = _damped_step(
-            problem, theta, idx, Ha, ga, w, q0, lam, max_damping)
+            problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn)
         if not accepted:
             if predicted is not None and predicted < max(tol, 1e-10):
                 # the model predicts no worthwhile decrease: the minimum, to precision

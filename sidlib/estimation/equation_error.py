@@ -98,7 +98,7 @@ class _StateEE:
         zdot = jw * X
         v = zdot - A @ X - B @ Ue
         self.measured = zdot
-        return v, dv.transpose(1, 2, 0)
+        return v, np.ascontiguousarray(dv.transpose(1, 2, 0))     # parameters last
 
 
 def _charpoly(A, dA):

@@ -268,7 +268,8 @@ class _FreqResponse:
             dY = dY + np.matmul(dD, Ue)
             if pm.delay_free:
                 dY = dY + np.matmul(D, dUe)
-        return Y, dY.transpose(1, 2, 0)
+        # parameters last and contiguous: the BLAS products downstream need it
+        return Y, np.ascontiguousarray(dY.transpose(1, 2, 0))
 
 
 class _Boundary:

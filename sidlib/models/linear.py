@@ -242,6 +242,8 @@ class LinearModel:
         # declared by the caller (not detected): a structural fact the estimators may use
         self._declared_affine = affine is True
         self._jac_cache = None
+        #: exact Jacobians of an affine build by free set, shared by the copies
+        self._jac_shared = {}
         # validate shapes once, at the nominal values
         self.matrices()
 
@@ -370,6 +372,9 @@ class LinearModel:
                           output_units=self.output_units,
                           description=self.description, affine=self._affine)
         new._declared_affine = self._declared_affine
+        if self._affine:
+            # constant Jacobians: every copy (new values, bounds, free set) shares them
+            new._jac_shared = self._jac_shared
         return new
 
     def with_values(self, values: Mapping | None = None, **kw) -> "LinearModel":
@@ -506,7 +511,18 @@ class LinearModel:
         """
         if self._jac_cache is not None:
             return self._jac_cache
+        if self._affine and self._free in self._jac_shared:
+            self._jac_cache = self._jac_shared[self._free]
+            return self._jac_cache
         p = self.values(theta)
+        if self._affine:
+            # known affine (declared, or detected on the model this one was copied
+            # from): the exact differences alone
+            jac = self._fd_jacobians(p, exact_affine=True)
+            for M in jac:
+                M.setflags(write=False)
+            self._jac_cache = self._jac_shared[self._free] = tuple(jac)
+            return self._jac_cache
         jac = self._fd_jacobians(p)
         if self._affine is None:
             p2 = {k: v + 0.37 * (1.0 + abs(v)) for k, v in p.items()}
@@ -521,7 +537,7 @@ class LinearModel:
             jac = self._fd_jacobians(p, exact_affine=True)
             for M in jac:
                 M.setflags(write=False)
-            self._jac_cache = tuple(jac)
+            self._jac_cache = self._jac_shared[self._free] = tuple(jac)
             return self._jac_cache
         return tuple(jac)
 
