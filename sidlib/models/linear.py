@@ -515,16 +515,8 @@ class LinearModel:
             self._jac_cache = self._jac_shared[self._free]
             return self._jac_cache
         p = self.values(theta)
-        if self._affine:
-            # known affine (declared, or detected on the model this one was copied
-            # from): the exact differences alone
-            jac = self._fd_jacobians(p, exact_affine=True)
-            for M in jac:
-                M.setflags(write=False)
-            self._jac_cache = self._jac_shared[self._free] = tuple(jac)
-            return self._jac_cache
-        jac = self._fd_jacobians(p)
         if self._affine is None:
+            jac = self._fd_jacobians(p)
             p2 = {k: v + 0.37 * (1.0 + abs(v)) for k, v in p.items()}
             try:
                 jac2 = self._fd_jacobians(p2)
@@ -533,13 +525,17 @@ class LinearModel:
                     for a, b in zip(jac, jac2))
             except (ArithmeticError, ValueError, ModelError):
                 self._affine = False
-        if self._affine:
-            jac = self._fd_jacobians(p, exact_affine=True)
-            for M in jac:
-                M.setflags(write=False)
-            self._jac_cache = self._jac_shared[self._free] = tuple(jac)
-            return self._jac_cache
-        return tuple(jac)
+            if not self._affine:
+                return tuple(jac)
+        elif not self._affine:
+            return tuple(self._fd_jacobians(p))
+        # affine (declared, detected now or on the model this one was copied from):
+        # the exact differences, shared by the copies
+        jac = self._fd_jacobians(p, exact_affine=True)
+        for M in jac:
+            M.setflags(write=False)
+        self._jac_cache = self._jac_shared[self._free] = tuple(jac)
+        return self._jac_cache
 
     def _transfer_polynomials(self):
         """Denominator and numerator of a transfer-function model, affine in the free vector.
