@@ -1,0 +1,214 @@
+"""The fast paths of the frequency-domain fits and the servo give the general paths' numbers.
+
+Issue 12: transfer-function models evaluated as polynomials in jω (fdee's Levy
+residuals and fdoe's response), the 2-state resolvent in closed form, the
+affinity of a model decided from its structure, the Jacobians of an affine
+model shared by its copies, and the held-command servo collapsed onto the
+coarse grid (with the fine-grid loop where a limit binds).  Each is checked
+against the general path it replaces, and the fall-backs against the
+conditions that must trigger them.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import sidlib as sid
+from sidlib import actuator
+from sidlib.actuator import PAPER_SERVO, Servo
+from sidlib.estimation import common, equation_error, output_error
+from sidlib.exceptions import ActuatorLimitWarning
+from sidlib.models import LinearModel, Parameter
+
+TRUTH = {"b1": -2.0, "b0": -3.0, "a1": 3.8, "a0": 52.0, "tau": 0.3}
+
+
+def _tf_record(model, seed=0):
+    t = np.arange(0, 12, 0.01)
+    cmd = sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=0.05)
+    eta = PAPER_SERVO.simulate(t, cmd)
+    q = model.simulate(t, eta[None], TRUTH)[0]
+    q = q + np.random.default_rng(seed).normal(0, 2e-4, t.size)
+    return t, eta[None], q[None]
+
+
+@pytest.fixture(scope="module")
+def tf():
+    model = sid.models.transfer_function_model(
+        "q_eta", ["b1", "b0"], ["a1", "a0"], input="eta", output="q", delay="tau",
+        input_unit="deg")
+    t, u, z = _tf_record(model)
+    fd = common.frequency_data(t, u, z, model)
+    return model, fd, (t, u, z)
+
+
+def test_transfer_polynomials_are_the_coefficients(tf):
+    model = tf[0]
+    base, S = model._transfer_polynomials()
+    th = np.array([TRUTH[k] for k in model.free_names])
+    den = base[0] + S[0] @ th
+    num = base[1] + S[1] @ th
+    assert_allclose(den, [1.0, 3.8, 52.0])
+    assert_allclose(num, np.array([0.0, -2.0, -3.0]) * 180 / np.pi)      # per rad of input
+    assert sid.models.pitch_model()._transfer_polynomials() is None
+
+
+def test_transfer_polynomials_through_a_model_file():
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    model = sid.modelfile.load_model(root / "data" / "examples" / "loes.toml")
+    assert model._transfer_polynomials() is not None
+
+
+@pytest.mark.parametrize("scale", [0.0, 0.7, 1.0])
+def test_levy_residuals_from_the_coefficients_equal_the_charpoly_path(tf, scale):
+    model, fd, _ = tf
+    pm = common.ParamMap(model, model.free_names)
+    th = scale * np.array([TRUTH[k] for k in pm.names])
+    fast = equation_error._TransferEE(pm, fd)
+    general = equation_error._TransferEE(pm, fd, structure=False)
+    assert fast.affine is True and general.affine is None
+    v1, dv1 = fast(th)
+    v2, dv2 = general(th)
+    assert_allclose(v1, v2, rtol=1e-12, atol=1e-12 * np.abs(v2).max())
+    assert_allclose(dv1, dv2, rtol=1e-12, atol=1e-12 * np.abs(dv2).max())
+    assert_allclose(fast.measured, general.measured, rtol=1e-12)
+    # the structural answer is the numerical test's
+    lin = [i for i, k in enumerate(pm.names) if k != "tau"]
+    assert equation_error._is_affine(general, th, lin)
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.0])
+def test_polynomial_response_equals_the_state_space_one(tf, scale):
+    model, fd, _ = tf
+    pm = common.ParamMap(model, model.free_names)
+    th = scale * np.array([TRUTH[k] for k in pm.names])
+    Y1, dY1 = output_error._FreqResponse(pm, fd)(th)
+    Y2, dY2 = output_error._FreqResponse(pm, fd, structure=False)(th)
+    assert_allclose(Y1, Y2, rtol=1e-11, atol=1e-12 * np.abs(Y2).max())
+    assert_allclose(dY1, dY2, rtol=1e-11, atol=1e-12 * np.abs(dY2).max())
+    Y3, none = output_error._FreqResponse(pm, fd)(th, jac=False)
+    assert none is None
+    assert_allclose(Y3, Y1, rtol=1e-15)
+
+
+def test_fdoe_and_fdee_of_a_transfer_function_equal_the_general_path(tf, monkeypatch):
+    model, _, (t, u, z) = tf
+    fast = [sid.estimation.fdoe(t, u, z, model), sid.estimation.fdee(t, u, z, model)]
+    monkeypatch.setattr(LinearModel, "_transfer_polynomials", lambda self: None)
+    slow = [sid.estimation.fdoe(t, u, z, model), sid.estimation.fdee(t, u, z, model)]
+    for a, b in zip(fast, slow):
+        assert_allclose(a.params, b.params, rtol=1e-7)
+        assert_allclose(a.std_errors, b.std_errors, rtol=1e-6)
+        assert_allclose(a.std_errors_corrected, b.std_errors_corrected, rtol=1e-6)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_closed_form_resolvent_equals_the_inverse(n):
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(n, n)) - 2 * np.eye(n)
+    jw = 1j * np.linspace(0.1, 30.0, 57)
+    R = output_error._resolvent(jw, A)
+    ref = np.linalg.inv(jw[:, None, None] * np.eye(n) - A).transpose(1, 2, 0)
+    assert R.shape == (n, n, jw.size)
+    assert_allclose(R, ref, rtol=1e-13, atol=1e-15)
+
+
+def _siso_state_space():
+    """Two states, output q only (C not square): fdee goes the Levy way through charpoly."""
+    def build(p):
+        return ([[0.0, 1.0], [p["m_w"], p["m_q"]]], [[0.0], [p["m_eta"]]], [[0.0, 1.0]], [[0.0]])
+    params = [Parameter("m_w", -50.0), Parameter("m_q", -4.0), Parameter("m_eta", -20.0),
+              Parameter("tau", 0.05, bounds=(0.0, 2.0))]
+    return LinearModel("sp", ["theta", "q"], ["eta"], ["q"], params, build,
+                       delays={"eta": "tau"})
+
+
+def test_siso_state_space_model_keeps_the_general_path():
+    model = _siso_state_space()
+    assert model._transfer_polynomials() is None
+    t = np.arange(0, 12, 0.01)
+    eta = PAPER_SERVO.simulate(t, sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3,
+                                                        amplitude=0.02))
+    z = model.simulate(t, eta[None]) + np.random.default_rng(1).normal(0, 1e-4, t.size)
+    fd = common.frequency_data(t, eta[None], z, model)
+    pm = common.ParamMap(model, model.free_names)
+    ee = equation_error._TransferEE(pm, fd)
+    assert ee.affine is None                      # decided numerically
+    resp = output_error._FreqResponse(pm, fd)
+    assert not resp.tf
+    r = sid.estimation.fdoe(t, eta[None], z, model)
+    assert_allclose(r.params[["m_w", "m_q", "m_eta"]], [-50.0, -4.0, -20.0], rtol=0.02)
+
+
+def test_declared_affine_models_share_exact_jacobians():
+    m = sid.models.pitch_model()
+    ref = m._fd_jacobians(m.values(), exact_affine=True)
+    a = m.with_free(m.free_names, only=True)
+    b = m.with_values(m_q=-7.0).with_free(m.free_names, only=True)
+    ja, jb = a.jacobians(), b.jacobians()
+    for x, y, r in zip(ja, jb, ref):
+        assert x is y                             # computed once, shared
+        assert_allclose(x, r, rtol=0, atol=0)
+    sub = m.with_free(["m_w", "m_q"], only=True).jacobians()
+    assert sub[0].shape[0] == 2
+    assert_allclose(sub[0], ref[0][[m.free_names.index("m_w"), m.free_names.index("m_q")]])
+
+
+# -- the servo of the estimate path -------------------------------------------------------
+def _general(servo, t, cmd, k=10):
+    dt = t[1] - t[0]
+    tf = t[0] + (np.arange(t.size * k) + 0.5) * dt / k
+    return actuator._at_samples(servo.simulate(tf, np.repeat(cmd, k)).reshape(t.size, k))
+
+
+@pytest.mark.parametrize("fs", [100.0, 50.0, 32.0])          # 1, 2 and 4 sub-steps per fine step
+@pytest.mark.parametrize("servo", [PAPER_SERVO, Servo(rate_limit_dps=300.0, position_limit_deg=25.0),
+                                   Servo(15.0, 0.4, gain=0.8, rate_limit_dps=200.0)])
+def test_held_servo_on_the_coarse_grid_equals_the_fine_grid(fs, servo):
+    t = np.arange(0, 12, 1 / fs)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
+                                          start_s=1.0)) + 0.01
+    y, binds = actuator._held_response(servo, t, cmd, 10)
+    assert not binds
+    ref = _general(servo, t, cmd)
+    assert_allclose(y, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("servo", [Servo(rate_limit_dps=300.0, position_limit_deg=10.0),
+                                   Servo(rate_limit_dps=40.0)])
+def test_binding_limits_fall_back_to_the_sequential_loop(servo):
+    t = np.arange(0, 12, 0.01)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=15.0,
+                                          start_s=1.0))
+    y, binds = actuator._held_response(servo, t, cmd, 10)
+    assert binds
+    m = sid.Maneuver.from_arrays(t, {"eta_cmd": cmd, "q": np.sin(t), "theta": np.cos(t)},
+                                 axis="pitch", airspeed_mps=30.0)
+    d = actuator.surface_deflection(m, servo)["eta"].to_numpy()
+    assert_allclose(d, _general(servo, t, cmd), rtol=0, atol=0)      # the loop's numbers
+    assert np.abs(d - y).max() > 1e-3                                 # which are not linear
+
+
+def test_prepare_warns_from_the_same_simulation():
+    t = np.arange(0, 12, 0.01)
+    base = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
+                                           start_s=1.0))
+    servo = Servo(rate_limit_dps=300.0, position_limit_deg=10.0)
+    model = sid.models.pitch_model(30.0)
+    for amp, warns in ((1.0, False), (15.0, True)):
+        m = sid.Maneuver.from_arrays(t, {"eta_cmd": amp * base, "q": np.sin(t),
+                                         "theta": np.cos(t)}, axis="pitch", airspeed_mps=30.0)
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            _, U, _ = common.prepare_maneuver(m, model, servo=servo, detrend=False)
+        got = [x for x in w if issubclass(x.category, ActuatorLimitWarning)]
+        assert bool(got) is warns
+        assert_allclose(U[0], _general(servo, t, amp * base), rtol=0,
+                        atol=1e-13 if not warns else 0.0)
+        if warns:
+            # counted on the response without limits at the sample instants
+            y, _ = actuator._held_response(servo, t, amp * base, 10)
+            n = int(np.sum(np.abs(np.rad2deg(y)) > 10.0))
+            assert f"{n} samples beyond the position limit ±10 deg" in str(got[0].message)
