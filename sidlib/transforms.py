@@ -270,7 +270,7 @@ _DFT_TABLES = {}
 
 
 def _dft_tables(theta, n):
-    """The DFT matrix ``e^{-jθ_k j}`` (F, n), or for a large F·n the factored tables.
+    """The DFT matrix ``e^{-jθ_k j}`` as (n, F), or for a large F·n the factored tables.
 
     Remembered for the last few grids (a campaign reuses one).  The factored form
     is ``R[r, k] = e^{-jθ_k r}`` (B, F) and ``P[q, k] = e^{-jθ_k qB}`` (Q, F) with
@@ -281,7 +281,8 @@ def _dft_tables(theta, n):
         if len(_DFT_TABLES) >= _DFT_CACHE_SIZE:
             _DFT_TABLES.pop(next(iter(_DFT_TABLES)))
         if theta.size * n <= _DFT_MATRIX_ELEMENTS:
-            tables = (np.exp(-1j * np.outer(theta, np.arange(n))),)
+            # stored (n, F), C-contiguous: its float view (n, 2F) serves real data
+            tables = (np.exp(-1j * np.outer(np.arange(n), theta)),)
         else:
             B = max(1, math.isqrt(n - 1) + 1)
             Q = -(-n // B)
@@ -307,7 +308,12 @@ def _direct_dft(x, theta, n):
     """
     tables = _dft_tables(theta, n)
     if len(tables) == 1:
-        return x @ tables[0].T
+        E = tables[0]
+        if not np.iscomplexobj(x):
+            # real samples: one real BLAS product with the (re, im) pairs of the
+            # matrix side by side (numpy's mixed real-complex matmul does not use BLAS)
+            return (np.ascontiguousarray(x, dtype=float) @ E.view(float)).view(complex)
+        return x @ E
     R, P = tables
     B, Q = R.shape[0], P.shape[0]
     pad = Q * B - n
