@@ -305,7 +305,17 @@ def _direct_dft(x, theta, n):
     ``e^{-jθ(qB + r)} = e^{-jθqB} e^{-jθr}``, ``B ≈ √n``: one (…, Q, B) × (B, F)
     product and a weighted sum over ``q``, F (B + Q) exponentials instead of
     F·n and no F × n matrix.
+
+    When the frequencies are whole multiples of one step that divides the
+    sampling rate a whole number of times (the default bands: multiples of
+    0.02 Hz at 100 Hz or 32 Hz), the same sums are bins of one zero-padded
+    (or, for records longer than the period, folded) real FFT,
+    :func:`numpy.fft.rfft`: O(N' log N') instead of O(F·n) and no table
+    (:func:`_fft_bins`).  The two agree to rounding (tests/test_transforms.py).
     """
+    bins = _fft_bins(theta, n)
+    if bins is not None:
+        return _fft_dft(x, n, *bins)
     tables = _dft_tables(theta, n)
     if len(tables) == 1:
         E = tables[0]
@@ -321,6 +331,53 @@ def _direct_dft(x, theta, n):
         x = np.concatenate([x, np.zeros(x.shape[:-1] + (pad,), x.dtype)], axis=-1)
     Y = x.reshape(x.shape[:-1] + (Q, B)) @ R                  # (..., Q, F)
     return np.einsum("...qf,qf->...f", Y, P)
+
+
+#: Relative tolerance for frequencies to count as whole FFT bins.
+_BIN_TOL = 1e-9
+
+
+def _fft_bins(theta, n):
+    """``(N', bins)`` with ``θ_k = 2π bins_k / N'`` exactly to rounding, or None.
+
+    None when the frequencies are not whole multiples of one FFT bin, when
+    ``N'`` would be more than 2^22, or when the FFT would cost more than the
+    direct sum (``N' log₂ N'`` against ``F·n``).
+    """
+    if theta.size < 2:
+        return None
+    step = float(theta[1] - theta[0])
+    if not step > 0:
+        return None
+    period = 2 * math.pi / step
+    size = int(round(period))
+    if size < 2 or size > 2 ** 22 or abs(period - size) > _BIN_TOL * period:
+        return None
+    k = theta * (size / (2 * math.pi))
+    bins = np.rint(k)
+    if np.abs(k - bins).max() > _BIN_TOL * size or bins[0] < 0 or bins[-1] > size // 2:
+        return None
+    if size * math.log2(size) > theta.size * n:
+        return None
+    return size, bins.astype(np.intp)
+
+
+def _fft_dft(x, n, size, bins):
+    """``Σ_j x_j e^{-j2π b j / N'}`` at the bins ``b``: one real or complex FFT of length N'.
+
+    ``e^{-j2π b j / N'}`` has period N' in ``j``, so a record longer than N' is
+    folded first (its segments of N' samples summed).
+    """
+    x = np.asarray(x)
+    if n > size:
+        q = -(-n // size)
+        pad = q * size - n
+        if pad:
+            x = np.concatenate([x, np.zeros(x.shape[:-1] + (pad,), x.dtype)], axis=-1)
+        x = x.reshape(x.shape[:-1] + (q, size)).sum(axis=-2)
+    if np.iscomplexobj(x):
+        return np.fft.fft(x, size, axis=-1)[..., bins]
+    return np.fft.rfft(x, size, axis=-1)[..., bins]
 
 
 _WEIGHTS = {}

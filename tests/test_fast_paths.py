@@ -212,3 +212,24 @@ def test_prepare_warns_from_the_same_simulation():
             y, _ = actuator._held_response(servo, t, amp * base, 10)
             n = int(np.sum(np.abs(np.rad2deg(y)) > 10.0))
             assert f"{n} samples beyond the position limit ±10 deg" in str(got[0].message)
+
+
+# -- the band transform ---------------------------------------------------------------------
+@pytest.mark.parametrize("n, dt, band, fft", [(1200, 0.01, (0.18, 3.0), 5000),
+                                             (5241, 1 / 32, (0.1, 1.08), 1600),   # folded
+                                             (1000, 0.01, (0.15, 2.0), None),     # off the bins
+                                             (1000, 0.013, (0.2, 2.0), None)])    # 1/(dt df) not whole
+def test_fft_transform_equals_the_direct_sum(n, dt, band, fft):
+    from sidlib import transforms
+    ft = transforms.FourierTransform(n, dt, band_hz=band)
+    bins = transforms._fft_bins(ft._theta, n)
+    assert (bins is None) == (fft is None)
+    if bins is not None:
+        assert bins[0] == fft
+    x = np.random.default_rng(0).normal(size=(3, n))
+    ref = x @ np.exp(-1j * np.outer(np.arange(n), ft._theta))
+    for data in (x, x + 0.5j * x[::-1]):
+        want = data @ np.exp(-1j * np.outer(np.arange(n), ft._theta))
+        got = transforms._direct_dft(data, ft._theta, n)
+        assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    assert_allclose(ft.dft_sum(x[0]), ref[0], rtol=0, atol=1e-12 * np.abs(ref).max())
