@@ -51,6 +51,11 @@ def worker():
         "estimate_compat": lambda i: sid.estimation.estimate(
             records[i % 5], "pitch", method="fdoe", compat=corrections[i % 5]),
     }
+    serve(jobs)
+
+
+def serve(jobs):
+    """Warm every job up, then answer ``<part> <n>`` lines from stdin with n CPU times [s]."""
     for job in jobs.values():
         job(0)                                   # warm-up: imports, caches
     for line in sys.stdin:
@@ -63,10 +68,47 @@ def worker():
         print(json.dumps(times), flush=True)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def take_turns(script, trees, parts, rounds, batch):
+    """Median CPU time [ms] of each part in each tree, one ``script --worker`` per tree.
+
+    The workers take turns, ``batch`` calls of one part at a time, for
+    ``rounds`` rounds, so that a change of the machine's load falls on every
+    tree alike.  Returns ``{tree_key: {part: ms}}``.
+    """
+    import numpy as np
+
+    procs = {k: subprocess.Popen([sys.executable, str(script), "--worker"], cwd=tree, text=True,
+                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 env=dict(os.environ, PYTHONPATH=str(tree)))
+             for k, tree in trees.items()}
+    times = {k: {p: [] for p in parts} for k in trees}
+    try:
+        for _ in range(rounds):
+            for part in parts:
+                for k, p in procs.items():
+                    p.stdin.write(f"{part} {batch}\n")
+                    p.stdin.flush()
+                    times[k][part].extend(json.loads(p.stdout.readline()))
+    finally:
+        for p in procs.values():
+            p.stdin.close()
+            p.wait()
+    return {k: {p: 1e3 * float(np.median(v)) for p, v in t.items()} for k, t in times.items()}
+
+
+def print_ratios(res, parts):
+    """The table: before, after [ms] and before/after per part."""
+    print(f"{'part':<16}{'before [ms]':>12}{'after [ms]':>12}{'before/after':>14}")
+    for part in parts:
+        b, f = res["before"][part], res["after"][part]
+        print(f"{part:<16}{b:>12.2f}{f:>12.2f}{b / f:>14.2f}")
+
+
+def cli(script, worker, parts, description, rounds=6):
+    """The command line of a parts benchmark: ``--before DIR [--rounds] [--batch]``."""
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--before", type=pathlib.Path, help="checkout of the baseline (required)")
-    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--rounds", type=int, default=rounds)
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -75,31 +117,12 @@ def main():
         return
     if a.before is None:
         ap.error("--before DIR is required")
-    import numpy as np
-
     trees = {"before": a.before.resolve(), "after": ROOT}
-    procs = {k: subprocess.Popen([sys.executable, __file__, "--worker"], cwd=tree, text=True,
-                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                 env=dict(os.environ, PYTHONPATH=str(tree)))
-             for k, tree in trees.items()}
-    times = {k: {p: [] for p in PARTS} for k in trees}
-    try:
-        for _ in range(a.rounds):
-            for part in PARTS:
-                for k, p in procs.items():
-                    p.stdin.write(f"{part} {a.batch}\n")
-                    p.stdin.flush()
-                    times[k][part].extend(json.loads(p.stdout.readline()))
-    finally:
-        for p in procs.values():
-            p.stdin.close()
-            p.wait()
-    print(f"{'part':<16}{'before [ms]':>12}{'after [ms]':>12}{'before/after':>14}")
-    for part in PARTS:
-        b = 1e3 * float(np.median(times["before"][part]))
-        f = 1e3 * float(np.median(times["after"][part]))
-        print(f"{part:<16}{b:>12.1f}{f:>12.1f}{b / f:>14.2f}")
+    print_ratios(take_turns(script, trees, parts, a.rounds, a.batch), parts)
 
+
+def main():
+    cli(__file__, worker, PARTS, __doc__.splitlines()[0])
 
 if __name__ == "__main__":
     main()

@@ -70,12 +70,13 @@ class _StateEE:
         self._X0 = self.Cinv @ fd.Z
         self.names = [f"{s}_dot" for s in pm.m.states]
         self.measured = None
+        self._dAX = None                # (dA, dA X) when both are constant
 
     def on(self, fd):
         """The same residuals on other transforms of the same grid (checks done once)."""
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
-        new.fd, new._X0, new.measured = fd, self.Cinv @ fd.Z, None
+        new.fd, new._X0, new.measured, new._dAX = fd, self.Cinv @ fd.Z, None, None
         return new
 
     def __call__(self, th):
@@ -87,7 +88,14 @@ class _StateEE:
         has_d = bool(np.any(D) or np.any(dD))
         X = self.Cinv @ (fd.Z - D @ Ue) if has_d else self._X0      # (n, F)
         # dv = -(dA x + dB ue + B due) + (jw - A) dx          (p, n, F)
-        dv = -(np.matmul(dA, X) + np.matmul(dB, Ue))
+        if has_d:
+            dAX = np.matmul(dA, X)
+        elif self._dAX is not None and self._dAX[0] is dA:
+            dAX = self._dAX[1]          # constant: the states from the data, dA of an affine model
+        else:
+            dAX = np.matmul(dA, X)
+            self._dAX = (dA, dAX)
+        dv = -(dAX + np.matmul(dB, Ue))
         if pm.delay_free:
             dUe = pm.delay_jac[:, :, None] * (-jw * Ue)[None]         # (p, m, F)
             dv = dv - np.matmul(B, dUe)
@@ -259,6 +267,24 @@ def _is_affine(jac, th, idx):
     return True
 
 
+def _phases(grid, jw):
+    """``e^{-jω τ_g}`` (G, F) over a grid of delays.
+
+    On a uniform grid as powers of one step's phase (a cumulative product:
+    one complex exponential per frequency instead of G; the grid search
+    compares costs, which the rounding of G products does not reorder).
+    """
+    grid = np.asarray(grid, float)
+    if grid.size > 2:
+        step = grid[1] - grid[0]
+        if step > 0 and np.allclose(np.diff(grid), step, rtol=1e-12, atol=0.0):
+            E = np.empty((grid.size, jw.size), complex)
+            E[0] = np.exp(-jw * grid[0])
+            E[1:] = np.exp(-jw * step)
+            return np.cumprod(E, axis=0, out=E)
+    return np.exp(-np.outer(grid, jw))
+
+
 def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
     # make_ee(FrequencyData) -> the residual object on those transforms
     """Coarse grid over each delay with the linear sub-problem solved at every point.
@@ -291,7 +317,7 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
         J = Jz[None][..., lin_idx].astype(complex)
         for m, (vu, Ju) in enumerate(parts):
             if m == mj:
-                E = np.exp(-np.outer(grid, jw))[:, None, :]                 # (G, 1, F)
+                E = _phases(grid, jw)[:, None, :]                           # (G, 1, F)
             else:
                 E = np.exp(-jw * tau[m])[None, None, :]
             v = v + vu[None] * E
