@@ -45,6 +45,7 @@ __all__ = [
     "Servo",
     "PAPER_SERVO",
     "surface_deflection",
+    "deflection_arrays",
 ]
 
 
@@ -380,23 +381,56 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
         raise ManeuverError("no command column (eta_cmd, zeta_cmd, xi_cmd)",
                             file=getattr(maneuver, "path", None), column="eta_cmd")
     servos = _servos_for(maneuver, servo, cols)
-    out, _ = _deflections(maneuver, servos, cols, hold, oversample)
+    out, _ = deflection_arrays(maneuver, servos, cols, hold=hold, oversample=oversample)
     return pd.DataFrame(out, index=maneuver.data.index)
 
 
-def _deflections(maneuver, servos, cols, hold, oversample):
-    """Deflections of the surfaces ``cols`` (dict of arrays [rad]) and their linear part.
+def deflection_arrays(maneuver, servos, surfaces, *, hold="zoh", oversample=10):
+    """Deflections as arrays, with each servo's response without its limits.
 
-    The second dict holds, for ``hold="zoh"``, each servo's response without
-    its limits at the sample instants (:func:`_held_response`, what
-    ``sidlib.estimation`` checks the limits on); it is empty for
-    ``hold="linear"``.
+    What :func:`surface_deflection` computes, for given servos, as arrays and
+    together with the linear part that ``sidlib.estimation`` checks the
+    limits on, so that the servo is simulated once for both.
+
+    Parameters
+    ----------
+    maneuver : Maneuver
+        With the command columns ``<surface>_cmd`` [rad].
+    servos : dict of str to Servo
+        The actuator model of each surface.
+    surfaces : sequence of str
+        Surfaces to compute (``eta``, ``zeta``, ``xi``), each with a servo.
+    hold : {"zoh", "linear"}
+        How a command behaves between samples (see :func:`surface_deflection`).
+    oversample : int
+        Fine-grid factor for ``hold="zoh"``.
+
+    Returns
+    -------
+    deflections : dict of str to ndarray (N,), rad
+        The surface deflections (the sequential limited loop where a limit
+        binds).
+    linear : dict of str to ndarray (N,), rad
+        For ``hold="zoh"``: the response without the limits at the sample
+        instants, the command held (empty for ``hold="linear"``, and for
+        records that are not uniformly sampled).
+
+    Raises
+    ------
+    ModelError
+        For an unknown ``hold``.
+
+    Notes
+    -----
+    For a held command the servo runs on the coarse grid
+    (:func:`_held_response`, exact to rounding); the fine-grid
+    :meth:`Servo.simulate` only where a limit binds.
     """
     if hold not in ("zoh", "linear"):
         raise ModelError(f"hold must be 'zoh' or 'linear', got {hold!r}")
     t = maneuver.data.index.to_numpy(dtype=float)
     out, linear = {}, {}
-    for s in cols:
+    for s in surfaces:
         cmd = maneuver.data[f"{s}_cmd"].to_numpy(dtype=float)
         if hold == "linear":
             out[s] = servos[s].simulate(t, cmd)

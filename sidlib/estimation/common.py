@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from .. import mle, transforms
-from ..actuator import PAPER_SERVO, Servo, _deflections
+from ..actuator import PAPER_SERVO, Servo, deflection_arrays
 from ..io import SURFACE_COLUMNS
 from ..compat import apply_compatibility
 from ..exceptions import (
@@ -557,8 +557,9 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
         if through:
             # the servo simulated once: the deflections and, for a held command,
             # the response without limits that the limit warning checks
-            defl, linear = _deflections(m, through, [k for k in SURFACE_COLUMNS if k in through],
-                                        hold, 10)
+            defl, linear = deflection_arrays(m, through,
+                                             [k for k in SURFACE_COLUMNS if k in through],
+                                             hold=hold)
         _warn_limits(m, servos, linear)
         defl.update({k: data[f"{k}_cmd"].to_numpy(float) for k, sv in servos.items()
                      if sv is None})
