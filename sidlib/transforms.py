@@ -311,7 +311,7 @@ def _direct_dft(x, theta, n):
     0.02 Hz at 100 Hz or 32 Hz), the same sums are bins of one zero-padded
     (or, for records longer than the period, folded) real FFT,
     :func:`numpy.fft.rfft`: O(N' log N') instead of O(F·n) and no table
-    (:func:`_fft_bins`).  The two agree to rounding (tests/test_transforms.py).
+    (:func:`_fft_bins`).  The two agree to rounding (tests/test_fast_paths.py).
     """
     bins = _fft_bins(theta, n)
     if bins is not None:
