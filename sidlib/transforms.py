@@ -270,7 +270,7 @@ _DFT_TABLES = {}
 
 
 def _dft_tables(theta, n):
-    """The DFT matrix ``e^{-jθ_k j}`` (F, n), or for a large F·n the factored tables.
+    """The DFT matrix ``e^{-jθ_k j}`` as (n, F), or for a large F·n the factored tables.
 
     Remembered for the last few grids (a campaign reuses one).  The factored form
     is ``R[r, k] = e^{-jθ_k r}`` (B, F) and ``P[q, k] = e^{-jθ_k qB}`` (Q, F) with
@@ -281,7 +281,8 @@ def _dft_tables(theta, n):
         if len(_DFT_TABLES) >= _DFT_CACHE_SIZE:
             _DFT_TABLES.pop(next(iter(_DFT_TABLES)))
         if theta.size * n <= _DFT_MATRIX_ELEMENTS:
-            tables = (np.exp(-1j * np.outer(theta, np.arange(n))),)
+            # stored (n, F), C-contiguous: its float view (n, 2F) serves real data
+            tables = (np.exp(-1j * np.outer(np.arange(n), theta)),)
         else:
             B = max(1, math.isqrt(n - 1) + 1)
             Q = -(-n // B)
@@ -304,10 +305,25 @@ def _direct_dft(x, theta, n):
     ``e^{-jθ(qB + r)} = e^{-jθqB} e^{-jθr}``, ``B ≈ √n``: one (…, Q, B) × (B, F)
     product and a weighted sum over ``q``, F (B + Q) exponentials instead of
     F·n and no F × n matrix.
+
+    When the frequencies are whole multiples of one step that divides the
+    sampling rate a whole number of times (the default bands: multiples of
+    0.02 Hz at 100 Hz or 32 Hz), the same sums are bins of one zero-padded
+    (or, for records longer than the period, folded) real FFT,
+    :func:`numpy.fft.rfft`: O(N' log N') instead of O(F·n) and no table
+    (:func:`_fft_bins`).  The two agree to rounding (tests/test_fast_paths.py).
     """
+    bins = _fft_bins(theta, n)
+    if bins is not None:
+        return _fft_dft(x, n, *bins)
     tables = _dft_tables(theta, n)
     if len(tables) == 1:
-        return x @ tables[0].T
+        E = tables[0]
+        if not np.iscomplexobj(x):
+            # real samples: one real BLAS product with the (re, im) pairs of the
+            # matrix side by side (numpy's mixed real-complex matmul does not use BLAS)
+            return (np.ascontiguousarray(x, dtype=float) @ E.view(float)).view(complex)
+        return x @ E
     R, P = tables
     B, Q = R.shape[0], P.shape[0]
     pad = Q * B - n
@@ -315,6 +331,53 @@ def _direct_dft(x, theta, n):
         x = np.concatenate([x, np.zeros(x.shape[:-1] + (pad,), x.dtype)], axis=-1)
     Y = x.reshape(x.shape[:-1] + (Q, B)) @ R                  # (..., Q, F)
     return np.einsum("...qf,qf->...f", Y, P)
+
+
+#: Relative tolerance for frequencies to count as whole FFT bins.
+_BIN_TOL = 1e-9
+
+
+def _fft_bins(theta, n):
+    """``(N', bins)`` with ``θ_k = 2π bins_k / N'`` exactly to rounding, or None.
+
+    None when the frequencies are not whole multiples of one FFT bin, when
+    ``N'`` would be more than 2^22, or when the FFT would cost more than the
+    direct sum (``N' log₂ N'`` against ``F·n``).
+    """
+    if theta.size < 2:
+        return None
+    step = float(theta[1] - theta[0])
+    if not step > 0:
+        return None
+    period = 2 * math.pi / step
+    size = int(round(period))
+    if size < 2 or size > 2 ** 22 or abs(period - size) > _BIN_TOL * period:
+        return None
+    k = theta * (size / (2 * math.pi))
+    bins = np.rint(k)
+    if np.abs(k - bins).max() > _BIN_TOL * size or bins[0] < 0 or bins[-1] > size // 2:
+        return None
+    if size * math.log2(size) > theta.size * n:
+        return None
+    return size, bins.astype(np.intp)
+
+
+def _fft_dft(x, n, size, bins):
+    """``Σ_j x_j e^{-j2π b j / N'}`` at the bins ``b``: one real or complex FFT of length N'.
+
+    ``e^{-j2π b j / N'}`` has period N' in ``j``, so a record longer than N' is
+    folded first (its segments of N' samples summed).
+    """
+    x = np.asarray(x)
+    if n > size:
+        q = -(-n // size)
+        pad = q * size - n
+        if pad:
+            x = np.concatenate([x, np.zeros(x.shape[:-1] + (pad,), x.dtype)], axis=-1)
+        x = x.reshape(x.shape[:-1] + (q, size)).sum(axis=-2)
+    if np.iscomplexobj(x):
+        return np.fft.fft(x, size, axis=-1)[..., bins]
+    return np.fft.rfft(x, size, axis=-1)[..., bins]
 
 
 _WEIGHTS = {}

@@ -70,12 +70,13 @@ class _StateEE:
         self._X0 = self.Cinv @ fd.Z
         self.names = [f"{s}_dot" for s in pm.m.states]
         self.measured = None
+        self._dAX = None                # (dA, dA X) when both are constant
 
     def on(self, fd):
         """The same residuals on other transforms of the same grid (checks done once)."""
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
-        new.fd, new._X0, new.measured = fd, self.Cinv @ fd.Z, None
+        new.fd, new._X0, new.measured, new._dAX = fd, self.Cinv @ fd.Z, None, None
         return new
 
     def __call__(self, th):
@@ -87,7 +88,14 @@ class _StateEE:
         has_d = bool(np.any(D) or np.any(dD))
         X = self.Cinv @ (fd.Z - D @ Ue) if has_d else self._X0      # (n, F)
         # dv = -(dA x + dB ue + B due) + (jw - A) dx          (p, n, F)
-        dv = -(np.matmul(dA, X) + np.matmul(dB, Ue))
+        if has_d:
+            dAX = np.matmul(dA, X)
+        elif self._dAX is not None and self._dAX[0] is dA:
+            dAX = self._dAX[1]          # constant: the states from the data, dA of an affine model
+        else:
+            dAX = np.matmul(dA, X)
+            self._dAX = (dA, dAX)
+        dv = -(dAX + np.matmul(dB, Ue))
         if pm.delay_free:
             dUe = pm.delay_jac[:, :, None] * (-jw * Ue)[None]         # (p, m, F)
             dv = dv - np.matmul(B, dUe)
@@ -98,7 +106,7 @@ class _StateEE:
         zdot = jw * X
         v = zdot - A @ X - B @ Ue
         self.measured = zdot
-        return v, dv.transpose(1, 2, 0)
+        return v, np.ascontiguousarray(dv.transpose(1, 2, 0))     # parameters last
 
 
 def _charpoly(A, dA):
@@ -142,11 +150,16 @@ def _charpoly(A, dA):
 class _TransferEE:
     """Levy equation error d(jω) z̃ − n(jω) ũ e^{−jωτ} for SISO models.
 
-    ``d`` and ``n`` are polynomials in jω whose coefficients and analytic
-    derivatives come from the state-space matrices (:func:`_charpoly`).
+    ``d`` and ``n`` are polynomials in jω.  For a transfer-function model
+    their coefficients are the parameters (:meth:`LinearModel.
+    _transfer_polynomials`): the polynomials, evaluated directly in jω, and
+    their constant sensitivities come without any matrix arithmetic, and the
+    residuals are affine in them by construction (:attr:`affine`).  For other
+    SISO models the coefficients and their analytic derivatives come from the
+    state-space matrices (:func:`_charpoly`, the general path).
     """
 
-    def __init__(self, pm, fd):
+    def __init__(self, pm, fd, *, structure=True):
         if pm.m.n_inputs != 1 or pm.m.n_outputs != 1:
             raise EstimationError(
                 f"model {pm.m.name}: equation error needs C square and fixed (states from "
@@ -158,6 +171,16 @@ class _TransferEE:
         self.names = [f"{pm.m.outputs[0]}_eq"]
         self.delay_idx = [pm.names.index(k) for k in pm.delay_free]
         self.measured = None
+        tf = pm.m._transfer_polynomials() if structure else None
+        #: whether the residuals are affine in the non-delay parameters by construction
+        #: (None: not known from the structure, test numerically)
+        self.affine = None
+        if tf is not None:
+            base, S = tf
+            self._base, self._S = base, S
+            self._Pbase = self.P @ base.T                                 # (F, 2): d, n
+            self._PS = np.matmul(self.P, S)                               # (2, F, p)
+            self.affine = True
 
     def on(self, fd):
         """The same residuals on other transforms of the same grid."""
@@ -168,6 +191,9 @@ class _TransferEE:
 
     def _polys(self, th):
         """den, num (n+1,) and their derivatives (p, n+1)."""
+        if self.affine:
+            base, S = self._base, self._S
+            return (base[0] + S[0] @ th, base[1] + S[1] @ th, S[0].T, S[1].T)
         A, B, C, D = self.pm.matrices(th)
         dA, dB, dC, dD = self.pm.jacobians(th)
         den, dden = _charpoly(A, dA)
@@ -182,14 +208,22 @@ class _TransferEE:
         pm, fd, jw = self.pm, self.fd, self.jw
         tau = pm.delays(th)
         Ue = fd.U[0] * np.exp(-1j * fd.omega_rad_s * tau[0])
-        den, num, dden, dnum = self._polys(th)
-        dval = self.P @ den
-        nval = self.P @ num
-        v = dval * fd.Z[0] - nval * Ue
-        dv = ((self.P @ dden.T) * fd.Z[0][:, None] - (self.P @ dnum.T) * Ue[:, None])[None]
+        Z = fd.Z[0]
+        if self.affine:
+            # the polynomials in jω directly: d(jω) = P base_d + (P S_d) θ, likewise n
+            PS = self._PS
+            dval = self._Pbase[:, 0] + PS[0] @ th
+            nval = self._Pbase[:, 1] + PS[1] @ th
+            dv = (PS[0] * Z[:, None] - PS[1] * Ue[:, None])[None]
+        else:
+            den, num, dden, dnum = self._polys(th)
+            dval = self.P @ den
+            nval = self.P @ num
+            dv = ((self.P @ dden.T) * Z[:, None] - (self.P @ dnum.T) * Ue[:, None])[None]
+        v = dval * Z - nval * Ue
         for i in self.delay_idx:
             dv[0, :, i] = nval * jw * Ue * pm.delay_jac[i, 0]
-        self.measured = (dval * fd.Z[0])[None]
+        self.measured = (dval * Z)[None]
         return v[None], dv
 
 
@@ -233,6 +267,24 @@ def _is_affine(jac, th, idx):
     return True
 
 
+def _phases(grid, jw):
+    """``e^{-jω τ_g}`` (G, F) over a grid of delays.
+
+    On a uniform grid as powers of one step's phase (a cumulative product:
+    one complex exponential per frequency instead of G; the grid search
+    compares costs, which the rounding of G products does not reorder).
+    """
+    grid = np.asarray(grid, float)
+    if grid.size > 2:
+        step = grid[1] - grid[0]
+        if step > 0 and np.allclose(np.diff(grid), step, rtol=1e-12, atol=0.0):
+            E = np.empty((grid.size, jw.size), complex)
+            E[0] = np.exp(-jw * grid[0])
+            E[1:] = np.exp(-jw * step)
+            return np.cumprod(E, axis=0, out=E)
+    return np.exp(-np.outer(grid, jw))
+
+
 def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
     # make_ee(FrequencyData) -> the residual object on those transforms
     """Coarse grid over each delay with the linear sub-problem solved at every point.
@@ -265,7 +317,7 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
         J = Jz[None][..., lin_idx].astype(complex)
         for m, (vu, Ju) in enumerate(parts):
             if m == mj:
-                E = np.exp(-np.outer(grid, jw))[:, None, :]                 # (G, 1, F)
+                E = _phases(grid, jw)[:, None, :]                           # (G, 1, F)
             else:
                 E = np.exp(-jw * tau[m])[None, None, :]
             v = v + vu[None] * E
@@ -428,7 +480,10 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     if not lin_idx:
         affine = False
     elif isinstance(ee, _StateEE):
-        affine = pm.is_affine(th0)
+        # a model declared affine (every rig model) is so by construction
+        affine = pm.m._declared_affine or pm.is_affine(th0)
+    elif ee.affine is not None:
+        affine = ee.affine                   # known from the structure (transfer function)
     else:
         affine = _is_affine(ee, th0, lin_idx)
     prob = mle.MLProblem(residuals=lambda ths: np.stack([ee(th)[0] for th in ths]),
