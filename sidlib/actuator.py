@@ -34,12 +34,15 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-import pandas as pd
 
 from . import hawk
 from .exceptions import ManeuverError, ModelError
 from .io import SURFACE_COLUMNS
 from .models import discretise, propagate, simulate_states
+from ._lazy import lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
 
 __all__ = [
     "Servo",
@@ -319,7 +322,7 @@ PAPER_SERVO = Servo()
 
 
 def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
-                       surfaces=None) -> pd.DataFrame:
+                       surfaces=None, as_frame=True) -> pd.DataFrame:
     """Surface deflections inferred from the logged commands.
 
     Parameters
@@ -344,12 +347,16 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
         Fine-grid factor for ``hold="zoh"``.
     surfaces : sequence of str, optional
         Surfaces to compute (default: every command present).
+    as_frame : bool
+        False returns the arrays (dict surface → ndarray, rad) without
+        building a DataFrame (the estimators' path, which never imports pandas).
 
     Returns
     -------
     pandas.DataFrame
         Columns ``eta``/``zeta``/``xi`` [rad] for the commands present, on the
-        maneuver's time index.
+        maneuver's time index (a dict of the same columns' arrays when
+        ``as_frame=False``).
 
     Raises
     ------
@@ -374,7 +381,7 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
     >>> round(float(np.rad2deg(d["eta"].iloc[-1])), 3)
     2.0
     """
-    cols = [s for s in SURFACE_COLUMNS if f"{s}_cmd" in maneuver.data.columns
+    cols = [s for s in SURFACE_COLUMNS if f"{s}_cmd" in maneuver.columns
             and (surfaces is None or s in surfaces)]
     if not cols:
         raise ManeuverError("no command column (eta_cmd, zeta_cmd, xi_cmd)",
@@ -382,10 +389,10 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
     if hold not in ("zoh", "linear"):
         raise ModelError(f"hold must be 'zoh' or 'linear', got {hold!r}")
     servos = _servos_for(maneuver, servo, cols)
-    t = maneuver.data.index.to_numpy(dtype=float)
+    t = maneuver.t
     out = {}
     for s in cols:
-        cmd = maneuver.data[f"{s}_cmd"].to_numpy(dtype=float)
+        cmd = maneuver[f"{s}_cmd"]
         if hold == "linear":
             out[s] = servos[s].simulate(t, cmd)
             continue
@@ -396,7 +403,7 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
         # sample instant t_n lies half-way between fine points k n - 1 and k n
         prev = np.concatenate([[y[0, 0]], y[:-1, -1]])
         out[s] = 0.5 * (prev + y[:, 0])
-    return pd.DataFrame(out, index=maneuver.data.index)
+    return pd.DataFrame(out, index=maneuver.data.index) if as_frame else out
 
 
 def _servos_for(maneuver, servo, cols):

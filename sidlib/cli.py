@@ -149,8 +149,7 @@ def _cmd_estimate(args):
     res = estimate_file(args.maneuver, args.model, method=args.method,
                         band_hz=args.band, df_hz=args.df, compat_path=args.compat,
                         servo=args.servo, airspeed_mps=args.airspeed)
-    with _pandas_display():
-        print(res.summary().to_string(float_format=lambda v: f"{v:.4f}"))
+    print(res.summary_text(lambda v: f"{v:.4f}"))     # from the arrays: no pandas
     flagged = res.correlated(0.9)
     if len(flagged):
         print("highly correlated (|r| > 0.9): "

@@ -70,7 +70,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from .exceptions import (ConvergenceWarning, IdentifiabilityError, IdentifiabilityWarning,
                          InputError, ManeuverError, SaturationWarning)
@@ -79,6 +78,10 @@ from .mle import MLProblem, minimize_ml
 from .transforms import smooth
 from .results import (FitResult, axis_index, frame_from_dict, frame_to_dict, json_number, labels,
                       with_fit_fields_doc)
+from ._lazy import lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
 
 __all__ = [
     "estimate_compatibility",

@@ -43,13 +43,15 @@ import json
 import math
 import pathlib
 import warnings
-from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from . import hawk
 from .exceptions import InputError, ManeuverError, SaturationWarning
+from ._lazy import lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
 
 __all__ = [
     "Maneuver",
@@ -279,7 +281,6 @@ def _factor(unit):
         raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})") from None
 
 
-@dataclass(eq=False)
 class Maneuver:
     """One maneuver: uniformly sampled signals in SI units and their metadata.
 
@@ -301,12 +302,55 @@ class Maneuver:
     -----
     Treat a ``Maneuver`` as immutable: methods that change something
     (:meth:`copy`) return a new one.
+
+    A maneuver read from a file (or built by :meth:`from_arrays`) holds its
+    columns as read-only arrays and builds :attr:`data` on first access, so
+    that work on the arrays (``m["q"]``, :attr:`t`, :attr:`columns`) never
+    imports pandas (issue 12: the command line starts quickly).
     """
 
-    data: pd.DataFrame
-    meta: dict = field(default_factory=dict)
-    name: str = "maneuver"
-    path: pathlib.Path | None = None
+    __slots__ = ("_frame", "_t", "_columns", "meta", "name", "path")
+
+    def __init__(self, data, meta=None, name="maneuver", path=None):
+        self._frame = data
+        self._t = self._columns = None
+        self.meta = {} if meta is None else meta
+        self.name = name
+        self.path = path
+
+    @classmethod
+    def _of_arrays(cls, t, columns, meta, *, name="maneuver", path=None):
+        """A maneuver on arrays (``t`` [s], column → SI array), its frame built when asked."""
+        m = cls(None, meta, name=name, path=path)
+        m._t = _frozen(t)
+        m._columns = {c: _frozen(v) for c, v in columns.items()}
+        return m
+
+    def __getstate__(self):
+        return {k: getattr(self, k) for k in self.__slots__}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            setattr(self, k, v)
+
+    @property
+    def data(self):
+        """The signals as a DataFrame (pandas.DataFrame), one column each, indexed by ``t`` [s].
+
+        Angles in rad, rates in rad/s, accelerations in m/s^2 (a generic
+        record's kept units as declared, see :attr:`data_units`).  Built on
+        first access when the maneuver holds arrays.
+        """
+        if self._frame is None:
+            self._frame = pd.DataFrame(dict(self._columns), index=pd.Index(self._t, name="t"))
+        return self._frame
+
+    @property
+    def columns(self):
+        """Names of the signal columns (tuple of str, without ``t``), in file order."""
+        if self._columns is not None:
+            return tuple(self._columns)
+        return tuple(self._frame.columns)
 
     # -- construction -----------------------------------------------------
     @classmethod
@@ -346,18 +390,20 @@ class Maneuver:
             For the same sidecar rules as :func:`read_maneuver` (wrong types,
             an airspeed out of range, inputs naming absent columns ...).
         """
-        t = np.asarray(t_s, dtype=float)
+        t = np.array(t_s, dtype=float)
         if t.ndim != 1 or t.size < 2:
             raise ManeuverError("t must be a 1-D array of at least 2 samples",
                                 column="t")
         dt = float(np.mean(np.diff(t)))
-        df = pd.DataFrame({k: np.asarray(v, dtype=float) for k, v in columns.items()},
-                          index=pd.Index(t, name="t"))
+        cols = {k: np.array(v, dtype=float) for k, v in columns.items()}   # our own copies
+        for k, v in cols.items():
+            if v.shape != t.shape:
+                raise ManeuverError(f"has {v.size} samples, t has {t.size}", column=k)
         generic = inputs is not None or outputs is not None
         if units is None:
             units = {"t": "s"}
             if not generic:
-                for c in df.columns:
+                for c in cols:
                     kind = _KIND.get(c)
                     if kind is not None:
                         units[c] = _DEFAULT_WRITE_UNITS[kind]
@@ -374,15 +420,18 @@ class Maneuver:
             m["outputs"] = list(outputs) if isinstance(outputs, (list, tuple)) else outputs
         m.update(meta)
         _validate_meta(m, file=None, complete=False)
-        _check_columns(m, ["t", *df.columns], file=None, csv_file=None, required=())
+        _check_columns(m, ["t", *cols], file=None, csv_file=None, required=())
         if "airspeed_mps" in m:
             m["airspeed_mps"] = float(m["airspeed_mps"])
-        return cls(df, m, name=name)
+        return cls._of_arrays(t, cols, m, name=name)
 
     def copy(self, data=None, **meta_updates):
         """Return a new maneuver, optionally with new data or metadata entries."""
         meta = _copy.deepcopy(self.meta)
         meta.update(meta_updates)
+        if data is None and self._columns is not None:   # read-only arrays: shared
+            return Maneuver._of_arrays(self._t, self._columns, meta, name=self.name,
+                                       path=self.path)
         return Maneuver(self.data.copy() if data is None else data, meta,
                         name=self.name, path=self.path)
 
@@ -390,7 +439,9 @@ class Maneuver:
     @property
     def t(self):
         """Sample times, s (ndarray)."""
-        return self.data.index.to_numpy(dtype=float)
+        if self._t is not None:
+            return self._t
+        return self._frame.index.to_numpy(dtype=float)
 
     @property
     def dt(self):
@@ -405,7 +456,7 @@ class Maneuver:
     @property
     def duration_s(self):
         """Record length T = N·dt, s (the T of the band rule 2/T)."""
-        return len(self.data) * self.dt
+        return len(self.t) * self.dt
 
     @property
     def axis(self):
@@ -459,7 +510,7 @@ class Maneuver:
         """
         units, generic = self.units, self.is_generic
         return {c: _data_unit(units[c], generic)
-                for c in ("t", *self.data.columns) if c in units}
+                for c in ("t", *self.columns) if c in units}
 
     @property
     def truth(self):
@@ -473,14 +524,19 @@ class Maneuver:
 
     def __getitem__(self, column):
         """Column ``column`` as an ndarray in SI units."""
+        if self._columns is not None:
+            try:
+                return self._columns[column]
+            except (KeyError, TypeError):
+                pass                    # pandas' own error for a missing column
         return self.data[column].to_numpy(dtype=float)
 
     def __repr__(self):
-        cols = ", ".join(self.data.columns)
+        cols = ", ".join(self.columns)
         kind = (f"inputs={list(self.inputs)}, outputs={list(self.outputs)}" if self.is_generic
                 else f"axis={self.axis!r}")
         return (f"Maneuver({self.name!r}, {kind}, "
-                f"{len(self.data)} samples at {self.sample_rate_hz:g} Hz, "
+                f"{len(self.t)} samples at {self.sample_rate_hz:g} Hz, "
                 f"T={self.duration_s:.2f} s, columns=[{cols}])")
 
 
@@ -715,22 +771,24 @@ def _parse_numeric(raw, csv_path):
 def _parse_clean(csv_path, header):
     """The columns as floats when every cell is a finite number, else None.
 
-    The fast path of :func:`read_maneuver`: pandas' C parser straight to
-    floats (its precise float parser, the one ``pandas.to_numeric`` uses on
-    the strict path; a test checks they agree).  Anything it does not accept cleanly (a
-    non-numeric or empty cell, a ragged row, NaN/Inf, no rows) returns None
-    and the strict reader (:func:`_parse_numeric`) finds and names it.
+    The fast path of :func:`read_maneuver`: ``numpy.loadtxt``'s C reader
+    straight to floats (correctly rounded, as is ``pandas.to_numeric`` on the
+    strict path; a test checks they agree), without importing pandas.
+    Anything it does not accept cleanly (a non-numeric or empty cell, a
+    ragged row, a quoted cell, NaN/Inf, no rows) returns None and the strict
+    reader (:func:`_parse_numeric`) finds and names it.
     """
     try:
-        df = pd.read_csv(csv_path, dtype=float, keep_default_na=False,
-                         skipinitialspace=True, encoding="utf-8")
-    except (ValueError, TypeError, pd.errors.ParserError, pd.errors.EmptyDataError,
-            UnicodeDecodeError):
+        with open(csv_path, encoding="utf-8", newline="") as f, warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # "input contained no data": the strict path says so
+            next(f, None)                 # the header, read by _read_header
+            arr = np.loadtxt(f, dtype=float, delimiter=",", comments=None, ndmin=2)
+    except (ValueError, TypeError, UnicodeDecodeError):
         return None
-    arr = df.to_numpy(dtype=float)
     if arr.shape[0] == 0 or arr.shape[1] != len(header) or not np.isfinite(arr).all():
         return None
-    return {c: arr[:, i].copy() for i, c in enumerate(header)}
+    arr = np.ascontiguousarray(arr.T)     # one contiguous row per column
+    return dict(zip(header, arr))
 
 
 def _check_time(t, sample_rate_hz, csv_path):
@@ -828,31 +886,40 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     t = values.pop("t") * factors["t"]
     _check_time(t, meta["sample_rate_hz"], csv_path)
 
-    data = pd.DataFrame({c: v * factors.get(c, 1.0) for c, v in values.items()},
-                        index=pd.Index(t, name="t"))
+    data = {c: v * factors.get(c, 1.0) for c, v in values.items()}
     _check_magnitude(data, csv_path)
     limit = gyro_range_rad_s
     if limit is None:
         limit = math.radians(meta.get("gyro_range_dps", 150.0))
     for col in (() if generic else GYRO_COLUMNS):
         if col in data:
-            n_sat = int(np.count_nonzero(np.abs(data[col].to_numpy()) >= limit * (1 - 1e-6)))
+            n_sat = int(np.count_nonzero(np.abs(data[col]) >= limit * (1 - 1e-6)))
             if n_sat:
-                first = int(np.flatnonzero(np.abs(data[col].to_numpy()) >= limit * (1 - 1e-6))[0])
+                first = int(np.flatnonzero(np.abs(data[col]) >= limit * (1 - 1e-6))[0])
                 warnings.warn(
                     f"{csv_path}: column {col}, row {first + 1}: {n_sat} saturated "
                     f"gyro sample(s) at ±{math.degrees(limit):g} deg/s",
                     SaturationWarning, stacklevel=2)
-    return Maneuver(data, meta, name=csv_path.stem, path=csv_path)
+    return Maneuver._of_arrays(t, data, meta, name=csv_path.stem, path=csv_path)
+
+
+def _frozen(values):
+    """A maneuver's own float array, made read-only (its columns are not edited in place)."""
+    a = np.asarray(values, dtype=float)
+    a.flags.writeable = False
+    return a
 
 
 def _check_magnitude(data, file):
-    big = np.abs(data.to_numpy()) > MAX_ABS_VALUE
-    if big.any():
-        i, j = (int(k[0]) for k in np.nonzero(big))
+    """Refuse a value beyond MAX_ABS_VALUE (``data``: column → SI array), naming its cell."""
+    rows = [int(np.argmax(big)) if big.any() else None
+            for big in (np.abs(v) > MAX_ABS_VALUE for v in data.values())]
+    hits = [(i, j) for j, i in enumerate(rows) if i is not None]
+    if hits:
+        i, j = min(hits)              # the first row, then the first column in it
         raise ManeuverError(f"magnitude above {MAX_ABS_VALUE:g} (in SI units): not a "
                             "measurement (check the units)", file=file,
-                            column=data.columns[j], row=i + 1)
+                            column=list(data)[j], row=i + 1)
 
 
 def saturated_samples(maneuver, gyro_range_rad_s=GYRO_RANGE_RAD_S):
@@ -869,7 +936,7 @@ def saturated_samples(maneuver, gyro_range_rad_s=GYRO_RANGE_RAD_S):
     dict of str to int
     """
     return {c: int(np.count_nonzero(np.abs(maneuver[c]) >= gyro_range_rad_s * (1 - 1e-6)))
-            for c in GYRO_COLUMNS if c in maneuver.data}
+            for c in GYRO_COLUMNS if c in maneuver.columns}
 
 
 __all__.append("saturated_samples")
@@ -924,7 +991,7 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     generic = maneuver.is_generic
     recorded = maneuver.units
     out_units = {"t": recorded.get("t", "s")}
-    for col in maneuver.data.columns:
+    for col in maneuver.columns:
         if units and col in units:
             out_units[col] = units[col]
         elif col in recorded:
@@ -938,11 +1005,11 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     meta.setdefault("sample_rate_hz", maneuver.sample_rate_hz)
     # what the reader would refuse is not written
     _validate_meta(meta, file=json_path)
-    _check_columns(meta, ["t", *maneuver.data.columns], file=json_path, csv_file=csv_path)
+    _check_columns(meta, ["t", *maneuver.columns], file=json_path, csv_file=csv_path)
 
     held = maneuver.data_units
     frame = pd.DataFrame({"t": from_si(maneuver.t, out_units["t"])})
-    for col in maneuver.data.columns:
+    for col in maneuver.columns:
         v = maneuver[col]
         if col not in out_units:
             frame[col] = v

@@ -39,13 +39,20 @@ from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 
 import numpy as np
-import pandas as pd
 
 from . import __version__, modelfile
 from .exceptions import InputError, ManeuverError
+from ._lazy import isinstance_of, lazy_module
 
-__all__ = ["FitResult", "EstimationResult", "axis_index", "compare", "fit_metrics", "labels"]
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
 
+__all__ = ["FitResult", "EstimationResult", "axis_index", "compare", "fit_metrics", "labels",
+           "deferred", "deferred_series", "deferred_frame"]
+
+
+#: Display width and column count of the printed tables (:meth:`FitResult.summary_text`).
+_DISPLAY_WIDTH, _DISPLAY_COLUMNS = 200, 20
 
 #: pandas.Index objects already built (immutable, so safe to share): building one
 #: from a list of strings costs ~0.1 ms, more than a whole small fit's arithmetic.
@@ -133,6 +140,185 @@ def json_number(x):
 
 def _unnum(x):
     return float("nan") if x is None else float(x)
+
+
+class _Later:
+    """A field's value to be built on first access (a Series or DataFrame of arrays).
+
+    ``raw`` keeps what a reader of the arrays needs without building it:
+    ``(values, names)`` of a Series, ``(matrix, names)`` of a square frame,
+    ``{key: (values, names)}`` of a dict of Series (``reference``).
+    """
+
+    __slots__ = ("make", "raw")
+
+    def __init__(self, make, raw=None):
+        self.make, self.raw = make, raw
+
+
+def deferred(make):
+    """A result field's value that :func:`make` builds on its first read.
+
+    Parameters
+    ----------
+    make : callable
+        Called without arguments, once, when the field is first read (e.g.
+        a function building a DataFrame of residuals).
+
+    Returns
+    -------
+    object
+        Pass it as the field's value to a :class:`FitResult` constructor.
+
+    Examples
+    --------
+    >>> r = FitResult.from_arrays([1.0], [[0.04]], ["k"], units={"k": "1/s"})
+    >>> r.to_dict()["params"]["k"]
+    {'estimate': 1.0, 'std_error': 0.2}
+    >>> type(r.params).__name__, type(r.cov).__name__
+    ('Series', 'DataFrame')
+    """
+    return _Later(make)
+
+
+def deferred_series(values, names, name=None):
+    """A Series field's value (``values`` by ``names``) built on first read.
+
+    Parameters
+    ----------
+    values : array_like (n,)
+        The values (floats, in the field's units).
+    names : sequence of str
+        Their labels.
+    name : str, optional
+        The Series' name.
+
+    Returns
+    -------
+    object
+        Pass it as the field's value; :meth:`FitResult.to_dict` reads the
+        values without building the Series.
+    """
+    return _series_later(values, names, name)
+
+
+def deferred_frame(values, index, names, index_name):
+    """A DataFrame field's value (one column per row of ``values``) built on first read.
+
+    Parameters
+    ----------
+    values : ndarray (n, N)
+        One row per column (SI units of the signals, or their transforms).
+    index : ndarray (N,)
+        The axis: sample times [s] or frequencies [Hz].
+    names : sequence of str
+        Column names.
+    index_name : str
+        ``"t"`` or ``"f_hz"``.
+
+    Returns
+    -------
+    object
+        Pass it as the field's value; the JSON's fit statistics are computed
+        from ``values`` without building the frame.
+    """
+    names = tuple(names)
+    return _Later(lambda: pd.DataFrame(np.asarray(values).T, index=axis_index(index, index_name),
+                                       columns=labels(names)), (values, names))
+
+
+def _rows_of(obj, name):
+    """(values (n, N), column names) of a DataFrame field, unbuilt or built; None if absent."""
+    v = obj.__dict__.get(name)
+    if type(v) is _Later:
+        return v.raw
+    if v is None:
+        return None
+    return v.to_numpy(dtype=float).T, tuple(v.columns)
+
+
+def _series_later(values, names, name=None):
+    """A Series of ``values`` [float] by ``names``, built on first access."""
+    v = np.asarray(values, dtype=float)
+    names = tuple(names)
+    return _Later(lambda: pd.Series(v, index=labels(names), dtype=float, name=name), (v, names))
+
+
+def _square_later(matrix, names):
+    """A square DataFrame of ``matrix`` with ``names`` on both axes, built on first access."""
+    c = np.asarray(matrix, dtype=float)
+    names = tuple(names)
+    return _Later(lambda: pd.DataFrame(c, index=labels(names), columns=labels(names)), (c, names))
+
+
+class _Deferred:
+    """Data descriptor of a dataclass field that may hold a :class:`_Later` (issue 12).
+
+    The dataclass' ``__init__`` stores the value through it; the first read
+    builds a ``_Later`` and keeps the result, so a result's Series and
+    DataFrames cost nothing (and need no pandas) until they are used, and
+    are then the same objects on every access.
+    """
+
+    def __init__(self, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        v = obj.__dict__[self.name]
+        if type(v) is _Later:
+            v = obj.__dict__[self.name] = v.make()
+        return v
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.name] = value
+
+
+def _defer(*names):
+    """Class decorator (outside ``@dataclass``): fields ``names`` accept :class:`_Later` values."""
+    def wrap(cls):
+        for n in names:
+            setattr(cls, n, _Deferred(n))
+        return cls
+    return wrap
+
+
+def _raw(obj, name):
+    """The arrays of field ``name`` without building it: see :class:`_Later`."""
+    v = obj.__dict__[name]
+    if type(v) is _Later:
+        return v.raw
+    if v is None:
+        return None
+    if name == "reference":
+        return {k: _raw_series(s) for k, s in v.items()}
+    if isinstance_of(v, pd, "DataFrame"):
+        return v.to_numpy(dtype=float), tuple(v.index)
+    return _raw_series(v)
+
+
+def _raw_series(s):
+    s = _series(s)
+    return s.to_numpy(dtype=float), tuple(s.index)
+
+
+def _correlation(c):
+    """Correlation matrix of a covariance matrix ``c`` (ndarray): |r| <= 1, unit diagonal."""
+    d = np.sqrt(np.diag(c))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.clip(c / np.outer(d, d), -1.0, 1.0)
+    np.fill_diagonal(r, 1.0)
+    return r
+
+
+def _array_to_dict(c, names):
+    rows = np.asarray(c, dtype=float).tolist()
+    return {a: {b: json_number(x) for b, x in zip(names, row)} for a, row in zip(names, rows)}
+
+
+def _values_to_dict(values, names):
+    return {str(k): json_number(v) for k, v in zip(names, np.asarray(values, float).tolist())}
 
 
 def _matrix_to_dict(df):
@@ -270,6 +456,7 @@ def with_fit_fields_doc(cls):
 
 
 @with_fit_fields_doc
+@_defer("params", "std_errors", "cov", "reference", "std_errors_corrected", "cov_corrected")
 @dataclass(frozen=True, eq=False, repr=False)
 class FitResult:
     """Estimates, standard errors, covariance and fit record of one fit.
@@ -356,16 +543,75 @@ class FitResult:
                                if v is not None}
         return cls(params=params, std_errors=se, cov=cov, **kwargs)
 
+    @classmethod
+    def from_arrays(cls, estimates, cov, names, *, cov_corrected=None, reference=None,
+                    **kwargs):
+        """:meth:`from_covariance` on arrays, its Series and DataFrames built on first use.
+
+        The same values and types as ``from_covariance(pd.Series(estimates,
+        index=names), cov, ...)``; pandas is imported only when a field
+        (``params``, ``cov`` ...) is read, never by :meth:`to_dict`,
+        :meth:`correlated` or :meth:`summary_text` (issue 12: the command
+        line's ``estimate`` runs without pandas).
+
+        Parameters
+        ----------
+        estimates : array_like (n,)
+            Estimates, in the units given by ``units``.
+        cov : array_like (n, n)
+            Their covariance.
+        names : sequence of str
+            Parameter names.
+        cov_corrected : array_like (n, n), optional
+            Corrected covariance (also sets ``std_errors_corrected``).
+        reference : dict of str to mapping, optional
+            Reference values by name (truth, empirical ...).
+        **kwargs
+            Further fields of the class.
+
+        Returns
+        -------
+        FitResult
+            An instance of the class it is called on.
+        """
+        names = tuple(names)
+        c = np.asarray(cov, dtype=float)
+        kw = dict(kwargs)
+        if cov_corrected is not None:
+            cc = np.asarray(cov_corrected, dtype=float)
+            kw["cov_corrected"] = _square_later(cc, names)
+            kw["std_errors_corrected"] = _series_later(np.sqrt(np.clip(np.diag(cc), 0, None)),
+                                                       names)
+        if kw.get("band_hz") is not None:
+            kw["band_hz"] = tuple(float(b) for b in kw["band_hz"])
+        refs = {k: (np.array(list(dict(v).values()), dtype=float), tuple(dict(v)))
+                for k, v in dict(reference or {}).items() if v is not None}
+        kw["reference"] = _Later(lambda: {k: pd.Series(v, index=labels(n), dtype=float)
+                                          for k, (v, n) in refs.items()}, refs)
+        return cls(params=_series_later(estimates, names),
+                   std_errors=_series_later(np.sqrt(np.clip(np.diag(c), 0, None)), names),
+                   cov=_square_later(c, names), **kw)
+
+    def __getstate__(self):
+        # pickled (a campaign's worker) with every deferred field built
+        for f in ("params", "std_errors", "cov", "reference", "std_errors_corrected",
+                  "cov_corrected", *getattr(type(self), "_DEFERRED_MORE", ())):
+            getattr(self, f)
+        return self.__dict__
+
     # -- derived quantities ----------------------------------------------
     @cached_property
     def corr(self):
         """Correlation matrix of the estimates (pandas.DataFrame)."""
-        c = self.cov.to_numpy(dtype=float)
-        d = np.sqrt(np.diag(c))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            r = np.clip(c / np.outer(d, d), -1.0, 1.0)
-        np.fill_diagonal(r, 1.0)
-        return pd.DataFrame(r, index=self.cov.index, columns=self.cov.columns)
+        return pd.DataFrame(_correlation(self.cov.to_numpy(dtype=float)), index=self.cov.index,
+                            columns=self.cov.columns)
+
+    def _corr_array(self):
+        """(correlation matrix ndarray, names), from the arrays when nothing is built yet."""
+        if "corr" in self.__dict__:
+            return self.corr.to_numpy(), tuple(self.corr.index)
+        c, names = _raw(self, "cov")
+        return _correlation(c), tuple(names)
 
     @property
     def pct_errors(self):
@@ -386,8 +632,7 @@ class FitResult:
         list of (str, str, float)
             ``(name_a, name_b, r)`` for each flagged pair.
         """
-        names = list(self.corr.index)
-        r = self.corr.to_numpy()
+        r, names = self._corr_array()
         return [(names[i], names[j], float(r[i, j]))
                 for i in range(len(names)) for j in range(i + 1, len(names))
                 if np.isfinite(r[i, j]) and abs(r[i, j]) > threshold]
@@ -466,6 +711,84 @@ class FitResult:
         rows.index.name = "parameter"
         return rows
 
+    def summary_text(self, float_format=None):
+        """:meth:`summary` as text, as ``summary().to_string(float_format=...)`` prints it.
+
+        Parameters
+        ----------
+        float_format : callable, optional
+            Formats each number (default ``"{:.4f}".format``).
+
+        Returns
+        -------
+        str
+            The table (display width 200, at most 20 columns).  Laid out
+            from the arrays when the fields are not built yet (no pandas:
+            the command line's ``estimate``), else by pandas; a test checks
+            that the two agree character for character.
+        """
+        ff = float_format or "{:.4f}".format
+        text = self._summary_text_from_arrays(ff)
+        if text is not None:
+            return text
+        with pd.option_context("display.width", _DISPLAY_WIDTH,
+                               "display.max_columns", _DISPLAY_COLUMNS):
+            return self.summary().to_string(float_format=ff)
+
+    def _summary_text_from_arrays(self, ff):
+        """The layout of ``DataFrame.to_string`` for :meth:`summary`'s table, or None.
+
+        Written by hand (pandas' own formatter is what the command line must
+        not import): the index left-aligned, every column right-aligned to
+        the wider of its header and its cells, one space between columns,
+        a leading space on text cells and on numeric headers, numbers by
+        ``ff`` and NaN as ``NaN``.  None when that simple layout would not be pandas' (a field
+        already built, the table wider than the display, long text cells).
+        """
+        if any(type(self.__dict__.get(f)) is not _Later
+               for f in ("params", "std_errors", "reference")):
+            return None
+        est, names = _raw(self, "params")
+        se, se_names = _raw(self, "std_errors")
+        if se_names != names:
+            return None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cols = {"estimate": est, "std_error": se, "pct_error": 100.0 * se / np.abs(est)}
+        sec = _raw(self, "std_errors_corrected")
+        if sec is not None:
+            if sec[1] != names:
+                return None
+            cols["std_error_corrected"] = sec[0]
+        cols["unit"] = [str(self.units.get(n, "")) for n in names]
+        for k, (v, n) in _raw(self, "reference").items():
+            if k in cols:
+                return None
+            at = dict(zip(n, v.tolist()))
+            cols[k] = np.array([at.get(p, np.nan) for p in names], dtype=float)
+        if "truth" in cols:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cols["error_in_se"] = (est - cols["truth"]) / se
+        cells = {}
+        for k, v in cols.items():
+            if k == "unit":
+                cells[k] = [f" {u}" for u in v]
+                if any(len(u) > 50 for u in v):
+                    return None           # pandas would shorten them (max_colwidth)
+            else:
+                cells[k] = ["NaN" if math.isnan(x) else ff(x) for x in v.tolist()]
+        index = [str(n) for n in names]
+        w0 = max([len("parameter"), *map(len, index)])
+        # a numeric column's header gets a leading space, as its cells' signs do
+        widths = {k: max([len(k) + (k != "unit"), *map(len, c)]) for k, c in cells.items()}
+        if len(cols) > _DISPLAY_COLUMNS or w0 + sum(w + 1 for w in widths.values()) > _DISPLAY_WIDTH:
+            return None
+        head = " " * w0 + "".join(" " + k.rjust(widths[k]) for k in cells)
+        lines = [head, "parameter".ljust(len(head))]
+        for i, n in enumerate(index):
+            lines.append(n.ljust(w0) + "".join(" " + c[i].rjust(widths[k])
+                                               for k, c in cells.items()))
+        return "\n".join(lines)
+
     # -- interchange ------------------------------------------------------
     def to_dict(self):
         """The brief's ``--json`` document as a dict of plain JSON types.
@@ -479,11 +802,13 @@ class FitResult:
             ``reference`` (see Notes of :class:`FitResult`) and the keys of
             the subclass.  NaN and Inf are None.
         """
-        names = list(self.params.index)
-        est = self.params.to_numpy(dtype=float).tolist()
-        se = _values(self.std_errors, names).tolist()
-        sec = (None if self.std_errors_corrected is None
-               else _values(self.std_errors_corrected, names).tolist())
+        est, names = _raw(self, "params")
+        names, est = list(names), est.tolist()
+        se = self._values_of("std_errors", names).tolist()
+        sec = (None if _raw(self, "std_errors_corrected") is None
+               else self._values_of("std_errors_corrected", names).tolist())
+        corr, corr_names = self._corr_array()
+        cov, cov_names = _raw(self, "cov")
         params = {}
         for i, n in enumerate(names):
             params[n] = {"estimate": json_number(est[i]), "std_error": json_number(se[i])}
@@ -491,20 +816,28 @@ class FitResult:
                 params[n]["std_error_corrected"] = json_number(sec[i])
         d = {
             "params": params,
-            "correlation": _matrix_to_dict(self.corr),
+            "correlation": _array_to_dict(corr, corr_names),
             "converged": bool(self.converged),
             "iterations": int(self.iterations),
             "cost": json_number(self.cost),
             "method": str(self.method),
             "band_hz": None if self.band_hz is None else [json_number(b) for b in self.band_hz],
-            "covariance": _matrix_to_dict(self.cov),
+            "covariance": _array_to_dict(cov, cov_names),
             "units": {str(k): str(v) for k, v in self.units.items()},
-            "reference": {str(k): _series_to_dict(_series(v)) for k, v in self.reference.items()},
+            "reference": {str(k): _values_to_dict(v, n)
+                          for k, (v, n) in _raw(self, "reference").items()},
         }
-        if self.cov_corrected is not None:
-            d["covariance_corrected"] = _matrix_to_dict(self.cov_corrected)
+        if _raw(self, "cov_corrected") is not None:
+            d["covariance_corrected"] = _array_to_dict(*_raw(self, "cov_corrected"))
         d.update(self._extra_dict())
         return d
+
+    def _values_of(self, field_name, names):
+        """Values of a Series field in the order ``names``, from its arrays when unbuilt."""
+        v, own = _raw(self, field_name)
+        if list(own) == list(names):
+            return v
+        return _values(getattr(self, field_name), names)
 
     def _extra_dict(self):
         """Keys a subclass adds to :meth:`to_dict`."""
@@ -676,6 +1009,8 @@ class FitResult:
 
 
 @with_fit_fields_doc
+@_defer("fixed", "noise", "residuals", "outputs", "measured", "residuals_f", "outputs_f",
+        "measured_f")
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
 class EstimationResult(FitResult):
     """Estimates, Cramér–Rao standard errors and the fit record of one estimation.
@@ -742,6 +1077,9 @@ class EstimationResult(FitResult):
     model_object: object = field(default=None, repr=False)
     info: dict = field(default_factory=dict, repr=False)
 
+    _DEFERRED_MORE = ("fixed", "noise", "residuals", "outputs", "measured", "residuals_f",
+                      "outputs_f", "measured_f")
+
     def _subject(self):
         return f"fit of {self.model or 'model'} to {self.maneuver or 'data'}"
 
@@ -804,11 +1142,13 @@ class EstimationResult(FitResult):
     def _fit_document(self):
         """The JSON ``fit`` block: per output RMS, R², TIC with the RMS unit named."""
         units = self.info.get("output_units") or {}
-        if self.measured is not None and self.outputs is not None:
+        measured, outputs = _rows_of(self, "measured"), _rows_of(self, "outputs")
+        if measured is not None and outputs is not None:
             # identification_metrics(biases=False / True), on the arrays
-            cols = [c for c in self.measured.columns if c in self.outputs.columns]
-            z = _values(self.measured, cols).T
-            v = z - _values(self.outputs, cols).T
+            (zm, zn), (yo, yn) = measured, outputs
+            cols = [c for c in zn if c in yn]
+            z = np.asarray(zm, dtype=float)[[zn.index(c) for c in cols]]
+            v = z - np.asarray(yo, dtype=float)[[yn.index(c) for c in cols]]
             raw = fit_metrics(z, z - v, as_frame=False)
             unbiased = fit_metrics(z, z - (v - v.mean(axis=1, keepdims=True)), as_frame=False)
             return {str(o): {**{k: json_number(raw[k][i]) for k in _FIT_KEYS},
@@ -832,8 +1172,8 @@ class EstimationResult(FitResult):
                 "record": str(self.maneuver or self.info.get("record") or ""),
                 "record_file": str(self.info.get("record") or ""),
                 "cost_history": [json_number(c) for c in self.cost_history],
-                "reason": str(self.reason), "fixed": _series_to_dict(self.fixed),
-                "noise": _series_to_dict(self.noise),
+                "reason": str(self.reason), "fixed": _values_to_dict(*_raw(self, "fixed")),
+                "noise": _values_to_dict(*_raw(self, "noise")),
                 "fit": self._fit_document(),
                 "output_units": {str(k): str(v) for k, v in
                                  (self.info.get("output_units") or {}).items()},

@@ -22,7 +22,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from .. import mle, transforms
 from ..actuator import PAPER_SERVO, Servo, surface_deflection
@@ -35,7 +34,11 @@ from ..exceptions import (
     IdentifiabilityError,
     ManeuverError,
 )
-from ..results import EstimationResult, axis_index, fit_metrics, labels
+from ..results import EstimationResult, deferred_frame, deferred_series, fit_metrics
+from .._lazy import isinstance_of, lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
 
 __all__ = [
     "MIN_R_SQUARED",
@@ -124,10 +127,13 @@ class ParamMap:
 
     def fixed(self):
         """Fixed parameter values (Series)."""
+        return self.fixed_later().make()
+
+    def fixed_later(self):
+        """Fixed parameter values as a result field built on first read (``deferred_series``)."""
         vals = self.m.values()
         keep = [k for k in self.m.param_names if k not in self.names]
-        return pd.Series([vals[k] for k in keep], index=labels(keep), dtype=float,
-                         name="nominal")
+        return deferred_series([vals[k] for k in keep], keep, name="nominal")
 
     def fitted_model(self, th):
         """The original model with the estimates as nominal values."""
@@ -179,7 +185,7 @@ def _uniform_time(t, *, what="t"):
 
 
 def _stack(x, names, n, what):
-    if isinstance(x, pd.DataFrame):
+    if isinstance_of(x, pd, "DataFrame"):
         missing = [k for k in names if k not in x.columns]
         if missing:
             raise EstimationError(f"{what}: missing column(s) {missing}")
@@ -452,7 +458,7 @@ def _warn_limits(m, servos):
     for k, sv in servos.items():
         if sv is None or not sv.limited:
             continue
-        cmd = m.data[f"{k}_cmd"].to_numpy(float)
+        cmd = m[f"{k}_cmd"]
         y = dataclasses.replace(sv, rate_limit_dps=None, position_limit_deg=None).simulate(t, cmd)
         msgs = []
         if sv.position_limit_deg is not None:
@@ -534,23 +540,23 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
                           f"{', '.join(missed)}, which model {model.name} fits; "
                           f"{', '.join(missed)} used uncorrected", CompatibilityWarning,
                           stacklevel=3)
-    data = m.data
+    columns = m.columns                   # arrays, not m.data: no pandas (issue 12)
     t = m.t
     inputs = []
-    need = [k for k in model.inputs if k not in data.columns and f"{k}_cmd" in data.columns]
+    need = [k for k in model.inputs if k not in columns and f"{k}_cmd" in columns]
     defl = {}
     if need:
         servos = _servo_of(m, servo, need)
         _warn_limits(m, servos)
         through = {k: sv for k, sv in servos.items() if sv is not None}
         if through:
-            d = surface_deflection(m, through, hold=hold, surfaces=list(through))
-            defl = {k: d[k].to_numpy(float) for k in through}
-        defl.update({k: data[f"{k}_cmd"].to_numpy(float) for k, sv in servos.items()
-                     if sv is None})
+            d = surface_deflection(m, through, hold=hold, surfaces=list(through),
+                                   as_frame=False)
+            defl = {k: d[k] for k in through}
+        defl.update({k: m[f"{k}_cmd"] for k, sv in servos.items() if sv is None})
     for k in model.inputs:
-        if k in data.columns:
-            inputs.append(data[k].to_numpy(float))
+        if k in columns:
+            inputs.append(m[k])
         elif k in defl:
             inputs.append(defl[k])
         else:
@@ -558,22 +564,15 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
                                 file=src, column=f"{k}_cmd")
     outs = []
     for k in model.outputs:
-        if k not in data.columns:
+        if k not in columns:
             raise ManeuverError(f"no column {k} for model output {k}", file=src, column=k)
-        outs.append(data[k].to_numpy(float))
+        outs.append(m[k])
     U, Z = np.array(inputs), np.array(outs)
     if detrend:
         w = trim_window(m, t)
         U = U - U[:, w].mean(axis=1, keepdims=True)
         Z = Z - Z[:, w].mean(axis=1, keepdims=True)
     return t, U, Z
-
-
-def _frame(X, index, names, index_name):
-    if X is None:
-        return None
-    return pd.DataFrame(np.asarray(X).T, index=axis_index(index, index_name),
-                        columns=labels(names))
 
 
 def build_result(fit, names, *, method, model, model_name=None, maneuver="", units=None,
@@ -632,7 +631,6 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     -------
     sidlib.results.EstimationResult
     """
-    params = pd.Series(fit.theta, index=labels(names), dtype=float)
     if units is None:
         mu = getattr(model, "units", {}) or {}
         units = {k: mu.get(k, "") for k in names}
@@ -641,7 +639,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     if param_map is not None:
         fitted = param_map.fitted_model(fit.theta[:n_model])
         if fixed is None:
-            fixed = param_map.fixed()
+            fixed = param_map.fixed_later()
     elif hasattr(model, "with_values"):
         try:
             fitted = model.with_values(**{k: float(v) for k, v in zip(names[:n_model],
@@ -649,8 +647,8 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         except Exception:  # noqa: BLE001 - a best-effort convenience
             fitted = None
         if fixed is None and hasattr(model, "params") and isinstance(model.params, dict):
-            fixed = pd.Series({k: v for k, v in model.params.items() if k not in names},
-                              dtype=float)
+            kept = {k: v for k, v in model.params.items() if k not in names}
+            fixed = deferred_series(list(kept.values()), list(kept))
     refs = {}
     fitted_names = set(names)
     for k, v in dict(reference or {}).items():
@@ -658,7 +656,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
             continue
         kept = {i: float(x) for i, x in dict(v).items() if i in fitted_names}
         if kept:
-            refs[k] = pd.Series(list(kept.values()), index=labels(kept), dtype=float)
+            refs[k] = kept
     output_names = list(output_names or getattr(model, "outputs", []))
     noise_names = list(noise_names or output_names)
     stats = domain = None
@@ -668,20 +666,23 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         stats, domain = _statistics(freq_names or output_names, Zf, Yf, True), "band"
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
-    res = EstimationResult.from_covariance(
-        params, fit.cov, converged=bool(fit.converged), iterations=int(fit.iterations),
+    def frame(X, index, names, index_name):
+        return None if X is None else deferred_frame(X, index, names, index_name)
+
+    res = EstimationResult.from_arrays(
+        fit.theta, fit.cov, names, converged=bool(fit.converged), iterations=int(fit.iterations),
         cost=float(fit.cost), method=method, band_hz=band_hz,
         model=model_name or getattr(model, "name", ""), maneuver=maneuver,
         units=dict(units), cost_history=tuple(float(c) for c in fit.cost_history),
         reason=fit.reason, cov_corrected=cov_corrected, reference=refs,
-        fixed=pd.Series(dtype=float) if fixed is None else fixed,
-        noise=pd.Series(fit.s, index=labels(noise_names[:len(fit.s)]), dtype=float),
-        residuals=None if (t is None or Z is None or Y is None) else _frame(Z - Y, t, output_names, "t"),
-        outputs=None if (t is None or Y is None) else _frame(Y, t, output_names, "t"),
-        measured=None if (t is None or Z is None) else _frame(Z, t, output_names, "t"),
-        residuals_f=None if Vf is None else _frame(Vf, f_hz, noise_names, "f_hz"),
-        outputs_f=None if Yf is None else _frame(Yf, f_hz, freq_names or output_names, "f_hz"),
-        measured_f=None if Zf is None else _frame(Zf, f_hz, freq_names or output_names, "f_hz"),
+        fixed=deferred_series([], []) if fixed is None else fixed,
+        noise=deferred_series(fit.s, noise_names[:len(fit.s)]),
+        residuals=None if (t is None or Z is None or Y is None) else frame(Z - Y, t, output_names, "t"),
+        outputs=None if (t is None or Y is None) else frame(Y, t, output_names, "t"),
+        measured=None if (t is None or Z is None) else frame(Z, t, output_names, "t"),
+        residuals_f=frame(Vf, f_hz, noise_names, "f_hz"),
+        outputs_f=frame(Yf, f_hz, freq_names or output_names, "f_hz"),
+        measured_f=frame(Zf, f_hz, freq_names or output_names, "f_hz"),
         model_object=fitted, info=inf)
     return _check_fit(res, stats, domain)
 

@@ -263,14 +263,17 @@ import functools
 import warnings
 
 import numpy as np
-import pandas as pd
-import scipy.linalg
 
 from .. import mle
 from ..exceptions import ConvergenceWarning, EstimationError, IdentifiabilityWarning
 from ..models import (LinearModel, Parameter, delay_inputs, discretise, discretise_noise,
                       propagate)
 from .common import ParamMap, as_record, build_result, start_mapping
+from .._lazy import lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
+scipy = lazy_module("scipy", "scipy.linalg")
 
 __all__ = ["fem"]
 

@@ -54,9 +54,12 @@ True
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from ..exceptions import ModelError
+from .._lazy import lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+scipy = lazy_module("scipy", "scipy.linalg")
 
 __all__ = [
     "HOLDS",

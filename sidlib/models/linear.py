@@ -34,10 +34,13 @@ from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
-import pandas as pd
 
 from ..exceptions import ModelError
 from .discrete import HOLDS, simulate_states
+from .._lazy import isinstance_of, lazy_module
+
+# imported on first use: ``sidlib estimate`` never needs them (issue 12)
+pd = lazy_module("pandas")
 
 __all__ = [
     "DELAY_BOUNDS_S",
@@ -336,7 +339,7 @@ class LinearModel:
         p = dict(self._nominal)
         if theta is None:
             return p
-        if isinstance(theta, (Mapping, pd.Series)):
+        if isinstance(theta, Mapping) or isinstance_of(theta, pd, "Series"):
             items = theta.items()
             unknown = [k for k in (theta.keys() if isinstance(theta, Mapping)
                                    else theta.index) if k not in p]
