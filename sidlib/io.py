@@ -43,6 +43,7 @@ import json
 import math
 import pathlib
 import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -281,6 +282,7 @@ def _factor(unit):
         raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})") from None
 
 
+@dataclass(eq=False)
 class Maneuver:
     """One maneuver: uniformly sampled signals in SI units and their metadata.
 
@@ -309,14 +311,10 @@ class Maneuver:
     imports pandas (issue 12: the command line starts quickly).
     """
 
-    __slots__ = ("_frame", "_t", "_columns", "meta", "name", "path")
-
-    def __init__(self, data, meta=None, name="maneuver", path=None):
-        self._frame = data
-        self._t = self._columns = None
-        self.meta = {} if meta is None else meta
-        self.name = name
-        self.path = path
+    data: pd.DataFrame
+    meta: dict = field(default_factory=dict)
+    name: str = "maneuver"
+    path: pathlib.Path | None = None
 
     @classmethod
     def _of_arrays(cls, t, columns, meta, *, name="maneuver", path=None):
@@ -325,25 +323,6 @@ class Maneuver:
         m._t = _frozen(t)
         m._columns = {c: _frozen(v) for c, v in columns.items()}
         return m
-
-    def __getstate__(self):
-        return {k: getattr(self, k) for k in self.__slots__}
-
-    def __setstate__(self, state):
-        for k, v in state.items():
-            setattr(self, k, v)
-
-    @property
-    def data(self):
-        """The signals as a DataFrame (pandas.DataFrame), one column each, indexed by ``t`` [s].
-
-        Angles in rad, rates in rad/s, accelerations in m/s^2 (a generic
-        record's kept units as declared, see :attr:`data_units`).  Built on
-        first access when the maneuver holds arrays.
-        """
-        if self._frame is None:
-            self._frame = pd.DataFrame(dict(self._columns), index=pd.Index(self._t, name="t"))
-        return self._frame
 
     @property
     def columns(self):
@@ -901,6 +880,36 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
                     f"gyro sample(s) at ±{math.degrees(limit):g} deg/s",
                     SaturationWarning, stacklevel=2)
     return Maneuver._of_arrays(t, data, meta, name=csv_path.stem, path=csv_path)
+
+
+class _FrameField:
+    """``Maneuver.data``: the DataFrame given, or built from the arrays on first access.
+
+    A data descriptor on the dataclass field, so that ``Maneuver(df, meta)``,
+    ``dataclasses.replace(m, data=df)`` and pickling work as on a plain field.
+    """
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        d = obj.__dict__
+        frame = d.get("_frame")
+        if frame is None and d.get("_columns") is not None:
+            frame = d["_frame"] = pd.DataFrame(dict(d["_columns"]),
+                                               index=pd.Index(d["_t"], name="t"))
+        return frame
+
+    def __set__(self, obj, value):
+        obj.__dict__.update(_frame=value, _t=None, _columns=None)
+
+
+Maneuver.data = _FrameField()
+Maneuver.data.__doc__ = """The signals (pandas.DataFrame), one column each, indexed by ``t`` [s].
+
+Angles in rad, rates in rad/s, accelerations in m/s^2 (a generic record's
+kept units as declared, see :attr:`Maneuver.data_units`).  Built on first
+access when the maneuver holds arrays (read from a file, or from_arrays).
+"""
 
 
 def _frozen(values):

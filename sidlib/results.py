@@ -708,7 +708,7 @@ class FitResult:
         if "truth" in rows.columns:
             with np.errstate(divide="ignore", invalid="ignore"):
                 rows["error_in_se"] = (rows["estimate"] - rows["truth"]) / rows["std_error"]
-        rows.index.name = "parameter"
+        rows.index = rows.index.rename("parameter")   # a new Index: params.index is shared
         return rows
 
     def summary_text(self, float_format=None):
