@@ -244,3 +244,16 @@ def test_summary_does_not_rename_the_shared_index_of_params():
     for r in (lazy, eager):
         assert r.summary().index.name == "parameter"
         assert r.params.index.name is None and r.std_errors_corrected.index.name is None
+
+
+def test_only_heavy_packages_are_imported_lazily():
+    # lazy_module is for what ``sidlib estimate`` must not pay for, not to hide imports
+    import ast
+    pkg = ROOT / "sidlib"
+    named = set()
+    for path in pkg.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_module"
+                    and path.name != "_lazy.py"):
+                named.update(a.value for a in node.args)
+    assert named and named <= {"pandas", "scipy", "scipy.linalg"}, named
