@@ -78,6 +78,8 @@ import warnings
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from . import compat as compat_stage
 from . import estimation, inputs, models, rig, transforms, validation
@@ -744,8 +746,6 @@ def _table_value(v):
 
 def _result_types():
     """Arrow types of the result columns: the same whether a run succeeded or failed."""
-    import pyarrow as pa
-
     return {"parameter": pa.string(), "stage": pa.string(), "estimate": pa.float64(),
             "std_error": pa.float64(), "std_error_corrected": pa.float64(),
             "truth": pa.float64(), "converged": pa.bool_(), "error": pa.string(),
@@ -758,8 +758,6 @@ def _run_table(run_id, seed, keys, spec, rows, columns, types=None):
     Built column by column from the rows' Python values (a pandas frame per
     run cost 4-6x more than the numbers in it, issue 12); the keys' types
     are inferred, ``types`` fixes those of the given columns."""
-    import pyarrow as pa
-
     n = len(rows)
     data = {"run_id": pa.array([run_id] * n, pa.string()),
             "seed": pa.array([int(seed)] * n, pa.int64())}
@@ -777,8 +775,6 @@ def _write_atomic(table, path, *, small=False):
     ``small``: a run file of a few rows, written without compression,
     statistics or dictionaries (each is a fixed cost per file, and nothing
     reads a run file column by column)."""
-    import pyarrow.parquet as pq
-
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     if isinstance(table, pd.DataFrame):
         table.to_parquet(tmp, engine="pyarrow", index=False)
@@ -976,16 +972,12 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
 
 
 def _read_run(path):
-    import pyarrow.parquet as pq
-
     # files of earlier versions carry pandas' schema metadata: not part of the table
     return pq.read_table(path).replace_schema_metadata(None)
 
 
 def _concat(tables):
     """The runs' tables in order, as one table (a DataFrame when their columns cannot be unified)."""
-    import pyarrow as pa
-
     if not tables:
         return pa.table({})
     try:
