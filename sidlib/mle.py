@@ -441,8 +441,11 @@ def _var_adjoint(A, WG):
     """``u = Ψᵀ WG``: the VAR's impulse response transposed, applied backwards in time.
 
     ``A`` (..., p, n, n), ``WG`` (..., N, n, n_p); solves ``u_k − Σ_l A_lᵀ
-    u_{k+l} = WG_k`` from the end of the record (written by hand: a
-    multivariate IIR filter run backwards, which scipy.signal does not do)."""
+    u_{k+l} = WG_k`` from the end of the record, step by step (written by
+    hand: a multivariate IIR filter run backwards, which scipy.signal does
+    not do).  For a batch of VARs (the bootstrap records; measured: one
+    banded solve per record, or all of them end to end, costs more than the
+    loop's batched products); one VAR goes through :func:`_var_solve`."""
     p, n = A.shape[-3], A.shape[-1]
     N, n_p = WG.shape[-3], WG.shape[-1]
     At = np.swapaxes(np.swapaxes(A, -1, -2), -3, -2).reshape(A.shape[:-3] + (n, p * n))
@@ -451,6 +454,68 @@ def _var_adjoint(A, WG):
     for k in range(N - 1, -1, -1):
         u[..., k, :, :] = WG[..., k, :, :] + At @ flat[..., (k + 1) * n:(k + 1 + p) * n, :]
     return u[..., :N, :, :]
+
+
+def _var_simulate(A, e):
+    """``x_k = Σ_l A_l x_{k−l} + e_k`` from rest, step by step: ``A`` (p, n, n), ``e`` (B, N, n).
+
+    The definition, which the tests hold :func:`_var_solve` to."""
+    p, n = A.shape[0], A.shape[-1]
+    n_boot, N = e.shape[:2]
+    Acat = A.transpose(1, 0, 2).reshape(n, p * n)              # [A_1 ... A_p]
+    sim = np.zeros((n_boot, N + p, n))
+    for k in range(N):
+        past = sim[:, k:k + p][:, ::-1].reshape(n_boot, p * n)  # lags 1..p
+        sim[:, k + p] = e[:, k] + past @ Acat.T
+    return sim[:, p:]
+
+
+def _var_band(A, N):
+    """``Φᵀ`` of a VAR over ``N`` samples in LAPACK's upper band storage, (kd + 1, n N).
+
+    ``Φ`` is the VAR as a matrix on the stacked record ``[x_0; …; x_{N−1}]``
+    (``(Φ x)_k = x_k − Σ_l A_l x_{k−l}``): unit lower triangular with ``p n
+    + n − 1`` sub-diagonals, so ``Φ x = e`` is the filter from rest and
+    ``Φᵀ u = g`` its adjoint.  The unit diagonal (row ``kd``) is left unset:
+    the solves take it as given (``diag="U"``)."""
+    p, n = A.shape[0], A.shape[-1]
+    kd = (p + 1) * n - 1
+    ab = np.zeros((kd + 1, n * N))
+    for lag in range(1, p + 1):
+        for i in range(n):
+            for j in range(n):       # (Φᵀ)[r n + i, (r + lag) n + j] = −A_lag[j, i]
+                ab[kd - (lag * n + j - i), lag * n + j::n] = -A[lag - 1, j, i]
+    return ab
+
+
+def _var_solve(A, b, *, adjoint):
+    """The VAR filter from rest (``adjoint=False``: ``Φ x = b``) or its adjoint (``Φᵀ u = b``).
+
+    ``A`` (p, n, n), ``b`` (N, n, c); returns (N, n, c).  One banded
+    triangular solve (LAPACK ``dtbtrs`` through scipy.linalg.lapack) instead
+    of N Python steps: the recursion in compiled code, the same sums in
+    LAPACK's order (equal to :func:`_var_adjoint`/:func:`_var_simulate` to
+    rounding, ~1e-15 relative)."""
+    from scipy.linalg.lapack import dtbtrs   # scipy.linalg is loaded with sidlib.models
+    N, n, c = b.shape
+    x, info = dtbtrs(_var_band(A, N), b.reshape(N * n, c), uplo="U",
+                     trans="N" if adjoint else "T", diag="U")
+    if info != 0:                            # never for a unit diagonal
+        raise EstimationError(f"autoregressive covariance: LAPACK dtbtrs failed (info {info})")
+    return x.reshape(N, n, c)
+
+
+def _var_meat(u, Se, *, diagonal=False):
+    """``Σ_k u_kᵀ Σ_e u_k`` of ``u`` (N, n, n_p), or its diagonal summed over a batch.
+
+    ``diagonal``: ``u`` (B, N, n, n_p) and ``Se`` (B, n, n), returns (n_p,);
+    else (n_p, n_p)."""
+    if not diagonal:
+        return np.tensordot(u, np.tensordot(u, Se, axes=(1, 0)), axes=([0, 1], [0, 2]))
+    B, N, n, n_p = u.shape
+    uT = np.ascontiguousarray(np.swapaxes(u, 1, 2)).reshape(B, n, N * n_p)
+    w = Se @ uT                                # Σ_e u per record, (B, n, N n_p)
+    return np.einsum("bim,bim->m", w, uT).reshape(N, n_p).sum(axis=0)
 
 
 def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boot=40, seed=0):
@@ -533,26 +598,21 @@ def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boo
     p = _var_order(x, max_order)
     A, Se = _var_fit(x, p)
     WG = np.moveaxis(dv / s[:, None, None], 1, 0)                  # (N, n, n_p)
-    u = _var_adjoint(A, WG)
-    meat = np.tensordot(u, Se @ u, axes=([0, 1], [0, 1]))          # Σ_k u_kᵀ Σ_e u_k
+    meat = _var_meat(_var_solve(A, WG, adjoint=True), Se)
     if n_boot:
         lam, V = np.linalg.eigh(Se)
         root = V * np.sqrt(np.maximum(lam, 0.0))
         e = np.random.default_rng(seed).standard_normal((n_boot, N, n)) @ root.T
-        Acat = A.transpose(1, 0, 2).reshape(n, p * n)              # [A_1 ... A_p]
-        sim = np.zeros((n_boot, N + p, n))
-        for k in range(N):
-            past = sim[:, k:k + p][:, ::-1].reshape(n_boot, p * n)  # lags 1..p
-            sim[:, k + p] = e[:, k] + past @ Acat.T
-        flat = np.moveaxis(sim[:, p:], 1, 2).reshape(n_boot, n * N)
+        sim = _var_solve(A, np.moveaxis(e, 0, -1), adjoint=False)   # (N, n, n_boot)
+        flat = np.moveaxis(sim, 2, 0).swapaxes(1, 2).reshape(n_boot, n * N)
         G = dv.reshape(n * N, n_p)
         fitted = (flat - (flat @ WG.transpose(1, 0, 2).reshape(n * N, n_p)) @ M_inv @ G.T)
         fitted = fitted.reshape(n_boot, n, N)
         Ab, Sb = _var_fit(fitted - fitted.mean(axis=2, keepdims=True), p)
         ub = _var_adjoint(Ab, np.broadcast_to(WG, (n_boot,) + WG.shape))
-        boot = np.tensordot(ub, Sb[:, None] @ ub, axes=([0, 1, 2], [0, 1, 2])) / n_boot
-        d = np.sqrt(np.divide(np.diag(meat), np.diag(boot), out=np.ones(n_p),
-                              where=np.diag(boot) > 0))
+        # only the diagonal of their meat: all the correction uses
+        boot = _var_meat(ub, Sb, diagonal=True) / n_boot
+        d = np.sqrt(np.divide(np.diag(meat), boot, out=np.ones(n_p), where=boot > 0))
         meat = meat * d[:, None] * d[None, :]
     meat = 0.5 * (meat + meat.T)
     return M_inv @ meat @ M_inv

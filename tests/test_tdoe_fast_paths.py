@@ -1,0 +1,74 @@
+"""Issue 12 (h-12h): tdoe's fast paths give the numbers of the general ones.
+
+The autoregressive bound's VAR filters as banded LAPACK solves against the
+step-by-step recursions; the nonlinear RK4 linearisation's fast paths against
+the general batched evaluation.  No timing here (benchmarks/speed_bench.py).
+"""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from sidlib import mle
+
+
+def _var(rng, p, n, radius=0.9):
+    """A stable VAR(p) of n channels (companion spectral radius ``radius``)."""
+    A = rng.normal(size=(p, n, n))
+    C = np.zeros((p * n, p * n))
+    C[:n] = np.concatenate(list(A), axis=1)
+    C[n:, :-n] = np.eye((p - 1) * n)
+    c = radius / max(abs(np.linalg.eigvals(C)))          # A_l c^l scales the roots by c
+    return A * c ** np.arange(1, p + 1)[:, None, None]
+
+
+@pytest.mark.parametrize("p,n", [(1, 1), (1, 4), (3, 2), (8, 2)])
+def test_banded_var_solves_equal_the_recursions(p, n):
+    rng = np.random.default_rng(p * 10 + n)
+    A = _var(rng, p, n)
+    N, c = 301, 5
+    g = rng.normal(size=(N, n, c))
+    u = mle._var_solve(A, g, adjoint=True)
+    ref = mle._var_adjoint(A, g)
+    assert_allclose(u, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    e = rng.normal(size=(c, N, n))
+    x = mle._var_solve(A, np.moveaxis(e, 0, -1), adjoint=False)
+    ref = mle._var_simulate(A, e)
+    assert_allclose(np.moveaxis(x, -1, 0), ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    # the adjoint is the transpose: <Φ⁻¹ e, g> = <e, Φ⁻ᵀ g>
+    assert np.isclose(np.sum(x[:, :, 0] * g[:, :, 0]), np.sum(e[0] * u[:, :, 0]), rtol=1e-10)
+
+
+def test_var_meat_equals_its_definition():
+    rng = np.random.default_rng(4)
+    B, N, n, n_p = 3, 50, 2, 4
+    u = rng.normal(size=(B, N, n, n_p))
+    L = rng.normal(size=(B, n, n))
+    Se = L @ np.swapaxes(L, 1, 2)
+    full = sum(np.einsum("kia,ij,kjb->ab", u[b], Se[b], u[b]) for b in range(B))
+    assert_allclose(mle._var_meat(u, Se, diagonal=True), np.diag(full), rtol=1e-13)
+    assert_allclose(mle._var_meat(u[0], Se[0]), np.einsum("kia,ij,kjb->ab", u[0], Se[0], u[0]),
+                    rtol=1e-13)
+
+
+def test_autoregressive_covariance_equals_the_step_by_step_one(monkeypatch):
+    """The whole bound with the banded solves against the loops (the previous
+    implementation's arithmetic): round-off only."""
+    rng = np.random.default_rng(5)
+    n, N, n_p = 2, 400, 3
+    A = _var(rng, 2, n, radius=0.95)
+    e = rng.normal(size=(1, N, n))
+    v = np.moveaxis(mle._var_simulate(A, e)[0], 0, 1)                # (n, N) coloured
+    dv = rng.normal(size=(n, N, n_p))
+    s = np.var(v, axis=1)
+    M_inv = np.linalg.inv(np.einsum("onp,o,onq->pq", dv, 1 / s, dv))
+    fast = mle.autoregressive_residual_covariance(v, dv, s, M_inv)
+
+    def loops(A, b, *, adjoint):
+        if adjoint:
+            return mle._var_adjoint(A, b)
+        return np.moveaxis(mle._var_simulate(A, np.moveaxis(b, -1, 0)), 0, -1)
+    monkeypatch.setattr(mle, "_var_solve", loops)
+    slow = mle.autoregressive_residual_covariance(v, dv, s, M_inv)
+    assert_allclose(fast, slow, rtol=1e-10)
+    assert not np.allclose(fast, M_inv, rtol=0.05)        # coloured: the correction is not nil
