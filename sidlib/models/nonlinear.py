@@ -356,6 +356,12 @@ def rk4_step_batch(f, x, u0, um, u1, p, dt):
     ndarray, shape (n_states, B)
         States at the end of the step.
     """
+    a, b = _rk4_stages(f, x, u0, um, u1, p, dt)
+    return x + a + b
+
+
+def _rk4_stages(f, x, u0, um, u1, p, dt):
+    """The two halves of an RK4 step's increment, ``dt/6 (k1 + k4)`` and ``dt/3 (k2 + k3)``."""
     def call(xx, uu):
         d = f(xx, uu, p)
         if not isinstance(d, np.ndarray):
@@ -368,7 +374,7 @@ def rk4_step_batch(f, x, u0, um, u1, p, dt):
     k2 = call(x + 0.5 * dt * k1, um)
     k3 = call(x + 0.5 * dt * k2, um)
     k4 = call(x + dt * k3, u1)
-    return x + dt / 6.0 * (k1 + k4) + dt / 3.0 * (k2 + k3)
+    return dt / 6.0 * (k1 + k4), dt / 3.0 * (k2 + k3)
 
 
 def rk4_sensitivities(f, t_s, u, X, p, free, h_x, h_p):
@@ -460,13 +466,23 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     u1 = np.tile(u[:, 1:], (1, m))
     um = 0.5 * (u1 + u0)
     dt = float(t_s[1] - t_s[0])
-    Xn = rk4_step_batch(f, xs.reshape(n, m * K), u0, um, u1, pb, dt).reshape(n, m, K)
+    a, b = _rk4_stages(f, xs.reshape(n, m * K), u0, um, u1, pb, dt)
+    a, b = a.reshape(n, m, K), b.reshape(n, m, K)
+    F = X[:, :-1] + a[:, 0] + b[:, 0]                # rk4_step_batch's sums, bit for bit
+    # the differences of the increments, not of the states: x (~V = 50 m/s) would add
+    # its rounding (~1e-14) to differences of ~1e-9 (a parameter's effect over one step);
+    # the states' own perturbation enters exactly as applied
+    dX = a + b
     if central:
-        D = (Xn[:, 1:1 + nd] - Xn[:, 1 + nd:]) / (2.0 * steps)[None, :, None]
+        D = (dX[:, 1:1 + nd] - dX[:, 1 + nd:]) / (2.0 * steps)[None, :, None]
+        for i in range(n):
+            D[i, i] += (xs[i, 1 + i] - xs[i, 1 + nd + i]) / (2.0 * h_x[i])
     else:
-        D = (Xn[:, 1:] - Xn[:, :1]) / steps[None, :, None]
+        D = (dX[:, 1:] - dX[:, :1]) / steps[None, :, None]
+        for i in range(n):
+            D[i, i] += (xs[i, 1 + i] - xs[i, 0]) / h_x[i]
     J = np.moveaxis(D, 2, 0)                         # (K, n, n + n_p)
-    return Xn[:, 0].T, J[:, :, :n], J[:, :, n:]
+    return F.T, J[:, :, :n], J[:, :, n:]
 
 
 def linear_recursion(Phi, G, M0):
