@@ -72,3 +72,18 @@ def test_autoregressive_covariance_equals_the_step_by_step_one(monkeypatch):
     slow = mle.autoregressive_residual_covariance(v, dv, s, M_inv)
     assert_allclose(fast, slow, rtol=1e-10)
     assert not np.allclose(fast, M_inv, rtol=0.05)        # coloured: the correction is not nil
+
+
+@pytest.mark.parametrize("K,n,c", [(1, 1, 1), (2, 3, 2), (599, 4, 12), (100, 1, 3)])
+def test_linear_recursion_equals_the_plain_loop(K, n, c):
+    from sidlib.models import linear_recursion
+    rng = np.random.default_rng(K + n + c)
+    Phi = np.eye(n) + 0.05 * rng.normal(size=(K, n, n))
+    G = rng.normal(size=(K, n, c))
+    M0 = rng.normal(size=(n, c))
+    ref = [M0]
+    for k in range(K):
+        ref.append(Phi[k] @ ref[-1] + G[k])
+    ref = np.array(ref)
+    assert_allclose(linear_recursion(Phi, G, M0), ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    assert linear_recursion(Phi[:0], G[:0], M0).shape == (1, n, c)

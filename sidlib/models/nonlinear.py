@@ -39,7 +39,6 @@ simulated data.
 
 from __future__ import annotations
 
-import math
 import textwrap
 from dataclasses import dataclass, field, replace
 
@@ -455,7 +454,7 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
         if central:
             xs[i, 1 + nd + i] -= h_x[i]
     pf = {k: float(np.asarray(v).ravel()[0]) for k, v in p.items()}
-    pb = {k: np.full(m * K, v) for k, v in pf.items()}
+    pb = {k: np.full(m * K, v) for k, v in pf.items() if k not in free}
     for j, k in enumerate(free):
         col = np.full(m, pf[k])
         col[1 + n + j] += h_p[j]
@@ -501,34 +500,26 @@ def linear_recursion(Phi, G, M0):
     -------
     M : ndarray, shape (K + 1, n, c)
     """
-    # blocked, by hand (numpy has no matrix recursion): ~sqrt(K) blocks run side by side from
-    # zero, then their ends chained, then each block's start carried through it; 2 sqrt(K)
-    # Python steps instead of K, and no product longer than a block (no growth of rounding)
+    # one banded triangular solve (LAPACK dtbtrs through scipy.linalg.lapack; numpy has no
+    # matrix recursion): the unknowns M[1..K] stacked, I on the diagonal and -Phi[k] below
+    # it, 2n - 1 sub-diagonals.  The recursion in compiled code (before: a blocked Python
+    # recursion, 2 sqrt(K) steps of batched products), equal to rounding
+    from scipy.linalg.lapack import dtbtrs   # scipy.linalg is loaded with sidlib.models
+    Phi = np.asarray(Phi, dtype=float)
     K, n, _ = Phi.shape
     c = G.shape[2]
-    L = max(1, math.isqrt(K))
-    nb = -(-K // L)
-    pad = nb * L - K
-    if pad:
-        Phi = np.concatenate([Phi, np.broadcast_to(np.eye(n), (pad, n, n))])
-        G = np.concatenate([G, np.zeros((pad, n, c))])
-    Pb = Phi.reshape(nb, L, n, n)
-    Gb = G.reshape(nb, L, n, c)
-    loc = np.empty((nb, L, n, c))                # the recursion within each block from 0
-    prod = np.empty((nb, L, n, n))               # Phi products within each block
-    loc[:, 0] = Gb[:, 0]
-    prod[:, 0] = Pb[:, 0]
-    for j in range(1, L):
-        loc[:, j] = Pb[:, j] @ loc[:, j - 1] + Gb[:, j]
-        prod[:, j] = Pb[:, j] @ prod[:, j - 1]
-    starts = np.empty((nb, n, c))
-    s = np.asarray(M0, dtype=float)
-    for b in range(nb):
-        starts[b] = s
-        s = prod[b, -1] @ s + loc[b, -1]
+    if K == 0:
+        return np.array(M0, dtype=float)[None]
+    rhs = np.array(G, dtype=float).reshape(K * n, c)
+    rhs[:n] += Phi[0] @ M0
+    ab = np.zeros((2 * n, K * n))            # lower band storage: ab[r - q, q] = T[r, q]
+    for i in range(n):
+        for j in range(n):                   # T[k n + i, (k - 1) n + j] = -Phi[k][i, j]
+            ab[n + i - j, j:(K - 1) * n:n] = -Phi[1:, i, j]
+    x, info = dtbtrs(ab, rhs, uplo="L", trans="N", diag="U")
     M = np.empty((K + 1, n, c))
     M[0] = M0
-    M[1:] = (loc + prod @ starts[:, None]).reshape(nb * L, n, c)[:K]
+    M[1:] = x.reshape(K, n, c)
     return M
 
 
@@ -634,19 +625,35 @@ _G = _LON["g"]
 
 
 def _lon_f(x, u, p):
-    # numpy broadcast style, constants folded: about 35 array operations
+    # numpy broadcast style, constants folded: about 35 array operations.  On arrays the
+    # sums are accumulated in place (``_lin``) and ``_QSM V²`` formed once: the same
+    # products and sums in the same order, bit for bit, with fewer temporaries; a third
+    # of a call is its four sines and cosines
     V, alpha, theta, q = x
     qhat = q * _HC / V
     de = u[0]
-    CL = p["CL0"] + p["CLa"] * alpha + p["CLq"] * qhat + p["CLde"] * de
+    CL = _lin(p["CL0"], p["CLa"], alpha, p["CLq"], qhat, p["CLde"], de)
     CD = p["CD0"] + (p["CDa"] + p["CDa2"] * alpha) * alpha
-    Cm = p["Cm0"] + p["Cma"] * alpha + p["Cmq"] * qhat + p["Cmde"] * de
+    Cm = _lin(p["Cm0"], p["Cma"], alpha, p["Cmq"], qhat, p["Cmde"], de)
     V2 = V * V
+    qsv = _QSM * V2
     T = p["thrust"] * (1.0 / _LON["mass"])        # thrust per unit mass [m/s²]
     gam = theta - alpha
-    Vdot = T * np.cos(alpha) - _QSM * V2 * CD - _G * np.sin(gam)
-    adot = q + (_G * np.cos(gam) - T * np.sin(alpha) - _QSM * V2 * CL) / V
+    Vdot = T * np.cos(alpha) - qsv * CD - _G * np.sin(gam)
+    adot = q + (_G * np.cos(gam) - T * np.sin(alpha) - qsv * CL) / V
     return [Vdot, adot, q, _QSI * V2 * Cm]
+
+
+def _lin(c0, c1, x1, c2, x2, c3, x3):
+    """``c0 + c1 x1 + c2 x2 + c3 x3``, left to right; in place when ``c1 x1`` is an array."""
+    s = c1 * x1
+    if not isinstance(s, np.ndarray) or s.shape != np.broadcast_shapes(
+            np.shape(c0), s.shape, np.shape(c2), np.shape(x2), np.shape(c3), np.shape(x3)):
+        return c0 + s + c2 * x2 + c3 * x3
+    s += c0                                        # c0 + c1 x1 (addition commutes exactly)
+    s += c2 * x2
+    s += c3 * x3
+    return s
 
 
 def longitudinal_model(airspeed_mps=50.0, coefficients=None):
