@@ -92,9 +92,10 @@ def in_process(repeat):
 
 
 def run_tree(tree, repeat):
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    res = subprocess.run([sys.executable, __file__, "--in-process", "--repeat", str(repeat)],
-                         env=env, check=True, capture_output=True, text=True, cwd=tree)
+    """One fresh process of ``tree`` (its sidlib first on the path): times and results."""
+    res = subprocess.run([sys.executable, __file__, "--worker", str(repeat)], check=True,
+                         env=dict(os.environ, PYTHONPATH=str(tree)), cwd=tree,
+                         capture_output=True, text=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
@@ -105,14 +106,10 @@ def _rel(a, b):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--before", type=pathlib.Path, required=False, help="checkout of the baseline")
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--before", type=pathlib.Path, help="checkout of the baseline")
+    ap.add_argument("--rounds", type=int, default=3, help="turns of each tree")
+    ap.add_argument("--repeat", type=int, default=7, help="timed calls per turn")
     a = ap.parse_args()
-    if a.in_process:
-        print(json.dumps(in_process(a.repeat)))
-        return
     trees = [ROOT] + ([a.before.resolve()] if a.before else [])
     times = {tree: {k: [] for k in ROWS} for tree in trees}
     results = {}
@@ -138,4 +135,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--worker"]:        # one tree's turn, in its own process
+        print(json.dumps(in_process(int(sys.argv[2]))))
+    else:
+        main()
