@@ -410,7 +410,10 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     given trajectory together with its perturbations, in one batched RK4 step
     (columns ordered perturbation-major): the nominal ``F`` and forward
     differences from it (``1 + n + n_p`` sets per sample), or central
-    differences (``1 + 2 (n + n_p)`` sets).
+    differences (``1 + 2 (n + n_p)`` sets).  The differences are taken of
+    the increments ``F(x) − x`` (the state's own perturbation added as
+    applied), not of ``F``: a state of ~50 (an airspeed) would add its
+    rounding, ~1e-14, to a parameter's one-step effect of ~1e-9.
 
     Parameters
     ----------
