@@ -41,6 +41,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dtbtrs
 
 from .exceptions import (
     ConvergenceWarning,
@@ -496,7 +497,6 @@ def _var_solve(A, b, *, adjoint):
     of N Python steps: the recursion in compiled code, the same sums in
     LAPACK's order (equal to :func:`_var_adjoint`/:func:`_var_simulate` to
     rounding, ~1e-15 relative)."""
-    from scipy.linalg.lapack import dtbtrs   # scipy.linalg is loaded with sidlib.models
     N, n, c = b.shape
     x, info = dtbtrs(_var_band(A, N), b.reshape(N * n, c), uplo="U",
                      trans="N" if adjoint else "T", diag="U")

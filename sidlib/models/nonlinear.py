@@ -43,6 +43,7 @@ import textwrap
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.linalg.lapack import dtbtrs
 
 from ..exceptions import ModelError
 
@@ -507,7 +508,6 @@ def linear_recursion(Phi, G, M0):
     # matrix recursion): the unknowns M[1..K] stacked, I on the diagonal and -Phi[k] below
     # it, 2n - 1 sub-diagonals.  The recursion in compiled code (before: a blocked Python
     # recursion, 2 sqrt(K) steps of batched products), equal to rounding
-    from scipy.linalg.lapack import dtbtrs   # scipy.linalg is loaded with sidlib.models
     Phi = np.asarray(Phi, dtype=float)
     K, n, _ = Phi.shape
     c = G.shape[2]
