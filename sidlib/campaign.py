@@ -977,7 +977,7 @@ def _read_run(path):
 
 
 def _concat(tables):
-    """The runs' tables in order, as one table (a DataFrame when their columns cannot be unified)."""
+    """The runs' tables in order as one table; a DataFrame when their columns do not unify."""
     if not tables:
         return pa.table({})
     try:

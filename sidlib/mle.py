@@ -41,14 +41,17 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg.lapack import dtbtrs
 
+from ._lazy import lazy_module
 from .exceptions import (
     ConvergenceWarning,
     EstimationError,
     IdentifiabilityError,
     IdentifiabilityWarning,
 )
+
+# scipy costs ~0.3 s of import: loaded when a banded solve first runs (issue 12)
+scipy = lazy_module("scipy", "scipy.linalg")
 
 __all__ = [
     "MLFit",
@@ -498,8 +501,8 @@ def _var_solve(A, b, *, adjoint):
     LAPACK's order (equal to :func:`_var_adjoint`/:func:`_var_simulate` to
     rounding, ~1e-15 relative)."""
     N, n, c = b.shape
-    x, info = dtbtrs(_var_band(A, N), b.reshape(N * n, c), uplo="U",
-                     trans="N" if adjoint else "T", diag="U")
+    x, info = scipy.linalg.lapack.dtbtrs(_var_band(A, N), b.reshape(N * n, c), uplo="U",
+                                         trans="N" if adjoint else "T", diag="U")
     if info != 0:                            # never for a unit diagonal
         raise EstimationError(f"autoregressive covariance: LAPACK dtbtrs failed (info {info})")
     return x.reshape(N, n, c)

@@ -43,9 +43,12 @@ import textwrap
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.linalg.lapack import dtbtrs
 
+from .._lazy import lazy_module
 from ..exceptions import ModelError
+
+# scipy costs ~0.3 s of import: loaded when a banded solve first runs (issue 12)
+scipy = lazy_module("scipy", "scipy.linalg")
 
 __all__ = [
     "LONGITUDINAL_TRUTH",
@@ -519,7 +522,7 @@ def linear_recursion(Phi, G, M0):
     for i in range(n):
         for j in range(n):                   # T[k n + i, (k - 1) n + j] = -Phi[k][i, j]
             ab[n + i - j, j:(K - 1) * n:n] = -Phi[1:, i, j]
-    x, info = dtbtrs(ab, rhs, uplo="L", trans="N", diag="U")
+    x, info = scipy.linalg.lapack.dtbtrs(ab, rhs, uplo="L", trans="N", diag="U")
     M = np.empty((K + 1, n, c))
     M[0] = M0
     M[1:] = x.reshape(K, n, c)
