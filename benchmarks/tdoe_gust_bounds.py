@@ -1,14 +1,24 @@
 """tdoe's corrected bounds under first-order gusts on the rig models: s.e. / Monte Carlo scatter.
 
-Run:  ``python benchmarks/tdoe_gust_bounds.py --case yaw --seeds 100 --seed 11 [--gust 0.4] [--out FILE]``
+Run:  ``python benchmarks/tdoe_gust_bounds.py --case yaw --seeds 100 --seed 11 [--gust 0.4]
+[--fixed-noise] [--exact] [--out FILE]``
 
 The records are the slow test's (``tests/gust_cases.gust_case``:
 pitch, yaw or roll rig model, 12 s 3-2-1-1 through the paper's servo, a 0.5 s
 first-order gust entering like the stiffness state, white measurement noise).
 Every record is fitted by tdoe; printed per parameter: plain and corrected
 (autoregressive, the default, and Morelli–Klein) mean s.e. / sample std of
-the estimates, and the bias / scatter.  ``--out`` writes them as JSON
-(``build/`` is ignored by git).
+the estimates, and the bias / scatter.  ``--fixed-noise`` also fits every
+record with the noise variances held fixed (``tdoe(noise_var=...)``) at
+their true values (the mean square of the residuals at the truth over the
+records) and prints the scatter of the maximum-likelihood estimates over
+that of the fixed-weight ones: what the weights re-estimated from the
+fitted residuals (Eq. 21) cost.  ``--exact`` prints the linearised sandwich
+with the true residual covariance (:func:`gust_cases.residual_covariance`),
+the sensitivities at the truth and the fit's mean noise variances as
+weights, over the scatter: what first-order theory gives with nothing
+estimated.  ``--out`` writes
+them as JSON (``build/`` is ignored by git).
 """
 
 import os
@@ -31,12 +41,13 @@ from sidlib.exceptions import EstimationError
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 from gust_cases import gust_case as _gust_case  # noqa: E402  the tests' records, once
+from gust_cases import residual_covariance  # noqa: E402
 
 
-def measure(case, n, seed, gust=0.4):
+def measure(case, n, seed, gust=0.4, fixed_noise=False, exact=False):
     """Ratios s.e. / scatter and bias / scatter for ``n`` records of ``case``."""
     m, t, eta, Z = _gust_case(case, n, seed, gust=gust)
-    rows, refused = [], 0
+    rows, refused, kept, noise = [], 0, [], []
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -50,6 +61,8 @@ def measure(case, n, seed, gust=0.4):
                 continue
             rows.append((r.params.to_numpy(), r.std_errors.to_numpy(),
                          r.std_errors_corrected.to_numpy(), mk.std_errors_corrected.to_numpy()))
+            kept.append(i)
+            noise.append(r.noise.to_numpy())
     est, se, sec, mk = (np.array(x) for x in zip(*rows))
     scatter = est.std(axis=0, ddof=1)
     truth = m.nominal[m.free_names].to_numpy()
@@ -59,7 +72,36 @@ def measure(case, n, seed, gust=0.4):
                      ("morelli-klein", mk.mean(0) / scatter),
                      ("bias", (est.mean(0) - truth) / scatter)):
         out[key] = dict(zip(m.free_names, np.round(val, 3).tolist()))
+    if fixed_noise:
+        y_true = m.simulate(t, eta[None])
+        s_bar = np.mean((Z - y_true[None]) ** 2, axis=(0, 2))      # the residuals at the truth
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fixed = np.array([sid.estimation.tdoe(t, eta[None], Z[i], m, warn=False, colored=False,
+                                                  noise_var=s_bar).params.to_numpy()
+                              for i in kept])
+        out["ml_over_fixed_noise_scatter"] = dict(zip(
+            m.free_names, np.round(scatter / fixed.std(axis=0, ddof=1), 3).tolist()))
+    if exact:
+        out["exact_sandwich"] = dict(zip(m.free_names, np.round(
+            _exact_sandwich(m, t, eta, residual_covariance(case, gust=gust),
+                            np.mean(noise, axis=0)) / scatter, 3).tolist()))
     return out
+
+
+def _exact_sandwich(m, t, eta, cov, s):
+    """Standard errors M⁻¹ Gᵀ W Σ W G M⁻¹ at the truth, weights ``1/s``, Σ = ``cov``."""
+    th = m.free_values()
+    G = []
+    for j in range(th.size):
+        d = np.zeros_like(th)
+        d[j] = 1e-6 * max(1.0, abs(th[j]))
+        G.append(((m.simulate(t, eta[None], theta=th + d)
+                   - m.simulate(t, eta[None], theta=th - d)) / (2 * d[j])).ravel())
+    G = np.stack(G, axis=-1)                                    # (n_out N, n_p)
+    WG = G / np.repeat(s, t.size)[:, None]
+    Mi = np.linalg.inv(G.T @ WG)
+    return np.sqrt(np.diag(Mi @ (WG.T @ cov @ WG) @ Mi))
 
 
 def main(argv=None):
@@ -69,9 +111,13 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--gust", type=float, default=0.4,
                     help="gust rms (m/s pitch and yaw, rad/s roll; the slow test's 0.4)")
+    ap.add_argument("--fixed-noise", action="store_true",
+                    help="also fit with the noise variances held at their true values")
+    ap.add_argument("--exact", action="store_true",
+                    help="also the linearised sandwich with the true residual covariance")
     ap.add_argument("--out", type=pathlib.Path)
     a = ap.parse_args(argv)
-    res = measure(a.case, a.seeds, a.seed, a.gust)
+    res = measure(a.case, a.seeds, a.seed, a.gust, a.fixed_noise, a.exact)
     print(json.dumps(res, indent=1))
     if a.out:
         a.out.write_text(json.dumps(res, indent=1))

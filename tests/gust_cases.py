@@ -13,9 +13,11 @@ import numpy as np
 import sidlib as sid
 from sidlib.estimation import simulate_linear_batch
 
-__all__ = ["DT", "GUST_ENTRY", "gust_case", "gust_spec", "turbulent_records"]
+__all__ = ["DT", "GUST_ENTRY", "NOISE_DEG", "gust_case", "gust_spec", "residual_covariance",
+           "turbulent_records"]
 
 DT = 0.01       # s
+NOISE_DEG = (0.05, 0.35)   # white measurement noise of the attitude [deg] and the rate [deg/s]
 
 #: case -> (model factory, row, col): the gust enters state ``row``'s equation like state ``col``.
 GUST_ENTRY = {"pitch": (sid.models.pitch_model, 1, 0),    # w_g into q' via m_w
@@ -44,7 +46,7 @@ def turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):
     U = np.stack([np.broadcast_to(etad, (n, t.size)), wg], axis=1)
     Y = simulate_linear_batch(np.broadcast_to(A, (n, 2, 2)), np.broadcast_to(Bg, (n, 2, 2)),
                               np.broadcast_to(C, (n, 2, 2)), np.zeros((n, 2, 2)), t, U)
-    return Y + rng.normal(size=Y.shape) * np.deg2rad([0.05, 0.35])[None, :, None]
+    return Y + rng.normal(size=Y.shape) * np.deg2rad(NOISE_DEG)[None, :, None]
 
 
 def gust_case(case, n, seed, *, gust=0.4):
@@ -67,3 +69,29 @@ def gust_spec(case, *, tau_s=0.5, estimate_tau=False):
     states = list(make().states)
     return {"g": {"enters": {states[row]: states[col]}, "tau_s": tau_s,
                   "estimate_tau": estimate_tau}}
+
+
+def residual_covariance(case, *, gust=0.4, tc_s=0.5):
+    """The exact covariance of :func:`gust_case`'s residuals at the truth, (2N, 2N).
+
+    Outputs stacked output by output (``v.ravel()`` of a (2, N) residual):
+    the gust's response, from rest, through the model, plus the white
+    measurement noise."""
+    make, row, col = GUST_ENTRY[case]
+    m = make()
+    t = np.arange(0, 12, DT)
+    N = t.size
+    A, B, C, _ = m.matrices()
+    a = np.exp(-DT / tc_s)
+    wg = np.zeros((N, N))                  # the gust's response to a unit innovation at each k
+    e = np.eye(N) * gust * np.sqrt(1 - a * a)
+    for k in range(1, N):
+        wg[:, k] = a * wg[:, k - 1] + e[:, k]
+    bg = np.zeros((2, 1))
+    bg[row, 0] = A[row, col]
+    U = np.stack([np.zeros((N, N)), wg], axis=1)
+    L = simulate_linear_batch(np.broadcast_to(A, (N, 2, 2)),
+                              np.broadcast_to(np.hstack([B, bg]), (N, 2, 2)),
+                              np.broadcast_to(C, (N, 2, 2)), np.zeros((N, 2, 2)), t, U)
+    L = L.transpose(1, 2, 0).reshape(2 * N, N)
+    return L @ L.T + np.diag(np.repeat(np.deg2rad(NOISE_DEG) ** 2, N))

@@ -265,13 +265,19 @@ def test_nonlinear_model_with_output_function():
     assert np.all(np.abs((a.params - pd.Series(truth)) / a.std_errors) < 3.0)
 
 
-def test_tdoe_colored_options():
-    """The autoregressive correction by default, Morelli–Klein on request, none, or an error."""
+def _roll_doublet(seed):
+    """The roll model's response to a 6 s aileron doublet through the paper's servo, white noise."""
     m = sid.models.roll_model()
     t = np.arange(0, 6, 0.01)
     xi = sid.actuator.PAPER_SERVO.simulate(
         t, np.deg2rad(sid.inputs.multistep("doublet", t, pulse_width_s=0.15, amplitude=1.5)))
-    z = m.simulate(t, xi[None]) + np.random.default_rng(2).normal(0, 1, (2, t.size)) * [[5e-4], [5e-3]]
+    noise = np.random.default_rng(seed).normal(0, 1, (2, t.size)) * [[5e-4], [5e-3]]
+    return m, t, xi, m.simulate(t, xi[None]) + noise
+
+
+def test_tdoe_colored_options():
+    """The autoregressive correction by default, Morelli–Klein on request, none, or an error."""
+    m, t, xi, z = _roll_doublet(seed=2)
     ar = tdoe(t, xi[None], z, m)
     mk = tdoe(t, xi[None], z, m, colored="morelli-klein")
     assert tdoe(t, xi[None], z, m, colored=False).std_errors_corrected is None
@@ -282,3 +288,20 @@ def test_tdoe_colored_options():
     assert not np.allclose(ar.std_errors_corrected, mk.std_errors_corrected)
     with pytest.raises(EstimationError, match="colored"):
         tdoe(t, xi[None], z, m, colored="window")
+
+
+def test_tdoe_with_known_noise_variances():
+    """noise_var fixes the weights: at the ML fit's own variances the ML estimate is the fixed point."""
+    m, t, xi, z = _roll_doublet(seed=4)
+    ml = tdoe(t, xi[None], z, m, colored=False, tol=1e-12, max_iter=200)
+    fixed = tdoe(t, xi[None], z, m, colored=False, tol=1e-12, noise_var=ml.noise.to_numpy())
+    assert_allclose(fixed.noise.to_numpy(), ml.noise.to_numpy(), rtol=0)     # held, not re-estimated
+    assert np.all(np.abs(fixed.params - ml.params) < 1e-3 * ml.std_errors)
+    assert_allclose(fixed.std_errors, ml.std_errors, rtol=1e-6)
+    # other weights give another (still unbiased) weighted least-squares answer
+    other = tdoe(t, xi[None], z, m, colored=False, noise_var=[1e-3, 1e-5])
+    assert_allclose(other.noise.to_numpy(), [1e-3, 1e-5], rtol=0)
+    assert not np.allclose(other.params, ml.params, rtol=1e-6)
+    for bad, msg in (([1e-6], "2 outputs"), ([1e-6, -1.0], "positive")):
+        with pytest.raises(EstimationError, match=msg):
+            tdoe(t, xi[None], z, m, noise_var=bad)

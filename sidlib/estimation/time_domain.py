@@ -76,10 +76,26 @@ estimates):
   0.2 rad/s instead of 0.4 (``tdoe_gust_bounds.py --case roll --gust 0.1``;
   seed 11, 100 records each) the autoregressive
   bound is 0.67, 0.69, 0.47 and 0.79, 0.75, 0.57 of the scatter (l_p,
-  l_xi, tau_xi).  So on a model with a neutral mode (roll: no stiffness)
-  under a disturbance neither of tdoe's corrected bounds can be trusted;
-  use fem with the gust as a state (0.91–0.99 of the scatter on the same
-  0.4 rad/s records, :mod:`sidlib.estimation.filter_error`).
+  l_xi, tau_xi).  There the estimates are near Gaussian and first-order
+  theory holds: the sandwich with the true residual covariance, at the
+  weights the fit uses, is 0.96–1.01 of the scatter at 0.03 rad/s, where
+  the autoregressive bound is 0.52–0.81 (``tdoe_gust_bounds.py --case roll
+  --gust 0.03 --exact``; seed 11, 100 records).  The
+  shortfall is the residual covariance estimated from residuals the fit has
+  absorbed: the fitted roll-angle residual keeps about 60 % of the true
+  power (the drift is fitted by moving the parameters), and the bootstrap
+  restores only part of it.  The same absorption also misweights the fit:
+  with the noise variances held at their true values (``noise_var=``) the
+  estimates scatter 1.3–1.4 times less (``tdoe_gust_bounds.py --case roll
+  --gust 0.03 --fixed-noise``; 1.0 on pitch).  On the virtual rig's own
+  roll doublets the corrected bounds are right on the quiet rig
+  (0.92–0.99, 30 seeds) and 0.63–0.89 with its 0.9 % turbulence (29
+  seeds; l_p scattering by 45 % of its value).  So on a
+  model with a neutral mode (roll: no stiffness) under a disturbance
+  neither of tdoe's corrected bounds can be trusted; use fem with the
+  gust as a state (0.91–0.99 of the scatter on the same 0.4 rad/s
+  records, :mod:`sidlib.estimation.filter_error`), or fdoe, whose band
+  leaves out the drift.
 
 References
 ----------
@@ -101,6 +117,21 @@ from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_
 from .common import ParamMap, as_record, build_result, start_mapping
 
 __all__ = ["tdoe"]
+
+
+def _noise_var(noise_var, model):
+    """The fixed noise variances of ``tdoe(noise_var=...)``, checked; None to estimate them."""
+    if noise_var is None:
+        return None
+    s = np.asarray(noise_var, float).ravel()
+    outputs = list(model.outputs)
+    if s.size != len(outputs):
+        raise EstimationError(f"noise_var: {s.size} values for the {len(outputs)} outputs "
+                              f"{outputs}")
+    if not np.all(np.isfinite(s) & (s > 0)):
+        raise EstimationError(f"noise_var: variances must be positive and finite, got "
+                              f"{s.tolist()}")
+    return s
 
 
 class _TimeProblem:
@@ -298,7 +329,7 @@ class _TimeProblem:
 def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bias=(),
          tol=1e-6, max_iter=50, colored=True, max_lag="auto", on_singular="raise",
          name="", model_name=None, units=None, reference=None, fd_step=1e-5, warn=True,
-         sensitivities="linearised"):
+         sensitivities="linearised", noise_var=None):
     """Time-domain output-error estimation (linear or nonlinear model).
 
     Parameters
@@ -367,6 +398,11 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         perturbed parameter sets together (central differences).  Both give
         the derivatives of the same RK4 discretisation.  Linear models always
         use the batched exact discretisation.
+    noise_var : array_like, shape (n_outputs,), optional
+        Known noise variances of the outputs (output units squared), held
+        fixed: the fit is then weighted least squares with those weights.
+        By default they are re-estimated from the residuals at every
+        iteration (Eq. 21), the maximum-likelihood estimator.
 
     Returns
     -------
@@ -437,7 +473,7 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     mp = mle.MLProblem(residuals=prob.residuals, jacobian=jac, names=prob.names, lower=lo,
                            upper=hi, typical=prob.typ, fd_step=fd_step)
     fit = mle.minimize_ml(mp, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
-                              warn=warn)
+                              warn=warn, s_vv=_noise_var(noise_var, model))
     refuse_unstable(fit.theta, "solution", Z - fit.v)   # fit.v: residuals at fit.theta
     cov_c = None
     if colored == "autoregressive" and not fit.unidentifiable:
