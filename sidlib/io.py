@@ -897,6 +897,9 @@ class _FrameField:
         if frame is None and d.get("_columns") is not None:
             frame = d["_frame"] = pd.DataFrame(dict(d["_columns"]),
                                                index=pd.Index(d["_t"], name="t"))
+            # from now on the frame is the maneuver: a user may edit it in place
+            # (m.data["q"] *= 2), and m["q"], m.t and m.columns must see that
+            d["_t"] = d["_columns"] = None
         return frame
 
     def __set__(self, obj, value):

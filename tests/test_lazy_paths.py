@@ -93,14 +93,27 @@ def test_a_maneuver_on_arrays_behaves_like_one_on_a_frame():
     assert np.array_equal(f["q"], m["q"]) and np.array_equal(f.t, m.t)
     with pytest.raises(KeyError):
         m["nope"]
-    c = m.copy(truth={})
-    assert c["q"] is m["q"] and c.meta["truth"] == {} and m.meta["truth"]
+    fresh = sid.read_maneuver(PITCH)             # its frame not built: copies share the arrays
+    c = fresh.copy(truth={})
+    assert c["q"] is fresh["q"] and c.meta["truth"] == {} and fresh.meta["truth"]
     md = m.data.copy()
     md["q"] = 0.0
     r = dataclasses.replace(m, data=md)        # still a dataclass field
     assert np.all(r["q"] == 0.0) and np.any(m["q"] != 0.0)
     p = pickle.loads(pickle.dumps(m))
     assert p.columns == m.columns and np.array_equal(p["theta"], m["theta"])
+
+
+def test_an_edit_of_the_frame_is_what_the_maneuver_holds():
+    # once .data is built it is the maneuver: what estimation reads (m[col], m.t) follows it
+    m = sid.read_maneuver(PITCH)
+    q = m["q"].copy()
+    m.data["q"] = 2 * m.data["q"]
+    m.data.loc[m.data.index[0], "theta"] = 0.5
+    assert np.array_equal(m["q"], 2 * q) and m["theta"][0] == 0.5
+    m.data["extra"] = 1.0
+    assert "extra" in m.columns and np.array_equal(m.t, m.data.index.to_numpy())
+    assert np.array_equal(m.copy()["q"], 2 * q)
 
 
 def test_from_arrays_copies_the_callers_arrays():
