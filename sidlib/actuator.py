@@ -389,7 +389,9 @@ def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,
                             file=getattr(maneuver, "path", None), column="eta_cmd")
     servos = _servos_for(maneuver, servo, cols)
     out, _ = deflection_arrays(maneuver, servos, cols, hold=hold, oversample=oversample)
-    return pd.DataFrame(out, index=maneuver.data.index) if as_frame else out
+    # the index from the arrays: asking for maneuver.data would turn the maneuver
+    # into its frame for good
+    return pd.DataFrame(out, index=pd.Index(maneuver.t, name="t")) if as_frame else out
 
 
 def deflection_arrays(maneuver, servos, surfaces, *, hold="zoh", oversample=10):

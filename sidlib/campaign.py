@@ -124,8 +124,12 @@ RECORD_ENV = "SIDLIB_CAMPAIGN_RECORD"
 _NOT_KEYS = {"seed", "name", "imu", "servo", "truth", "start", "reference", "compat",
              "maneuver", "maneuver_or_data", "free"}
 
-_RESULT_COLUMNS = ["parameter", "stage", "estimate", "std_error", "std_error_corrected",
-                   "truth", "converged", "error", "wall_s"]
+# The result columns of a run and their types: the same whether it succeeded or failed.
+_RESULT_TYPES = {"parameter": pa.string(), "stage": pa.string(), "estimate": pa.float64(),
+                 "std_error": pa.float64(), "std_error_corrected": pa.float64(),
+                 "truth": pa.float64(), "converged": pa.bool_(), "error": pa.string(),
+                 "wall_s": pa.float64()}
+_RESULT_COLUMNS = list(_RESULT_TYPES)
 
 
 class CampaignError(SidlibError, ValueError):
@@ -744,14 +748,6 @@ def _table_value(v):
     return json.dumps(v) if isinstance(v, (list, dict)) else v
 
 
-def _result_types():
-    """Arrow types of the result columns: the same whether a run succeeded or failed."""
-    return {"parameter": pa.string(), "stage": pa.string(), "estimate": pa.float64(),
-            "std_error": pa.float64(), "std_error_corrected": pa.float64(),
-            "truth": pa.float64(), "converged": pa.bool_(), "error": pa.string(),
-            "wall_s": pa.float64()}
-
-
 def _run_table(run_id, seed, keys, spec, rows, columns, types=None):
     """One run's rows as an Arrow table: run id, seed, the spec's keys, then ``columns``.
 
@@ -940,7 +936,6 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
                               spec.notebook, str(out))
                     for rid, seed, keys in todo]
             index = {rid: (seed, keys) for rid, seed, keys in todo}
-            types = _result_types()
             for fut in cf.as_completed(futs):
                 rid, rows, vrows = fut.result()
                 seed, keys = index[rid]
@@ -949,7 +944,7 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
                     _write_atomic(vtab, runs_dir / f"{rid}.validation.parquet", small=True)
                     vfresh[rid] = vtab
                 # the run file is written last: it is what marks the run done
-                tab = _run_table(rid, seed, keys, spec, rows, _RESULT_COLUMNS, types)
+                tab = _run_table(rid, seed, keys, spec, rows, _RESULT_COLUMNS, _RESULT_TYPES)
                 _write_atomic(tab, runs_dir / f"{rid}.parquet", small=True)
                 fresh[rid] = tab
                 prog.update(rows[0]["error"] is not None)
@@ -994,7 +989,7 @@ def _to_pandas(table):
     return table if isinstance(table, pd.DataFrame) else table.to_pandas()
 
 
-def _assemble(out, run_table, fresh=None, vfresh=None):
+def _assemble(out, run_table, fresh, vfresh):
     """Results and validation tables of every finished run, in the spec's run order.
 
     Runs of this call come from ``fresh``/``vfresh`` (run id -> Arrow table);
@@ -1010,8 +1005,8 @@ def _assemble(out, run_table, fresh=None, vfresh=None):
                 tables.append(t)
         return tables
 
-    tables = gather(fresh or {}, ".parquet")
-    vtables = gather(vfresh or {}, ".validation.parquet")
+    tables = gather(fresh, ".parquet")
+    vtables = gather(vfresh, ".validation.parquet")
     return _concat(tables), _concat(vtables)
 
 

@@ -723,8 +723,8 @@ class FitResult:
         -------
         str
             The table (display width 200, at most 20 columns).  Laid out
-            from the arrays when the fields are not built yet (no pandas:
-            the command line's ``estimate``), else by pandas; a test checks
+            from the arrays while the fields are still held as arrays (no
+            pandas: the command line's ``estimate``), else by pandas; a test checks
             that the two agree character for character.
         """
         ff = float_format or "{:.4f}".format

@@ -33,20 +33,30 @@ def turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):
     at zero (``w_g(0) = 0``), rms ``gust_mps`` (state ``col``'s unit),
     correlation time ``tc_s`` [s]; measurement noise 0.05 deg and 0.35 deg/s.
     """
-    A, B, C, _ = m.matrices()
     etad = np.interp(t - m.delays_s()[0], t, eta)
+    Y = _driven(m, t, etad, rng.normal(size=(n, t.size)), gust_mps, tc_s, row, col)
+    return Y + rng.normal(size=Y.shape) * np.deg2rad(NOISE_DEG)[None, :, None]
+
+
+def _driven(m, t, u, z, gust, tc_s, row, col):
+    """Outputs (n, 2, N) of ``m`` driven by the input ``u`` (N,) and a gust per row of ``z``.
+
+    ``z`` (n, N): the unit innovations of a first-order Gauss-Markov gust of
+    rms ``gust`` and correlation time ``tc_s`` [s], starting at zero, that
+    enters state ``row``'s equation like state ``col``."""
+    A, B, C, _ = m.matrices()
+    n = z.shape[0]
     a = np.exp(-DT / tc_s)
-    e = rng.normal(size=(n, t.size)) * gust_mps * np.sqrt(1 - a * a)
+    e = z * gust * np.sqrt(1 - a * a)
     wg = np.zeros((n, t.size))
     for k in range(1, t.size):
         wg[:, k] = a * wg[:, k - 1] + e[:, k]
     bg = np.zeros((2, 1))
     bg[row, 0] = A[row, col]
     Bg = np.hstack([B, bg])
-    U = np.stack([np.broadcast_to(etad, (n, t.size)), wg], axis=1)
-    Y = simulate_linear_batch(np.broadcast_to(A, (n, 2, 2)), np.broadcast_to(Bg, (n, 2, 2)),
-                              np.broadcast_to(C, (n, 2, 2)), np.zeros((n, 2, 2)), t, U)
-    return Y + rng.normal(size=Y.shape) * np.deg2rad(NOISE_DEG)[None, :, None]
+    U = np.stack([np.broadcast_to(u, (n, t.size)), wg], axis=1)
+    return simulate_linear_batch(np.broadcast_to(A, (n, 2, 2)), np.broadcast_to(Bg, (n, 2, 2)),
+                                 np.broadcast_to(C, (n, 2, 2)), np.zeros((n, 2, 2)), t, U)
 
 
 def gust_case(case, n, seed, *, gust=0.4):
@@ -81,17 +91,7 @@ def residual_covariance(case, *, gust=0.4, tc_s=0.5):
     m = make()
     t = np.arange(0, 12, DT)
     N = t.size
-    A, B, C, _ = m.matrices()
-    a = np.exp(-DT / tc_s)
-    wg = np.zeros((N, N))                  # the gust's response to a unit innovation at each k
-    e = np.eye(N) * gust * np.sqrt(1 - a * a)
-    for k in range(1, N):
-        wg[:, k] = a * wg[:, k - 1] + e[:, k]
-    bg = np.zeros((2, 1))
-    bg[row, 0] = A[row, col]
-    U = np.stack([np.zeros((N, N)), wg], axis=1)
-    L = simulate_linear_batch(np.broadcast_to(A, (N, 2, 2)),
-                              np.broadcast_to(np.hstack([B, bg]), (N, 2, 2)),
-                              np.broadcast_to(C, (N, 2, 2)), np.zeros((N, 2, 2)), t, U)
+    # the response to a unit innovation at each sample, one record per sample
+    L = _driven(m, t, np.zeros(N), np.eye(N), gust, tc_s, row, col)
     L = L.transpose(1, 2, 0).reshape(2 * N, N)
     return L @ L.T + np.diag(np.repeat(np.deg2rad(NOISE_DEG) ** 2, N))

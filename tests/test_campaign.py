@@ -397,3 +397,16 @@ def test_campaign_plots_return_figures_of_the_table():
     with pytest.raises(ValueError, match="nope"):
         splt.plot_accuracy(t, "nope")
     matplotlib.pyplot.close("all")
+
+
+def test_runs_whose_key_has_values_of_different_kinds_still_make_one_table():
+    # Arrow cannot unify text in one run's column with a number in another's: the
+    # table falls back to pandas' concat, an object column, as before this was Arrow
+    import pyarrow as pa
+
+    from sidlib.campaign import _concat
+    one = pa.table({"key": pa.array(["auto"]), "estimate": pa.array([1.0])})
+    two = pa.table({"key": pa.array([3]), "estimate": pa.array([2.0])})
+    t = _concat([one, two])
+    assert isinstance(t, pd.DataFrame) and t["key"].tolist() == ["auto", 3]
+    assert t["estimate"].tolist() == [1.0, 2.0]
