@@ -642,7 +642,7 @@ def _default_gyros(maneuver):
     # the axis' own gyro: the scale factor of an axis the maneuver barely moves
     # is not determined by it
     axis = rig.RIG_AXES.get(getattr(maneuver, "axis", None))
-    return [axis["rate"]] if axis and axis["rate"] in maneuver.data.columns else None
+    return [axis["rate"]] if axis and axis["rate"] in maneuver.columns else None
 
 
 def _run_stages(keys, seed, stages, base_dir):

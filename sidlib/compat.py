@@ -218,7 +218,7 @@ class _Segment:
         self.name = name
         self.t = m.t - m.t[0]
         self.dt = float(m.dt)
-        self.raw = {c: m[c] for c in _GYROS if c in m.data}
+        self.raw = {c: m[c] for c in _GYROS if c in m.columns}
         g = {}
         self.gyro_noise = {}
         for c in self.raw:
@@ -601,17 +601,17 @@ def _as_segments(maneuver):
 def _validate(m, needed):
     file = getattr(m, "path", None)
     for c in needed:
-        if c not in m.data.columns:
+        if c not in m.columns:
             raise ManeuverError(f"the compatibility check needs column {c!r} "
-                                f"(have: {', '.join(m.data.columns)})", file=file, column=c)
-    n = len(m.data)
+                                f"(have: {', '.join(m.columns)})", file=file, column=c)
+    n = len(m.t)
     if n < _MIN_SAMPLES or m.duration_s < _MIN_DURATION_S:
         raise ManeuverError(
             f"record too short for a compatibility check: {n} samples, "
             f"{m.duration_s:g} s (need at least {_MIN_SAMPLES} samples and "
             f"{_MIN_DURATION_S:g} s)", file=file)
     for c in needed:
-        x = m.data[c].to_numpy(dtype=float)
+        x = m[c]
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
             raise ManeuverError("NaN or Inf value", file=file, column=c, row=int(bad[0]) + 1)
@@ -638,7 +638,7 @@ def _check_options(kinematics, covariance, max_iter, tol):
 def _channels(first, gyros, kinematics):
     """Gyros to calibrate, attitudes to fit and every column needed."""
     if gyros is None:
-        gyros = [c for c in _GYROS if c in first.data.columns]
+        gyros = [c for c in _GYROS if c in first.columns]
         if not gyros:
             raise ManeuverError("no gyro column (p, q or r) in the record",
                                 file=getattr(first, "path", None), column="p")
@@ -651,7 +651,7 @@ def _channels(first, gyros, kinematics):
     if kinematics == "linear":
         attitudes = [_ATTITUDE_OF[c] for c in gyros]
         return gyros, attitudes, gyros + attitudes
-    attitudes = [a for a in _ATTITUDES if a in first.data.columns or a != "psi"]
+    attitudes = [a for a in _ATTITUDES if a in first.columns or a != "psi"]
     return gyros, attitudes, list(_GYROS) + attitudes
 
 
