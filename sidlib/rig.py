@@ -665,6 +665,10 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
     return y[:, i_rate], y[:, i_att], n_stop
 
 
+# The rig's discretisations (servo, axis dynamics) stay scipy's Pade expm, which the
+# committed campaigns were made with: numpy's eigendecomposition path (what sidlib
+# estimate uses, issue 12) differs by rounding, and they must regenerate bit for bit.
+@models.scipy_expm()
 def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibration=True,
         turbulence_intensity=0.0, background=True, friction_dps2=0.0, stiffness_alpha2=0.0,
         sample_rate_hz=hawk.IMU_SAMPLE_RATE_HZ):
@@ -1013,6 +1017,7 @@ def _servo_meta(servo):
 # bench and campaign
 # ---------------------------------------------------------------------------
 
+@models.scipy_expm()                     # bit for bit the committed bench runs (see fly)
 def simulate_bench_sweeps(n_runs=_N_BENCH, *, seed=0, servo=None, **kwargs):
     """Repeat frequency-sweep runs of the rig's servo on the bench.
 

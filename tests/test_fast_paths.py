@@ -20,7 +20,7 @@ from sidlib import actuator
 from sidlib.actuator import PAPER_SERVO, Servo
 from sidlib.estimation import common, equation_error, output_error
 from sidlib.exceptions import ActuatorLimitWarning
-from sidlib.models import LinearModel, Parameter
+from sidlib.models import LinearModel, Parameter, discrete
 
 TRUTH = {"b1": -2.0, "b0": -3.0, "a1": 3.8, "a0": 52.0, "tau": 0.3}
 
@@ -212,6 +212,107 @@ def test_prepare_warns_from_the_same_simulation():
             y, _ = actuator._held_response(servo, t, amp * base, 10)
             n = int(np.sum(np.abs(np.rad2deg(y)) > 10.0))
             assert f"{n} samples beyond the position limit ±10 deg" in str(got[0].message)
+
+
+# -- discretisation through the eigendecomposition -------------------------------------------
+
+def _random_systems(kind, rng, count=40):
+    """Random (A, B, dt) of one kind: stable, unstable, oscillatory, with an integrator."""
+    for _ in range(count):
+        n, m = int(rng.integers(1, 6)), int(rng.integers(1, 4))
+        Q = np.linalg.qr(rng.normal(size=(n, n)))[0] @ np.diag(rng.uniform(0.5, 2.0, n))
+        re = rng.uniform(0.1, 30.0, n)
+        if kind == "stable":
+            lam = -re
+        elif kind == "unstable":
+            lam = re * rng.choice([-1.0, 1.0], n)
+            lam[0] = abs(lam[0])
+        else:
+            lam = -re * (kind == "oscillatory")
+        A = Q @ np.diag(lam) @ np.linalg.inv(Q)
+        if kind == "oscillatory" and n >= 2:        # complex pairs, up to 40 rad/s
+            w = rng.uniform(0.5, 40.0)
+            A[:2, :2] = [[-re[0], w], [-w, -re[0]]]
+            A = Q @ A @ np.linalg.inv(Q)
+        if kind == "integrator":
+            A[:, 0] = 0.0                           # a zero eigenvalue (x1' does not feed back)
+            A[0, 0] = 0.0
+        yield A, rng.normal(size=(n, m)), float(10 ** rng.uniform(-3, 0))
+
+
+@pytest.mark.parametrize("kind", ["stable", "unstable", "oscillatory", "integrator"])
+@pytest.mark.parametrize("method", ["zoh", "foh"])
+def test_eigendecomposition_discretisation_equals_scipy_expm(kind, method):
+    rng = np.random.default_rng(["stable", "unstable", "oscillatory", "integrator"].index(kind))
+    used = 0
+    for A, B, dt in _random_systems(kind, rng):
+        fast = discrete._discretise_eig(A, B, dt, method)
+        with discrete.scipy_expm():
+            ref = discrete.discretise(A, B, dt, method)
+        if fast is None:                            # ill-conditioned: discretise falls back
+            continue
+        used += 1
+        for f, r in zip(fast, ref):
+            assert f.shape == r.shape and f.dtype == r.dtype == float
+            assert_allclose(f, r, rtol=0, atol=1e-11 * max(np.abs(r).max(), 1e-300))
+    assert used >= 30                               # the fast path, not the fall-back, was tested
+
+
+def test_eigendecomposition_discretisation_in_a_batch_and_at_small_steps():
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(7, 3, 3)) * 5
+    B = rng.normal(size=(3, 2))                     # broadcast over the batch
+    for dt in (1e-9, 1e-4, 0.01, 0.5):              # |lambda dt| on both sides of the series' radius
+        fast = discrete._discretise_eig(A, B, dt, "foh")
+        assert fast is not None
+        with discrete.scipy_expm():
+            ref = discrete.discretise(A, B, dt, "foh")
+        assert [f.shape for f in fast] == [(7, 3, 3), (7, 3, 2), (7, 3, 2)]
+        for f, r in zip(fast, ref):
+            assert_allclose(f, r, rtol=0, atol=1e-12 * np.abs(r).max())
+
+
+def test_phi_functions_equal_their_definitions_away_from_zero():
+    z = np.array([0.9, -0.99, 0.5j, 1.01, -3 + 4j, 20.0, -50.0], dtype=complex)
+    p1, p2 = discrete._phi12(z)
+    assert_allclose(p1, np.expm1(z) / z, rtol=1e-14)
+    assert_allclose(p2, (np.exp(z) - 1 - z) / z**2, rtol=1e-12)
+    z = np.array([1e-6j, 1e-12, 0.0])                    # near 0, where the closed forms cancel
+    p1, p2 = discrete._phi12(z)
+    assert_allclose(p1, 1 + z / 2 + z**2 / 6, rtol=1e-16)
+    assert_allclose(p2, 0.5 + z / 6 + z**2 / 24, rtol=1e-16)
+
+
+@pytest.mark.parametrize("A", [[[0.0, 1.0], [0.0, 0.0]],            # double integrator: defective
+                               [[-2.0, 1.0], [0.0, -2.0]],          # a Jordan block
+                               [[-2.0, 1e6], [0.0, -2.0 - 1e-6]]])  # nearly repeated: cond > 1e4
+def test_defective_and_ill_conditioned_matrices_fall_back_to_scipy_expm(A, monkeypatch):
+    B = [[0.0], [1.0]]
+    assert discrete._discretise_eig(np.array(A), np.array(B), 0.1, "foh") is None
+    with discrete.scipy_expm():
+        ref = discrete.discretise(A, B, 0.1, "foh")
+    calls = []
+    real = discrete.scipy.linalg.expm
+    monkeypatch.setattr(discrete.scipy.linalg, "expm", lambda M: calls.append(M) or real(M))
+    got = discrete.discretise(A, B, 0.1, "foh")
+    assert len(calls) == 1                          # the fall-back ran
+    for g, r in zip(got, ref):
+        assert np.array_equal(g, r)
+    discrete.discretise([[-1.0, 0.0], [0.0, -3.0]], B, 0.1, "foh")
+    assert len(calls) == 1                          # a diagonalisable one does not call it
+
+
+def test_the_rig_discretises_with_scipy_expm(monkeypatch):
+    # the committed campaigns were made with scipy's expm: the rig must keep calling it
+    calls = []
+    real = discrete.scipy.linalg.expm
+    monkeypatch.setattr(discrete.scipy.linalg, "expm", lambda M: calls.append(M) or real(M))
+    sid.rig.fly("pitch", np.zeros(50), seed=0, vibration=False, background=False)
+    assert len(calls) >= 2                          # the servo and the axis dynamics
+    n = len(calls)
+    PAPER_SERVO.simulate(np.arange(0, 0.5, 0.01), np.ones(50))
+    assert len(calls) == n                          # outside the rig: the eigendecomposition
+    assert not discrete._USE_SCIPY_EXPM.get()       # the rig left the switch as it found it
 
 
 # -- the band transform ---------------------------------------------------------------------

@@ -6,7 +6,8 @@ command line's JSON and table come from the arrays.  These tests check that
 every lazily built object has the values and types the eager code built, that
 the array-path JSON and table equal the pandas-path ones, and (a behaviour
 test, in a fresh interpreter) that an estimate through the command line
-leaves pandas unimported.
+leaves pandas (and scipy: the servo's and the fit's discretisation are numpy's,
+:func:`sidlib.models.discretise`) unimported.
 """
 
 import dataclasses
@@ -40,14 +41,14 @@ def _fresh(code):
 
 
 @pytest.mark.parametrize("extra", [[], ["--json", "OUT"]])
-def test_a_command_line_estimate_leaves_pandas_unimported(tmp_path, extra):
+def test_a_command_line_estimate_leaves_pandas_and_scipy_unimported(tmp_path, extra):
     extra = [str(tmp_path / "r.json") if a == "OUT" else a for a in extra]
     argv = ["estimate", str(PITCH), "--model", "pitch", *extra]
     code = ("import contextlib, io, json, sys, sidlib.cli\n"
             "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
             f"    status = sidlib.cli.main({argv!r})\n"
             "print(json.dumps([status, sorted(m for m in ('pandas', 'matplotlib', 'control', "
-            "'pyarrow') if m in sys.modules), out.getvalue()]))")
+            "'pyarrow', 'scipy', 'scipy.linalg') if m in sys.modules), out.getvalue()]))")
     status, loaded, printed = _fresh(code)
     assert status == 0
     assert loaded == []
@@ -56,6 +57,16 @@ def test_a_command_line_estimate_leaves_pandas_unimported(tmp_path, extra):
         d = json.loads((tmp_path / "r.json").read_text())
         assert set(d["params"]) == {"V_T", "m_w", "m_q", "m_eta", "tau_eta"}
         assert d["fit"] and d["noise"] and d["reference"]["truth"]
+
+
+def test_the_check_can_fail_when_scipy_linalg_is_imported():
+    # the servo's exponential is numpy's; a defective matrix still reaches scipy's expm
+    code = ("import json, sys, sidlib as sid\n"
+            "sid.models.discretise([[-1.0, 0.0], [0.0, -2.0]], [[1.0], [1.0]], 0.1)\n"
+            "first = 'scipy.linalg' in sys.modules\n"
+            "sid.models.discretise([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], 0.1)\n"
+            "print(json.dumps([first, 'scipy.linalg' in sys.modules]))")
+    assert _fresh(code) == [False, True]
 
 
 def test_the_check_can_fail_when_pandas_is_imported():

@@ -364,8 +364,10 @@ def test_batched_discretisation_equals_one_system_at_a_time_and_scipy_zoh():
                 assert_allclose(Mb[i], Mi, rtol=1e-13, atol=1e-15)
     Ad, Bd, *_ = scipy.signal.cont2discrete((A[0], B[0], np.eye(3), np.zeros((3, 2))), 0.05)
     Phi, G0, G1 = discretise(A[0], B[0], 0.05, "zoh")
-    assert_allclose(Phi, Ad, rtol=1e-12)
-    assert_allclose(G0, Bd, rtol=1e-12)
+    # the eigendecomposition path is accurate relative to the matrix's norm (~1e-16 here),
+    # not entry by entry: Phi[0, 1] ~ 3e-5 differs from scipy's by 4e-17
+    assert_allclose(Phi, Ad, rtol=1e-12, atol=1e-15 * np.abs(Ad).max())
+    assert_allclose(G0, Bd, rtol=1e-12, atol=1e-15 * np.abs(Bd).max())
     assert not G1.any()
 
 

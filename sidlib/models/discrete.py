@@ -27,6 +27,19 @@ a state-transformed realisation (``x - G1 u``) whose states are not the
 physical ones, which the rig's stops and the servo's limits act on.  This
 module therefore writes the block-matrix exponential by hand, once.
 
+The block exponential is itself evaluated through the eigendecomposition of
+``A`` when its eigenvectors are well conditioned (``Phi = V exp(Lambda h)
+V^-1``, ``G0 + G1 = h V phi1(Lambda h) V^-1 B``, ``G1 = h V phi2(Lambda h)
+V^-1 B`` with ``phi1(z) = (e^z - 1)/z``, ``phi2(z) = (e^z - 1 - z)/z^2``),
+which needs numpy only: importing scipy.linalg for :func:`scipy.linalg.expm`
+costs ~0.25 s, a third of a fresh ``sidlib estimate`` (issue 12), whose only
+exponentials are those of the 2-state servo and the fitted model.  Repeated
+or nearly repeated eigenvalues (a defective ``A`` such as a double
+integrator, or eigenvectors with a condition number above 1e4) fall back to
+scipy's Pade :func:`scipy.linalg.expm` of the block matrix, and so does every
+discretisation inside :func:`scipy_expm` (the virtual rig: its committed
+campaigns regenerate bit for bit, and the two evaluations differ by rounding).
+
 The discrete recursion is run mode by mode as a vectorised first-order scan
 (diagonalising ``Phi``), which is much faster than a Python loop; a loop is
 the fall-back when the eigenvectors are ill-conditioned.
@@ -53,6 +66,9 @@ True
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+
 import numpy as np
 
 from ..exceptions import ModelError
@@ -64,6 +80,7 @@ scipy = lazy_module("scipy", "scipy.linalg")
 __all__ = [
     "HOLDS",
     "discretise",
+    "scipy_expm",
     "discretise_noise",
     "propagate",
     "simulate_states",
@@ -75,6 +92,102 @@ HOLDS = ("zoh", "foh")
 
 #: Largest condition number of the eigenvectors for modal propagation.
 _MAX_COND = 1e6
+
+#: Largest 1-norm condition number of the eigenvectors of ``A`` for the
+#: eigendecomposition's discretisation (its error is about this times the
+#: rounding unit, relative to the norms: ~1e-12 at most, against the ~1e-16
+#: of scipy's Pade approximant); above it, :func:`scipy.linalg.expm`.
+_EXPM_MAX_COND = 1e4
+
+#: |z| below which phi1(z), phi2(z) are summed as their Taylor series (the
+#: closed forms lose digits to cancellation there); 20 terms reach the rounding
+#: unit for |z| < 1 (1/20! ~ 4e-19).
+_SERIES_RADIUS = 1.0
+_SERIES_TERMS = 20
+
+# True inside ``with scipy_expm():`` (a context variable: per thread and task)
+_USE_SCIPY_EXPM = contextvars.ContextVar("sidlib_scipy_expm", default=False)
+
+
+@contextlib.contextmanager
+def scipy_expm():
+    """Discretise with :func:`scipy.linalg.expm` only, inside a ``with`` block.
+
+    The virtual rig (:mod:`sidlib.rig`) runs in one, so that its maneuvers
+    (and the committed campaigns under ``data/``) are bit for bit those of
+    scipy's Pade approximant; elsewhere :func:`discretise` takes numpy's
+    eigendecomposition when it is well conditioned (the two differ by rounding,
+    ~1e-15 relative).  Usable as a decorator.  Per thread (a context variable).
+
+    Examples
+    --------
+    >>> from sidlib.models import discretise, scipy_expm
+    >>> with scipy_expm():
+    ...     Phi, G0, G1 = discretise([[-1.0]], [[1.0]], 0.1, "zoh")
+    >>> round(float(Phi[0, 0]), 12)
+    0.904837418036
+    """
+    token = _USE_SCIPY_EXPM.set(True)
+    try:
+        yield
+    finally:
+        _USE_SCIPY_EXPM.reset(token)
+
+
+def _phi12(z):
+    """``phi1(z) = (e^z - 1)/z`` and ``phi2(z) = (e^z - 1 - z)/z^2``, elementwise (complex z).
+
+    The Taylor series ``sum_j z^j/(j+k)!`` (Horner) where ``|z| < 1``, the
+    closed forms elsewhere.  Written by hand: numpy and scipy have no phi
+    functions (scipy.special.exprel is phi1 for real arguments only).
+
+    >>> import numpy as np
+    >>> p1, p2 = _phi12(np.array([0.0, 2.0 + 0j]))
+    >>> np.allclose(p1, [1.0, (np.exp(2) - 1) / 2]), np.allclose(p2, [0.5, (np.exp(2) - 3) / 4])
+    (True, True)
+    """
+    z = np.asarray(z, dtype=complex)
+    small = np.abs(z) < _SERIES_RADIUS
+    zs = np.where(small, z, 0.0)
+    zb = np.where(small, 1.0, z)                 # no division by (near) zero
+    # phi2 series: sum_j z^j / (j+2)!;  phi1 = 1 + z phi2
+    p2s = np.zeros_like(zs)
+    fact = [1.0]
+    for j in range(1, _SERIES_TERMS + 3):
+        fact.append(fact[-1] * j)
+    for j in range(_SERIES_TERMS - 1, -1, -1):
+        p2s = p2s * zs + 1.0 / fact[j + 2]
+    p1s = 1.0 + zs * p2s
+    p1b = np.expm1(zb) / zb
+    p2b = (p1b - 1.0) / zb
+    return np.where(small, p1s, p1b), np.where(small, p2s, p2b)
+
+
+def _discretise_eig(A, B, dt_s, method):
+    """``(Phi, G0, G1)`` through the eigendecomposition of ``A``, or None when it is ill-conditioned."""
+    n = A.shape[-1]
+    if n == 0 or not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        return None
+    lam, V = np.linalg.eig(A)                            # (..., n), (..., n, n)
+    try:
+        Vi = np.linalg.inv(V)
+    except np.linalg.LinAlgError:                        # exactly singular: defective
+        return None
+    cond = np.abs(V).sum(axis=-2).max(axis=-1) * np.abs(Vi).sum(axis=-2).max(axis=-1)
+    if not np.all(cond <= _EXPM_MAX_COND):               # also catches NaN
+        return None
+    z = lam * dt_s
+    p1, p2 = _phi12(z)
+    ViB = Vi @ B.astype(complex)
+    Phi = ((V * np.exp(z)[..., None, :]) @ Vi).real
+    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
+    Phi = np.broadcast_to(Phi, batch + (n, n)).copy()
+    S = (V @ (dt_s * p1[..., :, None] * ViB)).real       # G0 + G1 (the whole input, zoh)
+    if method == "zoh":
+        return Phi, np.broadcast_to(S, batch + S.shape[-2:]).copy(), np.zeros(batch + S.shape[-2:])
+    G1 = (V @ (dt_s * p2[..., :, None] * ViB)).real
+    S, G1 = (np.broadcast_to(x, batch + x.shape[-2:]) for x in (S, G1))
+    return Phi, S - G1, G1.copy()
 
 
 def _check_method(method):
@@ -109,6 +222,13 @@ def discretise(A, B, dt_s, method="foh"):
     ModelError
         For an unknown ``method``.
 
+    Notes
+    -----
+    Through the eigendecomposition of ``A`` (numpy only) when its
+    eigenvectors' condition number is at most 1e4; else, or inside
+    :func:`scipy_expm`, Van Loan's block matrix through
+    :func:`scipy.linalg.expm` (see the module notes).
+
     Examples
     --------
     >>> from sidlib.models import discretise
@@ -119,6 +239,10 @@ def discretise(A, B, dt_s, method="foh"):
     _check_method(method)
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
+    if not _USE_SCIPY_EXPM.get():
+        fast = _discretise_eig(A, B, dt_s, method)
+        if fast is not None:
+            return fast
     n, m = A.shape[-1], B.shape[-1]
     batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
     k = n + (2 * m if method == "foh" else m)
