@@ -272,11 +272,13 @@ def test_eigendecomposition_discretisation_in_a_batch_and_at_small_steps():
             assert_allclose(f, r, rtol=0, atol=1e-12 * np.abs(r).max())
 
 
-def test_phi_functions_equal_their_definitions_away_from_zero():
-    z = np.array([0.9, -0.99, 0.5j, 1.01, -3 + 4j, 20.0, -50.0], dtype=complex)
-    p1, p2 = discrete._phi12(z)
-    assert_allclose(p1, np.expm1(z) / z, rtol=1e-14)
-    assert_allclose(p2, (np.exp(z) - 1 - z) / z**2, rtol=1e-12)
+def test_phi_functions_equal_their_definitions():
+    # beyond the series' radius (1/2) only, and both sides of it in one array
+    z = np.array([0.3, -0.49j, 0.9, -0.99, 0.5j, 1.01, -3 + 4j, 20.0, -50.0], dtype=complex)
+    for zz in (z[2:], z):
+        p1, p2 = discrete._phi12(zz)
+        assert_allclose(p1, np.expm1(zz) / zz, rtol=1e-14)
+        assert_allclose(p2, (np.exp(zz) - 1 - zz) / zz**2, rtol=1e-12)
     z = np.array([1e-6j, 1e-12, 0.0])                    # near 0, where the closed forms cancel
     p1, p2 = discrete._phi12(z)
     assert_allclose(p1, 1 + z / 2 + z**2 / 6, rtol=1e-16)

@@ -267,7 +267,7 @@ import numpy as np
 from .. import mle
 from ..exceptions import ConvergenceWarning, EstimationError, IdentifiabilityWarning
 from ..models import (LinearModel, Parameter, delay_inputs, discretise, discretise_noise,
-                      propagate)
+                      propagate, scipy_expm)
 from .common import ParamMap, as_record, build_result, start_mapping
 from .._lazy import lazy_module
 
@@ -699,7 +699,14 @@ class _FilterProblem:
         f = thetas[:, self.n_model:self.n_model + self.n_f]
         A, B, C, D = self.matrices(thetas)
         Gf = self.G[None, :, :] * f[:, None, :]
-        Phi, G0, G1 = discretise(A, B, self.dt, self.hold)
+        # scipy's Pade expm (~1e-16), not the eigendecomposition (up to ~1e-12): the
+        # sensitivities are finite differences (relative step 1e-5) through the Riccati
+        # solution, and on the roll doublet fem's optimum sits at a rounding floor (a
+        # 1e-15 change of the servo's deflections moves a standard error by 7e-7; this
+        # exponential on the eigendecomposition too, by 1.5e-6).  The noise covariances
+        # import scipy.linalg anyway (discretise_noise), so this costs no import.
+        with scipy_expm():
+            Phi, G0, G1 = discretise(A, B, self.dt, self.hold)
         Qd = _noise_covariances(A, Gf, self.dt)
         r, N = self.Z.shape
         n = A.shape[1]

@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import math
 
 import numpy as np
 
@@ -100,10 +101,10 @@ _MAX_COND = 1e6
 _EXPM_MAX_COND = 1e4
 
 #: |z| below which phi1(z), phi2(z) are summed as their Taylor series (the
-#: closed forms lose digits to cancellation there); 20 terms reach the rounding
-#: unit for |z| < 1 (1/20! ~ 4e-19).
-_SERIES_RADIUS = 1.0
-_SERIES_TERMS = 20
+#: closed forms lose digits to cancellation there), and the coefficients
+#: 1/(j+2)!, j = 1..14, of phi2's (0.5**14/16! ~ 3e-18 is the first term left out).
+_SERIES_RADIUS = 0.5
+_PHI2_SERIES = 1.0 / np.array([math.factorial(j + 2) for j in range(1, 15)], dtype=float)
 
 # True inside ``with scipy_expm():`` (a context variable: per thread and task)
 _USE_SCIPY_EXPM = contextvars.ContextVar("sidlib_scipy_expm", default=False)
@@ -137,9 +138,11 @@ def scipy_expm():
 def _phi12(z):
     """``phi1(z) = (e^z - 1)/z`` and ``phi2(z) = (e^z - 1 - z)/z^2``, elementwise (complex z).
 
-    The Taylor series ``sum_j z^j/(j+k)!`` (Horner) where ``|z| < 1``, the
-    closed forms elsewhere.  Written by hand: numpy and scipy have no phi
-    functions (scipy.special.exprel is phi1 for real arguments only).
+    The Taylor series ``sum_j z^j/(j+k)!`` where ``|z| < 1/2`` (the closed
+    forms lose digits to cancellation there), the closed forms elsewhere
+    (``phi2 = (phi1 - 1)/z`` then loses at most a factor ~5).  Written by
+    hand: numpy and scipy have no phi functions (scipy.special.exprel is phi1
+    for real arguments only).
 
     >>> import numpy as np
     >>> p1, p2 = _phi12(np.array([0.0, 2.0 + 0j]))
@@ -148,46 +151,46 @@ def _phi12(z):
     """
     z = np.asarray(z, dtype=complex)
     small = np.abs(z) < _SERIES_RADIUS
-    zs = np.where(small, z, 0.0)
-    zb = np.where(small, 1.0, z)                 # no division by (near) zero
-    # phi2 series: sum_j z^j / (j+2)!;  phi1 = 1 + z phi2
-    p2s = np.zeros_like(zs)
-    fact = [1.0]
-    for j in range(1, _SERIES_TERMS + 3):
-        fact.append(fact[-1] * j)
-    for j in range(_SERIES_TERMS - 1, -1, -1):
-        p2s = p2s * zs + 1.0 / fact[j + 2]
-    p1s = 1.0 + zs * p2s
-    p1b = np.expm1(zb) / zb
-    p2b = (p1b - 1.0) / zb
-    return np.where(small, p1s, p1b), np.where(small, p2s, p2b)
+    if small.all():                                  # the usual case: |lambda h| small
+        p2 = 0.5 + np.cumprod(np.repeat(z[..., None], _PHI2_SERIES.size, -1), -1) @ _PHI2_SERIES
+        return 1.0 + z * p2, p2
+    zb = np.where(small, 1.0, z)                     # no division by (near) zero
+    p1 = np.expm1(zb) / zb
+    p2 = (p1 - 1.0) / zb
+    if small.any():
+        zs = np.where(small, z, 0.0)
+        p2s = 0.5 + np.cumprod(np.repeat(zs[..., None], _PHI2_SERIES.size, -1), -1) @ _PHI2_SERIES
+        p1 = np.where(small, 1.0 + zs * p2s, p1)
+        p2 = np.where(small, p2s, p2)
+    return p1, p2
 
 
 def _discretise_eig(A, B, dt_s, method):
     """``(Phi, G0, G1)`` through the eigendecomposition of ``A``, or None when it is ill-conditioned."""
     n = A.shape[-1]
-    if n == 0 or not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+    if n == 0:
         return None
-    lam, V = np.linalg.eig(A)                            # (..., n), (..., n, n)
     try:
+        lam, V = np.linalg.eig(A)                        # (..., n), (..., n, n)
         Vi = np.linalg.inv(V)
-    except np.linalg.LinAlgError:                        # exactly singular: defective
+    except np.linalg.LinAlgError:                        # NaN/Inf in A, or V exactly singular
         return None
     cond = np.abs(V).sum(axis=-2).max(axis=-1) * np.abs(Vi).sum(axis=-2).max(axis=-1)
     if not np.all(cond <= _EXPM_MAX_COND):               # also catches NaN
         return None
     z = lam * dt_s
     p1, p2 = _phi12(z)
-    ViB = Vi @ B.astype(complex)
+    ViB = Vi @ B
     Phi = ((V * np.exp(z)[..., None, :]) @ Vi).real
-    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
-    Phi = np.broadcast_to(Phi, batch + (n, n)).copy()
-    S = (V @ (dt_s * p1[..., :, None] * ViB)).real       # G0 + G1 (the whole input, zoh)
+    S = (V @ ((dt_s * p1)[..., :, None] * ViB)).real     # G0 + G1 (the whole input, zoh)
+    if A.ndim != B.ndim or A.shape[:-2] != B.shape[:-2]:   # a batch broadcast between A and B
+        batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
+        Phi = np.broadcast_to(Phi, batch + Phi.shape[-2:]).copy()
+        S = np.broadcast_to(S, batch + S.shape[-2:]).copy()
     if method == "zoh":
-        return Phi, np.broadcast_to(S, batch + S.shape[-2:]).copy(), np.zeros(batch + S.shape[-2:])
-    G1 = (V @ (dt_s * p2[..., :, None] * ViB)).real
-    S, G1 = (np.broadcast_to(x, batch + x.shape[-2:]) for x in (S, G1))
-    return Phi, S - G1, G1.copy()
+        return Phi, S, np.zeros(S.shape)
+    G1 = (V @ ((dt_s * p2)[..., :, None] * ViB)).real
+    return Phi, S - G1, np.broadcast_to(G1, S.shape).copy()
 
 
 def _check_method(method):
