@@ -37,8 +37,12 @@ exponentials are those of the 2-state servo and the fitted model.  Repeated
 or nearly repeated eigenvalues (a defective ``A`` such as a double
 integrator, or eigenvectors with a condition number above 1e4) fall back to
 scipy's Pade :func:`scipy.linalg.expm` of the block matrix, and so does every
-discretisation inside :func:`scipy_expm` (the virtual rig: its committed
-campaigns regenerate bit for bit, and the two evaluations differ by rounding).
+discretisation inside :func:`scipy_expm` (the virtual rig, whose committed
+campaigns regenerate bit for bit, and the filter-error method's filters: the
+two evaluations differ by rounding).  Not a hand-written Pade approximant of
+the block matrix: that is scipy's expm written again.  Per call the
+eigendecomposition is slower than scipy's expm on a 2x2 (~120 against
+~55-85 us), which an estimate (two calls) never notices.
 
 The discrete recursion is run mode by mode as a vectorised first-order scan
 (diagonalising ``Phi``), which is much faster than a Python loop; a loop is
