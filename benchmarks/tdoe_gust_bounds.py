@@ -1,14 +1,15 @@
 """tdoe's corrected bounds under first-order gusts on the rig models: s.e. / Monte Carlo scatter.
 
 Run:  ``python benchmarks/tdoe_gust_bounds.py --case yaw --seeds 100 --seed 11 [--gust 0.4]
-[--fixed-noise] [--exact] [--out FILE]``
+[--fixed-noise] [--exact] [--jobs 2] [--out FILE]``
 
 The records are the slow test's (``tests/gust_cases.gust_case``:
 pitch, yaw or roll rig model, 12 s 3-2-1-1 through the paper's servo, a 0.5 s
 first-order gust entering like the stiffness state, white measurement noise).
 Every record is fitted by tdoe; printed per parameter: plain and corrected
-(autoregressive, the default, and Morelli–Klein) mean s.e. / sample std of
-the estimates, and the bias / scatter.  ``--fixed-noise`` also fits every
+(process-noise, the default for these linear models, autoregressive and
+Morelli–Klein) mean s.e. / sample std of the estimates, and the bias /
+scatter.  ``--jobs N`` fits the records on N processes.  ``--fixed-noise`` also fits every
 record with the noise variances held fixed (``tdoe(noise_var=...)``) at
 their true values (the mean square of the residuals at the truth over the
 records) and prints the scatter of the maximum-likelihood estimates over
@@ -32,6 +33,7 @@ import pathlib
 import sys
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -44,32 +46,44 @@ from gust_cases import gust_case as _gust_case  # noqa: E402  the tests' records
 from gust_cases import residual_covariance  # noqa: E402
 
 
-def measure(case, n, seed, gust=0.4, fixed_noise=False, exact=False):
-    """Ratios s.e. / scatter and bias / scatter for ``n`` records of ``case``."""
-    m, t, eta, Z = _gust_case(case, n, seed, gust=gust)
-    rows, refused, kept, noise = [], 0, [], []
-    t0 = time.perf_counter()
+def _fit_one(args):
+    """One record: (params, plain, autoregressive, Morelli–Klein, process-noise s.e., noise)."""
+    t, eta, z, m = args
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for i in range(n):
-            try:
-                r = sid.estimation.tdoe(t, eta[None], Z[i], m, warn=False)
-                mk = sid.estimation.tdoe(t, eta[None], Z[i], m, warn=False,
-                                         colored="morelli-klein", start=r.params.to_dict())
-            except EstimationError:        # unstable or unidentifiable: refused
-                refused += 1
-                continue
-            rows.append((r.params.to_numpy(), r.std_errors.to_numpy(),
-                         r.std_errors_corrected.to_numpy(), mk.std_errors_corrected.to_numpy()))
-            kept.append(i)
-            noise.append(r.noise.to_numpy())
-    est, se, sec, mk = (np.array(x) for x in zip(*rows))
+        try:
+            r = sid.estimation.tdoe(t, eta[None], z, m, warn=False, colored="autoregressive")
+            mk = sid.estimation.tdoe(t, eta[None], z, m, warn=False,
+                                     colored="morelli-klein", start=r.params.to_dict())
+            pn = sid.estimation.tdoe(t, eta[None], z, m, warn=False,
+                                     colored="process-noise", start=r.params.to_dict())
+        except EstimationError:        # unstable or unidentifiable: refused
+            return None
+    return (r.params.to_numpy(), r.std_errors.to_numpy(), r.std_errors_corrected.to_numpy(),
+            mk.std_errors_corrected.to_numpy(), pn.std_errors_corrected.to_numpy(),
+            r.noise.to_numpy())
+
+
+def measure(case, n, seed, gust=0.4, fixed_noise=False, exact=False, jobs=1):
+    """Ratios s.e. / scatter and bias / scatter for ``n`` records of ``case``."""
+    m, t, eta, Z = _gust_case(case, n, seed, gust=gust)
+    t0 = time.perf_counter()
+    work = [(t, eta, Z[i], m) for i in range(n)]
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            fits = list(pool.map(_fit_one, work, chunksize=4))
+    else:
+        fits = [_fit_one(w) for w in work]
+    kept = [i for i, f in enumerate(fits) if f is not None]
+    refused = n - len(kept)
+    est, se, sec, mk, pn, noise = (np.array(x) for x in zip(*[fits[i] for i in kept]))
     scatter = est.std(axis=0, ddof=1)
     truth = m.nominal[m.free_names].to_numpy()
     out = {"case": case, "seeds": n, "seed": seed, "gust": gust, "refused": refused,
            "seconds": round(time.perf_counter() - t0, 1), "names": list(m.free_names)}
     for key, val in (("plain", se.mean(0) / scatter), ("autoregressive", sec.mean(0) / scatter),
                      ("morelli-klein", mk.mean(0) / scatter),
+                     ("process-noise", pn.mean(0) / scatter),
                      ("bias", (est.mean(0) - truth) / scatter)):
         out[key] = dict(zip(m.free_names, np.round(val, 3).tolist()))
     if fixed_noise:
@@ -115,9 +129,10 @@ def main(argv=None):
                     help="also fit with the noise variances held at their true values")
     ap.add_argument("--exact", action="store_true",
                     help="also the linearised sandwich with the true residual covariance")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--out", type=pathlib.Path)
     a = ap.parse_args(argv)
-    res = measure(a.case, a.seeds, a.seed, a.gust, a.fixed_noise, a.exact)
+    res = measure(a.case, a.seeds, a.seed, a.gust, a.fixed_noise, a.exact, a.jobs)
     print(json.dumps(res, indent=1))
     if a.out:
         a.out.write_text(json.dumps(res, indent=1))

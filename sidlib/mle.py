@@ -49,6 +49,7 @@ from .exceptions import (
     IdentifiabilityError,
     IdentifiabilityWarning,
 )
+from .models.discrete import discretise
 
 # scipy costs ~0.3 s of import: loaded when a banded solve first runs (issue 12)
 scipy = lazy_module("scipy", "scipy.linalg")
@@ -66,6 +67,7 @@ __all__ = [
     "kernel_residual_covariance",
     "minimize_ml",
     "ml_cost",
+    "process_noise_residual_covariance",
     "spectral_residual_covariance",
 ]
 
@@ -619,6 +621,327 @@ def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boo
         meat = meat * d[:, None] * d[None, :]
     meat = 0.5 * (meat + meat.T)
     return M_inv @ meat @ M_inv
+
+
+# ---------------------------------------------------------------------------
+# the residuals' process-noise model, by restricted maximum likelihood (issue 13)
+# ---------------------------------------------------------------------------
+
+def _gm_noise_system(A, C, dt_s, tau_s):
+    """The residual model: ``x' = A x + g`` with ``g_j`` unit first-order gusts of ``tau_s``.
+
+    Discrete, the gust held over a step as the generators of first-order
+    gusts run it: ``z_{k+1} = F z_k + b e_k``, ``z = [x; g]``, ``e``
+    standard normal per channel, ``b = [0; sqrt(1 − a²) I]``, ``a =
+    exp(−dt/τ)``, outputs ``Cz z = C x``.  Returns ``F`` (2n, 2n), ``b``
+    (2n, n), ``Cz`` (n_y, 2n)."""
+    n = A.shape[0]
+    Phi, G0, _ = discretise(A, np.eye(n), dt_s, "zoh")
+    a = float(np.exp(-dt_s / tau_s))
+    F = np.zeros((2 * n, 2 * n))
+    F[:n, :n], F[:n, n:], F[n:, n:] = Phi, G0, a * np.eye(n)
+    b = np.zeros((2 * n, n))
+    b[n:] = np.sqrt(1.0 - a * a) * np.eye(n)
+    return F, b, np.hstack([C, np.zeros((C.shape[0], n))])
+
+
+def _impulse(F, b, Cz, N):
+    """``h`` (n_ch, n_y, N): the outputs ``k`` steps after a unit innovation of each channel.
+
+    ``h[..., 0] = 0`` (an innovation at step ``i`` moves the state at
+    ``i + 1``), so ``T_j[k, i] = h_j[k − i]`` is the channel's lower
+    triangular Toeplitz map from innovations to outputs, from rest."""
+    h = np.zeros((b.shape[1], Cz.shape[0], N))
+    z = b.copy()
+    for k in range(1, N):
+        h[:, :, k] = (Cz @ z).T
+        z = F @ z
+    return h
+
+
+class _Toeplitz:
+    """Products with the channels' Toeplitz maps ``T_j`` by FFT (no N × N matrix).
+
+    ``tt(X)``: ``T_jᵀ X`` for ``X`` (n_y, N, p), a correlation, (n_ch, N, p);
+    ``t(Y)``: ``T_j Y_j`` for ``Y`` (n_ch, N, p), a convolution, (n_y, N, p)
+    summed over the channels after weighting by ``c`` (n_ch,)."""
+
+    def __init__(self, h):
+        self.N = h.shape[-1]
+        self.nfft = 1 << int(np.ceil(np.log2(2 * self.N)))
+        self.Hf = np.fft.rfft(h, self.nfft, axis=-1)              # (n_ch, n_y, nf)
+        self.cum = np.cumsum(h * h, axis=-1)                        # diag of T_j T_jᵀ
+
+    def tt(self, X):
+        Xf = np.fft.rfft(X, self.nfft, axis=1)                      # (n_y, nf, p)
+        U = np.einsum("coF,oFp->cFp", self.Hf.conj(), Xf)
+        return np.fft.irfft(U, self.nfft, axis=1)[:, :self.N]
+
+    def t(self, Y, c):
+        Yf = np.fft.rfft(Y * c[:, None, None], self.nfft, axis=1)  # (n_ch, nf, p)
+        V = np.einsum("coF,cFp->oFp", self.Hf, Yf)
+        return np.fft.irfft(V, self.nfft, axis=1)[:, :self.N]
+
+
+def _sampled_covariances(F, b, Cz, N, step):
+    """``K_j`` (n_ch, n_y M, n_y M): the outputs' covariance per unit channel at every
+    ``step``-th sample (M of them), output by output, from rest.
+
+    ``Cov(y_k, y_l) = Cz F^{k−l} P_l Czᵀ`` (``k ≥ l``), ``P`` the state
+    covariance, propagated from one sampled instant to the next."""
+    M = (N - 1) // step + 1
+    n2, n_ch = b.shape
+    Fd = np.linalg.matrix_power(F, step)
+    Qd = np.zeros((n_ch, n2, n2))
+    z = b.T[:, :, None]                                             # (n_ch, 2n, 1)
+    for _ in range(step):
+        Qd += z @ np.swapaxes(z, 1, 2)
+        z = F @ z
+    P = np.zeros((M, n_ch, n2, n2))
+    for a in range(1, M):
+        P[a] = Fd @ P[a - 1] @ Fd.T + Qd
+    Fp = np.empty((M, n2, n2))
+    Fp[0] = np.eye(n2)
+    for m in range(1, M):
+        Fp[m] = Fd @ Fp[m - 1]
+    CF = Cz @ Fp                                                    # (M, n_y, 2n)
+    PC = P @ Cz.T                                                   # (M, n_ch, 2n, n_y)
+    ka, la = np.meshgrid(np.arange(M), np.arange(M), indexing="ij")
+    lag, first = np.abs(ka - la), np.minimum(ka, la)
+    D = CF[lag][:, :, None] @ PC[first]                            # (M, M, n_ch, n_y, n_y)
+    D = np.where((ka >= la)[:, :, None, None, None], D, np.swapaxes(D, -1, -2))
+    n_y = Cz.shape[0]
+    return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * M, n_y * M)
+
+
+def _reml_objective(eta, K, y, X, n_ch, blocks):
+    """−2 × the restricted log-likelihood of ``y`` (up to a constant) and its gradient in ``eta``.
+
+    ``Σ = Σ_j e^{η_j} K_j + Σ_o e^{η_{n_ch+o}} I_o`` (``blocks``: the rows of
+    each output); REML for the variance parameters with ``X`` the fixed
+    effects (Harville 1977): ``log|Σ| + log|Xᵀ Σ⁻¹ X| + yᵀ P y``, ``P = Σ⁻¹
+    − Σ⁻¹ X (Xᵀ Σ⁻¹ X)⁻¹ Xᵀ Σ⁻¹``; gradient ``tr(P ∂Σ) − yᵀ P ∂Σ P y``.
+    ``X`` an orthonormal basis (only its span matters)."""
+    c = np.exp(eta)
+    S = np.tensordot(c[:n_ch], K, axes=1)
+    S[np.diag_indices_from(S)] += np.repeat(c[n_ch:], blocks)
+    lapack = scipy.linalg.lapack
+    L, info = lapack.dpotrf(S, lower=1)
+    if info != 0:
+        return np.inf, np.zeros_like(eta)
+    Si, info = lapack.dpotri(L, lower=1)          # Σ⁻¹, lower triangle
+    Si = np.tril(Si)
+    Si = Si + np.tril(Si, -1).T
+    SX = Si @ X
+    XSX = X.T @ SX
+    sign, logdet_x = np.linalg.slogdet(XSX)
+    if sign <= 0:
+        return np.inf, np.zeros_like(eta)
+    Xi = np.linalg.inv(XSX)
+    Py = Si @ y - SX @ (Xi @ (SX.T @ y))
+    val = 2.0 * np.log(np.diag(L)).sum() + logdet_x + y @ Py
+    B = SX @ np.linalg.cholesky(Xi)               # P = Σ⁻¹ − B Bᵀ
+    g = np.empty_like(eta)
+    for j in range(n_ch):
+        KB = K[j] @ B
+        g[j] = c[j] * (np.sum(Si * K[j]) - np.sum(B * KB) - Py @ K[j] @ Py)
+    dP, edges = np.diag(Si) - np.sum(B * B, axis=1), np.concatenate([[0], np.cumsum(blocks)])
+    for o in range(len(blocks)):
+        sl = slice(edges[o], edges[o + 1])
+        g[n_ch + o] = c[n_ch + o] * (dP[sl].sum() - Py[sl] @ Py[sl])
+    return val, g
+
+
+def _absorbed_weights(G, w, c, r, top, iters=2):
+    """The weights ``1/E[ŝ_o]`` at the noise model, and the sandwich's parts there.
+
+    ``E[ŝ_o]``, the mean square of output ``o``'s fitted residual under the
+    model, is ``(1/N) Σ_k [(I − H) Σ (I − H)ᵀ]_kk`` with ``H = G M⁻¹ Gᵀ W``
+    the fit's projection: less than the model's own variance by what the
+    fit absorbs.  Iterated from the fit's weights ``w``.  Returns
+    ``(M⁻¹, meat)`` at the final weights: ``meat = Gᵀ W Σ W G``."""
+    for it in range(iters + 1):
+        WG = G * w[:, None, None]
+        Mb = np.linalg.inv(np.einsum("onp,onq->pq", G, WG))
+        U = top.tt(WG)                                               # (n_ch, N, p)
+        meat = (np.einsum("cnp,cnq,c->pq", U, U, c)
+                + np.einsum("onp,onq,o->pq", WG, WG, r))
+        if it == iters:
+            return Mb, 0.5 * (meat + meat.T), 1.0 / w
+        SWG = top.t(U, c) + r[:, None, None] * WG                    # Σ W G, (n_y, N, p)
+        GM = G @ Mb
+        diag = np.einsum("c,con->on", c, top.cum) + r[:, None]
+        e = diag - 2.0 * np.sum(GM * SWG, axis=-1) + np.sum((GM @ meat) * GM, axis=-1)
+        w = 1.0 / np.maximum(e.mean(axis=1), 1e-300)
+
+
+def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None,
+                                      samples=None, full_output=False):
+    """Covariance of a time-domain fit whose residuals are the model's response to a gust.
+
+    Output error leaves the process noise (turbulence) in the residuals:
+    at the truth they are the model's own response to it plus the
+    measurement noise.  Here that is their model: a first-order
+    Gauss–Markov gust of correlation time ``τ`` into every state equation
+    (``x' = A x + g``, ``A``, ``C`` the fitted model's matrices; each
+    channel its own intensity) and white noise per output.  The intensities,
+    the measurement-noise variances and ``τ`` are estimated from the fitted
+    residuals by restricted maximum likelihood (REML, Patterson & Thompson
+    1971; Harville 1977), which takes as data only the residuals' part
+    orthogonal to the sensitivities: the fit absorbs the residual power
+    where the sensitivities are (``Gᵀ W v̂ = 0``), which biases any
+    estimate of ``Σ_vv`` from the residuals as they stand (the
+    autoregression, Morelli–Klein), most of all on a neutral mode (roll: the
+    angle integrates the gust and the fit takes the drift for a parameter
+    change).  REML on every ``N/samples``-th sample (``samples`` per output:
+    a dense likelihood; the low-frequency noise it is about is sampled
+    finely enough), ``τ`` by a scan of the profile likelihood in ``log τ``
+    refined by a parabola.  The gust is kept only if it explains the
+    residuals significantly better than white noise (a likelihood-ratio
+    test at 5 % against the χ² of its ``n + 1`` parameters); else the
+    residuals are taken as white and ``M_inv`` is returned.
+
+    The sandwich is then evaluated at the weights the fit has on average,
+    ``W = diag(1/E[ŝ_o])`` with ``E[ŝ_o]`` the expected mean square of the
+    fitted residuals under the model: the fit's own weights come from a
+    few low-frequency cycles and scatter by two orders of magnitude from
+    record to record on roll, and the sandwich at them is not the scatter
+    of the estimator (which averages over them).  All products with the
+    ``N × N`` covariances are FFT convolutions (``O(N log N)``).
+
+    Parameters
+    ----------
+    v : ndarray, shape (n_out, N)
+        Residuals at the estimate (output units).
+    dv : ndarray, shape (n_out, N, n_p)
+        Residual sensitivities at the estimate (output units per parameter unit).
+    s : ndarray, shape (n_out,)
+        Noise variances used in the fit (output units squared).
+    M_inv : ndarray, shape (n_p, n_p)
+        Conventional Cramér–Rao covariance (returned for white residuals).
+    A : ndarray, shape (n, n), 1/s
+        State matrix of the fitted model.
+    C : ndarray, shape (n_out, n)
+        Its output matrix (output units per state unit).
+    dt_s : float, s
+        Sample interval.
+    tau_s : float, s, optional
+        The gust's correlation time if known; estimated if omitted.
+    samples : int, optional
+        Samples per output in the REML likelihood (default ``max(40, 200 //
+        n_out)``: a likelihood of about 200 samples in all).
+    full_output : bool
+        Also return the noise model: a dict with ``tau_s``, ``gust_var``
+        (n,) (state units/s squared), ``noise_var`` (n_out,), the
+        expected residual variances ``residual_var`` (n_out,), ``gust``
+        (whether the gust was kept) and ``likelihood_ratio``.
+
+    Returns
+    -------
+    ndarray, shape (n_p, n_p)
+        The corrected covariance (parameter units squared).
+
+    References
+    ----------
+    Patterson, H. D. and Thompson, R., Biometrika 58(3), 1971; Harville,
+    D. A., J. American Statistical Association 72(358), 1977 (REML);
+    Maine, R. E. and Iliff, K. W., NASA RP-1168, 1986, ch. 7 (process
+    noise in output error).
+
+    Examples
+    --------
+    In white residuals it finds no gust, and the bound is the conventional one:
+
+    >>> rng = np.random.default_rng(1)
+    >>> dv, v = rng.normal(size=(1, 600, 1)), rng.normal(size=(1, 600))
+    >>> M_inv = np.array([[1 / np.sum(dv * dv)]])
+    >>> cov, info = process_noise_residual_covariance(v, dv, np.ones(1), M_inv, [[-1.0]],
+    ...                                               [[1.0]], 0.01, full_output=True)
+    >>> info["gust"], bool(np.all(cov == M_inv))
+    (False, True)
+    """
+    v = np.asarray(v, float)
+    dv = np.asarray(dv, float)
+    s = np.asarray(s, float)
+    A = np.atleast_2d(np.asarray(A, float))
+    C = np.atleast_2d(np.asarray(C, float))
+    n_y, N, n_p = dv.shape
+    n = A.shape[0]
+    if samples is None:
+        samples = max(40, 200 // n_y)
+    step = max(1, int(np.ceil(N / samples)))
+    idx = np.arange(0, N, step)
+    M = idx.size
+    blocks = np.full(n_y, M)
+    y = v[:, idx].ravel()
+    X = np.concatenate([dv[:, idx].reshape(n_y * M, n_p),
+                        np.kron(np.eye(n_y), np.ones((M, 1)))], axis=1)   # and the means
+    # an orthonormal basis of the fixed effects' span: a bias parameter duplicates a mean
+    # column, and REML depends on the span only
+    Ux, sx, _ = np.linalg.svd(X, full_matrices=False)
+    X = Ux[:, sx > 1e-10 * sx[0]]
+    r0 = np.clip(0.5 * np.mean(np.diff(v, axis=1) ** 2, axis=1), 1e-6 * s, s)
+    T = N * dt_s
+
+    def fit(tau, eta0, white=False):
+        F, b, Cz = _gm_noise_system(A, C, dt_s, tau)
+        K = _sampled_covariances(F, b, Cz, N, step)
+        scale = np.array([np.trace(k) / k.shape[0] for k in K])
+        keep = scale > 0
+        K = K / np.where(keep, scale, 1.0)[:, None, None]
+        ref = float(np.mean(s))
+        lo = np.concatenate([np.full(n, np.log(1e-8 * ref)), np.log(1e-8 * s)])
+        hi = np.concatenate([np.where(keep & (not white), np.log(1e2 * ref), lo[:n]),
+                             np.log(1e2 * s)])
+        res = scipy.optimize.minimize(_reml_objective, np.clip(eta0, lo, hi), jac=True,
+                                      args=(K, y, X, n, blocks), method="L-BFGS-B",
+                                      bounds=list(zip(lo, hi)))
+        return res.fun, res.x, np.where(keep, scale, 1.0), (F, b, Cz)
+
+    eta0 = np.concatenate([np.log(np.full(n, max(np.mean(s - r0), 1e-3 * np.mean(s)) / n)),
+                           np.log(r0)])
+    if tau_s is not None:
+        best = (tau_s,) + fit(tau_s, eta0)
+    else:
+        # the profile likelihood in log τ: a scan, then the vertex of the parabola through
+        # the best point and its neighbours
+        grid = np.log(np.geomspace(max(2 * dt_s, 0.5 * step * dt_s), T / 3, 5))
+        runs = []
+        for lt in grid:
+            runs.append((float(np.exp(lt)),) + fit(float(np.exp(lt)),
+                                                   eta0 if not runs else runs[-1][2]))
+        f = np.array([r_[1] for r_ in runs])
+        i = int(np.argmin(f))
+        if 0 < i < grid.size - 1 and np.all(np.isfinite(f[i - 1:i + 2])):
+            x, yv = grid[i - 1:i + 2], f[i - 1:i + 2]
+            den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
+            a2 = (x[2] * (yv[1] - yv[0]) + x[1] * (yv[0] - yv[2]) + x[0] * (yv[2] - yv[1])) / den
+            a1 = (x[2] ** 2 * (yv[0] - yv[1]) + x[1] ** 2 * (yv[2] - yv[0])
+                  + x[0] ** 2 * (yv[1] - yv[2])) / den
+            if a2 > 0:
+                lt = float(np.clip(-a1 / (2 * a2), x[0], x[2]))
+                runs.append((float(np.exp(lt)),) + fit(float(np.exp(lt)), runs[i][2]))
+        best = min(runs, key=lambda r_: r_[1])
+    tau, f_gust, eta, scale, (F, b, Cz) = best
+    c = np.exp(eta[:n]) / scale                 # per unit-variance channel
+    r = np.exp(eta[n:])
+    # white residuals: the gust model must explain significantly more than white noise
+    # alone (likelihood ratio against the χ² of its n + 1 extra parameters at 5 %),
+    # or a gust fitted to chance would widen the bounds of a quiet record
+    f_white = fit(tau, eta0, white=True)[0]
+    lr = float(f_white - f_gust)
+    gust = lr > 2.0 * scipy.special.gammaincinv(0.5 * (n + 1), 0.95)
+    if not gust:           # white residuals: the conventional bound, from every sample
+        return (M_inv, {"tau_s": float(tau), "gust_var": np.zeros(n), "noise_var": s,
+                        "residual_var": s, "gust": False, "likelihood_ratio": lr}
+                ) if full_output else M_inv
+    top = _Toeplitz(_impulse(F, b, Cz, N))
+    Mb, meat, s_bar = _absorbed_weights(dv, 1.0 / s, c, r, top)
+    cov = Mb @ meat @ Mb
+    if not full_output:
+        return cov
+    return cov, {"tau_s": float(tau), "gust_var": c, "noise_var": r, "residual_var": s_bar,
+                 "gust": bool(gust), "likelihood_ratio": lr}
 
 
 def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, power=None):

@@ -10,11 +10,12 @@
 * fdoe with first-order gusts, pitch, yaw and roll models, 60 records: the
   corrected bounds (block jackknife over frequency blocks) within [0.75, 1.4]
   of the scatter where the plain ones are off by more than 1.6 somewhere.
-* tdoe with the same gusts on the rig models, 60 records: the plain bounds
-  below half the scatter everywhere; the corrected ones (autoregressive,
-  with the bootstrap correction for the power the fit absorbs) within
-  [0.75, 1.33] for pitch and yaw, never optimistic for roll (whose
-  estimates are too nonlinear in the gust for any linearised bound).
+* tdoe with the same gusts on the rig models (roll's at the rig's own
+  turbulence level), 60 records: the plain bounds below half the scatter
+  everywhere; the corrected ones (the process-noise model of the
+  residuals, estimated by REML) within [0.75, 1.33]; never optimistic for
+  roll under the pitch test's gust, where its estimates are too nonlinear
+  in the gust for any linearised bound.
 * tdoe with tunnel turbulence (coloured residuals), 200 records: the
   coloured-residual correction brings the bounds within 30 % of the scatter,
   where the conventional bounds are far too small.
@@ -187,9 +188,10 @@ def test_fdoe_corrected_bounds_with_turbulence(case):
     assert np.all(np.abs(bias) < 0.5), dict(zip(names, bias.round(3)))
 
 
-#: roll: not optimistic (Morelli–Klein's tau_xi 0.54 fails it) and at most the
-#: pessimism measured (l_xi 2.03-2.18 at most in the three sets, heavy-tailed estimates)
-ROLL_BAND = (0.75, 2.6)
+#: the gust of each case's test (m/s pitch and yaw, rad/s roll): roll's 0.1 rad/s
+#: drifts the roll angle by 17 deg over a record (median; the virtual rig's 1 %
+#: turbulence, 20-30 deg), the pitch and yaw tests' 0.4 would drift it by 67 deg
+TDOE_GUST = {"pitch": 0.4, "yaw": 0.4, "roll": 0.1}
 
 
 @pytest.mark.slow
@@ -197,33 +199,47 @@ ROLL_BAND = (0.75, 2.6)
 def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
     """tdoe under first-order gusts (0.5 s) on the rig models, 60 seeds.
 
-    Measured by ``benchmarks/tdoe_gust_bounds.py`` with two independent sets
-    of 100 seeds (11 and 12), mean corrected s.e. / scatter: pitch
-    0.91-1.03, yaw 0.76-1.09 (n_r 0.76-0.82), roll l_p 1.78-2.02, l_xi
-    1.72-2.18, tau_xi 0.95-1.02; the plain bounds 0.07-0.46 and the
-    Morelli–Klein correction this replaced 0.81-1.05 (pitch), 0.58-1.09
-    (yaw: n_r 0.58-0.62) and 0.57-1.19 (roll: tau_xi 0.57-0.61).  These 60
-    seeds: pitch 0.87-1.06, yaw 0.82-0.94, roll 0.83 (tau_xi) to 2.03
-    (l_xi); Morelli–Klein on them: yaw n_r 0.62, roll tau_xi 0.54.  Roll: the exact linearised sandwich (the residual
-    covariance from the gust model) is itself only 0.43-0.83 of the
-    scatter, the estimates spreading wide and skewed as the roll angle
-    integrates the gust, so no linearised bound is honest there; the test
-    asks that it is not optimistic (time_domain module docstring).
+    The default correction of a linear model, the process-noise model
+    estimated by REML.  Measured by ``benchmarks/tdoe_gust_bounds.py`` with
+    100 seeds (seed 11), mean corrected s.e. / scatter: pitch 0.93-1.06,
+    yaw 0.95-1.12, roll 0.82-1.13 (0.98-1.12 with seed 12); the
+    autoregressive correction 0.91-1.03, 0.82-0.92 and 0.47-0.69 (roll:
+    the fit absorbs the drift of the roll angle), Morelli–Klein 0.81-0.98,
+    0.62-1.01 and 0.29-0.49, the plain bounds 0.05-0.42.  These 60 seeds:
+    roll 0.98-1.12.
     """
-    m, t, eta, Z = _gust_case(case, 60, 11)
-    # a gust can leave the roll model's near-zero eigenvalue slightly positive at
-    # the solution, and tdoe refuses an unstable model (1 of these 60)
+    m, t, eta, Z = _gust_case(case, 60, 11, gust=TDOE_GUST[case])
     est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
     bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
     names = m.free_names
-    assert refused <= 3
+    assert refused == 0
     assert np.all(plain < 0.5), dict(zip(names, plain.round(3)))
-    # 60 seeds: a ratio is uncertain by ~9 % (1 sigma); the Morelli–Klein
-    # correction gives yaw n_r 0.62 on these seeds, outside the band
-    lo, hi = (0.75, 1.33) if case != "roll" else ROLL_BAND
-    assert np.all((corrected > lo) & (corrected < hi)), dict(zip(names, corrected.round(3)))
+    # 60 seeds: a ratio is uncertain by ~9 % (1 sigma); the autoregressive
+    # correction gives roll 0.47-0.69 with 100 seeds, outside the band
+    assert np.all((corrected > 0.75) & (corrected < 1.33)), dict(zip(names, corrected.round(3)))
     # the estimator's own bias under gusts (yaw n_r 0.25-0.30 of the scatter with
     # 100 seeds, 0.46 on these 60), not a property of the bounds
     assert np.all(np.abs(bias) < 0.6), dict(zip(names, bias.round(3)))
+
+
+@pytest.mark.slow
+def test_tdoe_roll_bounds_are_not_optimistic_when_the_angle_wanders():
+    """Roll under the 0.4 rad/s gust: the angle wanders by tens of degrees.
+
+    The estimates are heavy-tailed there (excess kurtosis up to 33) and no
+    linearised bound measures their scatter; the process-noise bound is
+    pessimistic for l_p and l_xi (2.8-2.9 with 100 seeds, the
+    autoregressive 2.0-2.2), never optimistic (Morelli–Klein's tau_xi:
+    0.57).  fem with the gust as a state is honest there
+    (tests/test_filter_error.py).
+    """
+    m, t, eta, Z = _gust_case("roll", 60, 11, gust=0.4)
+    # a gust can leave the roll model's near-zero eigenvalue slightly positive at
+    # the solution, and tdoe refuses an unstable model (1 of these 60)
+    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
+    corrected = sec.mean(axis=0) / est.std(axis=0, ddof=1)
+    assert refused <= 3
+    assert np.all((corrected > 0.75) & (corrected < 4.0)), dict(zip(m.free_names,
+                                                                  corrected.round(3)))

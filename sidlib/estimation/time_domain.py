@@ -33,69 +33,78 @@ is what real residuals need.
 The correction
 --------------
 The estimate's error is to first order ``−M⁻¹ Gᵀ W v``, so its covariance is
-the sandwich ``M⁻¹ Gᵀ W Σ_vv W G M⁻¹`` and the work is in ``Σ_vv``.  By
-default (:func:`sidlib.mle.autoregressive_residual_covariance`) the residuals
-of all outputs are modelled together as a vector autoregression (den Haan &
-Levin's VARHAC, run from rest over the record), every lag of the record
-kept, and a parametric bootstrap corrects for the residual power the fit
-absorbs.  Morelli & Klein's lag-window sum of the sample autocorrelations
-(``colored="morelli-klein"``, :func:`sidlib.mle.colored_residual_covariance`)
-stays available.
+the sandwich ``M⁻¹ Gᵀ W Σ_vv W G M⁻¹`` and the work is in ``Σ_vv``, which
+has to come from residuals the fit has already absorbed power from (``Gᵀ W
+v̂ = 0``: the gust excites the aircraft's own mode, and the fit takes part
+of the response for a parameter change).  Three estimates:
 
-Why (issue 13; ``benchmarks/tdoe_gust_bounds.py``, the rig models under a
-0.5 s first-order gust entering like the stiffness state, 12 s 3-2-1-1,
-seeds 11 and 12, 100 records each; mean corrected s.e. / scatter of the
-estimates):
+* ``colored="process-noise"``, the default for a linear model
+  (:func:`sidlib.mle.process_noise_residual_covariance`): at the truth the
+  residuals are the model's own response to the process noise plus the
+  measurement noise, so that is their model: a first-order gust into
+  every state equation (intensities and correlation time unknown) through
+  the fitted ``A`` and ``C``, and white noise per output, estimated by
+  restricted maximum likelihood (REML), which uses only the residuals'
+  part orthogonal to the sensitivities and so is not fooled by the
+  absorption; the sandwich is evaluated at the weights the fit has on
+  average under that model (a record's own weights, from a few
+  low-frequency cycles, scatter by two orders of magnitude on roll).  A
+  gust that does not explain the residuals significantly better than white
+  noise (likelihood ratio at 5 %) is dropped;
+* ``colored="autoregressive"``, the default for a nonlinear model
+  (:func:`sidlib.mle.autoregressive_residual_covariance`): a vector
+  autoregression of all outputs (den Haan & Levin's VARHAC, run from rest
+  over the record), every lag kept, with a parametric bootstrap for the
+  absorbed power;
+* ``colored="morelli-klein"`` (:func:`sidlib.mle.colored_residual_covariance`):
+  Morelli & Klein's lag-window sum of the sample autocorrelations.
 
-* the *exact* linearised sandwich (``Σ_vv`` from the gust model; seed 11,
-  as the rest of this diagnosis) is 0.93–1.05 of the scatter for pitch
-  and yaw: there the estimator is linear enough and only the estimate of
-  ``Σ_vv`` can be at fault;
-* Morelli–Klein gave 0.81–1.05 (pitch) and 0.58–1.09 (yaw: n_r 0.58–0.62,
-  n_zeta 0.66–0.73).  Its automatic lag is not the cause: 6× the first lag
-  with |ρ| < 0.05 already reaches its N/4 cap (300 of 1200 samples) in most
-  records, and all lags untapered are no better (yaw n_r 0.65 of the exact
-  bound).  On the truth-level residuals the same window gives 0.80: the
-  fit absorbs the residual power where the sensitivities are (``Gᵀ W v̂ =
-  0``; the gust excites the aircraft's own mode), and a 3 s residual
-  correlation in a 12 s record is beyond what a Bartlett window recovers;
+Measured (issue 13; ``benchmarks/tdoe_gust_bounds.py``, the rig models
+under a 0.5 s first-order gust entering like the stiffness state, 12 s
+3-2-1-1, 100 records; mean corrected s.e. / scatter of the estimates):
+
+=====================  ==============  ==============  ==============
+case                   process-noise   autoregressive  Morelli–Klein
+=====================  ==============  ==============  ==============
+pitch, 0.4 m/s         0.93–1.06       0.91–1.03       0.81–0.98
+yaw, 0.4 m/s           0.95–1.12       0.82–0.92       0.62–1.01
+roll, 0.03 rad/s       1.08–1.15       0.52–0.81       0.39–0.67
+roll, 0.1 rad/s        0.82–1.13       0.47–0.69       0.29–0.49
+roll, 0.4 rad/s        1.34–2.87       0.95–2.18       0.57–1.19
+=====================  ==============  ==============  ==============
+
+(seed 11; the plain bounds are 0.05–0.42.)  Why the other two fall short:
+
+* the *exact* linearised sandwich (``Σ_vv`` from the gust model) is
+  0.93–1.05 of the scatter for pitch and yaw and, at the fit's mean
+  weights, 0.96–1.01 for roll under 0.03 rad/s (``tdoe_gust_bounds.py
+  --case roll --gust 0.03 --exact``): where the estimates are near
+  Gaussian, first-order theory holds and only the estimate of ``Σ_vv`` can
+  be at fault;
+* Morelli–Klein's window is not the cause of its shortfall (all lags
+  untapered are no better, yaw n_r 0.65 of the exact bound): a 3 s residual
+  correlation in a 12 s record is beyond a window, and the absorbed power
+  is gone from the sample autocorrelations;
 * the autoregression on the truth-level residuals gives 0.92–1.0 of the
-  exact bound, on the fitted residuals 0.70–0.92 (the absorption), and with
-  the bootstrap correction (both seed sets) 0.91–1.03 (pitch) and
-  0.76–1.09 (yaw: n_r 0.76–0.82; the correction, evaluated at the
-  already-reduced spectrum, restores most, not all, of the absorbed
-  power);
-* roll is beyond any linearised bound: its angle integrates the gust and
-  the estimates spread wide and skewed (l_p 5–95 % from −13.9 to −0.17
-  around −3.7; a few records do not separate l_p from l_xi), so the exact
-  linearised sandwich is only 0.43 (l_p), 0.58 (l_xi) and 0.83 (tau_xi)
-  of their standard deviation.  The autoregressive bound is 1.7–2.2
-  times the scatter for l_p and l_xi there and 0.95–1.02 for tau_xi
-  (pessimistic, where Morelli–Klein's 0.57–0.61 for tau_xi was
-  optimistic).  With a milder gust it turns optimistic: at 0.1 and
-  0.2 rad/s instead of 0.4 (``tdoe_gust_bounds.py --case roll --gust 0.1``;
-  seed 11, 100 records each) the autoregressive
-  bound is 0.67, 0.69, 0.47 and 0.79, 0.75, 0.57 of the scatter (l_p,
-  l_xi, tau_xi).  There the estimates are near Gaussian and first-order
-  theory holds: the sandwich with the true residual covariance, at the
-  weights the fit uses, is 0.96–1.01 of the scatter at 0.03 rad/s, where
-  the autoregressive bound is 0.52–0.81 (``tdoe_gust_bounds.py --case roll
-  --gust 0.03 --exact``; seed 11, 100 records).  The
-  shortfall is the residual covariance estimated from residuals the fit has
-  absorbed: the fitted roll-angle residual keeps about 60 % of the true
-  power (the drift is fitted by moving the parameters), and the bootstrap
-  restores only part of it.  The same absorption also misweights the fit:
-  with the noise variances held at their true values (``noise_var=``) the
-  estimates scatter 1.3–1.4 times less (``tdoe_gust_bounds.py --case roll
-  --gust 0.03 --fixed-noise``; 1.0 on pitch).  On the virtual rig's own
-  roll doublets the corrected bounds are right on the quiet rig
-  (0.92–0.99, 30 seeds) and 0.63–0.89 with its 0.9 % turbulence (29
-  seeds; l_p scattering by 45 % of its value).  So on a
-  model with a neutral mode (roll: no stiffness) under a disturbance
-  neither of tdoe's corrected bounds can be trusted; use fem with the
-  gust as a state (0.91–0.99 of the scatter on the same 0.4 rad/s
-  records, :mod:`sidlib.estimation.filter_error`), or fdoe, whose band
-  leaves out the drift.
+  exact bound, on the fitted ones 0.70–0.92, and the bootstrap restores
+  most of the absorbed power on pitch and yaw but not on roll: the roll
+  angle integrates the gust, the fitted roll-angle residual keeps about
+  60 % of the true power, and a short-record autoregression does not
+  extrapolate the drift into the sensitivities' directions.  The
+  structural model does: the drift's shape is the model's own.  The same
+  absorption misweights the fit (with the noise variances held at their
+  true values, ``noise_var=``, the roll estimates scatter 1.3–1.4 times
+  less; ``--fixed-noise``);
+* at 0.4 rad/s the roll angle wanders by 67 deg (median over the records,
+  up to 170 deg; 17 deg at 0.1 rad/s, which is the drift of the virtual
+  rig's own 1 % turbulence, see :mod:`sidlib.rig`): the estimates are
+  heavy-tailed (excess kurtosis up to 33; the five largest of 100 records
+  hold 24–90 % of the variance), a ratio of standard deviations does not
+  measure a bound there, and every linearised bound is pessimistic for
+  l_p and l_xi.  For such records use fem with the gust as a state
+  (0.91–0.99 of the scatter on the same 0.4 rad/s records,
+  :mod:`sidlib.estimation.filter_error`), or fdoe, whose band leaves out
+  the drift.
 
 References
 ----------
@@ -103,15 +112,19 @@ Klein, V. and Morelli, E. A., *Aircraft System Identification*, AIAA 2006,
 ch. 6 (output error) and sec. 6.5 (coloured residuals); Morelli, E. A. and
 Klein, V., J. Guidance, Control, and Dynamics 20(1), 1997; den Haan, W. J.
 and Levin, A. T., "A practitioner's guide to robust covariance matrix
-estimation", *Handbook of Statistics* 15, 1997.
+estimation", *Handbook of Statistics* 15, 1997; Patterson, H. D. and
+Thompson, R., Biometrika 58(3), 1971 and Harville, D. A., J. American
+Statistical Association 72(358), 1977 (REML).
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .. import mle
-from ..exceptions import EstimationError
+from ..exceptions import EstimationError, FitWarning
 from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_simulate,
                       simulate_linear_batch)
 from .common import ParamMap, as_record, build_result, start_mapping
@@ -358,12 +371,18 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         Relative cost change for convergence (paper's rule).
     max_iter : int
         Iteration limit.
-    colored : bool or {"autoregressive", "morelli-klein"}
-        Also compute the coloured-residual correction of the bounds:
-        ``True`` or ``"autoregressive"`` (default) models the residuals as
-        a vector autoregression, with the bootstrap correction for the
-        power the fit absorbs
-        (:func:`sidlib.mle.autoregressive_residual_covariance`);
+    colored : bool or {"process-noise", "autoregressive", "morelli-klein"}
+        Also compute the coloured-residual correction of the bounds.
+        ``True`` (default) is ``"process-noise"`` for a linear model and
+        ``"autoregressive"`` for a nonlinear one.  ``"process-noise"``
+        models the residuals as the fitted model's response to a
+        first-order gust in its state equations plus white noise, the gust
+        estimated by restricted maximum likelihood from the fitted
+        residuals (:func:`sidlib.mle.process_noise_residual_covariance`;
+        linear models only); ``"autoregressive"`` models them as a vector
+        autoregression, with a bootstrap correction for the power the fit
+        absorbs (:func:`sidlib.mle.autoregressive_residual_covariance`),
+        optimistic on a neutral mode (roll) under gusts;
         ``"morelli-klein"`` is the lag-window sum of Morelli & Klein
         (:func:`sidlib.mle.colored_residual_covariance`), optimistic by up
         to 1.6 on the yaw rig model under gusts (see the module docstring);
@@ -427,11 +446,15 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     Implements the output-error method of Klein & Morelli ch. 6 with the
     modified Newton–Raphson of Eqs. 22–23 and S_vv from Eq. 21.
     """
-    if colored is True:
-        colored = "autoregressive"
-    if colored not in (False, None, "autoregressive", "morelli-klein"):
-        raise EstimationError(f"colored must be True, False, 'autoregressive' or "
-                              f"'morelli-klein', got {colored!r}")
+    if colored is True:            # the process-noise model needs the model's matrices
+        colored = "autoregressive" if isinstance(model, NonlinearModel) else "process-noise"
+    if colored not in (False, None, "autoregressive", "morelli-klein", "process-noise"):
+        raise EstimationError(f"colored must be True, False, 'autoregressive', "
+                              f"'morelli-klein' or 'process-noise', got {colored!r}")
+    if colored == "process-noise" and isinstance(model, NonlinearModel):
+        raise EstimationError("colored='process-noise' needs a linear model (its state and "
+                              "output matrices carry the gust to the residuals); for a "
+                              "NonlinearModel use colored='autoregressive'")
     t, U, Z = as_record(t_s, u, z, model)
     if free is None:
         free = model.free_names
@@ -480,6 +503,16 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         cov_c = mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
     elif colored == "morelli-klein" and not fit.unidentifiable:
         cov_c = mle.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)
+    elif colored == "process-noise" and not fit.unidentifiable:
+        A, _, C, _ = prob.pm.matrices(fit.theta[:prob.n_model])
+        try:
+            cov_c = mle.process_noise_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, A, C,
+                                                          float(t[1] - t[0]))
+        except np.linalg.LinAlgError as e:    # a degenerate record: say so, use the VAR
+            warnings.warn(f"tdoe: the process-noise model of the residuals failed ({e}); the "
+                          "corrected bounds are the autoregressive ones", FitWarning,
+                          stacklevel=2)
+            cov_c = mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
     Y = Z - fit.v
     return build_result(
         fit, prob.names, method="tdoe", model=model, model_name=model_name, maneuver=name,
