@@ -267,7 +267,7 @@ class Servo:
         n_sub = max(1, int(math.ceil(dt / max_step_s - 1e-9)))
         h = dt / n_sub
         A, B = self._matrices()
-        P, G0, G1 = discretise(A, B, h, "foh")
+        P, G0, G1 = discretise(A, B, h, "foh", cache=True)
         G0, G1 = G0[:, 0], G1[:, 0]
         p00, p01, p10, p11 = (float(v) for v in P.ravel())
         g00, g01 = float(G0[0]), float(G0[1])
@@ -520,7 +520,7 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     h = h / ns
     K = k * ns
     A, B = servo._matrices()
-    P, G0, G1 = discretise(A, B, h, "foh")
+    P, G0, G1 = discretise(A, B, h, "foh", cache=True)
     G0, G1 = G0[:, 0], G1[:, 0]
     g = G0 + G1
     powers = np.empty((K + 1, 2, 2))               # Φ^0 .. Φ^K

@@ -221,7 +221,13 @@ class _Segment:
         self.raw = {c: m[c] for c in _GYROS if c in m.columns}
         g = {}
         self.gyro_noise = {}
-        for c in self.raw:
+        # the smoothing (its noise floor, and the smoothed gyro with smooth_gyros) of
+        # the gyros this fit reads: with linear kinematics each calibrated gyro
+        # against its own attitude only (issue 12: a pitch check smoothed p and r
+        # too, two thirds of its smoothing for values nothing read); nonlinear
+        # kinematics integrate all three
+        used = self.raw if kinematics == "nonlinear" else [c for c in self.raw if c in gyros]
+        for c in used:
             res = smooth(self.raw[c], self.dt)
             self.gyro_noise[c] = float(res.noise_std)
             g[c] = res.x if smooth_gyros else self.raw[c]
@@ -1002,13 +1008,14 @@ def apply_compatibility(maneuver, compat):
     0.01
     """
     vals = _read_corrections(compat)
-    data = maneuver.data.copy()
+    columns = maneuver.columns
+    corrected = {}
     applied = {}
     for c in _GYROS:
         lam, b = vals.get(f"lambda_{c}"), vals.get(f"b_{c}")
         if lam is None and b is None:
             continue
-        if c not in data.columns:
+        if c not in columns:
             raise ManeuverError(f"cannot correct gyro {c!r}: not in the record",
                                 file=getattr(maneuver, "path", None), column=c)
         lam = 0.0 if lam is None else lam
@@ -1016,6 +1023,7 @@ def apply_compatibility(maneuver, compat):
         if not 1.0 + lam > 0:
             raise ManeuverError(f"scale factor error lambda_{c} = {lam} makes 1 + lambda <= 0",
                                 column=f"lambda_{c}")
-        data[c] = (data[c].to_numpy(dtype=float) - b) / (1.0 + lam)
+        corrected[c] = (maneuver[c] - b) / (1.0 + lam)
         applied[f"lambda_{c}"], applied[f"b_{c}"] = lam, b
-    return maneuver.copy(data=data, compat=applied)
+    # on the maneuver's arrays when it has them (no DataFrame built and copied)
+    return maneuver._with_columns(corrected, compat=applied)

@@ -414,6 +414,28 @@ class Maneuver:
         return Maneuver(self.data.copy() if data is None else data, meta,
                         name=self.name, path=self.path)
 
+    def _with_columns(self, columns, **meta_updates):
+        """A copy with the columns ``columns`` (name → SI array) replaced, as :meth:`copy`.
+
+        A maneuver on arrays gives one on arrays, sharing the columns not
+        replaced (they are read-only); one on a frame gives a copy of the frame
+        with the columns set (issue 12: correcting three gyros no longer builds
+        and copies the whole DataFrame).  Every column named must exist.
+        """
+        if self._columns is None:
+            data = self.data.copy()
+            for c, v in columns.items():
+                data[c] = v
+            return self.copy(data=data, **meta_updates)
+        meta = _copy.deepcopy(self.meta)
+        meta.update(meta_updates)
+        cols = dict(self._columns)
+        for c, v in columns.items():
+            if c not in cols:
+                raise KeyError(c)
+            cols[c] = np.array(v, dtype=float)
+        return Maneuver._of_arrays(self._t, cols, meta, name=self.name, path=self.path)
+
     # -- convenient views -------------------------------------------------
     @property
     def t(self):

@@ -112,6 +112,7 @@ Table 1 (gyro errors), Eq. 13 (servo), Table 2 (truth), Fig. 6 (vibration).
 
 from __future__ import annotations
 
+import functools
 import math
 import pathlib
 import warnings
@@ -244,18 +245,32 @@ def rig_vibration(n, dt_s, *, rms_rad, frequency_hz=hawk.VIBRATION_FREQUENCY_HZ,
         Its exact derivative.
     """
     rng = np.random.default_rng(rng)
+    phi, L, P, P_chol = _vibration_process(float(frequency_hz), float(damping), float(dt_s))
+    e = rng.standard_normal((n, 2))
+    x = np.empty((n, 2))
+    x[0] = P_chol @ e[0]
+    noise = e @ L.T
+    x[1:] = models.propagate(phi[None], noise[None, 1:], x[:1])[0, 1:]   # x[k] = phi x[k-1] + noise[k]
+    scale = rms_rad / math.sqrt(P[0, 0])
+    return scale * x[:, 0], scale * x[:, 1]
+
+
+@functools.lru_cache(maxsize=8)
+def _vibration_process(frequency_hz, damping, dt_s):
+    """The sampled vibration resonance: ``phi``, ``L``, stationary ``P`` and its Cholesky factor.
+
+    The same for every axis and every run of a campaign: computed once
+    (issue 12), read-only.
+    """
     w = 2.0 * math.pi * frequency_hz
     A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
     G = np.array([[0.0], [1.0]])
     phi, L = models.discretise_noise(A, G, dt_s)
     P = _la.solve_continuous_lyapunov(A, -G @ G.T)
-    e = rng.standard_normal((n, 2))
-    x = np.empty((n, 2))
-    x[0] = np.linalg.cholesky(P) @ e[0]
-    noise = e @ L.T
-    x[1:] = models.propagate(phi[None], noise[None, 1:], x[:1])[0, 1:]   # x[k] = phi x[k-1] + noise[k]
-    scale = rms_rad / math.sqrt(P[0, 0])
-    return scale * x[:, 0], scale * x[:, 1]
+    out = (np.array(phi), np.array(L), np.array(P), np.linalg.cholesky(P))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def gauss_markov(n, dt_s, *, rms, time_constant_s, rng=None):
@@ -481,7 +496,7 @@ def _run_models(axis, truth):
     else:
         given = {}
     driven = given.get(axis)
-    driven = truth_model(axis) if driven is None else driven
+    driven = _default_truth(axis, None) if driven is None else driven
     v = hawk.AIRSPEED_MPS if axis == "roll" else float(f"{_model_airspeed(driven, axis):.10g}")
     out = {}
     for a in RIG_AXES:
@@ -490,8 +505,19 @@ def _run_models(axis, truth):
         elif given.get(a) is not None:
             out[a] = given[a]
         else:
-            out[a] = truth_model(a, None if a == "roll" else v)
+            out[a] = _default_truth(a, None if a == "roll" else v)
     return out, float(v)
+
+
+@functools.lru_cache(maxsize=16)
+def _default_truth(axis, airspeed_mps):
+    """:func:`truth_model`, built once per axis and speed.
+
+    Issue 12: every run of a campaign built its three models anew.  Shared:
+    the rig only reads its models (matrices, values, delays); a caller gets
+    its own from :func:`truth_model`.
+    """
+    return truth_model(axis, airspeed_mps)
 
 
 def _check_axis(axis):
@@ -611,7 +637,7 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
     nx = A.shape[0]
     g = _gust_column(model, axis, A)
     Bu = np.column_stack([B[:, 0], g])
-    Ad, Bd, _ = models.discretise(A, Bu, dtf, "zoh")
+    Ad, Bd, _ = models.discretise(A, Bu, dtf, "zoh", cache=True)    # the same in every run
     U = np.vstack([u_fine, gust_fine])
     U = np.concatenate([0.5 * (U[:, :-1] + U[:, 1:]), U[:, -1:]], axis=1)
     drive = Bd @ U                                   # (nx, N): step k -> k + 1
@@ -629,7 +655,7 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
     if rough:
         j_air = _air_state(model, axis)
         k_stiff = 0.0 if j_air is None else float(stiffness_alpha2) * A[j_rate, j_air]
-        b_acc = models.discretise(A, np.eye(nx)[:, [j_rate]], dtf, "zoh")[1][:, 0]
+        b_acc = models.discretise(A, np.eye(nx)[:, [j_rate]], dtf, "zoh", cache=True)[1][:, 0]
         c_rate, c_att_j = C[i_rate, j_rate], c_att[j_att]
     k0 = 1
     if not rough:

@@ -53,6 +53,8 @@ True
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..exceptions import ModelError
@@ -75,6 +77,8 @@ HOLDS = ("zoh", "foh")
 
 #: Largest condition number of the eigenvectors for modal propagation.
 _MAX_COND = 1e6
+#: Largest ``Phi`` (elements) whose modal basis :func:`propagate` remembers.
+_MODAL_CACHE_ELEMENTS = 64
 
 
 def _check_method(method):
@@ -82,7 +86,7 @@ def _check_method(method):
         raise ModelError(f"method must be 'foh' or 'zoh', got {method!r}")
 
 
-def discretise(A, B, dt_s, method="foh"):
+def discretise(A, B, dt_s, method="foh", *, cache=False):
     """Exact discretisation of ``x' = A x + B u`` over one step.
 
     Parameters
@@ -95,6 +99,13 @@ def discretise(A, B, dt_s, method="foh"):
         Step.
     method : {"foh", "zoh"}, default "foh"
         Input linearly interpolated between the samples, or held.
+    cache : bool, default False
+        Remember the result for the last 32 distinct systems (no batch),
+        keyed by the exact bytes of ``A``, ``B`` and the step, so that it is
+        bit for bit the result computed again; the arrays returned are then
+        read-only and shared between the callers.  For the systems every
+        run of a campaign discretises again (the virtual rig's axes on its
+        fine grid, the servo; issue 12).
 
     Returns
     -------
@@ -119,6 +130,9 @@ def discretise(A, B, dt_s, method="foh"):
     _check_method(method)
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
+    if cache and A.ndim == 2 and B.ndim == 2:
+        A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+        return _discretise_of(A.shape, A.tobytes(), B.shape, B.tobytes(), float(dt_s), method)
     n, m = A.shape[-1], B.shape[-1]
     batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
     k = n + (2 * m if method == "foh" else m)
@@ -133,6 +147,21 @@ def discretise(A, B, dt_s, method="foh"):
         G1 = E[..., :n, n + m:]
         return Phi, E[..., :n, n:n + m] - G1, G1
     return Phi, E[..., :n, n:n + m], np.zeros(batch + (n, m))
+
+
+def _frozen(*arrays):
+    """The arrays, read-only (a cache hands the same arrays to every caller)."""
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+@functools.lru_cache(maxsize=32)
+def _discretise_of(a_shape, a_bytes, b_shape, b_bytes, dt_s, method):
+    """:func:`discretise` of the matrices given by their bytes, read-only."""
+    A = np.frombuffer(a_bytes).reshape(a_shape)
+    B = np.frombuffer(b_bytes).reshape(b_shape)
+    return _frozen(*(np.array(M) for M in discretise(A, B, dt_s, method)))
 
 
 def discretise_noise(A, G, dt_s):
@@ -210,13 +239,38 @@ def _first_order_scan(lam, s):
     return y
 
 
-def _propagate_modal(Phi, W, x0):
-    """Modal propagation, or None when an eigenvector matrix is ill-conditioned."""
-    nb, K, n = W.shape
+def _modal_basis(Phi):
+    """``(lam, V, inv(V))`` of the stacked ``Phi``, or None when ``V`` is ill-conditioned."""
     lam, V = np.linalg.eig(Phi)                          # (nb, n), (nb, n, n)
     if np.any(np.linalg.cond(V) > _MAX_COND):
         return None
-    Vi = np.linalg.inv(V)
+    return lam, V, np.linalg.inv(V)
+
+
+@functools.lru_cache(maxsize=32)
+def _modal_basis_of(shape, data):
+    basis = _modal_basis(np.frombuffer(data).reshape(shape))
+    return None if basis is None else _frozen(*basis)
+
+
+def _propagate_modal(Phi, W, x0):
+    """Modal propagation, or None when an eigenvector matrix is ill-conditioned.
+
+    The modal basis of a small ``Phi`` (at most ``_MODAL_CACHE_ELEMENTS``
+    elements: one system, as the virtual rig and the servo propagate in
+    every run of a campaign) is remembered by its exact bytes, so that the
+    eigen-decomposition is not repeated; the same LAPACK calls on the same
+    numbers give the same basis, so the states are bit for bit the same.
+    """
+    nb, K, n = W.shape
+    if Phi.size <= _MODAL_CACHE_ELEMENTS:
+        Phi = np.ascontiguousarray(Phi)
+        basis = _modal_basis_of(Phi.shape, Phi.tobytes())
+    else:
+        basis = _modal_basis(Phi)
+    if basis is None:
+        return None
+    lam, V, Vi = basis
     Zw = np.einsum("bij,bkj->bik", Vi, W)                # modal inputs (nb, n, K)
     z0 = np.einsum("bij,bj->bi", Vi, x0.astype(complex))
     Zs = np.concatenate([z0[:, :, None], Zw], axis=-1)   # (nb, n, K + 1)
