@@ -619,7 +619,7 @@ def _held_on_grid(cmd, dt, tf, tau):
 
 
 def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_rad_s2=0.0,
-                   stiffness_alpha2=0.0):
+                   stiffness_alpha2=0.0, every=1):
     """Simulate one rig axis on the fine grid, with its stops and model error.
 
     Each fine step is propagated exactly (matrix exponential) with the input
@@ -631,7 +631,8 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
     fine step and held over it (explicit, 1 ms steps); with both zero the
     loop is the exact linear one.
 
-    Returns (rate, attitude, n_stop) on the fine grid.
+    Returns (rate, attitude, n_stop): the outputs at every ``every``-th
+    fine sample (``every=1``: the fine grid), ``n_stop`` counted on the fine grid.
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in model.matrices())
     nx = A.shape[0]
@@ -687,8 +688,12 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
                 xk[j_rate] = 0.0
             n_stop += 1
         x[k] = xk
-    y = x @ C.T + np.outer(u_fine, D[:, 0])
-    return y[:, i_rate], y[:, i_att], n_stop
+    # only the two outputs the rig reads, only at the samples it keeps (issue 12: the
+    # whole output on the fine grid was ten times the rows and all the columns);
+    # each value is the same dot product as before
+    rows = [i_rate, i_att]
+    y = x[::every] @ C[rows].T + np.outer(u_fine[::every], D[rows, 0])
+    return y[:, 0], y[:, 1], n_stop
 
 
 def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibration=True,
@@ -786,9 +791,10 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
         limit = None if a == "yaw" else math.radians(hawk.RIG_LIMIT_DEG)
         rate, att, n_stop = _simulate_axis(
             models[a], u, gust, dtf, limit_rad=limit, axis=a,
-            friction_rad_s2=math.radians(friction[a]), stiffness_alpha2=stiffness_alpha2)
-        rates[row] = rate[::_OVERSAMPLE]
-        atts[row] = att[::_OVERSAMPLE]
+            friction_rad_s2=math.radians(friction[a]), stiffness_alpha2=stiffness_alpha2,
+            every=_OVERSAMPLE)
+        rates[row] = rate
+        atts[row] = att
         if n_stop:
             stops[a] = int(np.count_nonzero(
                 np.abs(atts[row]) >= math.radians(hawk.RIG_LIMIT_DEG) * (1 - 1e-9)))

@@ -57,9 +57,10 @@ def _uncached_modal(Phi, W, x0):
     return np.einsum("bij,bjk->bki", V, Zs).real
 
 
-def test_remembered_modal_basis_gives_the_same_states():
+@pytest.mark.parametrize("axis", ["pitch", "roll"])      # complex and real eigenvalues
+def test_remembered_modal_basis_gives_the_same_states(axis):
     rng = np.random.default_rng(1)
-    A = rig.truth_model("pitch").matrices()[0]
+    A = rig.truth_model(axis).matrices()[0]
     n = A.shape[0]
     Phi = rig.models.discretise(A, np.zeros((n, 1)), 1e-3, "zoh")[0][None]
     W = rng.standard_normal((1, 3000, n))
@@ -173,3 +174,20 @@ def test_gyro_correction_on_arrays_equals_the_frame_path(pitch):
     assert on_arrays["theta"] is pitch["theta"]              # untouched columns shared
     with pytest.raises(ValueError):
         on_arrays["q"][0] = 1.0                              # read-only, as read
+
+
+@pytest.mark.parametrize("case", ["linear", "stop", "rough"])
+def test_axis_outputs_at_the_kept_samples_are_those_of_the_fine_grid(case):
+    model = rig.truth_model("pitch")
+    dtf = 1e-3
+    t = np.arange(0.0, 4.0, dtf)
+    amp = np.deg2rad(25.0 if case == "stop" else 1.0)
+    u = amp * np.sign(np.sin(2 * np.pi * 0.4 * t)) * (t > 0.5)
+    gust = 1e-3 * np.sin(2 * np.pi * 3.0 * t)
+    kw = dict(limit_rad=np.deg2rad(rig.hawk.RIG_LIMIT_DEG), axis="pitch")
+    if case == "rough":
+        kw.update(friction_rad_s2=np.deg2rad(3.0), stiffness_alpha2=20.0)
+    q, theta, n_stop = rig._simulate_axis(model, u, gust, dtf, **kw)
+    q10, theta10, n_stop10 = rig._simulate_axis(model, u, gust, dtf, every=10, **kw)
+    assert (n_stop > 0) is (case == "stop") and n_stop10 == n_stop
+    assert _same(q10, q[::10]) and _same(theta10, theta[::10])

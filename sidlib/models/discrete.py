@@ -211,7 +211,7 @@ def discretise_noise(A, G, dt_s):
     return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(n))
 
 
-def _first_order_scan(lam, s):
+def _first_order_scan(lam, s, *, overwrite=False):
     """``y[k] = lam y[k-1] + s[k]``, ``y[0] = s[0]``, along the last axis, all modes at once.
 
     A recursive filter in log2(K) vectorised passes (Hillis-Steele prefix
@@ -221,10 +221,13 @@ def _first_order_scan(lam, s):
     budget, and numpy has no recursive filter.
 
     >>> import numpy as np
+    ``overwrite=True`` runs the scan in ``s`` itself (an array the caller
+    owns, of the result's dtype) instead of a copy.
+
     >>> _first_order_scan(np.array([0.5]), np.array([[2.0, 1.0, 1.0, 1.0]])).tolist()
     [[2.0, 2.0, 2.0, 2.0]]
     """
-    y = np.array(s)
+    y = s if overwrite else np.array(s)
     p = np.array(lam)[..., None]
     K = y.shape[-1]
     t = np.empty(np.broadcast_shapes(p.shape[:-1] + (K,), y.shape), dtype=np.result_type(p, y))
@@ -271,10 +274,12 @@ def _propagate_modal(Phi, W, x0):
     if basis is None:
         return None
     lam, V, Vi = basis
-    Zw = np.einsum("bij,bkj->bik", Vi, W)                # modal inputs (nb, n, K)
-    z0 = np.einsum("bij,bj->bi", Vi, x0.astype(complex))
-    Zs = np.concatenate([z0[:, :, None], Zw], axis=-1)   # (nb, n, K + 1)
-    Zs = _first_order_scan(lam, Zs)
+    # the modal initial state and inputs straight into one work array (nb, n, K + 1),
+    # scanned in place: the same sums as concatenating them, without two copies
+    Zs = np.empty((nb, n, K + 1), dtype=complex)
+    np.einsum("bij,bj->bi", Vi, x0.astype(complex), out=Zs[:, :, 0])
+    np.einsum("bij,bkj->bik", Vi, W, out=Zs[:, :, 1:])  # modal inputs
+    Zs = _first_order_scan(lam, Zs, overwrite=True)
     return np.einsum("bij,bjk->bki", V, Zs).real         # (nb, K + 1, n)
 
 
