@@ -871,12 +871,12 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
         _check_attitude_errors(problem, cov_all)
 
     att_df, res_df = _reconstructions(problem, th, mans, attitudes)
-    noise = pd.DataFrame({
-        "gyro_noise_rad_s": [float(np.sqrt(np.mean([s.gyro_noise[_GYRO_OF[a]] ** 2
-                                                     for s in segments])))
-                             if _GYRO_OF[a] in segments[0].gyro_noise else np.nan
-                             for a in attitudes],
-        "residual_rms_rad": np.sqrt(R)}, index=pd.Index(attitudes, name="attitude"))
+    gyro_noise = [float(np.sqrt(np.mean([s.gyro_noise[_GYRO_OF[a]] ** 2 for s in segments])))
+                  if _GYRO_OF[a] in segments[0].gyro_noise else np.nan for a in attitudes]
+    # one 2-D block with shared labels: a frame from a dict of columns costs ~0.2 ms
+    noise = pd.DataFrame(np.column_stack([gyro_noise, np.sqrt(R)]),
+                         index=labels(attitudes, name="attitude"),
+                         columns=labels(("gyro_noise_rad_s", "residual_rms_rad")))
     truth = {}
     for m in mans:
         tr = m.truth
@@ -892,7 +892,8 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
         std_errors_by_method=se_methods, nuisance=nuis,
         converged=bool(converged), iterations=int(iters), cost=float(cost),
         kinematics=kinematics, covariance=covariance, attitudes=att_df, residuals=res_df,
-        noise=noise, reference={"truth": pd.Series(truth, dtype=float)} if truth else {},
+        noise=noise, reference={"truth": pd.Series(list(truth.values()), index=labels(truth),
+                                             dtype=float)} if truth else {},
         units=_param_units(main), smooth_gyros=bool(smooth_gyros),
         maneuvers=tuple(m.name for m in mans))
 
