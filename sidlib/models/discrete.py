@@ -220,10 +220,10 @@ def _first_order_scan(lam, s, *, overwrite=False):
     importing scipy.signal costs ~0.8 s, more than the command line's whole
     budget, and numpy has no recursive filter.
 
-    >>> import numpy as np
     ``overwrite=True`` runs the scan in ``s`` itself (an array the caller
     owns, of the result's dtype) instead of a copy.
 
+    >>> import numpy as np
     >>> _first_order_scan(np.array([0.5]), np.array([[2.0, 1.0, 1.0, 1.0]])).tolist()
     [[2.0, 2.0, 2.0, 2.0]]
     """
