@@ -112,6 +112,7 @@ Table 1 (gyro errors), Eq. 13 (servo), Table 2 (truth), Fig. 6 (vibration).
 
 from __future__ import annotations
 
+import functools
 import math
 import pathlib
 import warnings
@@ -244,18 +245,32 @@ def rig_vibration(n, dt_s, *, rms_rad, frequency_hz=hawk.VIBRATION_FREQUENCY_HZ,
         Its exact derivative.
     """
     rng = np.random.default_rng(rng)
+    phi, L, P, P_chol = _vibration_process(float(frequency_hz), float(damping), float(dt_s))
+    e = rng.standard_normal((n, 2))
+    x = np.empty((n, 2))
+    x[0] = P_chol @ e[0]
+    noise = e @ L.T
+    x[1:] = models.propagate(phi[None], noise[None, 1:], x[:1])[0, 1:]   # x[k] = phi x[k-1] + noise[k]
+    scale = rms_rad / math.sqrt(P[0, 0])
+    return scale * x[:, 0], scale * x[:, 1]
+
+
+@functools.lru_cache(maxsize=8)
+def _vibration_process(frequency_hz, damping, dt_s):
+    """The sampled vibration resonance: ``phi``, ``L``, stationary ``P`` and its Cholesky factor.
+
+    The same for every axis and every run of a campaign: computed once
+    (issue 12), read-only.
+    """
     w = 2.0 * math.pi * frequency_hz
     A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
     G = np.array([[0.0], [1.0]])
     phi, L = models.discretise_noise(A, G, dt_s)
     P = _la.solve_continuous_lyapunov(A, -G @ G.T)
-    e = rng.standard_normal((n, 2))
-    x = np.empty((n, 2))
-    x[0] = np.linalg.cholesky(P) @ e[0]
-    noise = e @ L.T
-    x[1:] = models.propagate(phi[None], noise[None, 1:], x[:1])[0, 1:]   # x[k] = phi x[k-1] + noise[k]
-    scale = rms_rad / math.sqrt(P[0, 0])
-    return scale * x[:, 0], scale * x[:, 1]
+    out = (np.array(phi), np.array(L), np.array(P), np.linalg.cholesky(P))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def gauss_markov(n, dt_s, *, rms, time_constant_s, rng=None):
@@ -481,7 +496,7 @@ def _run_models(axis, truth):
     else:
         given = {}
     driven = given.get(axis)
-    driven = truth_model(axis) if driven is None else driven
+    driven = _default_truth(axis, None) if driven is None else driven
     v = hawk.AIRSPEED_MPS if axis == "roll" else float(f"{_model_airspeed(driven, axis):.10g}")
     out = {}
     for a in RIG_AXES:
@@ -490,8 +505,19 @@ def _run_models(axis, truth):
         elif given.get(a) is not None:
             out[a] = given[a]
         else:
-            out[a] = truth_model(a, None if a == "roll" else v)
+            out[a] = _default_truth(a, None if a == "roll" else v)
     return out, float(v)
+
+
+@functools.lru_cache(maxsize=16)
+def _default_truth(axis, airspeed_mps):
+    """:func:`truth_model`, built once per axis and speed.
+
+    Issue 12: every run of a campaign built its three models anew.  Shared:
+    the rig only reads its models (matrices, values, delays); a caller gets
+    its own from :func:`truth_model`.
+    """
+    return truth_model(axis, airspeed_mps)
 
 
 def _check_axis(axis):
@@ -593,7 +619,7 @@ def _held_on_grid(cmd, dt, tf, tau):
 
 
 def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_rad_s2=0.0,
-                   stiffness_alpha2=0.0):
+                   stiffness_alpha2=0.0, every=1):
     """Simulate one rig axis on the fine grid, with its stops and model error.
 
     Each fine step is propagated exactly (matrix exponential) with the input
@@ -605,13 +631,14 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
     fine step and held over it (explicit, 1 ms steps); with both zero the
     loop is the exact linear one.
 
-    Returns (rate, attitude, n_stop) on the fine grid.
+    Returns (rate, attitude, n_stop): the outputs at every ``every``-th
+    fine sample (``every=1``: the fine grid), ``n_stop`` counted on the fine grid.
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in model.matrices())
     nx = A.shape[0]
     g = _gust_column(model, axis, A)
     Bu = np.column_stack([B[:, 0], g])
-    Ad, Bd, _ = models.discretise(A, Bu, dtf, "zoh")
+    Ad, Bd, _ = models.discretise(A, Bu, dtf, "zoh", cache=True)    # the same in every run
     U = np.vstack([u_fine, gust_fine])
     U = np.concatenate([0.5 * (U[:, :-1] + U[:, 1:]), U[:, -1:]], axis=1)
     drive = Bd @ U                                   # (nx, N): step k -> k + 1
@@ -629,7 +656,7 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
     if rough:
         j_air = _air_state(model, axis)
         k_stiff = 0.0 if j_air is None else float(stiffness_alpha2) * A[j_rate, j_air]
-        b_acc = models.discretise(A, np.eye(nx)[:, [j_rate]], dtf, "zoh")[1][:, 0]
+        b_acc = models.discretise(A, np.eye(nx)[:, [j_rate]], dtf, "zoh", cache=True)[1][:, 0]
         c_rate, c_att_j = C[i_rate, j_rate], c_att[j_att]
     k0 = 1
     if not rough:
@@ -661,8 +688,12 @@ def _simulate_axis(model, u_fine, gust_fine, dtf, *, limit_rad, axis, friction_r
                 xk[j_rate] = 0.0
             n_stop += 1
         x[k] = xk
-    y = x @ C.T + np.outer(u_fine, D[:, 0])
-    return y[:, i_rate], y[:, i_att], n_stop
+    # only the two outputs the rig reads, only at the samples it keeps (issue 12: the
+    # whole output on the fine grid was ten times the rows and all the columns);
+    # each value is the same dot product as before
+    rows = [i_rate, i_att]
+    y = x[::every] @ C[rows].T + np.outer(u_fine[::every], D[rows, 0])
+    return y[:, 0], y[:, 1], n_stop
 
 
 # The rig's discretisations (servo, axis dynamics) stay scipy's Pade expm, which the
@@ -764,9 +795,10 @@ def fly(axis, command_rad, *, seed=0, imu=None, servo=None, truth=None, vibratio
         limit = None if a == "yaw" else math.radians(hawk.RIG_LIMIT_DEG)
         rate, att, n_stop = _simulate_axis(
             models[a], u, gust, dtf, limit_rad=limit, axis=a,
-            friction_rad_s2=math.radians(friction[a]), stiffness_alpha2=stiffness_alpha2)
-        rates[row] = rate[::_OVERSAMPLE]
-        atts[row] = att[::_OVERSAMPLE]
+            friction_rad_s2=math.radians(friction[a]), stiffness_alpha2=stiffness_alpha2,
+            every=_OVERSAMPLE)
+        rates[row] = rate
+        atts[row] = att
         if n_stop:
             stops[a] = int(np.count_nonzero(
                 np.abs(atts[row]) >= math.radians(hawk.RIG_LIMIT_DEG) * (1 - 1e-9)))

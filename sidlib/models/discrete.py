@@ -72,6 +72,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import math
 
 import numpy as np
@@ -97,6 +98,8 @@ HOLDS = ("zoh", "foh")
 
 #: Largest condition number of the eigenvectors for modal propagation.
 _MAX_COND = 1e6
+#: Largest ``Phi`` (elements) whose modal basis :func:`propagate` remembers.
+_MODAL_CACHE_ELEMENTS = 64
 
 #: Largest 1-norm condition number of the eigenvectors of ``A`` for the
 #: eigendecomposition's discretisation (its error is about this times the
@@ -202,7 +205,7 @@ def _check_method(method):
         raise ModelError(f"method must be 'foh' or 'zoh', got {method!r}")
 
 
-def discretise(A, B, dt_s, method="foh"):
+def discretise(A, B, dt_s, method="foh", *, cache=False):
     """Exact discretisation of ``x' = A x + B u`` over one step.
 
     Parameters
@@ -215,6 +218,13 @@ def discretise(A, B, dt_s, method="foh"):
         Step.
     method : {"foh", "zoh"}, default "foh"
         Input linearly interpolated between the samples, or held.
+    cache : bool, default False
+        Remember the result for the last 32 distinct systems (no batch),
+        keyed by the exact bytes of ``A``, ``B`` and the step, so that it is
+        bit for bit the result computed again; the arrays returned are then
+        read-only and shared between the callers.  For the systems every
+        run of a campaign discretises again (the virtual rig's axes on its
+        fine grid, the servo; issue 12).
 
     Returns
     -------
@@ -246,6 +256,12 @@ def discretise(A, B, dt_s, method="foh"):
     _check_method(method)
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
+    if cache and A.ndim == 2 and B.ndim == 2:
+        A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+        # keyed by the evaluation too: the rig's (inside scipy_expm) and the estimate's
+        # servo are the same system, and the rig's must stay scipy's bit for bit
+        return _discretise_of(A.shape, A.tobytes(), B.shape, B.tobytes(), float(dt_s), method,
+                              _USE_SCIPY_EXPM.get())
     if not _USE_SCIPY_EXPM.get():
         fast = _discretise_eig(A, B, dt_s, method)
         if fast is not None:
@@ -264,6 +280,25 @@ def discretise(A, B, dt_s, method="foh"):
         G1 = E[..., :n, n + m:]
         return Phi, E[..., :n, n:n + m] - G1, G1
     return Phi, E[..., :n, n:n + m], np.zeros(batch + (n, m))
+
+
+def _frozen(*arrays):
+    """The arrays, read-only (a cache hands the same arrays to every caller)."""
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+@functools.lru_cache(maxsize=32)
+def _discretise_of(a_shape, a_bytes, b_shape, b_bytes, dt_s, method, scipy_only):
+    """:func:`discretise` of the matrices given by their bytes, read-only.
+
+    ``scipy_only``: whether :func:`scipy_expm` is on (part of the key; the
+    call below runs in the caller's context, so under the same setting)."""
+    A = np.frombuffer(a_bytes).reshape(a_shape)
+    B = np.frombuffer(b_bytes).reshape(b_shape)
+    assert scipy_only == _USE_SCIPY_EXPM.get()
+    return _frozen(*(np.array(M) for M in discretise(A, B, dt_s, method)))
 
 
 def discretise_noise(A, G, dt_s):
@@ -313,7 +348,7 @@ def discretise_noise(A, G, dt_s):
     return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(n))
 
 
-def _first_order_scan(lam, s):
+def _first_order_scan(lam, s, *, overwrite=False):
     """``y[k] = lam y[k-1] + s[k]``, ``y[0] = s[0]``, along the last axis, all modes at once.
 
     A recursive filter in log2(K) vectorised passes (Hillis-Steele prefix
@@ -322,11 +357,14 @@ def _first_order_scan(lam, s):
     importing scipy.signal costs ~0.8 s, more than the command line's whole
     budget, and numpy has no recursive filter.
 
+    ``overwrite=True`` runs the scan in ``s`` itself (an array the caller
+    owns, of the result's dtype) instead of a copy.
+
     >>> import numpy as np
     >>> _first_order_scan(np.array([0.5]), np.array([[2.0, 1.0, 1.0, 1.0]])).tolist()
     [[2.0, 2.0, 2.0, 2.0]]
     """
-    y = np.array(s)
+    y = s if overwrite else np.array(s)
     p = np.array(lam)[..., None]
     K = y.shape[-1]
     t = np.empty(np.broadcast_shapes(p.shape[:-1] + (K,), y.shape), dtype=np.result_type(p, y))
@@ -341,17 +379,44 @@ def _first_order_scan(lam, s):
     return y
 
 
-def _propagate_modal(Phi, W, x0):
-    """Modal propagation, or None when an eigenvector matrix is ill-conditioned."""
-    nb, K, n = W.shape
+def _modal_basis(Phi):
+    """``(lam, V, inv(V))`` of the stacked ``Phi``, or None when ``V`` is ill-conditioned."""
     lam, V = np.linalg.eig(Phi)                          # (nb, n), (nb, n, n)
     if np.any(np.linalg.cond(V) > _MAX_COND):
         return None
-    Vi = np.linalg.inv(V)
-    Zw = np.einsum("bij,bkj->bik", Vi, W)                # modal inputs (nb, n, K)
-    z0 = np.einsum("bij,bj->bi", Vi, x0.astype(complex))
-    Zs = np.concatenate([z0[:, :, None], Zw], axis=-1)   # (nb, n, K + 1)
-    Zs = _first_order_scan(lam, Zs)
+    return lam, V, np.linalg.inv(V)
+
+
+@functools.lru_cache(maxsize=32)
+def _modal_basis_of(shape, data):
+    basis = _modal_basis(np.frombuffer(data).reshape(shape))
+    return None if basis is None else _frozen(*basis)
+
+
+def _propagate_modal(Phi, W, x0):
+    """Modal propagation, or None when an eigenvector matrix is ill-conditioned.
+
+    The modal basis of a small ``Phi`` (at most ``_MODAL_CACHE_ELEMENTS``
+    elements: one system, as the virtual rig and the servo propagate in
+    every run of a campaign) is remembered by its exact bytes, so that the
+    eigen-decomposition is not repeated; the same LAPACK calls on the same
+    numbers give the same basis, so the states are bit for bit the same.
+    """
+    nb, K, n = W.shape
+    if Phi.size <= _MODAL_CACHE_ELEMENTS:
+        Phi = np.ascontiguousarray(Phi)
+        basis = _modal_basis_of(Phi.shape, Phi.tobytes())
+    else:
+        basis = _modal_basis(Phi)
+    if basis is None:
+        return None
+    lam, V, Vi = basis
+    # the modal initial state and inputs straight into one work array (nb, n, K + 1),
+    # scanned in place: the same sums as concatenating them, without two copies
+    Zs = np.empty((nb, n, K + 1), dtype=complex)
+    np.einsum("bij,bj->bi", Vi, x0.astype(complex), out=Zs[:, :, 0])
+    np.einsum("bij,bkj->bik", Vi, W, out=Zs[:, :, 1:])  # modal inputs
+    Zs = _first_order_scan(lam, Zs, overwrite=True)
     return np.einsum("bij,bjk->bki", V, Zs).real         # (nb, K + 1, n)
 
 
