@@ -860,6 +860,16 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     >>> info["gust"], bool(np.all(cov == M_inv))
     (False, True)
     """
+    # a few hundred 200 x 200 factorisations: threaded BLAS on a busy machine made them
+    # 25 times slower (measured, 2 cores), so one thread for them
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415  25-40 ms of import: load when used
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, tau_s=tau_s,
+                                         samples=samples, full_output=full_output)
+
+
+def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, full_output):
+    """The body of :func:`process_noise_residual_covariance`."""
     v = np.asarray(v, float)
     dv = np.asarray(dv, float)
     s = np.asarray(s, float)

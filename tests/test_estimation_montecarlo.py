@@ -202,7 +202,7 @@ def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
     The default correction of a linear model, the process-noise model
     estimated by REML.  Measured by ``benchmarks/tdoe_gust_bounds.py`` with
     100 seeds (seed 11), mean corrected s.e. / scatter: pitch 0.93-1.06,
-    yaw 0.95-1.12, roll 0.82-1.13 (0.98-1.12 with seed 12); the
+    yaw 0.95-1.12, roll 0.82-1.13 (1.06-1.20 with seed 12); the
     autoregressive correction 0.91-1.03, 0.82-0.92 and 0.47-0.69 (roll:
     the fit absorbs the drift of the roll angle), Morelli–Klein 0.81-0.98,
     0.62-1.01 and 0.29-0.49, the plain bounds 0.05-0.42.  These 60 seeds:

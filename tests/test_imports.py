@@ -34,7 +34,8 @@ PKG = pathlib.Path(sidlib.__file__).resolve().parent
 
 #: Third-party packages heavy enough to import only when used (with a comment).
 HEAVY = {"matplotlib", "papermill", "nbconvert", "nbformat", "jupyter_client", "dask",
-         "distributed", "control", "tqdm", "pyarrow", "hypothesis"}
+         "distributed", "control", "tqdm", "pyarrow", "hypothesis",
+         "threadpoolctl"}   # 25-40 ms (ctypes, library scan), for tdoe's REML only
 #: scipy subpackages whose import is heavy, with why they may be loaded when used.
 LAZY_SUBMODULES = {
     # its __init__ imports scipy.stats, scipy.interpolate and scipy.spatial: ~0.8 s,

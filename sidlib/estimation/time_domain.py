@@ -73,7 +73,8 @@ roll, 0.1 rad/s        0.82–1.13       0.47–0.69       0.29–0.49
 roll, 0.4 rad/s        1.34–2.87       0.95–2.18       0.57–1.19
 =====================  ==============  ==============  ==============
 
-(seed 11; the plain bounds are 0.05–0.42.)  Why the other two fall short:
+(seed 11; with seed 12, roll at 0.1 rad/s 1.06–1.20; the plain bounds are
+0.05–0.42.)  Why the other two fall short:
 
 * the *exact* linearised sandwich (``Σ_vv`` from the gust model) is
   0.93–1.05 of the scatter for pitch and yaw and, at the fit's mean
