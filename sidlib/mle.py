@@ -714,29 +714,31 @@ def _sampled_covariances(F, b, Cz, N, step):
     return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * M, n_y * M)
 
 
-def _reml_objective(eta, K, y, X, n_ch, blocks):
+def _reml_objective(eta, K, y, X, n_ch, blocks, info=False):
     """−2 × the restricted log-likelihood of ``y`` (up to a constant) and its gradient in ``eta``.
 
     ``Σ = Σ_j e^{η_j} K_j + Σ_o e^{η_{n_ch+o}} I_o`` (``blocks``: the rows of
     each output); REML for the variance parameters with ``X`` the fixed
     effects (Harville 1977): ``log|Σ| + log|Xᵀ Σ⁻¹ X| + yᵀ P y``, ``P = Σ⁻¹
     − Σ⁻¹ X (Xᵀ Σ⁻¹ X)⁻¹ Xᵀ Σ⁻¹``; gradient ``tr(P ∂Σ) − yᵀ P ∂Σ P y``.
-    ``X`` an orthonormal basis (only its span matters)."""
+    ``X`` an orthonormal basis (only its span matters).  ``info``: also the
+    average information ``yᵀ P ∂Σ_i P ∂Σ_j P y`` in ``eta`` (Gilmour,
+    Thompson & Cullis 1995), the Gauss–Newton Hessian of the objective."""
     c = np.exp(eta)
     S = np.tensordot(c[:n_ch], K, axes=1)
     S[np.diag_indices_from(S)] += np.repeat(c[n_ch:], blocks)
     lapack = scipy.linalg.lapack
-    L, info = lapack.dpotrf(S, lower=1)
-    if info != 0:
-        return np.inf, np.zeros_like(eta)
-    Si, info = lapack.dpotri(L, lower=1)          # Σ⁻¹, lower triangle
+    L, err = lapack.dpotrf(S, lower=1)
+    if err != 0:
+        return (np.inf, np.zeros_like(eta)) + ((np.eye(eta.size),) if info else ())
+    Si, err = lapack.dpotri(L, lower=1)           # Σ⁻¹, lower triangle
     Si = np.tril(Si)
     Si = Si + np.tril(Si, -1).T
     SX = Si @ X
     XSX = X.T @ SX
     sign, logdet_x = np.linalg.slogdet(XSX)
     if sign <= 0:
-        return np.inf, np.zeros_like(eta)
+        return (np.inf, np.zeros_like(eta)) + ((np.eye(eta.size),) if info else ())
     Xi = np.linalg.inv(XSX)
     Py = Si @ y - SX @ (Xi @ (SX.T @ y))
     val = 2.0 * np.log(np.diag(L)).sum() + logdet_x + y @ Py
@@ -749,7 +751,52 @@ def _reml_objective(eta, K, y, X, n_ch, blocks):
     for o in range(len(blocks)):
         sl = slice(edges[o], edges[o + 1])
         g[n_ch + o] = c[n_ch + o] * (dP[sl].sum() - Py[sl] @ Py[sl])
-    return val, g
+    if not info:
+        return val, g
+    # ∂Σ_i P y for every parameter, then P applied: AI = Uᵀ P U (in eta: times c_i c_j)
+    U = np.empty((y.size, eta.size))
+    for j in range(n_ch):
+        U[:, j] = K[j] @ Py
+    for o in range(len(blocks)):
+        U[:, n_ch + o] = 0.0
+        U[edges[o]:edges[o + 1], n_ch + o] = Py[edges[o]:edges[o + 1]]
+    U *= c
+    PU = Si @ U - B @ (B.T @ U)
+    return val, g, U.T @ PU
+
+
+def _reml_scoring(eta, lo, hi, args, *, max_iter=40, tol=1e-7):
+    """Minimise :func:`_reml_objective` in the box ``[lo, hi]`` by Fisher scoring.
+
+    Newton steps with the average information (Levenberg-damped, halved
+    until the objective falls), the parameters at a bound that the
+    gradient pushes outwards held there.  Written by hand: scipy's
+    bounded quasi-Newton (L-BFGS-B) takes 15-50 evaluations per fit here,
+    scoring 4-8.  Returns ``(objective, eta)``."""
+    f, g, H = _reml_objective(eta, *args, info=True)
+    for _ in range(max_iter if np.isfinite(f) else 0):
+        held = ((eta <= lo) & (g > 0)) | ((eta >= hi) & (g < 0))
+        free = ~held
+        if not free.any():
+            break
+        Hf = H[np.ix_(free, free)]
+        lam = 1e-9 * np.trace(Hf) / Hf.shape[0]
+        step = np.zeros_like(eta)
+        step[free] = -np.linalg.solve(Hf + lam * np.eye(Hf.shape[0]), g[free])
+        for _ in range(12):
+            trial = np.clip(eta + step, lo, hi)
+            ft = _reml_objective(trial, *args)[0]
+            if ft <= f:
+                break
+            step *= 0.5
+        else:
+            break
+        done = f - ft <= tol * (1.0 + abs(f))
+        eta, f = trial, ft
+        if done:
+            break
+        f, g, H = _reml_objective(eta, *args, info=True)
+    return f, eta
 
 
 def _absorbed_weights(G, w, c, r, top, iters=2):
@@ -795,8 +842,9 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     angle integrates the gust and the fit takes the drift for a parameter
     change).  REML on every ``N/samples``-th sample (``samples`` per output:
     a dense likelihood; the low-frequency noise it is about is sampled
-    finely enough), ``τ`` by a scan of the profile likelihood in ``log τ``
-    refined by a parabola.  The gust is kept only if it explains the
+    finely enough), maximised by Fisher scoring with the average information
+    for each ``τ`` of a scan of the profile likelihood in ``log τ``, refined
+    by a parabola.  The gust is kept only if it explains the
     residuals significantly better than white noise (a likelihood-ratio
     test at 5 % against the χ² of its ``n + 1`` parameters); else the
     residuals are taken as white and ``M_inv`` is returned.
@@ -845,6 +893,8 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     ----------
     Patterson, H. D. and Thompson, R., Biometrika 58(3), 1971; Harville,
     D. A., J. American Statistical Association 72(358), 1977 (REML);
+    Gilmour, A. R., Thompson, R. and Cullis, B. R., Biometrics 51(4), 1995
+    (average information);
     Maine, R. E. and Iliff, K. W., NASA RP-1168, 1986, ch. 7 (process
     noise in output error).
 
@@ -903,10 +953,8 @@ def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, fu
         lo = np.concatenate([np.full(n, np.log(1e-8 * ref)), np.log(1e-8 * s)])
         hi = np.concatenate([np.where(keep & (not white), np.log(1e2 * ref), lo[:n]),
                              np.log(1e2 * s)])
-        res = scipy.optimize.minimize(_reml_objective, np.clip(eta0, lo, hi), jac=True,
-                                      args=(K, y, X, n, blocks), method="L-BFGS-B",
-                                      bounds=list(zip(lo, hi)))
-        return res.fun, res.x, np.where(keep, scale, 1.0), (F, b, Cz)
+        f, eta = _reml_scoring(np.clip(eta0, lo, hi), lo, hi, (K, y, X, n, blocks))
+        return f, eta, np.where(keep, scale, 1.0), (F, b, Cz)
 
     eta0 = np.concatenate([np.log(np.full(n, max(np.mean(s - r0), 1e-3 * np.mean(s)) / n)),
                            np.log(r0)])

@@ -309,6 +309,7 @@ def test_the_rig_discretises_with_scipy_expm(monkeypatch):
     calls = []
     real = discrete.scipy.linalg.expm
     monkeypatch.setattr(discrete.scipy.linalg, "expm", lambda M: calls.append(M) or real(M))
+    discrete._discretise_of.cache_clear()           # an earlier test's rig may have filled it
     sid.rig.fly("pitch", np.zeros(50), seed=0, vibration=False, background=False)
     assert len(calls) >= 2                          # the servo and the axis dynamics
     n = len(calls)
