@@ -5,9 +5,9 @@ Run:  ``python benchmarks/tdoe_rig_turbulence.py --axis roll --seeds 30 [--turbu
 
 Each seed flies one maneuver on the rig (``sidlib.rig.simulate_maneuver``:
 the paper's servo, IMU, vibration, Dryden-like turbulence of the given
-intensity, the quiet rig otherwise) and fits it by tdoe, the paper's
-model of the axis, with the autoregressive and the process-noise
-corrections.  Printed per parameter: mean s.e. / sample std of the
+intensity, the quiet rig otherwise), corrects its gyros by the
+compatibility check and fits it by tdoe, the paper's model of the axis,
+with the autoregressive and the process-noise corrections.  Printed per parameter: mean s.e. / sample std of the
 estimates (plain, autoregressive, process-noise) and bias / scatter.
 """
 
@@ -35,8 +35,9 @@ def _fit_one(args):
         warnings.simplefilter("ignore")
         m = sid.rig.simulate_maneuver(axis, shape, seed=seed, turbulence_intensity=turbulence)
         try:
-            r = sid.estimate(m, axis, method="tdoe", colored="autoregressive")
-            pn = sid.estimate(m, axis, method="tdoe", colored="process-noise",
+            compat = sid.compat.estimate_compatibility(m)     # the gyros corrected first
+            r = sid.estimate(m, axis, method="tdoe", compat=compat, colored="autoregressive")
+            pn = sid.estimate(m, axis, method="tdoe", compat=compat, colored="process-noise",
                               start=r.params.to_dict())
         except EstimationError:
             return None

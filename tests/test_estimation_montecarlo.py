@@ -12,10 +12,11 @@
   of the scatter where the plain ones are off by more than 1.6 somewhere.
 * tdoe with the same gusts on the rig models (roll's at the rig's own
   turbulence level), 60 records: the plain bounds below half the scatter
-  everywhere; the corrected ones (the process-noise model of the
-  residuals, estimated by REML) within [0.75, 1.33]; never optimistic for
-  roll under the pitch test's gust, where its estimates are too nonlinear
-  in the gust for any linearised bound.
+  everywhere; the corrected ones within [0.75, 1.33]: the process-noise
+  model of the residuals (REML) on every model, the default autoregression
+  on pitch and yaw (on roll it is 0.5-0.7); never optimistic for roll under
+  the pitch test's gust, where its estimates are too nonlinear in the gust
+  for any linearised bound.
 * tdoe with tunnel turbulence (coloured residuals), 200 records: the
   coloured-residual correction brings the bounds within 30 % of the scatter,
   where the conventional bounds are far too small.
@@ -75,14 +76,14 @@ def test_fdoe_standard_errors_match_monte_carlo_scatter():
     assert np.all(np.abs(bias) < 0.2), dict(zip(m.free_names, bias.round(3)))
 
 
-def _tdoe_monte_carlo(m, t, u, Z):
+def _tdoe_monte_carlo(m, t, u, Z, colored=True):
     """tdoe on every record of Z (n, n_out, N): estimates, s.e., corrected, refusals."""
     out, refused = [], 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for i in range(Z.shape[0]):
             try:
-                r = sid.estimation.tdoe(t, u[None], Z[i], m, warn=False)
+                r = sid.estimation.tdoe(t, u[None], Z[i], m, warn=False, colored=colored)
             except EstimationError as e:
                 assert "method='fem'" in str(e)        # refused as unstable
                 refused += 1
@@ -195,21 +196,24 @@ TDOE_GUST = {"pitch": 0.4, "yaw": 0.4, "roll": 0.1}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["pitch", "yaw", "roll"])
-def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case):
+@pytest.mark.parametrize("case, colored", [("pitch", "process-noise"), ("yaw", "process-noise"),
+                                           ("roll", "process-noise"), ("pitch", True),
+                                           ("yaw", True)])
+def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case, colored):
     """tdoe under first-order gusts (0.5 s) on the rig models, 60 seeds.
 
-    The default correction of a linear model, the process-noise model
-    estimated by REML.  Measured by ``benchmarks/tdoe_gust_bounds.py`` with
-    100 seeds (seed 11), mean corrected s.e. / scatter: pitch 0.93-1.06,
-    yaw 0.95-1.12, roll 0.82-1.13 (1.06-1.20 with seed 12); the
-    autoregressive correction 0.91-1.03, 0.82-0.92 and 0.47-0.69 (roll:
-    the fit absorbs the drift of the roll angle), Morelli–Klein 0.81-0.98,
-    0.62-1.01 and 0.29-0.49, the plain bounds 0.05-0.42.  These 60 seeds:
-    roll 0.98-1.12.
+    The process-noise model of the residuals (REML) on every model, the
+    default autoregression on pitch and yaw.  Measured by
+    ``benchmarks/tdoe_gust_bounds.py`` with 100 seeds (seed 11), mean
+    corrected s.e. / scatter: process-noise pitch 0.93-1.06, yaw 0.95-1.12,
+    roll 0.82-1.13 (1.06-1.20 with seed 12); the autoregression 0.91-1.03,
+    0.82-0.92 and 0.47-0.69 (roll: the fit absorbs the drift of the roll
+    angle, which is why roll is tested with the process-noise model only),
+    Morelli–Klein 0.81-0.98, 0.62-1.01 and 0.29-0.49, the plain bounds
+    0.05-0.42.  These 60 seeds: process-noise roll 0.98-1.12.
     """
     m, t, eta, Z = _gust_case(case, 60, 11, gust=TDOE_GUST[case])
-    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
+    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z, colored)
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
     bias = (est.mean(axis=0) - m.nominal[m.free_names].to_numpy()) / scatter
@@ -229,9 +233,9 @@ def test_tdoe_roll_bounds_are_not_optimistic_when_the_angle_wanders():
     """Roll under the 0.4 rad/s gust: the angle wanders by tens of degrees.
 
     The estimates are heavy-tailed there (excess kurtosis up to 33) and no
-    linearised bound measures their scatter; the process-noise bound is
-    pessimistic for l_p and l_xi (2.8-2.9 with 100 seeds, the
-    autoregressive 2.0-2.2), never optimistic (Morelli–Klein's tau_xi:
+    linearised bound measures their scatter; the default (autoregressive)
+    bound is pessimistic for l_p and l_xi (2.0-2.2 with 100 seeds, the
+    process-noise one 2.8-2.9), never optimistic (Morelli–Klein's tau_xi:
     0.57).  fem with the gust as a state is honest there
     (tests/test_filter_error.py).
     """

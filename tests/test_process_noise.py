@@ -171,6 +171,6 @@ def test_a_failed_noise_model_falls_back_to_the_autoregressive_bound(monkeypatch
 
     monkeypatch.setattr(mle, "process_noise_residual_covariance", broken)
     with pytest.warns(sid.exceptions.FitWarning, match="autoregressive"):
-        r = sid.estimation.tdoe(t, eta[None], Z[0], m)
+        r = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="process-noise")
     ar = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="autoregressive")
     assert np.allclose(r.std_errors_corrected, ar.std_errors_corrected)

@@ -38,7 +38,7 @@ has to come from residuals the fit has already absorbed power from (``Gᵀ W
 v̂ = 0``: the gust excites the aircraft's own mode, and the fit takes part
 of the response for a parameter change).  Three estimates:
 
-* ``colored="process-noise"``, the default for a linear model
+* ``colored="process-noise"``, for a linear model
   (:func:`sidlib.mle.process_noise_residual_covariance`): at the truth the
   residuals are the model's own response to the process noise plus the
   measurement noise, so that is their model: a first-order gust into
@@ -51,7 +51,7 @@ of the response for a parameter change).  Three estimates:
   low-frequency cycles, scatter by two orders of magnitude on roll).  A
   gust that does not explain the residuals significantly better than white
   noise (likelihood ratio at 5 %) is dropped;
-* ``colored="autoregressive"``, the default for a nonlinear model
+* ``colored="autoregressive"``, the default
   (:func:`sidlib.mle.autoregressive_residual_covariance`): a vector
   autoregression of all outputs (den Haan & Levin's VARHAC, run from rest
   over the record), every lag kept, with a parametric bootstrap for the
@@ -106,6 +106,19 @@ roll, 0.4 rad/s        1.34–2.87       0.95–2.18       0.57–1.19
   (0.91–0.99 of the scatter on the same 0.4 rad/s records,
   :mod:`sidlib.estimation.filter_error`), or fdoe, whose band leaves out
   the drift.
+
+Which to use.  Under turbulence on a model with a neutral mode (roll: no
+stiffness), ``"process-noise"``; the autoregression there is half the
+scatter.  It is not the default because it trusts its residual model: on
+the virtual rig's records, whose residuals also hold the rig's 8 Hz
+structural vibration, IMU filtering and quantisation, it is pessimistic
+(``benchmarks/tdoe_rig_turbulence.py``, gyros corrected by the
+compatibility check, 30 seeds; s.e. / scatter): quiet rig pitch 3-2-1-1
+1.24–2.19 against the autoregression's 0.67–0.96, quiet rig roll doublet
+0.72–1.31 against 0.83–0.89.  Its REML sees every 12th sample, where the
+8 Hz mode aliases into the rigid-body band, and with finer samples it
+fits the mode as a gust (8–13 times the scatter).  Band-limiting the
+likelihood to where the model's sensitivities are is the next step.
 
 References
 ----------
@@ -374,16 +387,18 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         Iteration limit.
     colored : bool or {"process-noise", "autoregressive", "morelli-klein"}
         Also compute the coloured-residual correction of the bounds.
-        ``True`` (default) is ``"process-noise"`` for a linear model and
-        ``"autoregressive"`` for a nonlinear one.  ``"process-noise"``
-        models the residuals as the fitted model's response to a
+        ``True`` or ``"autoregressive"`` (default) models the residuals as a
+        vector autoregression, with a bootstrap correction for the power
+        the fit absorbs (:func:`sidlib.mle.autoregressive_residual_covariance`),
+        optimistic (0.5-0.8) on a neutral mode (roll) under gusts;
+        ``"process-noise"`` models them as the fitted model's response to a
         first-order gust in its state equations plus white noise, the gust
         estimated by restricted maximum likelihood from the fitted
         residuals (:func:`sidlib.mle.process_noise_residual_covariance`;
-        linear models only); ``"autoregressive"`` models them as a vector
-        autoregression, with a bootstrap correction for the power the fit
-        absorbs (:func:`sidlib.mle.autoregressive_residual_covariance`),
-        optimistic on a neutral mode (roll) under gusts;
+        linear models only): honest under gusts on every rig model, roll
+        included, but pessimistic where the residuals hold what the gust
+        model cannot (the virtual rig's 8 Hz vibration; see the module
+        docstring);
         ``"morelli-klein"`` is the lag-window sum of Morelli & Klein
         (:func:`sidlib.mle.colored_residual_covariance`), optimistic by up
         to 1.6 on the yaw rig model under gusts (see the module docstring);
@@ -447,8 +462,8 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     Implements the output-error method of Klein & Morelli ch. 6 with the
     modified Newton–Raphson of Eqs. 22–23 and S_vv from Eq. 21.
     """
-    if colored is True:            # the process-noise model needs the model's matrices
-        colored = "autoregressive" if isinstance(model, NonlinearModel) else "process-noise"
+    if colored is True:
+        colored = "autoregressive"
     if colored not in (False, None, "autoregressive", "morelli-klein", "process-noise"):
         raise EstimationError(f"colored must be True, False, 'autoregressive', "
                               f"'morelli-klein' or 'process-noise', got {colored!r}")
