@@ -170,12 +170,49 @@ def finite_difference_jacobian(residuals, theta, h):
 
 
 def _weighted_normal(v, dv, w):
-    """Gauss–Newton pieces: H = Re Σ G^H W G and g = Re Σ G^H W v."""
+    """Gauss–Newton pieces: H = Re Σ G^H W G and g = Re Σ G^H W v.
+
+    One BLAS product of ``[G v]`` (rows scaled by ``√w``) with itself gives
+    both: on the few hundred residuals of a frequency-domain fit a product of
+    a (n_out N, n_p + 1) matrix is ~15 µs where the two einsums took ~55 µs
+    (issue 12); the sums are the same to rounding.  Real residuals (the
+    time-domain fits) keep the einsums: fem's roll optimum sits at a rounding
+    floor, and the BLAS order of the sums moved its standard errors by 5e-6
+    relative (``benchmarks/accuracy_snapshot.py`` allows 1e-6).
+    """
     # v (n_out, N), dv (n_out, N, n_p), w (n_out,)
-    gw = dv * w[:, None, None]
-    H = np.real(np.einsum("onp,onq->pq", gw.conj(), dv))
-    g = np.real(np.einsum("onp,on->p", gw.conj(), v))
-    return H, g
+    if not np.iscomplexobj(dv):
+        gw = dv * w[:, None, None]
+        H = np.real(np.einsum("onp,onq->pq", gw.conj(), dv))
+        g = np.real(np.einsum("onp,on->p", gw.conj(), v))
+        return H, g
+    n_out, N, n_p = dv.shape
+    a = np.empty((n_out, N, n_p + 1), dtype=np.result_type(dv, v))
+    a[..., :n_p] = dv
+    a[..., n_p] = v
+    a *= np.sqrt(w)[:, None, None]
+    a = a.reshape(n_out * N, n_p + 1)
+    M = (a.T.conj() if np.iscomplexobj(a) else a.T) @ a
+    M = M.real
+    return M[:n_p, :n_p], M[:n_p, n_p].copy()
+
+
+def _power(v):
+    """Σ_k |v_k|² per output, (n_out,): one pass (a real view of complex residuals)."""
+    if np.iscomplexobj(v):
+        if v.flags.c_contiguous:
+            x = v.view(v.real.dtype)           # re, im interleaved along the last axis
+        else:
+            x = np.abs(v)
+    else:
+        x = v
+    return np.einsum("...n,...n->...", x, x)
+
+
+def _noise_from_power(pw, N, floor=1e-300):
+    """:func:`estimate_noise` from the per-output powers :func:`_power` of the residuals."""
+    s = pw / N
+    return np.maximum(s, floor + 1e-14 * max(float(s.max()), 0.0))
 
 
 def estimate_noise(v, floor=1e-300):
@@ -233,8 +270,11 @@ def information_matrix(dv, s, *, complex_residuals=False, info_scale=1.0):
     -------
     ndarray, shape (n_p, n_p)
     """
-    gw = dv / s[:, None, None]
-    M = np.real(np.einsum("onp,onq->pq", gw.conj(), dv))
+    # one BLAS product of the rows scaled by 1/√s (the einsum over outputs and
+    # samples took ~4x as long on a frequency-domain fit; issue 12)
+    n_out, N, n_p = dv.shape
+    a = (dv * (1.0 / np.sqrt(s))[:, None, None]).reshape(n_out * N, n_p)
+    M = ((a.T.conj() if np.iscomplexobj(a) else a.T) @ a).real
     return (2.0 if complex_residuals else 1.0) * info_scale * M
 
 
@@ -938,14 +978,18 @@ def _scaled_solve(A, b):
 def _active_parameters(H, g, theta, problem):
     """Indices of the parameters a step may move, or ``(None, converged, reason)``.
 
+    ``slice(None)`` stands for all of them (the usual case: no copies of H).
+
     A parameter is held for this step when its sensitivity is zero at the
     current point (e.g. a delay while its control derivative is still zero)
     or when it sits on a bound and the gradient pushes it outward.
     """
-    d = np.diag(H)
+    d = H.diagonal()
     active = d > 1e-14 * max(float(d.max()), 1e-300)
     at_bound = ((theta <= problem.lower) & (g > 0)) | ((theta >= problem.upper) & (g < 0))
     active &= ~at_bound
+    if active.all():
+        return slice(None), False, ""           # every parameter: no index copies of H
     if active.any():
         return np.nonzero(active)[0], False, ""
     held = [problem.names[i] for i in np.nonzero(at_bound)[0]]
@@ -956,7 +1000,7 @@ def _active_parameters(H, g, theta, problem):
 
 def _weighted_cost(v, w):
     """Σ v^H S⁻¹ v with S held fixed (``w = 1/s``)."""
-    return float(np.sum(np.abs(v) ** 2 * w[:, None]))
+    return float(_power(v) @ w)
 
 
 def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
@@ -973,13 +1017,15 @@ def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
     trial, v, dv : the new point and its residuals and sensitivities
     q : float
         Weighted cost at the new point.
+    pw : ndarray (n_out,) or None
+        Its residual power per output (:func:`_power`), for S_vv and the cost.
     lam : float
         Damping that was used.
     predicted : float
         Relative cost decrease the Gauss–Newton model predicted for the first
         step tried.
     """
-    da = np.diag(Ha)
+    da = Ha.diagonal()
     predicted = None
     while True:
         try:
@@ -995,15 +1041,16 @@ def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
         try:
             with np.errstate(all="ignore"):
                 vt, dvt = problem.evaluate(trial)
-            ok = bool(np.all(np.isfinite(vt)) and np.all(np.isfinite(dvt)))
+            ok = bool(np.isfinite(vt).all() and np.isfinite(dvt).all())
         except (np.linalg.LinAlgError, FloatingPointError, OverflowError):
             ok, vt, dvt = False, None, None
-        qt = _weighted_cost(vt, w) if ok else np.inf
+        pw = _power(vt) if ok else None
+        qt = float(pw @ w) if ok else np.inf
         if qt <= q0:
-            return True, trial, vt, dvt, qt, lam, predicted
+            return True, trial, vt, dvt, qt, lam, predicted, pw
         lam = 1e-3 if lam == 0 else lam * 10.0
         if lam > max_damping:
-            return False, theta, None, None, np.inf, lam, predicted
+            return False, theta, None, None, np.inf, lam, predicted, None
 
 
 def _finish(problem, theta, v, dv, s, history, it, converged, reason, *, on_singular, warn):
@@ -1071,24 +1118,31 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     theta = np.asarray(theta0, dtype=float).copy()
     fixed_s = None if s_vv is None else np.asarray(s_vv, dtype=float)
 
-    def noise(v):
-        return fixed_s if fixed_s is not None else estimate_noise(v)
+    def noise(pw):
+        return fixed_s if fixed_s is not None else _noise_from_power(pw, N)
+
+    def cost(pw, s):                  # ml_cost from the residual powers
+        return float(pw @ (1.0 / s) + N * np.sum(np.log(s)))
 
     v, dv = problem.evaluate(theta)
-    if not np.all(np.isfinite(v)):
+    if not np.isfinite(v).all():
         raise EstimationError("the residuals are not finite at the starting values")
-    s = noise(v)
-    history = [ml_cost(v, s)]
+    N = v.shape[-1]
+    # the residuals' power per output, once per point: S_vv, the cost and the
+    # weighted cost all come from it (issue 12: a handful of passes fewer)
+    pw = _power(v)
+    s = noise(pw)
+    history = [cost(pw, s)]
     lam = 0.0
     converged, reason, it = False, "", 0
     for it in range(1, max_iter + 1):
         w = 1.0 / s
         H, g = _weighted_normal(v, dv, w)
-        q0 = _weighted_cost(v, w)
+        q0 = float(pw @ w)
         idx, converged, reason = _active_parameters(H, g, theta, problem)
         if idx is None:
             break
-        Ha, ga = H[np.ix_(idx, idx)], g[idx]
+        Ha, ga = (H, g) if isinstance(idx, slice) else (H[np.ix_(idx, idx)], g[idx])
         gn = None
         if lam == 0.0 and it > 1:
             # Gauss-Newton model of the next step: stop when it promises less than tol
@@ -1099,7 +1153,7 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
                 reason = (f"predicted relative cost change {pred:.2e} of the next step "
                           f"below tol {tol:g}")
                 break
-        accepted, trial, vt, dvt, qt, lam, predicted = _damped_step(
+        accepted, trial, vt, dvt, qt, lam, predicted, pwt = _damped_step(
             problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn)
         if not accepted:
             if predicted is not None and predicted < max(tol, 1e-10):
@@ -1111,9 +1165,9 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
                           f"(predicted relative decrease {predicted:.2e})")
             break
         rel = (q0 - qt) / q0 if q0 > 0 else 0.0
-        theta, v, dv = trial, vt, dvt
-        s = noise(v)
-        history.append(ml_cost(v, s))
+        theta, v, dv, pw = trial, vt, dvt, pwt
+        s = noise(pw)
+        history.append(cost(pw, s))
         lam = 0.0 if lam < 1e-4 else lam / 10.0
         if not np.all(np.isfinite(theta)) or np.max(np.abs(theta)) > 1e12:
             reason = "diverged: parameters left any reasonable range"

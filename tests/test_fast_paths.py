@@ -336,3 +336,88 @@ def test_fft_transform_equals_the_direct_sum(n, dt, band, fft):
         got = transforms._direct_dft(data, ft._theta, n)
         assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
     assert_allclose(ft.dft_sum(x[0]), ref[0], rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+# -- fdee's delay grid and the Newton loop's normal equations (issue 12, round 4) -----------
+def _grid_parts(seed=3, r=2, F=60, q=3, exact=False):
+    """Random ``[J | v]`` parts of a grid search and the phases of a 9-point delay grid."""
+    rng = np.random.default_rng(seed)
+
+    def c(*shape):
+        return rng.normal(size=shape) + 1j * rng.normal(size=shape)
+
+    P, Q = c(r, F, q + 1), c(r, F, q + 1)
+    if exact:       # v = -J δ for one δ at every delay: each grid point fits to zero residual
+        delta = rng.normal(size=q)
+        P[..., q], Q[..., q] = -P[..., :q] @ delta, -Q[..., :q] @ delta
+    jw = 1j * 2 * np.pi * np.linspace(0.2, 3.0, F)
+    return P, Q, equation_error._phases(np.arange(9) * 0.08, jw)
+
+
+def test_grid_costs_from_gram_matrices_equal_the_direct_path():
+    P, Q, E = _grid_parts()
+    a = P[None] + Q[None] * E[:, None, :, None]
+    direct = equation_error._grid_costs_direct(a[..., -1], a[..., :-1])
+    gram = equation_error._grid_costs_gram(P, Q, E)
+    assert gram is not None
+    assert_allclose(gram, direct, rtol=1e-12, atol=1e-12)
+    assert np.argmin(gram) == np.argmin(direct)
+
+
+def test_grid_costs_fall_back_where_the_fit_leaves_no_residual():
+    P, Q, E = _grid_parts(exact=True)
+    assert equation_error._grid_costs_gram(P, Q, E) is None
+
+
+@pytest.mark.parametrize("name, model", [("pitch_3211", sid.models.pitch_model),
+                                         ("yaw_3211", sid.models.yaw_model)])
+def test_delay_grid_start_is_the_general_paths(name, model, monkeypatch):
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    m = sid.read_maneuver(root / "data" / "hawk" / f"{name}.csv")
+    model = model(m.airspeed_mps)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fd = common.frequency_data(*sid.estimation.prepare_maneuver(m, model), model)
+    pm = common.ParamMap(model, model.free_names)
+    ee = equation_error._StateEE(pm, fd)
+    delay = [pm.names.index(k) for k in pm.delay_free]
+    lin = [i for i in range(len(pm.names)) if i not in delay]
+    th0 = np.zeros(len(pm.names))
+    fast = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm)
+    calls = []
+    real = equation_error._grid_costs_direct
+    monkeypatch.setattr(equation_error, "_grid_costs_gram", lambda *a: None)
+    monkeypatch.setattr(equation_error, "_grid_costs_direct",
+                        lambda *a: calls.append(1) or real(*a))
+    general = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm)
+    assert calls and np.array_equal(fast, general) and fast[delay[0]] > 0
+
+
+def test_weighted_normal_by_blas_equals_the_einsums():
+    from sidlib import mle
+    rng = np.random.default_rng(5)
+    dv = rng.normal(size=(2, 150, 5)) + 1j * rng.normal(size=(2, 150, 5))
+    v = (rng.normal(size=(150, 2)) + 1j * rng.normal(size=(150, 2))).T     # not contiguous
+    w = np.array([3.0, 0.25])
+    gw = dv * w[:, None, None]
+    H_ref = np.real(np.einsum("onp,onq->pq", gw.conj(), dv))
+    g_ref = np.real(np.einsum("onp,on->p", gw.conj(), v))
+    H, g = mle._weighted_normal(v, dv, w)
+    assert_allclose(H, H_ref, rtol=1e-13)
+    assert_allclose(g, g_ref, rtol=1e-12, atol=1e-13 * np.abs(g_ref).max())
+    assert_allclose(mle._power(v), np.sum(np.abs(v) ** 2, axis=-1), rtol=1e-14)
+    assert_allclose(mle._power(np.ascontiguousarray(v)), np.sum(np.abs(v) ** 2, axis=-1),
+                    rtol=1e-14)
+    assert_allclose(mle.information_matrix(dv, 1.0 / w, complex_residuals=True), 2 * H_ref,
+                    rtol=1e-13)
+
+
+def test_real_residuals_keep_the_einsum_normal_equations():
+    # fem's roll optimum sits at a rounding floor: time-domain fits keep the einsums' sums
+    from sidlib import mle
+    rng = np.random.default_rng(6)
+    dv, v, w = rng.normal(size=(3, 200, 4)), rng.normal(size=(3, 200)), np.array([1.0, 2.0, 0.5])
+    gw = dv * w[:, None, None]
+    H, g = mle._weighted_normal(v, dv, w)
+    assert np.array_equal(H, np.real(np.einsum("onp,onq->pq", gw.conj(), dv)))
+    assert np.array_equal(g, np.real(np.einsum("onp,on->p", gw.conj(), v)))

@@ -277,12 +277,102 @@ def _phases(grid, jw):
     grid = np.asarray(grid, float)
     if grid.size > 2:
         step = grid[1] - grid[0]
-        if step > 0 and np.allclose(np.diff(grid), step, rtol=1e-12, atol=0.0):
+        # np.allclose(np.diff(grid), step, rtol=1e-12, atol=0), without its ~25 µs of checks
+        if step > 0 and bool(np.all(np.abs(np.diff(grid) - step) <= 1e-12 * step)):
             E = np.empty((grid.size, jw.size), complex)
             E[0] = np.exp(-jw * grid[0])
             E[1:] = np.exp(-jw * step)
             return np.cumprod(E, axis=0, out=E)
     return np.exp(-np.outer(grid, jw))
+
+
+def _batched_step(H, g):
+    """Least-squares steps ``−H⁻¹ g`` of a batch (G, q, q), (G, q), H scaled to unit diagonal."""
+    d = np.sqrt(np.einsum("gpp->gp", H))
+    d[d == 0] = 1.0
+    Hs = H / (d[:, :, None] * d[:, None, :]) + 1e-12 * np.eye(H.shape[-1])
+    return -np.linalg.solve(Hs, (g / d)[..., None])[..., 0] / d
+
+
+def _grid_costs_direct(v, J):
+    """Concentrated costs Σ_r ln s_r of the linear sub-problem at every grid point.
+
+    The general path: ``v`` (G, r, F) and ``J`` (G, r, F, q), the residuals
+    and their sensitivities to the linear parameters at each of G grid
+    points, two weighted least-squares passes with S_vv re-estimated.
+
+    Returns
+    -------
+    ndarray (G,)
+    """
+    s = np.mean(np.abs(v) ** 2, axis=-1)                                # (G, r)
+    G, r, F, q = J.shape
+    Jf = J.reshape(G, r * F, q)
+    for _ in range(2):
+        # Σ_r w_r J_r^H J_r and Σ_r w_r J_r^H v_r for every grid point: batched BLAS
+        JwH = (J.conj() * (1.0 / s)[:, :, None, None]).reshape(G, r * F, q).transpose(0, 2, 1)
+        H = np.real(JwH @ Jf)
+        g = np.real(JwH @ v.reshape(G, r * F, 1))[..., 0]
+        delta = _batched_step(H, g)
+        vv = v + (Jf @ delta[:, :, None]).reshape(v.shape)      # BLAS, not einsum
+        s = np.mean(np.abs(vv) ** 2, axis=-1)
+    return np.sum(np.log(s), axis=-1)
+
+
+#: :func:`_grid_costs_gram` falls back to the general path when a grid point's
+#: fit leaves less than this fraction of the residual power (the expanded
+#: quadratic form would lose more than ~8 of its 16 digits to cancellation).
+_GRAM_MIN_POWER = 1e-8
+
+
+def _grid_costs_gram(P, Q, E):
+    """The costs of :func:`_grid_costs_direct` from Gram matrices, or None.
+
+    With the searched input's part ``Q`` and the rest ``P`` (both (r, F, q +
+    1): sensitivities, then residuals), the augmented rows at grid point g
+    are ``a = P + Q e_g`` with ``|e_g| = 1``, so per output
+
+        Re Σ_f a^H a = Re Σ_f (P^H P + Q^H Q) + X + Xᵀ,   X = Re Σ_f e_g(f) P̄_f Q_fᵀ,
+
+    one (G, F) @ (F, r (q+1)²) product for every grid point at once instead
+    of forming the (G, r, F, q) sensitivities; the least-squares passes and
+    the residual power after each follow from these (q+1)² numbers
+    (``|v + J δ|² = v^H v + 2 δᵀ Re J^H v + δᵀ Re J^H J δ``).  The same sums
+    to rounding in another order (written by hand: a projection of this
+    structure is in no library); the grid search only compares the costs.
+    None when a grid point's fit would leave less than :data:`_GRAM_MIN_POWER`
+    of the residual power (cancellation; the caller takes the general path).
+
+    Parameters
+    ----------
+    P, Q : complex ndarray (r, F, q + 1)
+        ``[J | v]`` without the searched input, and that input's part at
+        zero delay.
+    E : complex ndarray (G, F)
+        ``e^{-jω τ_g}`` over the grid.
+
+    Returns
+    -------
+    ndarray (G,) or None
+    """
+    r, F, q1 = P.shape
+    q = q1 - 1
+    C0 = (np.matmul(P.conj().transpose(0, 2, 1), P)
+          + np.matmul(Q.conj().transpose(0, 2, 1), Q)).real                # (r, q1, q1)
+    O = (P.conj()[..., :, None] * Q[..., None, :]).transpose(1, 0, 2, 3).reshape(F, -1)
+    X = (E @ O).real.reshape(E.shape[0], r, q1, q1)
+    M = C0[None] + X + X.transpose(0, 1, 3, 2)                              # (G, r, q1, q1)
+    JJ, Jv, vv = M[..., :q, :q], M[..., :q, q], M[..., q, q]                # per output
+    s = vv / F
+    for _ in range(2):
+        w = 1.0 / s                                                         # (G, r)
+        delta = _batched_step(np.einsum("gr,grpq->gpq", w, JJ), np.einsum("gr,grp->gp", w, Jv))
+        power = (vv + 2.0 * np.einsum("grp,gp->gr", Jv, delta)
+                 + np.einsum("gp,grpq,gq->gr", delta, JJ, delta))
+        if not np.all(power > _GRAM_MIN_POWER * vv):
+            return None
+        s = power / F
+    return np.sum(np.log(s), axis=-1)
 
 
 def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
@@ -292,18 +382,26 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
     Equation-error residuals are linear in the data, ``v = v_z + Σ_m v_{u_m}
     e^{-jωτ_m}`` with each part affine in the other parameters, so the parts
     are evaluated once and every grid point is a small batched weighted
-    least-squares problem.  One coordinate pass over the delays.
+    least-squares problem (:func:`_grid_costs_gram`, or
+    :func:`_grid_costs_direct` where that one declines).  One coordinate
+    pass over the delays.
     """
     th = th0.copy()
     base = th.copy()
     base[delay_idx] = 0.0
     zeroU = np.zeros_like(data.U)
-    vz, Jz = make_ee(dataclasses.replace(data, U=zeroU))(base)
+
+    def augmented(vJ):               # [J_lin | v], (r, F, q + 1)
+        v, J = vJ
+        return np.concatenate([J[..., lin_idx], v[..., None]], axis=-1).astype(complex)
+
+    z_part = augmented(make_ee(dataclasses.replace(data, U=zeroU))(base))
     parts = []
     for m in range(data.U.shape[0]):
         Um = zeroU.copy()
         Um[m] = data.U[m]
-        parts.append(make_ee(dataclasses.replace(data, U=Um, Z=np.zeros_like(data.Z)))(base))
+        parts.append(augmented(make_ee(dataclasses.replace(data, U=Um,
+                                                           Z=np.zeros_like(data.Z)))(base)))
     jw = 1j * data.omega_rad_s
     f_max = data.band_hz[1]
     for j in delay_idx:
@@ -313,30 +411,15 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
         grid = (np.arange(lo, hi + 1e-12, 0.25 / f_max) if grid_s is None
                 else np.asarray(grid_s, float))
         tau = pm.delays(th)
-        v = vz[None].astype(complex)
-        J = Jz[None][..., lin_idx].astype(complex)
-        for m, (vu, Ju) in enumerate(parts):
-            if m == mj:
-                E = _phases(grid, jw)[:, None, :]                           # (G, 1, F)
-            else:
-                E = np.exp(-jw * tau[m])[None, None, :]
-            v = v + vu[None] * E
-            J = J + Ju[None][..., lin_idx] * E[..., None]
-        s = np.mean(np.abs(v) ** 2, axis=-1)                                # (G, r)
-        G, r, F, q = J.shape
-        Jf = J.reshape(G, r * F, q)
-        for _ in range(2):
-            # Σ_r w_r J_r^H J_r and Σ_r w_r J_r^H v_r for every grid point: batched BLAS
-            JwH = (J.conj() * (1.0 / s)[:, :, None, None]).reshape(G, r * F, q).transpose(0, 2, 1)
-            H = np.real(JwH @ Jf)
-            g = np.real(JwH @ v.reshape(G, r * F, 1))[..., 0]
-            d = np.sqrt(np.einsum("gpp->gp", H))
-            d[d == 0] = 1.0
-            Hs = H / (d[:, :, None] * d[:, None, :]) + 1e-12 * np.eye(len(lin_idx))
-            delta = -np.linalg.solve(Hs, (g / d)[..., None])[..., 0] / d
-            vv = v + (Jf @ delta[:, :, None]).reshape(v.shape)      # BLAS, not einsum
-            s = np.mean(np.abs(vv) ** 2, axis=-1)
-        cost = np.sum(np.log(s), axis=-1)
+        P = z_part
+        for m, part in enumerate(parts):
+            if m != mj:
+                P = P + part * np.exp(-jw * tau[m])[None, :, None]
+        E = _phases(grid, jw)                                                 # (G, F)
+        cost = _grid_costs_gram(P, parts[mj], E)
+        if cost is None:
+            a = P[None] + parts[mj][None] * E[:, None, :, None]               # (G, r, F, q+1)
+            cost = _grid_costs_direct(a[..., -1], a[..., :-1])
         th[j] = grid[int(np.argmin(cost))]
     return th
 
