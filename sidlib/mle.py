@@ -278,8 +278,12 @@ def information_matrix(dv, s, *, complex_residuals=False, info_scale=1.0):
     return (2.0 if complex_residuals else 1.0) * info_scale * M
 
 
-def _identifiability(M, names):
-    """Return (ok, responsible names, reciprocal condition) of a scaled M."""
+def _identifiability(M, names, eig=None):
+    """Return (ok, responsible names, reciprocal condition) of a scaled M.
+
+    ``eig``, a list, receives the scaling and eigendecomposition ``(d, w, V)``
+    of ``M / d dᵀ`` when M is fine (:func:`covariance` inverts with them).
+    """
     d = np.sqrt(np.clip(np.diag(M), 0, None))
     dead = [names[i] for i in range(len(names)) if not d[i] > 0 or not np.isfinite(d[i])]
     if dead:
@@ -288,6 +292,8 @@ def _identifiability(M, names):
     w, V = np.linalg.eigh(Ms)
     rcond = w[0] / w[-1] if w[-1] > 0 else 0.0
     if rcond > 1.0 / _COND_LIMIT:
+        if eig is not None:
+            eig.extend((d, w, V))
         return True, [], rcond
     bad = set()
     for k in np.nonzero(w < w[-1] / _COND_LIMIT)[0]:
@@ -317,11 +323,13 @@ def covariance(M, names, *, on_singular="raise"):
     responsible : list of str
         Parameters that could not be identified (empty when all is well).
     """
-    ok, bad, rcond = _identifiability(M, names)
+    eig = []
+    ok, bad, rcond = _identifiability(M, names, eig)
     if ok:
-        d = np.sqrt(np.diag(M))
-        Ms = M / np.outer(d, d)
-        return np.linalg.inv(Ms) / np.outer(d, d), []
+        # the inverse from the eigendecomposition the check made (one LAPACK call
+        # fewer; the same to rounding times the condition, <= 1e12 here)
+        d, w, V = eig
+        return ((V / w) @ V.T) / np.outer(d, d), []
     msg = (f"information matrix is singular or nearly so (reciprocal condition "
            f"{rcond:.1e}); the data cannot separate: {', '.join(bad)}. Fix some of "
            "them or use a richer input.")
@@ -934,10 +942,11 @@ class MLFit:
     ----------
     theta : ndarray
         Estimates of the free parameters.
-    cov : ndarray
-        Cramér–Rao covariance (NaN where unidentifiable).
-    info : ndarray
-        Fisher information matrix.
+    cov : ndarray or None
+        Cramér–Rao covariance (NaN where unidentifiable); None from
+        ``minimize_ml(..., with_covariance=False)``.
+    info : ndarray or None
+        Fisher information matrix (None likewise).
     v, dv : ndarray
         Final residuals (n_out, N) and sensitivities (n_out, N, n_p).
     s : ndarray
@@ -1053,20 +1062,24 @@ def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
             return False, theta, None, None, np.inf, lam, predicted, None
 
 
-def _finish(problem, theta, v, dv, s, history, it, converged, reason, *, on_singular, warn):
+def _finish(problem, theta, v, dv, s, history, it, converged, reason, *, on_singular, warn,
+            with_covariance=True):
     """Information matrix, covariance and the :class:`MLFit` at the final point."""
     if not converged and warn:
         warnings.warn(f"estimation did not converge: {reason}", ConvergenceWarning, stacklevel=4)
-    M = information_matrix(dv, s, complex_residuals=problem.complex_residuals,
-                           info_scale=problem.info_scale)
-    cov, bad = covariance(M, list(problem.names), on_singular=on_singular)
+    M = cov = None
+    bad = []
+    if with_covariance:
+        M = information_matrix(dv, s, complex_residuals=problem.complex_residuals,
+                               info_scale=problem.info_scale)
+        cov, bad = covariance(M, list(problem.names), on_singular=on_singular)
     return MLFit(theta=theta, cov=cov, info=M, v=v, dv=dv, s=s, cost=history[-1],
                  cost_history=history, iterations=it, converged=converged, reason=reason,
                  unidentifiable=bad)
 
 
 def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singular="raise",
-                max_damping=1e8, warn=True):
+                max_damping=1e8, warn=True, with_covariance=True):
     """Minimise the ML cost (Eq. 17) by modified Newton–Raphson with LM safeguard.
 
     Parameters
@@ -1097,6 +1110,10 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     warn : bool
         Issue a :class:`~sidlib.exceptions.ConvergenceWarning` when not
         converged.
+    with_covariance : bool
+        Compute the information matrix and the covariance at the end (and
+        check identifiability).  ``False`` for a fit that only gives
+        starting values (fdoe's fdee start): ``cov`` and ``info`` are None.
 
     Returns
     -------
@@ -1179,4 +1196,4 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     else:
         reason = f"max_iter={max_iter} reached before the relative cost change fell below {tol:g}"
     return _finish(problem, theta, v, dv, s, history, it, converged, reason,
-                   on_singular=on_singular, warn=warn)
+                   on_singular=on_singular, warn=warn, with_covariance=with_covariance)

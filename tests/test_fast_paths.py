@@ -421,3 +421,55 @@ def test_real_residuals_keep_the_einsum_normal_equations():
     H, g = mle._weighted_normal(v, dv, w)
     assert np.array_equal(H, np.real(np.einsum("onp,onq->pq", gw.conj(), dv)))
     assert np.array_equal(g, np.real(np.einsum("onp,on->p", gw.conj(), v)))
+
+
+def _pitch_data():
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    m = sid.read_maneuver(root / "data" / "hawk" / "pitch_3211.csv")
+    model = sid.models.pitch_model(m.airspeed_mps)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fd = common.frequency_data(*sid.estimation.prepare_maneuver(m, model), model)
+    return model, fd
+
+
+def test_fdee_start_without_covariance_gives_the_same_estimates():
+    model, fd = _pitch_data()
+    pm = common.ParamMap(model, model.free_names)
+    full, _ = equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False)
+    start, _ = equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False,
+                                                 with_covariance=False)
+    assert np.array_equal(full.theta, start.theta) and full.iterations == start.iterations
+    assert start.cov is None and start.info is None and full.cov is not None
+    # the closed-form branch (no free delay) likewise
+    pm2 = common.ParamMap(model, [k for k in model.free_names if k != "tau_eta"])
+    a, _ = equation_error.equation_error_fit(pm2, fd)
+    b, _ = equation_error.equation_error_fit(pm2, fd, with_covariance=False)
+    assert np.array_equal(a.theta, b.theta) and b.cov is None and a.cov is not None
+
+
+def test_covariance_from_the_eigendecomposition_equals_the_inverse():
+    from sidlib import mle
+    rng = np.random.default_rng(8)
+    G = rng.normal(size=(40, 5)) * np.array([1e3, 1.0, 1e-2, 5.0, 1e-4])
+    M = G.T @ G
+    cov, bad = mle.covariance(M, list("abcde"))
+    assert not bad
+    assert_allclose(cov, np.linalg.inv(M), rtol=1e-9)
+    # a singular matrix still takes the reporting path
+    M[:, 4] = M[4, :] = 0.0
+    with pytest.warns(sid.exceptions.IdentifiabilityWarning):
+        cov, bad = mle.covariance(M, list("abcde"), on_singular="warn")
+    assert bad == ["e"] and np.isnan(cov[4]).all()
+    assert_allclose(cov[:4, :4], np.linalg.inv(M[:4, :4]), rtol=1e-9)
+
+
+def test_fitted_model_is_kept_for_the_same_estimates():
+    model, _ = _pitch_data()
+    pm = common.ParamMap(model, model.free_names)
+    th = np.array([29.0, -1.8, -3.8, -2.1, 0.31])
+    a = pm.fitted_model(th)
+    assert pm.fitted_model(th.copy()) is a
+    b = pm.fitted_model(th + 0.01)
+    assert b is not a and b.nominal["m_q"] == pytest.approx(-3.79)
+    assert a.nominal["m_q"] == pytest.approx(-3.8)

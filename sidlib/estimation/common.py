@@ -137,8 +137,15 @@ class ParamMap:
         return deferred_series([vals[k] for k in keep], keep, name="nominal")
 
     def fitted_model(self, th):
-        """The original model with the estimates as nominal values."""
-        return self.model.with_values(**{k: float(v) for k, v in zip(self.names, th)})
+        """The original model with the estimates as nominal values.
+
+        The last one is kept: a result asks for it twice (its time response
+        and its ``model_object``), ~0.1 ms a copy of the model.
+        """
+        key = tuple(float(v) for v in th)
+        if getattr(self, "_fitted", (None,))[0] != key:
+            self._fitted = (key, self.model.with_values(**dict(zip(self.names, key))))
+        return self._fitted[1]
 
     def is_affine(self, th):
         """Whether the matrices are affine in the free parameters near ``th``."""

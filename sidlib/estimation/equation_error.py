@@ -514,7 +514,7 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
 
 
 def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,
-              max_iter=100, on_singular="raise", warn=True):
+              max_iter=100, on_singular="raise", warn=True, with_covariance=True):
     """The equation-error fit itself, without the result assembly.
 
     Parameters
@@ -537,6 +537,9 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         Singular information matrix handling.
     warn : bool
         Warn when not converged.
+    with_covariance : bool
+        Compute the information matrix and covariance (``False``: starting
+        values only, ``fit.cov`` and ``fit.info`` None).
 
     Returns
     -------
@@ -576,8 +579,11 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         th, _ = _affine_solve(ee, th0, lin_idx, n_pass=3)
         v, dv = ee(th)
         s = mle.estimate_noise(v)
-        M = mle.information_matrix(dv, s, complex_residuals=True)
-        cov, bad = mle.covariance(M, names, on_singular=on_singular)
+        M = cov = None
+        bad = []
+        if with_covariance:
+            M = mle.information_matrix(dv, s, complex_residuals=True)
+            cov, bad = mle.covariance(M, names, on_singular=on_singular)
         cost = mle.ml_cost(v, s)
         fit = mle.MLFit(theta=th, cov=cov, info=M, v=v, dv=dv, s=s, cost=cost,
                             cost_history=[mle.ml_cost(*_first(ee, th0)), cost],
@@ -590,7 +596,8 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
-                                  on_singular=on_singular, warn=warn)
+                                  on_singular=on_singular, warn=warn,
+                                  with_covariance=with_covariance)
     ee(fit.theta)
     return fit, ee
 

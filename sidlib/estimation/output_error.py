@@ -393,7 +393,8 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
     if start is None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            ee_fit, _ = equation_error_fit(pm, data, on_singular="warn", warn=False)
+            ee_fit, _ = equation_error_fit(pm, data, on_singular="warn", warn=False,
+                                           with_covariance=False)     # its estimates only
         start = dict(zip(pm.names, ee_fit.theta))
     elif isinstance(start, str) and start == "nominal":
         start = None
