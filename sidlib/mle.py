@@ -978,10 +978,28 @@ def _project(theta, lo, hi):
     return np.minimum(np.maximum(theta, lo), hi)
 
 
-def _scaled_solve(A, b):
-    """Solve ``A x = b`` after scaling A to unit diagonal (least squares, rcond 1e-13)."""
+def _scaled_solve(A, b, *, by_inverse=False):
+    """Solve ``A x = b`` after scaling A to unit diagonal (least squares, rcond 1e-13).
+
+    ``by_inverse`` (the frequency-domain fits): through the inverse of the
+    scaled matrix when it provably has no singular value below 1e-13 of the
+    largest, so that LAPACK's SVD least squares would truncate nothing and
+    give the same solution to rounding: the scaled symmetric positive
+    semi-definite A has ``σ_max ≤ tr = n`` and ``σ_min ≥ 1/‖A⁻¹‖_F``.  One
+    small LAPACK call (~6 µs for 5 parameters) instead of the SVD's ~20 µs;
+    the least squares otherwise, and always for the time-domain fits, whose
+    rounding fem's roll optimum follows (see :func:`_weighted_normal`).
+    """
     sc = np.sqrt(np.diag(A))
-    return np.linalg.lstsq(A / np.outer(sc, sc), b / sc, rcond=1e-13)[0] / sc
+    As, bs = A / np.outer(sc, sc), b / sc
+    if by_inverse:
+        try:
+            Ai = np.linalg.inv(As)
+        except np.linalg.LinAlgError:
+            Ai = None
+        if Ai is not None and np.sqrt(np.sum(Ai * Ai)) * A.shape[0] < 1e13:
+            return (Ai @ bs) / sc
+    return np.linalg.lstsq(As, bs, rcond=1e-13)[0] / sc
 
 
 def _active_parameters(H, g, theta, problem):
@@ -1039,7 +1057,8 @@ def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
     while True:
         try:
             step_a = -(gn if lam == 0 and gn is not None
-                       else _scaled_solve(Ha + lam * np.diag(da), ga))
+                       else _scaled_solve(Ha + lam * np.diag(da), ga,
+                                          by_inverse=problem.complex_residuals))
         except np.linalg.LinAlgError:
             step_a = np.zeros_like(ga)
         if predicted is None:
@@ -1163,7 +1182,8 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
         gn = None
         if lam == 0.0 and it > 1:
             # Gauss-Newton model of the next step: stop when it promises less than tol
-            gn = _scaled_solve(Ha, ga)              # also the step itself, if it is taken
+            # also the step itself, if it is taken
+            gn = _scaled_solve(Ha, ga, by_inverse=problem.complex_residuals)
             pred = float(ga @ gn) / q0 if q0 > 0 else 0.0
             if 0.0 <= pred < 0.5 * tol:
                 converged = True
@@ -1186,7 +1206,7 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
         s = noise(pw)
         history.append(cost(pw, s))
         lam = 0.0 if lam < 1e-4 else lam / 10.0
-        if not np.all(np.isfinite(theta)) or np.max(np.abs(theta)) > 1e12:
+        if not np.isfinite(theta).all() or np.abs(theta).max() > 1e12:
             reason = "diverged: parameters left any reasonable range"
             break
         if rel < tol:

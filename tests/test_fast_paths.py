@@ -473,3 +473,31 @@ def test_fitted_model_is_kept_for_the_same_estimates():
     b = pm.fitted_model(th + 0.01)
     assert b is not a and b.nominal["m_q"] == pytest.approx(-3.79)
     assert a.nominal["m_q"] == pytest.approx(-3.8)
+
+
+def test_scaled_solve_by_the_inverse_equals_the_least_squares():
+    from sidlib import mle
+    rng = np.random.default_rng(9)
+    G = rng.normal(size=(60, 5)) * np.array([1e2, 1.0, 1e-1, 7.0, 1e-2])
+    G[:, 1] += 0.9 * G[:, 3] / 7.0                      # correlated columns
+    A, b = G.T @ G, rng.normal(size=5)
+    fast = mle._scaled_solve(A, b, by_inverse=True)
+    assert_allclose(fast, mle._scaled_solve(A, b), rtol=1e-10)
+    assert_allclose(A @ fast, b, rtol=1e-9, atol=1e-12)
+
+
+def test_scaled_solve_falls_back_to_the_truncating_least_squares(monkeypatch):
+    from sidlib import mle
+    # two parameters the data cannot separate: LAPACK's least squares truncates the
+    # singular direction, the inverse would not (huge, opposite steps)
+    A = np.array([[1.0, 1.0, 0.0], [1.0, 1.0 + 1e-15, 0.0], [0.0, 0.0, 2.0]])
+    b = np.array([1.0, 1.0, 1.0])
+    calls = []
+    real = np.linalg.lstsq
+    monkeypatch.setattr(mle.np.linalg, "lstsq", lambda *a, **k: calls.append(1) or real(*a, **k))
+    x = mle._scaled_solve(A, b, by_inverse=True)
+    assert calls
+    assert_allclose(x, [0.5, 0.5, 0.5], rtol=1e-6)
+    calls.clear()
+    mle._scaled_solve(np.eye(3), b, by_inverse=True)
+    assert not calls
