@@ -501,3 +501,23 @@ def test_scaled_solve_falls_back_to_the_truncating_least_squares(monkeypatch):
     calls.clear()
     mle._scaled_solve(np.eye(3), b, by_inverse=True)
     assert not calls
+
+
+@pytest.mark.parametrize("fresh_jacobians", [False, True])
+def test_residuals_keep_their_structure_flags_only_for_the_same_jacobians(fresh_jacobians):
+    # a declared-affine model hands out the same Jacobian arrays: the residual objects keep
+    # whether D and dC enter (and fdee its jω x̃); new arrays every call: computed again
+    model, fd = _pitch_data()
+    pm = common.ParamMap(model, model.free_names)
+    if fresh_jacobians:
+        real = pm.jacobians
+        pm.jacobians = lambda th: tuple(np.array(x) for x in real(th))
+    ee, resp = equation_error._StateEE(pm, fd), output_error._FreqResponse(pm, fd)
+    for th in ([29.0, -1.8, -3.8, -2.1, 0.31], [25.0, -1.0, -2.0, -1.0, 0.2]):
+        th = np.array(th)
+        for reused, new in ((ee, equation_error._StateEE(pm, fd)),
+                            (resp, output_error._FreqResponse(pm, fd))):
+            for a, b in zip(reused(th), new(th)):
+                assert np.array_equal(a, b)
+        assert (ee._has_d[0] is pm.jacobians(th)[3]) is not fresh_jacobians
+        assert (resp._struct[1] is pm.jacobians(th)[3]) is not fresh_jacobians

@@ -71,12 +71,15 @@ class _StateEE:
         self.names = [f"{s}_dot" for s in pm.m.states]
         self.measured = None
         self._dAX = None                # (dA, dA X) when both are constant
+        self._has_d = None              # (dD, whether D or dD is nonzero) for a constant dD
+        self._zdot0 = None              # jω x̃ of the states from the data (no D term)
 
     def on(self, fd):
         """The same residuals on other transforms of the same grid (checks done once)."""
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new.fd, new._X0, new.measured, new._dAX = fd, self.Cinv @ fd.Z, None, None
+        new._zdot0 = None
         return new
 
     def __call__(self, th):
@@ -85,7 +88,11 @@ class _StateEE:
         dA, dB, _, dD = pm.jacobians(th)
         tau = pm.delays(th)
         Ue = fd.U * np.exp(-np.outer(tau, jw)) if np.any(tau) else fd.U
-        has_d = bool(np.any(D) or np.any(dD))
+        if self._has_d is not None and self._has_d[0] is dD:
+            has_d = self._has_d[1]      # dD constant (an affine model): D is too where it is 0
+        else:
+            has_d = bool(np.any(D) or np.any(dD))
+            self._has_d = (dD, has_d)
         X = self.Cinv @ (fd.Z - D @ Ue) if has_d else self._X0      # (n, F)
         # dv = -(dA x + dB ue + B due) + (jw - A) dx          (p, n, F)
         if has_d:
@@ -103,7 +110,12 @@ class _StateEE:
             dX = -np.matmul(self.Cinv, np.matmul(dD, Ue)
                             + (np.matmul(D, dUe) if pm.delay_free else 0.0))
             dv = dv + jw * dX - np.matmul(A, dX)
-        zdot = jw * X
+        if has_d:
+            zdot = jw * X
+        else:                           # the states from the data alone: the same every call
+            if self._zdot0 is None:
+                self._zdot0 = jw * X
+            zdot = self._zdot0
         v = zdot - A @ X - B @ Ue
         self.measured = zdot
         return v, np.ascontiguousarray(dv.transpose(1, 2, 0))     # parameters last

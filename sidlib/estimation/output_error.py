@@ -225,6 +225,17 @@ class _FreqResponse:
             self._PS = np.matmul(P, S)                                    # (2, F, p)
             self._delay_jac = pm.delay_jac[:, 0]
 
+    def _structure(self, D, dC, dD):
+        """``(any dC, any D or dD)``, kept while the Jacobians are the same (constant) arrays.
+
+        A declared-affine model hands out the same ``dC``, ``dD`` every call;
+        with ``dD`` constant, ``D`` is constant too where ``dD`` is zero.
+        """
+        c = getattr(self, "_struct", None)
+        if c is None or c[0] is not dC or c[1] is not dD:
+            c = self._struct = (dC, dD, bool(np.any(dC)), bool(np.any(dD) or np.any(D)))
+        return c[2], c[3]
+
     def _polynomial(self, th, jac):
         fd = self.fd
         tau = self.pm.delays(th)
@@ -262,9 +273,10 @@ class _FreqResponse:
             rhs = rhs + np.matmul(B, dUe)
         dX = (R[None] * rhs[:, None]).sum(axis=2)                 # (p, n, F)
         dY = np.matmul(C, dX)                                     # (p, r, F)
-        if np.any(dC):
+        c_free, d_term = self._structure(D, dC, dD)
+        if c_free:
             dY = dY + np.matmul(dC, X)
-        if np.any(dD) or np.any(D):
+        if d_term:
             dY = dY + np.matmul(dD, Ue)
             if pm.delay_free:
                 dY = dY + np.matmul(D, dUe)
