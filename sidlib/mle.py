@@ -566,9 +566,16 @@ def _var_meat(u, Se, *, diagonal=False):
     if not diagonal:
         return np.tensordot(u, np.tensordot(u, Se, axes=(1, 0)), axes=([0, 1], [0, 2]))
     B, N, n, n_p = u.shape
-    uT = np.ascontiguousarray(np.swapaxes(u, 1, 2)).reshape(B, n, N * n_p)
-    w = Se @ uT                                # Σ_e u per record, (B, n, N n_p)
-    return np.einsum("bim,bim->m", w, uT).reshape(N, n_p).sum(axis=0)
+    # record by record: each record's transposed copy (n, N n_p) stays in cache, where
+    # one of the whole batch (~8 MB for 40 records of 600 samples) did not (measured:
+    # 2.9 instead of 7.3 ms; the same products, the sums over records in another order)
+    acc = np.zeros(N * n_p)
+    for b in range(B):
+        uT = np.ascontiguousarray(np.swapaxes(u[b], 0, 1)).reshape(n, N * n_p)
+        w = Se[b] @ uT                         # Σ_e u of the record, (n, N n_p)
+        w *= uT
+        acc += w.sum(axis=0)
+    return acc.reshape(N, n_p).sum(axis=0)
 
 
 def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boot=40, seed=0):
