@@ -472,11 +472,32 @@ def _var_order(x, max_order):
     """The VAR order of ``x`` (n, N) minimising the BIC (Schwarz), all orders on one sample.
 
     Every order from one Gram matrix of the longest regression (its leading
-    blocks)."""
+    blocks) and its Cholesky factor; order by order
+    (:func:`_var_order_by_solves`) when the factorisation fails."""
     n = x.shape[0]
     X, Y = _lagged(x, max_order, max_order)
     m = Y.shape[0]
     XX, XY, YY = X.T @ X, X.T @ Y, Y.T @ Y
+    try:
+        L = np.linalg.cholesky(XX)
+    except np.linalg.LinAlgError:              # a singular leading block: order by order
+        return _var_order_by_solves(XX, XY, YY, n, m, max_order)
+    # every order from one Cholesky factor: the leading blocks of L factor the leading
+    # blocks of XX, so with Z = L⁻¹ XY the order-p fit's explained part XY_kᵀ XX_k⁻¹ XY_k
+    # is the sum of the first p row blocks' Z_lᵀ Z_l (one factorisation and one
+    # triangular solve instead of a solve per order, ~1.5 ms of the bound; the BIC the
+    # same to rounding)
+    Z = scipy.linalg.solve_triangular(L, XY, lower=True).reshape(max_order, n, n)
+    explained = np.cumsum(np.swapaxes(Z, 1, 2) @ Z, axis=0)           # (max_order, n, n)
+    sign, logdet = np.linalg.slogdet((YY - explained) / m)
+    k = n * np.arange(1, max_order + 1)
+    bic = np.where(sign > 0, logdet, -np.inf) + np.log(m) * n * k / m
+    bic[np.isnan(bic)] = np.inf                 # never chosen, as the loop's comparison
+    return int(np.argmin(bic)) + 1              # the first of equal ones, as the loop
+
+
+def _var_order_by_solves(XX, XY, YY, n, m, max_order):
+    """:func:`_var_order`'s BIC order by one solve per order, up to the first singular block."""
     best, best_bic = 1, np.inf
     for p in range(1, max_order + 1):
         k = n * p

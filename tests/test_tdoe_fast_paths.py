@@ -51,6 +51,39 @@ def test_var_meat_equals_its_definition():
                     rtol=1e-13)
 
 
+@pytest.mark.parametrize("p,n,N,order", [(1, 1, 200, 1), (2, 4, 601, 2), (3, 2, 400, 3),
+                                         (4, 3, 2000, 3)])
+def test_var_order_from_one_cholesky_equals_the_solves(p, n, N, order):
+    """The BIC order from one Cholesky factor against one solve per order (on a
+    VAR(4) whose last lag is weak the BIC takes 3)."""
+    rng = np.random.default_rng(100 * p + n)
+    A = _var(rng, p, n, radius=0.9)
+    x = np.moveaxis(mle._var_simulate(A, rng.normal(size=(1, N, n)))[0], 0, 1)
+    max_order = 8
+    X, Y = mle._lagged(x, max_order, max_order)
+    slow = mle._var_order_by_solves(X.T @ X, X.T @ Y, Y.T @ Y, n, Y.shape[0], max_order)
+    assert mle._var_order(x, max_order) == slow
+    assert slow == order                    # the data know their order: a test that can fail
+
+
+def test_var_order_falls_back_to_the_solves_on_a_singular_gram(monkeypatch):
+    """A channel that is all zero: the Gram matrix is singular, the factorisation
+    fails and the order-by-order solves decide (stopping at the first singular
+    block, as before)."""
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(2, 300))
+    x[1] = 0.0
+    calls = []
+    orig = mle._var_order_by_solves
+
+    def spy(*a):
+        calls.append(a)
+        return orig(*a)
+    monkeypatch.setattr(mle, "_var_order_by_solves", spy)
+    assert mle._var_order(x, 6) == 1
+    assert len(calls) == 1
+
+
 def test_autoregressive_covariance_equals_the_step_by_step_one(monkeypatch):
     """The whole bound with the banded solves against the loops (the previous
     implementation's arithmetic): round-off only."""
