@@ -933,6 +933,12 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     of the estimator (which averages over them).  All products with the
     ``N × N`` covariances are FFT convolutions (``O(N log N)``).
 
+    It trusts its residual model: content a gust through the model cannot
+    produce (the virtual rig's 8 Hz structural vibration, which the
+    decimated samples alias into the rigid-body band) is taken for a gust,
+    and the bound turns pessimistic (1.2–2.2 of the scatter on the quiet
+    rig's pitch records); see :mod:`sidlib.estimation.time_domain`.
+
     Parameters
     ----------
     v : ndarray, shape (n_out, N)

@@ -200,19 +200,23 @@ TDOE_GUST = {"pitch": 0.4, "yaw": 0.4, "roll": 0.1}
                                            ("roll", "process-noise"), ("pitch", True),
                                            ("yaw", True)])
 def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case, colored):
-    """tdoe under first-order gusts (0.5 s) on the rig models, 60 seeds.
+    """tdoe under first-order gusts (0.5 s) on the rig models, 40 or 60 seeds.
 
-    The process-noise model of the residuals (REML) on every model, the
-    default autoregression on pitch and yaw.  Measured by
+    The process-noise model of the residuals (REML) on every model (40
+    seeds: it costs ~0.3 s a fit), the default autoregression on pitch and
+    yaw (60).  Measured by
     ``benchmarks/tdoe_gust_bounds.py`` with 100 seeds (seed 11), mean
     corrected s.e. / scatter: process-noise pitch 0.93-1.06, yaw 0.95-1.12,
     roll 0.82-1.13 (1.06-1.20 with seed 12); the autoregression 0.91-1.03,
     0.82-0.92 and 0.47-0.69 (roll: the fit absorbs the drift of the roll
     angle, which is why roll is tested with the process-noise model only),
     Morelli–Klein 0.81-0.98, 0.62-1.01 and 0.29-0.49, the plain bounds
-    0.05-0.42.  These 60 seeds: process-noise roll 0.98-1.12.
+    0.05-0.42.  These 40 seeds: process-noise pitch 0.90-1.13, yaw
+    0.89-1.11, roll 1.12-1.20, where the autoregression gives roll
+    0.59-0.93 (outside the band).
     """
-    m, t, eta, Z = _gust_case(case, 60, 11, gust=TDOE_GUST[case])
+    n = 40 if colored == "process-noise" else 60
+    m, t, eta, Z = _gust_case(case, n, 11, gust=TDOE_GUST[case])
     est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z, colored)
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
@@ -220,7 +224,7 @@ def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case, colored):
     names = m.free_names
     assert refused == 0
     assert np.all(plain < 0.5), dict(zip(names, plain.round(3)))
-    # 60 seeds: a ratio is uncertain by ~9 % (1 sigma); the autoregressive
+    # 40 (60) seeds: a ratio is uncertain by ~11 (9) % (1 sigma); the autoregressive
     # correction gives roll 0.47-0.69 with 100 seeds, outside the band
     assert np.all((corrected > 0.75) & (corrected < 1.33)), dict(zip(names, corrected.round(3)))
     # the estimator's own bias under gusts (yaw n_r 0.25-0.30 of the scatter with
