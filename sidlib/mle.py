@@ -49,7 +49,7 @@ from .exceptions import (
     IdentifiabilityError,
     IdentifiabilityWarning,
 )
-from .models.discrete import discretise
+from .models.discrete import discretise, propagate
 
 # scipy costs ~0.3 s of import: loaded when a banded solve first runs (issue 12)
 scipy = lazy_module("scipy", "scipy.linalg")
@@ -727,11 +727,11 @@ def _impulse(F, b, Cz, N):
     ``h[..., 0] = 0`` (an innovation at step ``i`` moves the state at
     ``i + 1``), so ``T_j[k, i] = h_j[k − i]`` is the channel's lower
     triangular Toeplitz map from innovations to outputs, from rest."""
-    h = np.zeros((b.shape[1], Cz.shape[0], N))
-    z = b.copy()
-    for k in range(1, N):
-        h[:, :, k] = (Cz @ z).T
-        z = F @ z
+    n_ch, n2 = b.shape[1], F.shape[0]
+    # z_k = F^k b_j for every channel: the models' own vectorised scan
+    Z = propagate(np.broadcast_to(F, (n_ch, n2, n2)), np.zeros((n_ch, N - 2, n2)), b.T)
+    h = np.zeros((n_ch, Cz.shape[0], N))
+    h[:, :, 1:] = np.einsum("yz,ckz->cyk", Cz, Z)
     return h
 
 
@@ -1025,9 +1025,13 @@ def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, fu
     r0 = np.clip(0.5 * np.mean(np.diff(v, axis=1) ** 2, axis=1), 1e-6 * s, s)
     T = N * dt_s
 
+    covariances = {}           # by τ: the white-noise fit reuses the chosen τ's
+
     def fit(tau, eta0, white=False):
         F, b, Cz = _gm_noise_system(A, C, dt_s, tau)
-        K = _sampled_covariances(F, b, Cz, N, step)
+        if tau not in covariances:
+            covariances[tau] = _sampled_covariances(F, b, Cz, N, step)
+        K = covariances[tau]
         scale = np.array([np.trace(k) / k.shape[0] for k in K])
         keep = scale > 0
         K = K / np.where(keep, scale, 1.0)[:, None, None]
