@@ -759,35 +759,36 @@ class _Toeplitz:
         return np.fft.irfft(V, self.nfft, axis=1)[:, :self.N]
 
 
-def _sampled_covariances(F, b, Cz, N, step):
-    """``K_j`` (n_ch, n_y M, n_y M): the outputs' covariance per unit channel at every
-    ``step``-th sample (M of them), output by output, from rest.
+def _sampled_covariances(F, b, Cz, idx):
+    """``K_j`` (n_ch, n_y M, n_y M): the outputs' covariance per unit channel at the
+    samples ``idx`` (M of them, increasing), output by output, from rest.
 
-    ``Cov(y_k, y_l) = Cz F^{k−l} P_l Czᵀ`` (``k ≥ l``), ``P`` the state
-    covariance, propagated from one sampled instant to the next."""
-    M = (N - 1) // step + 1
+    ``Cov(y_k, y_l) = Cz F^{k−l} P_l Czᵀ`` (``k ≥ l``), ``P_l = Σ_{m<l} F^m b_j
+    b_jᵀ F^{mᵀ}`` the state covariance at step ``l``; the powers and the
+    state covariances come from the models' vectorised scan
+    (:func:`~sidlib.models.propagate`), so any sample times cost the same."""
+    idx = np.asarray(idx)
     n2, n_ch = b.shape
-    Fd = np.linalg.matrix_power(F, step)
-    Qd = np.zeros((n_ch, n2, n2))
-    z = b.T[:, :, None]                                             # (n_ch, 2n, 1)
-    for _ in range(step):
-        Qd += z @ np.swapaxes(z, 1, 2)
-        z = F @ z
-    P = np.zeros((M, n_ch, n2, n2))
-    for a in range(1, M):
-        P[a] = Fd @ P[a - 1] @ Fd.T + Qd
-    Fp = np.empty((M, n2, n2))
-    Fp[0] = np.eye(n2)
-    for m in range(1, M):
-        Fp[m] = Fd @ Fp[m - 1]
-    CF = Cz @ Fp                                                    # (M, n_y, 2n)
-    PC = P @ Cz.T                                                   # (M, n_ch, 2n, n_y)
-    ka, la = np.meshgrid(np.arange(M), np.arange(M), indexing="ij")
-    lag, first = np.abs(ka - la), np.minimum(ka, la)
+    top = int(idx[-1]) + 1
+    # F^m b_j for m < idx[-1], and Cz F^m for every lag up to it
+    Z = propagate(np.broadcast_to(F, (n_ch, n2, n2)), np.zeros((n_ch, max(top - 2, 0), n2)),
+                  b.T)[:, :max(top - 1, 0)]                        # (n_ch, top - 1, 2n)
+    Fm = propagate(np.broadcast_to(F, (n2, n2, n2)), np.zeros((n2, top - 1, n2)),
+                   np.eye(n2))                                      # [i, m] = F^m e_i
+    CF = np.einsum("yi,jmi->myj", Cz, Fm)                           # (top, n_y, 2n)
+    CZ = np.einsum("yi,cmi->cmy", Cz, Z)                            # Cz F^m b_j
+    # P_l Czᵀ at the samples: running sums of z_m (Cz z_m)ᵀ, 0 at step 0
+    PC = np.zeros((idx.size, n_ch, n2, Cz.shape[0]))
+    run = np.concatenate([np.zeros((n_ch, 1, n2, Cz.shape[0])),
+                          np.cumsum(Z[:, :, :, None] * CZ[:, :, None, :], axis=1)], axis=1)
+    PC[:] = np.swapaxes(run[:, idx], 0, 1)
+    ka, la = np.meshgrid(np.arange(idx.size), np.arange(idx.size), indexing="ij")
+    lag = np.abs(idx[ka] - idx[la])
+    first = np.minimum(ka, la)
     D = CF[lag][:, :, None] @ PC[first]                            # (M, M, n_ch, n_y, n_y)
     D = np.where((ka >= la)[:, :, None, None, None], D, np.swapaxes(D, -1, -2))
     n_y = Cz.shape[0]
-    return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * M, n_y * M)
+    return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * idx.size, n_y * idx.size)
 
 
 def _reml_objective(eta, K, y, X, n_ch, blocks, info=False):
@@ -875,25 +876,80 @@ def _reml_scoring(eta, lo, hi, args, *, max_iter=40, tol=1e-7):
     return f, eta
 
 
-def _absorbed_weights(G, w, c, r, top, iters=2):
+def _measurement_spectrum(v, WG, c, r, F, b, Cz, nfft, *, smooth=8, min_bins=20):
+    """``S_m`` (n_y, nfft // 2 + 1): the measurement noise's spectrum per output on the
+    ``nfft``-point FFT grid (variance per unit of normalised frequency: white noise
+    of variance ``σ²`` is ``σ²`` everywhere), and its in-band white level ``r_in`` (n_y,).
+
+    The REML's white noise ``r`` is the measurement noise's whole variance;
+    where that is not white (a structural vibration, sensor dynamics), ``r``
+    spread over every frequency overstates it in the sensitivities' band,
+    and so the bound.  So the spectrum is taken from the data where the fit
+    cannot have absorbed anything, above the band (``1.5 f95``, ``f95``
+    where 95 % of the widest parameter's weighted sensitivity energy lies):
+    the residuals' periodogram (Hann-tapered, so that a neutral mode's drift
+    does not leak into it; smoothed over ``2 smooth + 1`` bins of the
+    record's own grid) less the gust model's stationary spectrum
+    (``F, b, Cz`` from :func:`_gm_noise_system`, channel variances ``c``).
+    In the band it is white, at the
+    median of that difference over the lower half of the frequencies above
+    the band (robust to narrow peaks; capped at ``r``); above, the larger of
+    that level and the difference.  With fewer than ``min_bins`` bins of the
+    record's grid above the band it is ``r``, white."""
+    n_y, N = v.shape
+    E = (np.abs(np.fft.rfft(WG, axis=1)) ** 2).sum(axis=0)          # (N//2 + 1, n_p)
+    cum = np.cumsum(E, axis=0) / np.maximum(E.sum(axis=0), 1e-300)
+    fN = np.fft.rfftfreq(N)                                          # cycles per sample
+    fc = 1.5 * float(max(fN[int(np.argmax(cum[:, j] >= 0.95))] for j in range(E.shape[1])))
+    f = np.fft.rfftfreq(nfft)
+    if np.count_nonzero(fN > fc) < 2 * min_bins:
+        return np.repeat(r[:, None], f.size, axis=1), r
+    above = f > fc
+    taper = np.hanning(N)
+    taper /= np.sqrt(np.mean(taper * taper))
+    Pv = np.abs(np.fft.rfft(v * taper, nfft, axis=1)) ** 2 / N
+    width = 2 * smooth * nfft // N + 1
+    kernel = np.ones(width) / width
+    Ps = np.array([np.convolve(np.pad(p_, width // 2, mode="reflect"), kernel, "valid")
+                   for p_ in Pv])
+    # the gust's stationary spectrum above the band, |Cz (e^{jω} − F)⁻¹ b_j|² per channel
+    n2 = F.shape[0]
+    z = np.exp(2j * np.pi * f[above])
+    H = Cz @ np.linalg.solve(z[:, None, None] * np.eye(n2) - F, np.broadcast_to(b, (z.size,) + b.shape))
+    excess = np.zeros_like(Ps)
+    excess[:, above] = Ps[:, above] - np.einsum("c,foc->of", c, np.abs(H) ** 2)
+    near = above & (f <= 0.5 * (fc + 0.5))
+    r_in = np.clip(np.median(excess[:, near], axis=1), 1e-12 * r, r)
+    S = np.where(above, np.maximum(excess, r_in[:, None]), r_in[:, None])
+    return S, r_in
+
+
+def _absorbed_weights(G, w, c, Sm, top, iters=2):
     """The weights ``1/E[ŝ_o]`` at the noise model, and the sandwich's parts there.
 
     ``E[ŝ_o]``, the mean square of output ``o``'s fitted residual under the
     model, is ``(1/N) Σ_k [(I − H) Σ (I − H)ᵀ]_kk`` with ``H = G M⁻¹ Gᵀ W``
     the fit's projection: less than the model's own variance by what the
-    fit absorbs.  Iterated from the fit's weights ``w``.  Returns
-    ``(M⁻¹, meat)`` at the final weights: ``meat = Gᵀ W Σ W G``."""
+    fit absorbs.  ``Σ`` is the gust's part (``c``, ``top``) and the measurement
+    noise's, stationary per output with the spectrum ``Sm`` (n_y, nfft // 2 + 1)
+    on ``top``'s grid (a Toeplitz covariance: its products by a circulant
+    embedding, ``nfft ≥ 2N``).  Iterated from the fit's weights ``w``.
+    Returns ``(M⁻¹, meat, E[ŝ])`` at the final weights: ``meat = Gᵀ W Σ W G``."""
+    N, nfft = top.N, top.nfft
+    r0 = np.fft.irfft(Sm, nfft, axis=1)[:, 0]                         # its variances
     for it in range(iters + 1):
         WG = G * w[:, None, None]
         Mb = np.linalg.inv(np.einsum("onp,onq->pq", G, WG))
         U = top.tt(WG)                                               # (n_ch, N, p)
+        RWG = np.fft.irfft(np.fft.rfft(WG, nfft, axis=1) * Sm[:, :, None], nfft,
+                           axis=1)[:, :N]                            # Σ_m W G
         meat = (np.einsum("cnp,cnq,c->pq", U, U, c)
-                + np.einsum("onp,onq,o->pq", WG, WG, r))
+                + np.einsum("onp,onq->pq", WG, RWG))
         if it == iters:
             return Mb, 0.5 * (meat + meat.T), 1.0 / w
-        SWG = top.t(U, c) + r[:, None, None] * WG                    # Σ W G, (n_y, N, p)
+        SWG = top.t(U, c) + RWG                                      # Σ W G, (n_y, N, p)
         GM = G @ Mb
-        diag = np.einsum("c,con->on", c, top.cum) + r[:, None]
+        diag = np.einsum("c,con->on", c, top.cum) + r0[:, None]
         e = diag - 2.0 * np.sum(GM * SWG, axis=-1) + np.sum((GM @ meat) * GM, axis=-1)
         w = 1.0 / np.maximum(e.mean(axis=1), 1e-300)
 
@@ -1012,7 +1068,12 @@ def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, fu
     if samples is None:
         samples = max(40, 200 // n_y)
     step = max(1, int(np.ceil(N / samples)))
+    # every step-th sample, each moved by a random fraction of a step (fixed seed):
+    # content faster than the gust model (a structural vibration) is then uncorrelated
+    # between the samples and is taken as white measurement noise, where point
+    # samples on a regular grid alias it into a slow, gust-like wave
     idx = np.arange(0, N, step)
+    idx = np.minimum(idx + np.random.default_rng(0).integers(0, step, idx.size), N - 1)
     M = idx.size
     blocks = np.full(n_y, M)
     y = v[:, idx].ravel()
@@ -1030,7 +1091,7 @@ def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, fu
     def fit(tau, eta0, white=False):
         F, b, Cz = _gm_noise_system(A, C, dt_s, tau)
         if tau not in covariances:
-            covariances[tau] = _sampled_covariances(F, b, Cz, N, step)
+            covariances[tau] = _sampled_covariances(F, b, Cz, idx)
         K = covariances[tau]
         scale = np.array([np.trace(k) / k.shape[0] for k in K])
         keep = scale > 0
@@ -1077,15 +1138,17 @@ def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, fu
     gust = lr > 2.0 * scipy.special.gammaincinv(0.5 * (n + 1), 0.95)
     if not gust:           # white residuals: the conventional bound, from every sample
         return (M_inv, {"tau_s": float(tau), "gust_var": np.zeros(n), "noise_var": s,
-                        "residual_var": s, "gust": False, "likelihood_ratio": lr}
+                        "inband_noise_var": s, "residual_var": s, "gust": False,
+                        "likelihood_ratio": lr}
                 ) if full_output else M_inv
     top = _Toeplitz(_impulse(F, b, Cz, N))
-    Mb, meat, s_bar = _absorbed_weights(dv, 1.0 / s, c, r, top)
+    Sm, r_in = _measurement_spectrum(v, dv / s[:, None, None], c, r, F, b, Cz, top.nfft)
+    Mb, meat, s_bar = _absorbed_weights(dv, 1.0 / s, c, Sm, top)
     cov = Mb @ meat @ Mb
     if not full_output:
         return cov
-    return cov, {"tau_s": float(tau), "gust_var": c, "noise_var": r, "residual_var": s_bar,
-                 "gust": bool(gust), "likelihood_ratio": lr}
+    return cov, {"tau_s": float(tau), "gust_var": c, "noise_var": r, "inband_noise_var": r_in,
+                 "residual_var": s_bar, "gust": bool(gust), "likelihood_ratio": lr}
 
 
 def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, power=None):

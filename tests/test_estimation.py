@@ -276,9 +276,9 @@ def _roll_doublet(seed):
 
 
 def test_tdoe_colored_options():
-    """The autoregressive correction by default, Morelli–Klein on request, none, or an error."""
+    """The autoregressive correction or Morelli–Klein on request, none, or an error."""
     m, t, xi, z = _roll_doublet(seed=2)
-    ar = tdoe(t, xi[None], z, m)
+    ar = tdoe(t, xi[None], z, m, colored="autoregressive")
     mk = tdoe(t, xi[None], z, m, colored="morelli-klein")
     assert tdoe(t, xi[None], z, m, colored=False).std_errors_corrected is None
     assert ar.params.equals(mk.params)        # the same fit: only the bounds differ

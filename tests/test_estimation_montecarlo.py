@@ -100,7 +100,9 @@ def test_tdoe_colored_residual_correction_with_turbulence():
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
     eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
     Z = _turbulent_records(m, t, eta, np.random.default_rng(7), N_RUNS)
-    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z)
+    # the autoregressive correction (the default, the process-noise one, is tested on the
+    # same model under gusts below, where it costs ~0.1 s a fit)
+    est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z, "autoregressive")
     assert refused == 0
     scatter = est.std(axis=0, ddof=1)
     plain, corrected = se.mean(axis=0) / scatter, sec.mean(axis=0) / scatter
@@ -196,9 +198,9 @@ TDOE_GUST = {"pitch": 0.4, "yaw": 0.4, "roll": 0.1}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case, colored", [("pitch", "process-noise"), ("yaw", "process-noise"),
-                                           ("roll", "process-noise"), ("pitch", True),
-                                           ("yaw", True)])
+@pytest.mark.parametrize("case, colored", [("pitch", True), ("yaw", True), ("roll", True),
+                                           ("pitch", "autoregressive"),
+                                           ("yaw", "autoregressive")])
 def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case, colored):
     """tdoe under first-order gusts (0.5 s) on the rig models, 40 or 60 seeds.
 
@@ -215,7 +217,7 @@ def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case, colored):
     0.89-1.11, roll 1.12-1.20, where the autoregression gives roll
     0.59-0.93 (outside the band).
     """
-    n = 40 if colored == "process-noise" else 60
+    n = 40 if colored is True else 60
     m, t, eta, Z = _gust_case(case, n, 11, gust=TDOE_GUST[case])
     est, se, sec, refused = _tdoe_monte_carlo(m, t, eta, Z, colored)
     scatter = est.std(axis=0, ddof=1)

@@ -30,11 +30,14 @@ def _dense_toeplitz(h):
     return [np.where(lag >= 0, hj[:, np.clip(lag, 0, None)], 0.0).reshape(-1, N) for hj in h]
 
 
-def test_the_sampled_covariances_are_those_of_the_dense_maps():
-    N, step = 97, 4
+@pytest.mark.parametrize("idx", [np.arange(0, 97, 4), np.array([0, 3, 4, 9, 30, 31, 60, 96]),
+                                 np.array([5])])
+def test_the_sampled_covariances_are_those_of_the_dense_maps(idx):
+    # on a regular grid and at any increasing samples (the REML's are jittered)
+    N = 97
     F, b, Cz = mle._gm_noise_system(A2, C2, DT, 0.3)
-    K = mle._sampled_covariances(F, b, Cz, N, step)
-    rows = (np.arange(2)[:, None] * N + np.arange(0, N, step)[None, :]).ravel()
+    K = mle._sampled_covariances(F, b, Cz, idx)
+    rows = (np.arange(2)[:, None] * N + idx[None, :]).ravel()
     for Kj, T in zip(K, _dense_toeplitz(mle._impulse(F, b, Cz, N))):
         Td = T[rows]
         assert_allclose(Kj, Td @ Td.T, rtol=0, atol=1e-13 * np.abs(Kj).max())
@@ -102,7 +105,7 @@ def test_the_bound_is_the_sandwich_with_the_true_residual_covariance():
     A, _, C, _ = m.matrices()
     Sx = residual_covariance("roll", gust=0.03)
     G = dv.reshape(-1, dv.shape[-1])
-    ratios, short = [], []
+    ratios, short, noise = [], [], []
     for vh, s, Mi in recs:
         cov, info = mle.process_noise_residual_covariance(vh, dv, s, Mi, A, C, DT,
                                                           full_output=True)
@@ -115,11 +118,14 @@ def test_the_bound_is_the_sandwich_with_the_true_residual_covariance():
         assert info["gust"]
         assert 0.3 < info["gust_var"][0] / (A[0, 0] * 0.03) ** 2 < 3
         assert info["gust_var"][1] < 0.01 * info["gust_var"][0]
-        assert_allclose(info["noise_var"], np.deg2rad(NOISE_DEG) ** 2, rtol=0.35)
+        noise.append(info["noise_var"] / np.deg2rad(NOISE_DEG) ** 2)
         # the autoregressive bound on the same residuals
         ar = np.sqrt(np.diag(mle.autoregressive_residual_covariance(vh, dv, s, Mi)))
         short.append(ar / exact)
     ratios = np.array(ratios)
+    # the white noise from ~100 samples per output: each within 50 %, their mean within 20 %
+    assert np.all(np.abs(np.log(noise)) < np.log(1.5)), noise
+    assert np.all(np.abs(np.mean(noise, axis=0) - 1) < 0.2), np.mean(noise, axis=0)
     # one record's gust estimate is uncertain (its correlation time most), the mean is not
     assert np.all((ratios > 0.5) & (ratios < 2)), ratios
     assert np.all(np.abs(np.log(ratios.mean(axis=0))) < np.log(1.25)), ratios.mean(axis=0)
@@ -140,6 +146,67 @@ def test_white_residuals_give_the_conventional_bound():
         cov = mle.process_noise_residual_covariance(vh, dv, s, Mi, A, C, DT)
         ratios.append(np.sqrt(np.diag(cov) / np.diag(Mi)))
     assert np.all(np.abs(np.mean(ratios, axis=0) - 1) < 0.1), ratios
+
+
+def _vibration(rng, N, f_hz, amp, width_hz=0.3):
+    """A narrow-band random vibration at ``f_hz`` (rms ``amp``): white noise through a resonance."""
+    w0, zeta = 2 * np.pi * f_hz, width_hz / f_hz / 2
+    x, v, out = 0.0, 0.0, np.empty(N)
+    e = rng.normal(size=N)
+    for k in range(N):                        # semi-implicit Euler at a fine enough step
+        v += DT * (-2 * zeta * w0 * v - w0 * w0 * x + e[k] / np.sqrt(DT))
+        x += DT * v
+        out[k] = x
+    return amp * out / out.std()
+
+
+def test_the_measurement_spectrum_is_white_in_the_band_under_a_vibration_above_it():
+    # white residuals with a narrow-band 8 Hz vibration of 3x the white variance: in the
+    # sensitivities' band (the pitch model's, below ~2.5 Hz) the measurement noise is the
+    # white level, not the whole variance; at 8 Hz it is the vibration
+    m, t, dv, _ = _fitted_residuals("pitch", 1, 0.0)
+    A, _, C, _ = m.matrices()
+    rng = np.random.default_rng(8)
+    s = np.deg2rad(NOISE_DEG) ** 2
+    v = rng.normal(size=(2, t.size)) * np.sqrt(s)[:, None]
+    v[1] += _vibration(rng, t.size, 8.0, np.sqrt(3 * s[1]))
+    sys_ = mle._gm_noise_system(A, C, DT, 0.5)
+    nfft = 4096
+    total = np.var(v, axis=1)
+    S, r_in = mle._measurement_spectrum(v, dv / total[:, None, None], np.zeros(2), total, *sys_,
+                                        nfft)
+    # (the resonance's skirt adds ~20 % to the white level between 1 and 25 Hz)
+    assert np.all((r_in > 0.8 * s) & (r_in < 1.4 * s)), r_in / s
+    f_hz = np.fft.rfftfreq(nfft, DT)
+    assert np.all(np.abs(S[:, f_hz < 1.5].mean(axis=1) / r_in - 1) < 1e-12)      # white there
+    assert total[1] > 3.5 * s[1]
+    assert S[1, np.argmin(abs(f_hz - 8.0))] > 10 * s[1]
+    # white residuals alone: white at their variance
+    w = rng.normal(size=(2, t.size)) * np.sqrt(s)[:, None]
+    S, r_in = mle._measurement_spectrum(w, dv / s[:, None, None], np.zeros(2), s, *sys_, nfft)
+    assert_allclose(r_in, s, rtol=0.2)
+    assert_allclose(S.mean(axis=1), s, rtol=0.2)
+
+
+def test_a_vibration_above_the_band_does_not_widen_the_bound():
+    # the same gust records with an 8 Hz vibration added to the rate (3x its noise
+    # variance, orthogonal to the sensitivities): the jittered REML takes it for white
+    # noise and the sandwich for what it is above the band, so the bound stays, where
+    # regular samples alias it into a gust and a white model spreads it into the band
+    m, t, dv, recs = _fitted_residuals("pitch", 4, 0.4)
+    A, _, C, _ = m.matrices()
+    rng = np.random.default_rng(9)
+    s_n = np.deg2rad(NOISE_DEG) ** 2
+    ratios = []
+    for vh, s, Mi in recs:
+        base = mle.process_noise_residual_covariance(vh, dv, s, Mi, A, C, DT)
+        vib = vh.copy()
+        vib[1] += _vibration(rng, t.size, 8.0, np.sqrt(3 * s_n[1]))
+        s2 = np.mean(vib * vib, axis=1)
+        Mi2 = np.linalg.inv(np.einsum("onp,onq->pq", dv, dv / s2[:, None, None]))
+        cov = mle.process_noise_residual_covariance(vib, dv, s2, Mi2, A, C, DT)
+        ratios.append(np.sqrt(np.diag(cov) / np.diag(base)))
+    assert np.all(np.abs(np.mean(ratios, axis=0) - 1) < 0.15), np.mean(ratios, axis=0)
 
 
 def test_tdoe_reports_the_process_noise_bound():
@@ -174,3 +241,33 @@ def test_a_failed_noise_model_falls_back_to_the_autoregressive_bound(monkeypatch
         r = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="process-noise")
     ar = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="autoregressive")
     assert np.allclose(r.std_errors_corrected, ar.std_errors_corrected)
+
+
+def test_tdoe_chooses_the_bound_by_the_model():
+    # the default: the process-noise bound for a linear model, the autoregression for a
+    # NonlinearModel (no state and output matrices to carry a gust)
+    m, t, eta, Z = gust_case("roll", 1, 4, gust=0.03)
+    r = sid.estimation.tdoe(t, eta[None], Z[0], m)
+    pn = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="process-noise")
+    assert r.info["corrected_bounds"] == "process-noise"
+    assert_allclose(r.std_errors_corrected, pn.std_errors_corrected, rtol=1e-12)
+    nl = sid.models.NonlinearModel(
+        name="first order", states=["x"], inputs=["u"], outputs=["x"],
+        params={"a": -1.0, "b": 1.0},
+        f=lambda x, u, p: [p["a"] * x[0] + p["b"] * u[0]])
+    tt = np.arange(400) * 0.01
+    u = np.where((tt > 1) & (tt < 2), 1.0, 0.0)
+    z = nl.simulate(tt, u[None]) + np.random.default_rng(1).normal(size=(1, 400)) * 0.01
+    assert sid.estimation.tdoe(tt, u[None], z, nl).info["corrected_bounds"] == "autoregressive"
+
+
+def test_no_gust_in_the_residuals_gives_the_autoregressive_bound():
+    # white residuals: the gust fails its likelihood-ratio test and the residuals' colour,
+    # if any, is the autoregression's to measure
+    m, t, eta, _ = gust_case("pitch", 1, 4, gust=0.0)
+    rng = np.random.default_rng(6)
+    z = m.simulate(t, eta[None]) + rng.normal(size=(2, t.size)) * np.deg2rad(NOISE_DEG)[:, None]
+    r = sid.estimation.tdoe(t, eta[None], z, m)
+    ar = sid.estimation.tdoe(t, eta[None], z, m, colored="autoregressive")
+    assert r.info["corrected_bounds"] == "autoregressive"
+    assert_allclose(r.std_errors_corrected, ar.std_errors_corrected, rtol=1e-12)

@@ -462,8 +462,8 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     Implements the output-error method of Klein & Morelli ch. 6 with the
     modified Newton–Raphson of Eqs. 22–23 and S_vv from Eq. 21.
     """
-    if colored is True:
-        colored = "autoregressive"
+    if colored is True:       # the structural model of the residuals where the model has one
+        colored = "autoregressive" if isinstance(model, NonlinearModel) else "process-noise"
     if colored not in (False, None, "autoregressive", "morelli-klein", "process-noise"):
         raise EstimationError(f"colored must be True, False, 'autoregressive', "
                               f"'morelli-klein' or 'process-noise', got {colored!r}")
@@ -522,16 +522,22 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     elif colored == "process-noise" and not fit.unidentifiable:
         A, _, C, _ = prob.pm.matrices(fit.theta[:prob.n_model])
         try:
-            cov_c = mle.process_noise_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, A, C,
-                                                          float(t[1] - t[0]))
+            cov_c, pn = mle.process_noise_residual_covariance(
+                fit.v, fit.dv, fit.s, fit.cov, A, C, float(t[1] - t[0]), full_output=True)
         except np.linalg.LinAlgError as e:    # a degenerate record: say so, use the VAR
             warnings.warn(f"tdoe: the process-noise model of the residuals failed ({e}); the "
                           "corrected bounds are the autoregressive ones", FitWarning,
                           stacklevel=2)
+            pn = None
+        if pn is None or not pn["gust"]:
+            # no gust through the model explains the residuals: what colour they have
+            # (sensor dynamics, a structural mode) is the autoregression's to measure
+            colored = "autoregressive"
             cov_c = mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
+    info = None if cov_c is None else {"corrected_bounds": colored}
     Y = Z - fit.v
     return build_result(
         fit, prob.names, method="tdoe", model=model, model_name=model_name, maneuver=name,
         units=units, reference=reference, t=t, Z=Z, Y=Y, output_names=list(model.outputs),
         cov_corrected=cov_c, param_map=prob.pm if prob.linear else None,
-        n_model=prob.n_model, band_hz=(0.0, 0.5 / float(t[1] - t[0])))
+        n_model=prob.n_model, band_hz=(0.0, 0.5 / float(t[1] - t[0])), info=info)
