@@ -537,6 +537,16 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     d0 = servo.gain * cmd[0]
     W = c[:-1, None] * sums[K] + dc[:, None] * rho[ns]
     X = propagate(powers[K][None], W[None], np.zeros((1, 2)))[0]       # (N, 2)
+    R = L = math.inf
+    if servo.limited:
+        R = math.inf if servo.rate_limit_dps is None else math.radians(servo.rate_limit_dps)
+        L = math.inf if servo.position_limit_deg is None else math.radians(
+            servo.position_limit_deg)
+        if ns == 1 and _limits_clear(P, powers, g, G1, X, c, dc, d0, R, L, h):
+            # no sub-step can reach a limit: only the two sub-steps the samples need
+            first = X[:, 0] + d0
+            last = (X @ powers[K - 1].T + c[:, None] * sums[K - 1])[:, 0] + d0
+            return _at_samples(np.stack([first, last], axis=1)), False
     sub = np.matmul(X[None], powers[:K].transpose(0, 2, 1)) + c[None, :, None] * sums[:K, None]
     if ns > 1:
         # the ramp to the next command over the last ns - 1 sub-steps of each sample
@@ -544,9 +554,6 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     d = sub[:, :, 0].T + d0                        # (N, K)
     binds = False
     if servo.limited:
-        R = math.inf if servo.rate_limit_dps is None else math.radians(servo.rate_limit_dps)
-        L = math.inf if servo.position_limit_deg is None else math.radians(
-            servo.position_limit_deg)
         last = t.size * K - ns + 1                 # the sub-steps end at the last fine point
         v = sub[:, :, 1].T.ravel()[:last]
         ds = d.ravel()[:last]
@@ -554,6 +561,74 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
                      or np.abs(ds).max() > L
                      or np.abs(np.diff(ds)).max(initial=0.0) > R * h)
     return _at_samples(d[:, ::ns]), binds
+
+
+def _limits_clear(P, powers, g, G1, X, c, dc, d0, R, L, h):
+    """Whether no sub-step of the held-command response can reach a limit (a bound).
+
+    For one sub-step per fine step (``ns = 1``) the sub-step ``i`` of sample
+    ``n`` is ``Φ^i x_n + S_i g c_n = Φ^i e_n + x* c_n`` with the steady state
+    ``x* = (I − Φ)⁻¹ g`` of a unit command and ``e_n = x_n − x* c_n``, and
+    the first sub-step of the next sample differs from the last one of this
+    by ``(Φ^K − Φ^{K−1}) e_n + G1 Δc_n``.  The sub-step is ``x_n + (Φ^i − I)
+    e_n``, so with ``ē = max_n |e_n|`` (per state)
+
+        |d| ≤ max_n |d0 + x_n,0| + max_i |(Φ^i − I)_0·| ē,
+        |rate| ≤ max_n |x_n,1| + max_i |(Φ^i − I)_1·| ē,
+        |Δd| ≤ max_i |(Φ^{i+1} − Φ^i)_0·| ē + |G1_0| max|Δc|,
+
+    tight when the K sub-steps are short against the servo's time constants.
+
+    When every bound is below its limit by a margin far above rounding,
+    :func:`_held_response`'s check on every sub-step would find nothing and
+    is skipped (a few passes over N numbers instead of over N·K); otherwise
+    (a limit binds or comes near) False, and the check on every sub-step
+    decides.  Written by hand: a bound specific to this collapse.
+
+    Parameters
+    ----------
+    P : ndarray (2, 2)
+        The sub-step's transition matrix Φ.
+    powers : ndarray (K + 1, 2, 2)
+        Φ^0 .. Φ^K.
+    g, G1 : ndarray (2,)
+        ``G0 + G1`` and ``G1`` of the sub-step (first-order hold).
+    X : ndarray (N, 2)
+        States at the samples (about the rest state).
+    c : ndarray (N,), rad
+        Commands about the first.
+    dc : ndarray (N - 1,), rad
+        Their differences.
+    d0 : float, rad
+        Deflection of the rest state.
+    R : float, rad/s
+        Rate limit (inf for none).
+    L : float, rad
+        Position limit (inf for none).
+    h : float, s
+        Sub-step.
+
+    Returns
+    -------
+    bool
+    """
+    K = powers.shape[0] - 1
+    try:
+        xs = np.linalg.solve(np.eye(2) - P, g)
+    except np.linalg.LinAlgError:
+        return False
+    if not np.all(np.isfinite(xs)):
+        return False
+    e = np.abs(X - c[:, None] * xs).max(axis=0)                       # ē (2,)
+    cm = float(np.abs(c).max())
+    dcm = float(np.abs(dc).max(initial=0.0))
+    a = np.abs(powers[:K] - np.eye(2)).max(axis=0) @ e                 # (2,): position, rate
+    step = float(np.abs(np.diff(powers[:, 0], axis=0)).max(axis=0) @ e) + abs(G1[0]) * dcm
+    # margin: many times the rounding of terms of the size of the states and commands
+    tol = 1e-9 * (float(np.abs(X).max()) + cm * (1.0 + float(np.abs(xs).max())) + abs(d0))
+    pos = float(np.abs(X[:, 0] + d0).max()) + a[0]
+    rate = float(np.abs(X[:, 1]).max()) + a[1]
+    return bool(pos + tol < L and rate + tol < R and step + tol < R * h)
 
 
 def _servos_for(maneuver, servo, cols):

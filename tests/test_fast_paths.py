@@ -191,6 +191,70 @@ def test_binding_limits_fall_back_to_the_sequential_loop(servo):
     assert np.abs(d - y).max() > 1e-3                                 # which are not linear
 
 
+def _held_full_check(servo, t, cmd, monkeypatch):
+    """_held_response with its limit bound disabled: the check on every sub-step."""
+    with monkeypatch.context() as mp:
+        mp.setattr(actuator, "_limits_clear", lambda *a: False)
+        return actuator._held_response(servo, t, cmd, 10)
+
+
+@pytest.mark.parametrize("servo", [Servo(rate_limit_dps=300.0, position_limit_deg=25.0),
+                                   Servo(15.0, 0.4, gain=0.8, rate_limit_dps=200.0),
+                                   Servo(30.0, 0.9, position_limit_deg=5.0)])
+def test_limit_bound_skips_the_substep_check_with_the_same_numbers(servo, monkeypatch):
+    t = np.arange(0, 12, 0.01)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
+                                          start_s=1.0)) + 0.01
+    calls = []
+    orig = actuator._limits_clear
+    monkeypatch.setattr(actuator, "_limits_clear", lambda *a: calls.append(orig(*a)) or calls[-1])
+    y, binds = actuator._held_response(servo, t, cmd, 10)
+    assert calls == [True]                                   # the bound decided
+    y_ref, binds_ref = _held_full_check(servo, t, cmd, monkeypatch)
+    assert not binds and not binds_ref
+    assert_allclose(y, y_ref, rtol=0, atol=1e-15 * np.abs(y_ref).max())
+    assert_allclose(y, _general(servo, t, cmd), rtol=0, atol=1e-13 * np.abs(y_ref).max())
+
+
+def test_limit_bound_defers_to_the_substep_check_near_and_beyond_the_limits(monkeypatch):
+    t = np.arange(0, 12, 0.01)
+    base = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
+                                           start_s=1.0))
+    servo = Servo(rate_limit_dps=300.0, position_limit_deg=10.0)
+    rng = np.random.default_rng(3)
+    seen = {True: 0, False: 0}
+    for amp in np.concatenate([[9.5, 10.5, 15.0], rng.uniform(1.0, 16.0, 25)]):
+        cmd = amp * base
+        calls = []
+        orig = actuator._limits_clear
+        with monkeypatch.context() as mp:
+            mp.setattr(actuator, "_limits_clear",
+                       lambda *a: calls.append(orig(*a)) or calls[-1])
+            y, binds = actuator._held_response(servo, t, cmd, 10)
+        y_ref, binds_ref = _held_full_check(servo, t, cmd, monkeypatch)
+        assert binds == binds_ref                            # never a different verdict
+        assert_allclose(y, y_ref, rtol=0, atol=1e-15 * np.abs(y_ref).max())
+        if calls[0]:
+            assert not binds_ref                             # the bound is sound
+        seen[calls[0]] += 1
+        if amp >= 9.5:
+            assert calls == [False] or not binds_ref         # near the limit: the full check
+    assert seen[True] and seen[False]
+    # at 10.5 deg the position limit binds: the bound cannot clear it
+    assert actuator._held_response(servo, t, 10.5 * base, 10)[1]
+
+
+def test_limit_bound_not_used_with_substeps(monkeypatch):
+    """Two or more sub-steps per fine step (ns > 1): the ramp; always the full check."""
+    t = np.arange(0, 12, 1 / 50.0)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
+                                          start_s=1.0))
+    monkeypatch.setattr(actuator, "_limits_clear",
+                        lambda *a: pytest.fail("the bound is for ns = 1 only"))
+    y, binds = actuator._held_response(Servo(rate_limit_dps=300.0), t, cmd, 10)
+    assert not binds
+
+
 def test_prepare_warns_from_the_same_simulation():
     t = np.arange(0, 12, 0.01)
     base = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
