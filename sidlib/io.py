@@ -772,24 +772,117 @@ def _parse_numeric(raw, csv_path):
 def _parse_clean(csv_path, header):
     """The columns as floats when every cell is a finite number, else None.
 
-    The fast path of :func:`read_maneuver`: ``numpy.loadtxt``'s C reader
-    straight to floats (correctly rounded, as is ``pandas.to_numeric`` on the
-    strict path; a test checks they agree), without importing pandas.
-    Anything it does not accept cleanly (a non-numeric or empty cell, a
-    ragged row, a quoted cell, NaN/Inf, no rows) returns None and the strict
-    reader (:func:`_parse_numeric`) finds and names it.
+    The fast path of :func:`read_maneuver`: numbers with a fixed count of
+    decimals (what ``sidlib simulate`` writes) by :func:`_parse_fixed_decimals`,
+    anything else by ``numpy.loadtxt``'s C reader straight to floats
+    (correctly rounded, as is ``pandas.to_numeric`` on the strict path; a
+    test checks they agree), without importing pandas.  Anything loadtxt
+    does not accept cleanly (a non-numeric or empty cell, a ragged row, a
+    quoted cell, NaN/Inf, no rows) returns None and the strict reader
+    (:func:`_parse_numeric`) finds and names it.
     """
     try:
-        with open(csv_path, encoding="utf-8", newline="") as f, warnings.catch_warnings():
-            warnings.simplefilter("ignore")   # "input contained no data": the strict path says so
-            next(f, None)                 # the header, read by _read_header
-            arr = np.loadtxt(f, dtype=float, delimiter=",", comments=None, ndmin=2)
-    except (ValueError, TypeError, UnicodeDecodeError):
+        with open(csv_path, "rb") as f:
+            f.readline()                  # the header, read by _read_header
+            arr = _parse_fixed_decimals(f.read(), len(header))
+    except OSError:
+        arr = None
+    if arr is None:
+        try:
+            with open(csv_path, encoding="utf-8", newline="") as f, warnings.catch_warnings():
+                warnings.simplefilter("ignore")   # "input contained no data": the strict path says so
+                next(f, None)                 # the header, read by _read_header
+                arr = np.loadtxt(f, dtype=float, delimiter=",", comments=None, ndmin=2).T
+        except (ValueError, TypeError, UnicodeDecodeError):
+            return None
+    if arr.shape[1] == 0 or arr.shape[0] != len(header) or not np.isfinite(arr).all():
         return None
-    if arr.shape[0] == 0 or arr.shape[1] != len(header) or not np.isfinite(arr).all():
-        return None
-    arr = np.ascontiguousarray(arr.T)     # one contiguous row per column
+    arr = np.ascontiguousarray(arr)       # one contiguous row per column
     return dict(zip(header, arr))
+
+
+_POW10 = np.array([float(10 ** k) for k in range(23)])     # exact doubles
+
+
+def _parse_fixed_decimals(body, n_cols):
+    """Rows of decimals with one count of decimals (bytes after the header) as floats, or None.
+
+    Every field must be: leading spaces, an optional ``-``, one or more
+    digits, a point and the same number ``k >= 1`` of digits as the first
+    field (``%.6f`` gives ``-12.345678``), at most 15 digits; rows end in
+    ``\n`` (the last may not).  The value is the integer ``m`` of the digits
+    divided by ``10^k``: ``m`` and ``10^k`` are exact doubles and IEEE
+    division rounds correctly, so the result is the correctly rounded
+    decimal, bit for bit what ``numpy.loadtxt`` (strtod) gives, from a
+    few passes over the fields' last bytes (~0.3 ms for 10 000 cells
+    against loadtxt's ~2 ms, one strtod per cell).  Anything else (other
+    decimals, exponents, ``+``, NaN/Inf, quotes, tabs, ``\r``, empty fields
+    or lines, ragged rows) returns None for the general reader.  Written by
+    hand: numpy's readers parse every cell through strtod, and the faster
+    ones of pandas and pyarrow cost 0.2-0.4 s to import in a fresh
+    ``sidlib estimate``.
+
+    Parameters
+    ----------
+    body : bytes
+        The CSV after its header line.
+    n_cols : int
+        Columns per row.
+
+    Returns
+    -------
+    ndarray (n_cols, n_rows) or None
+    """
+    b = np.frombuffer(body, dtype=np.uint8)
+    if b.size == 0:
+        return None
+    if b[-1] != 10:
+        b = np.append(b, np.uint8(10))
+    seps = np.flatnonzero((b == 44) | (b == 10))       # each field's end
+    is_nl = b[seps] == 10
+    n_rows = seps.size // max(n_cols, 1)
+    if (n_rows == 0 or seps.size != n_rows * n_cols
+            or np.count_nonzero(is_nl) != n_rows or not is_nl[n_cols - 1::n_cols].all()):
+        return None                                    # ragged rows
+    length = np.diff(seps, prepend=-1) - 1
+    first = body[:seps[0]]
+    if b"." not in first:
+        return None
+    k = len(first) - 1 - first.rfind(b".")
+    if not 1 <= k <= 14 or length.min() < k + 2 or length.max() > 24:
+        return None
+    if not (b[seps - (k + 1)] == 46).all():
+        return None                                    # the point not k digits from the end
+    m = np.zeros(seps.size, dtype=np.int64)
+    for j in range(1, k + 1):                          # the decimals
+        d = b[seps - j] - np.uint8(48)
+        if not (d < 10).all():
+            return None
+        m += d.astype(np.int64) * 10 ** (j - 1)
+    # the integer part, right to left: digits (at least one), then a '-', then spaces
+    out = np.zeros(seps.size, dtype=bool)             # past the digits (a sign or a space seen)
+    neg = np.zeros(seps.size, dtype=bool)
+    for j in range(k + 2, int(length.max()) + 1):
+        here = length >= j
+        c = b[np.where(here, seps - j, 0)]
+        d = c - np.uint8(48)
+        dig = here & (d < 10)
+        minus = here & (c == 45)
+        space = here & (c == 32)
+        if (((dig | minus) & out) | (here & ~(dig | minus | space))).any():
+            return None
+        if j - 2 >= 15:
+            if dig.any():
+                return None                            # more than 15 digits: not exact
+        else:
+            m += np.where(dig, d, 0).astype(np.int64) * 10 ** (j - 2)
+        neg |= minus
+        out |= minus | space
+    if not ((b[seps - (k + 2)] - np.uint8(48)) < 10).all() or m.max() >= 2 ** 53:
+        return None                                    # no integer digit; or not exact
+    x = m / _POW10[k]
+    x = np.where(neg, -x, x)
+    return x.reshape(n_rows, n_cols).T
 
 
 def _check_time(t, sample_rate_hz, csv_path):

@@ -9,6 +9,8 @@ against the general path it replaces, and the fall-backs against the
 conditions that must trigger them.
 """
 
+import io
+import pathlib
 import warnings
 
 import numpy as np
@@ -17,6 +19,7 @@ from numpy.testing import assert_allclose
 
 import sidlib as sid
 from sidlib import actuator
+from sidlib import io as sid_io
 from sidlib.actuator import PAPER_SERVO, Servo
 from sidlib.estimation import common, equation_error, output_error
 from sidlib.exceptions import ActuatorLimitWarning
@@ -586,3 +589,81 @@ def test_residuals_keep_their_structure_flags_only_for_the_same_jacobians(fresh_
                 assert np.array_equal(a, b)
         assert (ee._has_d[0] is pm.jacobians(th)[3]) is not fresh_jacobians
         assert (resp._struct[1] is pm.jacobians(th)[3]) is not fresh_jacobians
+
+
+# -- the CSV reader's fixed-decimal fast path ------------------------------------------------
+def _loadtxt_columns(body):
+    return np.loadtxt(io.StringIO(body), dtype=float, delimiter=",",
+                      comments=None, ndmin=2).T
+
+
+def _same_bits(a, b):
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+@pytest.mark.parametrize("k", [1, 3, 6, 9])
+def test_fixed_decimals_are_loadtxts_doubles_bit_for_bit(k):
+    rng = np.random.default_rng(k)
+    x = rng.standard_normal((400, 4)) * 10.0 ** rng.integers(-3, 5, (400, 4))
+    x[rng.random(x.shape) < 0.05] = 0.0
+    x[0, 0] = -1e-12                              # prints as -0.000...: a negative zero
+    rows = [f"{a:.{k}f},{b:{k + 8}.{k}f},{c:.{k}f}, {d:.{k}f}" for a, b, c, d in x]
+    for body in ("\n".join(rows) + "\n", "\n".join(rows)):        # last newline optional
+        got = sid_io._parse_fixed_decimals(body.encode(), 4)
+        assert got is not None
+        assert _same_bits(got, _loadtxt_columns(body))
+    assert np.signbit(sid_io._parse_fixed_decimals(rows[0].encode(), 4)[0, 0])
+
+
+def test_fixed_decimals_read_the_committed_campaigns_as_loadtxt_does():
+    root = pathlib.Path(__file__).resolve().parents[1] / "data"
+    files = sorted(root.glob("*/*.csv"))
+    assert len(files) > 10
+    for f in files:
+        with open(f, "rb") as fh:
+            header = fh.readline().decode().strip().split(",")
+            body = fh.read()
+        got = sid_io._parse_fixed_decimals(body, len(header))
+        assert got is not None, f                  # the fast path is taken
+        assert _same_bits(got, _loadtxt_columns(body.decode())), f
+        clean = sid_io._parse_clean(f, header)
+        assert all(_same_bits(clean[c], got[i]) for i, c in enumerate(header))
+
+
+@pytest.mark.parametrize("body, why", [
+    ("0.50,1.25\n0.5,1.25\n", "another count of decimals"),
+    ("0.50,1.25e3\n", "an exponent"),
+    ("0.50,+1.25\n", "a plus sign"),
+    ("0.50,1.25\r\n0.60,1.25\r\n", "CRLF"),
+    ("0.50,1.25\n\n0.60,1.25\n", "a blank line"),
+    ("0.50,1 1.25\n", "a space inside a number"),
+    ("0.50,1.25 \n", "a trailing space"),
+    ("0.50,-.25\n", "no integer digit"),
+    ("0.50,- 1.25\n", "a space after the sign"),
+    ("0.50,--1.25\n", "two signs"),
+    ("0.50,1-1.25\n", "a sign inside"),
+    ("0.50,1.2.5\n", "two points"),
+    ("0.50,1.25,3.00\n", "a ragged row"),
+    ("0.50\n", "a ragged row (short)"),
+    ("0.50,nan\n", "NaN"),
+    ("0.50,\"1.25\"\n", "quotes"),
+    ("0.50,\t1.25\n", "a tab"),
+    ("0.50,1234567890123456.00\n", "more than 15 digits"),
+    ("5,1\n", "no decimals"),
+    ("", "no rows"),
+])
+def test_fixed_decimals_leave_anything_else_to_the_general_reader(body, why):
+    assert sid_io._parse_fixed_decimals(body.encode(), 2) is None, why
+
+
+def test_the_general_reader_still_takes_what_the_fast_path_leaves(tmp_path, monkeypatch):
+    f = tmp_path / "x.csv"
+    body = "0.5,1.25e3\n0.51,-2\n0.52, 7.000001\n"
+    f.write_text("t,q\n" + body)
+    calls = []
+    orig = sid_io._parse_fixed_decimals
+    monkeypatch.setattr(sid_io, "_parse_fixed_decimals", lambda *a: calls.append(orig(*a)))
+    got = sid_io._parse_clean(f, ["t", "q"])
+    assert calls == [None]                         # the fast path declined
+    ref = _loadtxt_columns(body)
+    assert _same_bits(np.vstack([got["t"], got["q"]]), ref)
