@@ -667,3 +667,29 @@ def test_the_general_reader_still_takes_what_the_fast_path_leaves(tmp_path, monk
     assert calls == [None]                         # the fast path declined
     ref = _loadtxt_columns(body)
     assert _same_bits(np.vstack([got["t"], got["q"]]), ref)
+
+
+def test_rate_count_skips_the_gradient_only_below_the_limit(monkeypatch):
+    rng = np.random.default_rng(5)
+    t = np.cumsum(rng.uniform(0.005, 0.015, 800))              # not uniform
+    calls = []
+    orig = np.gradient
+    monkeypatch.setattr(common.np, "gradient", lambda *a: calls.append(1) or orig(*a))
+    skipped = counted = 0
+    for amp in rng.uniform(0.01, 2.0, 40):
+        y = amp * np.sin(2 * np.pi * 1.5 * t) + 0.1 * amp * rng.standard_normal(t.size) * 0.01
+        ref = int(np.sum(np.abs(np.rad2deg(orig(y, t))) > 300.0))
+        calls.clear()
+        assert common._samples_beyond_rate(y, t, 300.0) == ref
+        if not calls:
+            assert ref == 0                                     # skipped only with nothing to count
+        skipped += not calls
+        counted += ref > 0
+    assert skipped and counted
+    # beyond the limit the gradient is taken and counts
+    y = np.deg2rad(400.0) * t
+    calls.clear()
+    assert common._samples_beyond_rate(y, t, 300.0) == t.size and calls == [1]
+    # just below the limit: the bound may not clear it, the count is still 0
+    y = np.deg2rad(300.0 * (1 - 1e-12)) * t
+    assert common._samples_beyond_rate(y, t, 300.0) == 0

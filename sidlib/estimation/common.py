@@ -460,6 +460,36 @@ def _servo_meta(meta, src):
                             column="actuator") from None
 
 
+def _samples_beyond_rate(y, t, rate_limit_dps):
+    """How many samples of ``np.gradient(y, t)`` exceed the rate limit.
+
+    ``np.gradient`` on a coordinate array (~0.1 ms for 1200 samples) only
+    where it can find one: each of its values is a convex combination of the
+    two neighbouring slopes ``Δy/Δt`` (the one slope at the ends), so none
+    exceeds their largest magnitude; when that, with a margin far above the
+    formula's rounding, stays below the limit the count is 0 without it.
+
+    Parameters
+    ----------
+    y : ndarray (N,), rad
+        The servo's response without its limits.
+    t : ndarray (N,), s
+        Increasing sample times.
+    rate_limit_dps : float, deg/s
+        Rate limit.
+
+    Returns
+    -------
+    int
+    """
+    dt = np.diff(t)
+    slope = float(np.abs(np.diff(y) / dt).max(initial=0.0))
+    margin = 1e-9 * float(np.abs(y).max(initial=0.0)) / float(dt.min(initial=np.inf))
+    if np.rad2deg(slope + margin) < rate_limit_dps:
+        return 0
+    return int(np.sum(np.abs(np.rad2deg(np.gradient(y, t))) > rate_limit_dps))
+
+
 def _warn_limits(m, servos, linear=None):
     """Warn (ActuatorLimitWarning) when commands drive a servo into its limits.
 
@@ -484,7 +514,7 @@ def _warn_limits(m, servos, linear=None):
             if n:
                 msgs.append(f"{n} samples beyond the position limit ±{sv.position_limit_deg:g} deg")
         if sv.rate_limit_dps is not None:
-            n = int(np.sum(np.abs(np.rad2deg(np.gradient(y, t))) > sv.rate_limit_dps))
+            n = _samples_beyond_rate(y, t, sv.rate_limit_dps)
             if n:
                 msgs.append(f"{n} samples beyond the rate limit {sv.rate_limit_dps:g} deg/s")
         if msgs:
