@@ -23,7 +23,7 @@ from sidlib import io as sid_io
 from sidlib.actuator import PAPER_SERVO, Servo
 from sidlib.estimation import common, equation_error, output_error
 from sidlib.exceptions import ActuatorLimitWarning
-from sidlib.models import LinearModel, Parameter, discrete
+from sidlib.models import LinearModel, Parameter, discrete, linear
 
 TRUTH = {"b1": -2.0, "b0": -3.0, "a1": 3.8, "a0": 52.0, "tau": 0.3}
 
@@ -693,3 +693,31 @@ def test_rate_count_skips_the_gradient_only_below_the_limit(monkeypatch):
     # just below the limit: the bound may not clear it, the count is still 0
     y = np.deg2rad(300.0 * (1 - 1e-12)) * t
     assert common._samples_beyond_rate(y, t, 300.0) == 0
+
+
+# -- the exact Jacobians of sidlib's declared-affine models, across instances --------------
+def test_rig_model_jacobians_are_shared_across_instances_with_the_same_numbers(monkeypatch):
+    a = sid.models.pitch_model(29.0).jacobians()
+    b = sid.models.pitch_model(29.0).jacobians()
+    assert all(x is y for x, y in zip(a, b))                  # computed once
+    monkeypatch.setattr(linear, "_SHARED_JACOBIANS", {})
+    fresh = sid.models.pitch_model(29.0).jacobians()
+    assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, fresh))
+    # another airspeed, other values or another free set: its own entry
+    other = [sid.models.pitch_model(31.0).jacobians(),
+             sid.models.pitch_model(29.0).with_values(m_q=-2.5).jacobians(),
+             sid.models.pitch_model(29.0).with_free(["m_w", "m_q"], only=True).jacobians()]
+    for jac in other:
+        assert all(x is not y for x, y in zip(jac, fresh))
+    assert len(linear._SHARED_JACOBIANS) == 4
+
+
+def test_jacobians_of_a_users_build_are_not_shared():
+    def build(p):
+        return [[p["a"]]], [[p["b"]]], [[1.0]], [[0.0]]
+
+    def make():
+        return LinearModel("user", ["x"], ["u"], ["y"],
+                           [Parameter("a", -1.0), Parameter("b", 2.0)], build, affine=True)
+    a, b = make().jacobians(), make().jacobians()
+    assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, b))

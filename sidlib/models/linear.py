@@ -29,6 +29,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Sequence
@@ -51,6 +52,32 @@ __all__ = [
 ]
 
 _INPUT_SCALE = {"rad": 1.0, "deg": 180.0 / math.pi}
+
+#: Exact Jacobians of declared-affine models whose build is sidlib's own, across model
+#: instances: by build, parameter values, free set and input scale (bounded).
+_SHARED_JACOBIANS: dict = {}
+_SHARED_JACOBIANS_MAX = 64
+
+
+def _jacobian_key(build, p, free, scale):
+    """Cache key of :data:`_SHARED_JACOBIANS`, or None for a build not to share.
+
+    Only sidlib's own builds (a rig model's equation, bound to its airspeed
+    by ``functools.partial``): deterministic functions of the values, so the
+    same key gives the same central differences bit for bit; a user's build
+    could read state that changes between instances, and is not shared.
+    """
+    func, args, kw = build, (), ()
+    if isinstance(build, functools.partial):
+        func, args, kw = build.func, build.args, tuple(sorted(build.keywords.items()))
+    if not str(getattr(func, "__module__", "")).startswith("sidlib."):
+        return None
+    key = (func, args, kw, tuple(p.items()), free, tuple(scale))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
 #: Default bounds of a delay parameter, s.
 DELAY_BOUNDS_S = (0.0, 2.0)
 
@@ -533,11 +560,21 @@ class LinearModel:
         elif not self._affine:
             return tuple(self._fd_jacobians(p))
         # affine (declared, detected now or on the model this one was copied from):
-        # the exact differences, shared by the copies
-        jac = self._fd_jacobians(p, exact_affine=True)
-        for M in jac:
-            M.setflags(write=False)
-        self._jac_cache = self._jac_shared[self._free] = tuple(jac)
+        # the exact differences, shared by the copies (and, for sidlib's own declared
+        # builds, by other instances at the same values: each estimate makes a new model)
+        key = (_jacobian_key(self.build, p, self._free, self._scale)
+               if self._declared_affine else None)
+        jac = _SHARED_JACOBIANS.get(key) if key is not None else None
+        if jac is None:
+            jac = self._fd_jacobians(p, exact_affine=True)
+            for M in jac:
+                M.setflags(write=False)
+            jac = tuple(jac)
+            if key is not None:
+                if len(_SHARED_JACOBIANS) >= _SHARED_JACOBIANS_MAX:
+                    _SHARED_JACOBIANS.pop(next(iter(_SHARED_JACOBIANS)))
+                _SHARED_JACOBIANS[key] = jac
+        self._jac_cache = self._jac_shared[self._free] = jac
         return self._jac_cache
 
     def _transfer_polynomials(self):
