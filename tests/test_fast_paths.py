@@ -721,3 +721,21 @@ def test_jacobians_of_a_users_build_are_not_shared():
                            [Parameter("a", -1.0), Parameter("b", 2.0)], build, affine=True)
     a, b = make().jacobians(), make().jacobians()
     assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_independent_frequencies_remembered_for_the_cached_kernels_only():
+    rng = np.random.default_rng(2)
+    K = rng.standard_normal((30, 30)) + 1j * rng.standard_normal((30, 30))
+    K = K @ K.conj().T
+    ref = float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    assert common._independent_frequencies(K) == ref
+    K *= 1.0 + 1e-3 * np.eye(30)                  # writeable: never remembered
+    assert common._independent_frequencies(K) == float(
+        np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    K.setflags(write=False)
+    first = common._independent_frequencies(K)
+    assert common._N_INDEPENDENT[id(K)] == (K, first)
+    assert common._independent_frequencies(K) == first
+    other = K.copy()                              # the same numbers, another array: computed
+    other.setflags(write=False)
+    assert common._independent_frequencies(other) == first and id(other) in common._N_INDEPENDENT

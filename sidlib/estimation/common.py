@@ -952,9 +952,24 @@ def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
     return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z, ft)
 
 
+_N_INDEPENDENT = {}
+
+
 def _independent_frequencies(K):
-    """Effective number of independent frequencies, (tr K)² / ‖K‖²_F."""
-    return float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    """Effective number of independent frequencies, (tr K)² / ‖K‖²_F.
+
+    Remembered for the read-only kernels of :func:`_cached_kernel` (by the
+    array itself): a fit asks twice, and every fit on the grid again.
+    """
+    hit = _N_INDEPENDENT.get(id(K))
+    if hit is not None and hit[0] is K:
+        return hit[1]
+    n = float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    if not K.flags.writeable:
+        if len(_N_INDEPENDENT) >= 8:
+            _N_INDEPENDENT.pop(next(iter(_N_INDEPENDENT)))
+        _N_INDEPENDENT[id(K)] = (K, n)
+    return n
 
 
 def frequency_covariances(fit, data):
