@@ -24,12 +24,14 @@ import contextlib
 import io
 import json
 import pathlib
-import subprocess
 import sys
 import time
 import warnings
 
 import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from speed_bench import run_tree  # noqa: E402  (the sibling script)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CSV = ROOT / "data" / "hawk" / "pitch_3211.csv"
@@ -85,11 +87,7 @@ def main():
     runs = {tree: [] for tree in trees}
     for _ in range(a.rounds):
         for tree in trees:
-            env = dict(os.environ, PYTHONPATH=str(tree))
-            res = subprocess.run([sys.executable, __file__, "--in-process", "--repeat",
-                                  str(a.repeat)], env=env, check=True, capture_output=True,
-                                 text=True, cwd=tree)
-            runs[tree].append(json.loads(res.stdout.strip().splitlines()[-1]))
+            runs[tree].append(run_tree(tree, a.repeat, script=__file__))
     best = {tree: {k: (min(r[k][0] for r in rs), float(np.median([r[k][1] for r in rs])))
                    for k in PARTS} for tree, rs in runs.items()}
     after = best[ROOT]

@@ -126,9 +126,10 @@ def process(trees, repeat):
     return {tree: float(np.median(v)) for tree, v in ts.items()}
 
 
-def run_tree(tree, repeat):
+def run_tree(tree, repeat, script=__file__):
+    """The JSON that ``script --in-process --repeat N`` prints, run on ``tree``'s sidlib."""
     env = dict(os.environ, PYTHONPATH=str(tree))
-    res = subprocess.run([sys.executable, __file__, "--in-process", "--repeat", str(repeat)],
+    res = subprocess.run([sys.executable, str(script), "--in-process", "--repeat", str(repeat)],
                          env=env, check=True, capture_output=True, text=True, cwd=tree)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
