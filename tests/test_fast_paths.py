@@ -9,6 +9,8 @@ against the general path it replaces, and the fall-backs against the
 conditions that must trigger them.
 """
 
+import io
+import pathlib
 import warnings
 
 import numpy as np
@@ -17,10 +19,11 @@ from numpy.testing import assert_allclose
 
 import sidlib as sid
 from sidlib import actuator
+from sidlib import io as sid_io
 from sidlib.actuator import PAPER_SERVO, Servo
 from sidlib.estimation import common, equation_error, output_error
 from sidlib.exceptions import ActuatorLimitWarning
-from sidlib.models import LinearModel, Parameter, discrete
+from sidlib.models import LinearModel, Parameter, discrete, linear
 
 TRUTH = {"b1": -2.0, "b0": -3.0, "a1": 3.8, "a0": 52.0, "tau": 0.3}
 
@@ -189,6 +192,70 @@ def test_binding_limits_fall_back_to_the_sequential_loop(servo):
     d = actuator.surface_deflection(m, servo)["eta"].to_numpy()
     assert_allclose(d, _general(servo, t, cmd), rtol=0, atol=0)      # the loop's numbers
     assert np.abs(d - y).max() > 1e-3                                 # which are not linear
+
+
+def _held_full_check(servo, t, cmd, monkeypatch):
+    """_held_response with its limit bound disabled: the check on every sub-step."""
+    with monkeypatch.context() as mp:
+        mp.setattr(actuator, "_limits_clear", lambda *a: False)
+        return actuator._held_response(servo, t, cmd, 10)
+
+
+@pytest.mark.parametrize("servo", [Servo(rate_limit_dps=300.0, position_limit_deg=25.0),
+                                   Servo(15.0, 0.4, gain=0.8, rate_limit_dps=200.0),
+                                   Servo(30.0, 0.9, position_limit_deg=5.0)])
+def test_limit_bound_skips_the_substep_check_with_the_same_numbers(servo, monkeypatch):
+    t = np.arange(0, 12, 0.01)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
+                                          start_s=1.0)) + 0.01
+    calls = []
+    orig = actuator._limits_clear
+    monkeypatch.setattr(actuator, "_limits_clear", lambda *a: calls.append(orig(*a)) or calls[-1])
+    y, binds = actuator._held_response(servo, t, cmd, 10)
+    assert calls == [True]                                   # the bound decided
+    y_ref, binds_ref = _held_full_check(servo, t, cmd, monkeypatch)
+    assert not binds and not binds_ref
+    assert_allclose(y, y_ref, rtol=0, atol=1e-15 * np.abs(y_ref).max())
+    assert_allclose(y, _general(servo, t, cmd), rtol=0, atol=1e-13 * np.abs(y_ref).max())
+
+
+def test_limit_bound_defers_to_the_substep_check_near_and_beyond_the_limits(monkeypatch):
+    t = np.arange(0, 12, 0.01)
+    base = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
+                                           start_s=1.0))
+    servo = Servo(rate_limit_dps=300.0, position_limit_deg=10.0)
+    rng = np.random.default_rng(3)
+    seen = {True: 0, False: 0}
+    for amp in np.concatenate([[9.5, 10.5, 15.0], rng.uniform(1.0, 16.0, 25)]):
+        cmd = amp * base
+        calls = []
+        orig = actuator._limits_clear
+        with monkeypatch.context() as mp:
+            mp.setattr(actuator, "_limits_clear",
+                       lambda *a: calls.append(orig(*a)) or calls[-1])
+            y, binds = actuator._held_response(servo, t, cmd, 10)
+        y_ref, binds_ref = _held_full_check(servo, t, cmd, monkeypatch)
+        assert binds == binds_ref                            # never a different verdict
+        assert_allclose(y, y_ref, rtol=0, atol=1e-15 * np.abs(y_ref).max())
+        if calls[0]:
+            assert not binds_ref                             # the bound is sound
+        seen[calls[0]] += 1
+        if amp >= 9.5:
+            assert calls == [False] or not binds_ref         # near the limit: the full check
+    assert seen[True] and seen[False]
+    # at 10.5 deg the position limit binds: the bound cannot clear it
+    assert actuator._held_response(servo, t, 10.5 * base, 10)[1]
+
+
+def test_limit_bound_not_used_with_substeps(monkeypatch):
+    """Two or more sub-steps per fine step (ns > 1): the ramp; always the full check."""
+    t = np.arange(0, 12, 1 / 50.0)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
+                                          start_s=1.0))
+    monkeypatch.setattr(actuator, "_limits_clear",
+                        lambda *a: pytest.fail("the bound is for ns = 1 only"))
+    y, binds = actuator._held_response(Servo(rate_limit_dps=300.0), t, cmd, 10)
+    assert not binds
 
 
 def test_prepare_warns_from_the_same_simulation():
@@ -522,3 +589,153 @@ def test_residuals_keep_their_structure_flags_only_for_the_same_jacobians(fresh_
                 assert np.array_equal(a, b)
         assert (ee._has_d[0] is pm.jacobians(th)[3]) is not fresh_jacobians
         assert (resp._struct[1] is pm.jacobians(th)[3]) is not fresh_jacobians
+
+
+# -- the CSV reader's fixed-decimal fast path ------------------------------------------------
+def _loadtxt_columns(body):
+    return np.loadtxt(io.StringIO(body), dtype=float, delimiter=",",
+                      comments=None, ndmin=2).T
+
+
+def _same_bits(a, b):
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+@pytest.mark.parametrize("k", [1, 3, 6, 9])
+def test_fixed_decimals_are_loadtxts_doubles_bit_for_bit(k):
+    rng = np.random.default_rng(k)
+    x = rng.standard_normal((400, 4)) * 10.0 ** rng.integers(-3, 5, (400, 4))
+    x[rng.random(x.shape) < 0.05] = 0.0
+    x[0, 0] = -1e-12                              # prints as -0.000...: a negative zero
+    rows = [f"{a:.{k}f},{b:{k + 8}.{k}f},{c:.{k}f}, {d:.{k}f}" for a, b, c, d in x]
+    for body in ("\n".join(rows) + "\n", "\n".join(rows)):        # last newline optional
+        got = sid_io._parse_fixed_decimals(body.encode(), 4)
+        assert got is not None
+        assert _same_bits(got, _loadtxt_columns(body))
+    assert np.signbit(sid_io._parse_fixed_decimals(rows[0].encode(), 4)[0, 0])
+
+
+def test_fixed_decimals_read_the_committed_campaigns_as_loadtxt_does():
+    root = pathlib.Path(__file__).resolve().parents[1] / "data"
+    files = sorted(root.glob("*/*.csv"))
+    assert len(files) > 10
+    for f in files:
+        with open(f, "rb") as fh:
+            header = fh.readline().decode().strip().split(",")
+            body = fh.read()
+        got = sid_io._parse_fixed_decimals(body, len(header))
+        assert got is not None, f                  # the fast path is taken
+        assert _same_bits(got, _loadtxt_columns(body.decode())), f
+        clean = sid_io._parse_clean(f, header)
+        assert all(_same_bits(clean[c], got[i]) for i, c in enumerate(header))
+
+
+@pytest.mark.parametrize("body, why", [
+    ("0.50,1.25\n0.5,1.25\n", "another count of decimals"),
+    ("0.50,1.25e3\n", "an exponent"),
+    ("0.50,+1.25\n", "a plus sign"),
+    ("0.50,1.25\r\n0.60,1.25\r\n", "CRLF"),
+    ("0.50,1.25\n\n0.60,1.25\n", "a blank line"),
+    ("0.50,1 1.25\n", "a space inside a number"),
+    ("0.50,1.25 \n", "a trailing space"),
+    ("0.50,-.25\n", "no integer digit"),
+    ("0.50,- 1.25\n", "a space after the sign"),
+    ("0.50,--1.25\n", "two signs"),
+    ("0.50,1-1.25\n", "a sign inside"),
+    ("0.50,1.2.5\n", "two points"),
+    ("0.50,1.25,3.00\n", "a ragged row"),
+    ("0.50\n", "a ragged row (short)"),
+    ("0.50,nan\n", "NaN"),
+    ("0.50,\"1.25\"\n", "quotes"),
+    ("0.50,\t1.25\n", "a tab"),
+    ("0.50,1234567890123456.00\n", "more than 15 digits"),
+    ("5,1\n", "no decimals"),
+    ("", "no rows"),
+])
+def test_fixed_decimals_leave_anything_else_to_the_general_reader(body, why):
+    assert sid_io._parse_fixed_decimals(body.encode(), 2) is None, why
+
+
+def test_the_general_reader_still_takes_what_the_fast_path_leaves(tmp_path, monkeypatch):
+    f = tmp_path / "x.csv"
+    body = "0.5,1.25e3\n0.51,-2\n0.52, 7.000001\n"
+    f.write_text("t,q\n" + body)
+    calls = []
+    orig = sid_io._parse_fixed_decimals
+    monkeypatch.setattr(sid_io, "_parse_fixed_decimals", lambda *a: calls.append(orig(*a)))
+    got = sid_io._parse_clean(f, ["t", "q"])
+    assert calls == [None]                         # the fast path declined
+    ref = _loadtxt_columns(body)
+    assert _same_bits(np.vstack([got["t"], got["q"]]), ref)
+
+
+def test_rate_count_skips_the_gradient_only_below_the_limit(monkeypatch):
+    rng = np.random.default_rng(5)
+    t = np.cumsum(rng.uniform(0.005, 0.015, 800))              # not uniform
+    calls = []
+    orig = np.gradient
+    monkeypatch.setattr(common.np, "gradient", lambda *a: calls.append(1) or orig(*a))
+    skipped = counted = 0
+    for amp in rng.uniform(0.01, 2.0, 40):
+        y = amp * np.sin(2 * np.pi * 1.5 * t) + 0.1 * amp * rng.standard_normal(t.size) * 0.01
+        ref = int(np.sum(np.abs(np.rad2deg(orig(y, t))) > 300.0))
+        calls.clear()
+        assert common._samples_beyond_rate(y, t, 300.0) == ref
+        if not calls:
+            assert ref == 0                                     # skipped only with nothing to count
+        skipped += not calls
+        counted += ref > 0
+    assert skipped and counted
+    # beyond the limit the gradient is taken and counts
+    y = np.deg2rad(400.0) * t
+    calls.clear()
+    assert common._samples_beyond_rate(y, t, 300.0) == t.size and calls == [1]
+    # just below the limit: the bound may not clear it, the count is still 0
+    y = np.deg2rad(300.0 * (1 - 1e-12)) * t
+    assert common._samples_beyond_rate(y, t, 300.0) == 0
+
+
+# -- the exact Jacobians of sidlib's declared-affine models, across instances --------------
+def test_rig_model_jacobians_are_shared_across_instances_with_the_same_numbers(monkeypatch):
+    a = sid.models.pitch_model(29.0).jacobians()
+    b = sid.models.pitch_model(29.0).jacobians()
+    assert all(x is y for x, y in zip(a, b))                  # computed once
+    monkeypatch.setattr(linear, "_SHARED_JACOBIANS", {})
+    fresh = sid.models.pitch_model(29.0).jacobians()
+    assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, fresh))
+    # another airspeed, other values or another free set: its own entry
+    other = [sid.models.pitch_model(31.0).jacobians(),
+             sid.models.pitch_model(29.0).with_values(m_q=-2.5).jacobians(),
+             sid.models.pitch_model(29.0).with_free(["m_w", "m_q"], only=True).jacobians()]
+    for jac in other:
+        assert all(x is not y for x, y in zip(jac, fresh))
+    assert len(linear._SHARED_JACOBIANS) == 4
+
+
+def test_jacobians_of_a_users_build_are_not_shared():
+    def build(p):
+        return [[p["a"]]], [[p["b"]]], [[1.0]], [[0.0]]
+
+    def make():
+        return LinearModel("user", ["x"], ["u"], ["y"],
+                           [Parameter("a", -1.0), Parameter("b", 2.0)], build, affine=True)
+    a, b = make().jacobians(), make().jacobians()
+    assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_independent_frequencies_remembered_for_the_cached_kernels_only():
+    rng = np.random.default_rng(2)
+    K = rng.standard_normal((30, 30)) + 1j * rng.standard_normal((30, 30))
+    K = K @ K.conj().T
+    ref = float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    assert common._independent_frequencies(K) == ref
+    K *= 1.0 + 1e-3 * np.eye(30)                  # writeable: never remembered
+    assert common._independent_frequencies(K) == float(
+        np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    K.setflags(write=False)
+    first = common._independent_frequencies(K)
+    assert common._N_INDEPENDENT[id(K)] == (K, first)
+    assert common._independent_frequencies(K) == first
+    other = K.copy()                              # the same numbers, another array: computed
+    other.setflags(write=False)
+    assert common._independent_frequencies(other) == first and id(other) in common._N_INDEPENDENT

@@ -460,6 +460,36 @@ def _servo_meta(meta, src):
                             column="actuator") from None
 
 
+def _samples_beyond_rate(y, t, rate_limit_dps):
+    """How many samples of ``np.gradient(y, t)`` exceed the rate limit.
+
+    ``np.gradient`` on a coordinate array (~0.1 ms for 1200 samples) only
+    where it can find one: each of its values is a convex combination of the
+    two neighbouring slopes ``Δy/Δt`` (the one slope at the ends), so none
+    exceeds their largest magnitude; when that, with a margin far above the
+    formula's rounding, stays below the limit the count is 0 without it.
+
+    Parameters
+    ----------
+    y : ndarray (N,), rad
+        The servo's response without its limits.
+    t : ndarray (N,), s
+        Increasing sample times.
+    rate_limit_dps : float, deg/s
+        Rate limit.
+
+    Returns
+    -------
+    int
+    """
+    dt = np.diff(t)
+    slope = float(np.abs(np.diff(y) / dt).max(initial=0.0))
+    margin = 1e-9 * float(np.abs(y).max(initial=0.0)) / float(dt.min(initial=np.inf))
+    if np.rad2deg(slope + margin) < rate_limit_dps:
+        return 0
+    return int(np.sum(np.abs(np.rad2deg(np.gradient(y, t))) > rate_limit_dps))
+
+
 def _warn_limits(m, servos, linear=None):
     """Warn (ActuatorLimitWarning) when commands drive a servo into its limits.
 
@@ -484,7 +514,7 @@ def _warn_limits(m, servos, linear=None):
             if n:
                 msgs.append(f"{n} samples beyond the position limit ±{sv.position_limit_deg:g} deg")
         if sv.rate_limit_dps is not None:
-            n = int(np.sum(np.abs(np.rad2deg(np.gradient(y, t))) > sv.rate_limit_dps))
+            n = _samples_beyond_rate(y, t, sv.rate_limit_dps)
             if n:
                 msgs.append(f"{n} samples beyond the rate limit {sv.rate_limit_dps:g} deg/s")
         if msgs:
@@ -922,9 +952,24 @@ def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
     return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z, ft)
 
 
+_N_INDEPENDENT = {}
+
+
 def _independent_frequencies(K):
-    """Effective number of independent frequencies, (tr K)² / ‖K‖²_F."""
-    return float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    """Effective number of independent frequencies, (tr K)² / ‖K‖²_F.
+
+    Remembered for the read-only kernels of :func:`_cached_kernel` (by the
+    array itself): a fit asks twice, and every fit on the grid again.
+    """
+    hit = _N_INDEPENDENT.get(id(K))
+    if hit is not None and hit[0] is K:
+        return hit[1]
+    n = float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    if not K.flags.writeable:
+        if len(_N_INDEPENDENT) >= 8:
+            _N_INDEPENDENT.pop(next(iter(_N_INDEPENDENT)))
+        _N_INDEPENDENT[id(K)] = (K, n)
+    return n
 
 
 def frequency_covariances(fit, data):
