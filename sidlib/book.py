@@ -698,7 +698,11 @@ def _execute(nb, target, params, cwd):
                                        # busy machine the kernel is still handling a message and
                                        # logs "KeyboardInterrupt caught in kernel" to the terminal.
                                        # A failing cell is reported through papermill instead.
-                                       extra_arguments=["--IPKernelApp.log_level=CRITICAL"])
+                                       extra_arguments=["--IPKernelApp.log_level=CRITICAL"],
+                                       # every cell has returned and every file is written: the
+                                       # kernel is stopped at once instead of asked to exit and
+                                       # waited for (~0.5 s a notebook, 10-20 s of the test suite)
+                                       shutdown_kernel="immediate")
         except papermill.PapermillExecutionError as exc:
             first = next((line for line in exc.source.splitlines()
                           if line.strip() and not line.startswith("# NBVAL")), "")
