@@ -178,7 +178,8 @@ def test_fem_bounds_match_the_scatter_under_turbulence():
         r = fem(t, U, Z, model, hold="zoh", warn=False)
         est_fe.append(r.params[names].to_numpy())
         se_fe.append(r.std_errors[names].to_numpy())
-        est_oe.append(tdoe(t, U, Z, model, warn=False).params[names].to_numpy())
+        # output error's estimates only: its coloured-residual bound is not needed here
+        est_oe.append(tdoe(t, U, Z, model, warn=False, colored=False).params[names].to_numpy())
     est_fe, se_fe, est_oe = map(np.array, (est_fe, se_fe, est_oe))
     scatter = est_fe.std(axis=0, ddof=1)
     ratio = scatter / se_fe.mean(axis=0)
@@ -305,8 +306,8 @@ def test_fem_with_a_gust_state_is_honest_under_coloured_gusts():
                 on_singular="warn")
         est.append(r.params[names + ["f_w_g"]].to_numpy())
         se.append(r.std_errors[names + ["f_w_g"]].to_numpy())
-        est_oe.append(tdoe(t, U, Z, uav_model(STABLE), warn=False,
-                           on_singular="warn").params[names].to_numpy())
+        est_oe.append(tdoe(t, U, Z, uav_model(STABLE), warn=False, on_singular="warn",
+                           colored=False).params[names].to_numpy())   # estimates only
     est, se, est_oe = map(np.array, (est, se, est_oe))
     scatter = est.std(axis=0, ddof=1)
     ratio = scatter / se.mean(axis=0)
