@@ -972,9 +972,13 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     estimate of ``Σ_vv`` from the residuals as they stand (the
     autoregression, Morelli–Klein), most of all on a neutral mode (roll: the
     angle integrates the gust and the fit takes the drift for a parameter
-    change).  REML on every ``N/samples``-th sample (``samples`` per output:
-    a dense likelihood; the low-frequency noise it is about is sampled
-    finely enough), maximised by Fisher scoring with the average information
+    change).  REML on ``samples`` samples per output (a dense likelihood; the
+    low-frequency noise it is about is sampled finely enough), one in each
+    step of ``N/samples`` at a random place in it (a fixed seed): content
+    faster than the gust model, a structural vibration, is then uncorrelated
+    between the samples and is taken for white measurement noise, where a
+    regular grid would alias it into a slow, gust-like wave.  Maximised by
+    Fisher scoring with the average information
     for each ``τ`` of a scan of the profile likelihood in ``log τ``, refined
     by a parabola.  The gust is kept only if it explains the
     residuals significantly better than white noise (a likelihood-ratio
@@ -986,14 +990,18 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     fitted residuals under the model: the fit's own weights come from a
     few low-frequency cycles and scatter by two orders of magnitude from
     record to record on roll, and the sandwich at them is not the scatter
-    of the estimator (which averages over them).  All products with the
-    ``N × N`` covariances are FFT convolutions (``O(N log N)``).
+    of the estimator (which averages over them).  The measurement noise
+    there is stationary with the spectrum :func:`_measurement_spectrum`
+    finds: white in the sensitivities' band at the level the residuals show
+    just above it, and the residuals' own spectrum (less the gust's) above
+    (the REML's white variance spread over every frequency would carry a
+    vibration's power into the band).  All products with the ``N × N``
+    covariances are FFT convolutions (``O(N log N)``).
 
-    It trusts its residual model: content a gust through the model cannot
-    produce (the virtual rig's 8 Hz structural vibration, which the
-    decimated samples alias into the rigid-body band) is taken for a gust,
-    and the bound turns pessimistic (1.2–2.2 of the scatter on the quiet
-    rig's pitch records); see :mod:`sidlib.estimation.time_domain`.
+    It trusts its residual model: slow content a gust through the model
+    cannot produce (an attitude filter's error) is taken for a gust, and
+    the bound can turn pessimistic (up to 1.8 of the scatter on the quiet
+    rig's yaw records); see :mod:`sidlib.estimation.time_domain`.
 
     Parameters
     ----------
@@ -1018,7 +1026,8 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
         n_out)``: a likelihood of about 200 samples in all).
     full_output : bool
         Also return the noise model: a dict with ``tau_s``, ``gust_var``
-        (n,) (state units/s squared), ``noise_var`` (n_out,), the
+        (n,) (state units/s squared), ``noise_var`` (n_out,), its in-band
+        white level ``inband_noise_var`` (n_out,), the
         expected residual variances ``residual_var`` (n_out,), ``gust``
         (whether the gust was kept) and ``likelihood_ratio``.
 

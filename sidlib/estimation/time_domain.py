@@ -38,7 +38,7 @@ has to come from residuals the fit has already absorbed power from (``Gᵀ W
 v̂ = 0``: the gust excites the aircraft's own mode, and the fit takes part
 of the response for a parameter change).  Three estimates:
 
-* ``colored="process-noise"``, for a linear model
+* ``colored="process-noise"``, the default for a linear model
   (:func:`sidlib.mle.process_noise_residual_covariance`): at the truth the
   residuals are the model's own response to the process noise plus the
   measurement noise, so that is their model: a first-order gust into
@@ -46,12 +46,21 @@ of the response for a parameter change).  Three estimates:
   the fitted ``A`` and ``C``, and white noise per output, estimated by
   restricted maximum likelihood (REML), which uses only the residuals'
   part orthogonal to the sensitivities and so is not fooled by the
-  absorption; the sandwich is evaluated at the weights the fit has on
+  absorption.  The REML sees about 100 samples per output, each a random
+  fraction of a step away from a regular grid, so that content faster than
+  the gust (the rig's 8 Hz structural vibration) is uncorrelated between
+  them and taken for measurement noise instead of aliasing into a slow,
+  gust-like wave.  In the sandwich the measurement noise is white in the
+  sensitivities' band at the level the residuals show just above it (a
+  vibration's variance is not spread into the band), and what it is
+  above.  The sandwich is evaluated at the weights the fit has on
   average under that model (a record's own weights, from a few
   low-frequency cycles, scatter by two orders of magnitude on roll).  A
   gust that does not explain the residuals significantly better than white
-  noise (likelihood ratio at 5 %) is dropped;
-* ``colored="autoregressive"``, the default
+  noise (likelihood ratio at 5 %) is dropped, and the bound is then the
+  autoregressive one;
+* ``colored="autoregressive"``, the default for a
+  :class:`~sidlib.models.NonlinearModel`
   (:func:`sidlib.mle.autoregressive_residual_covariance`): a vector
   autoregression of all outputs (den Haan & Levin's VARHAC, run from rest
   over the record), every lag kept, with a parametric bootstrap for the
@@ -66,14 +75,14 @@ under a 0.5 s first-order gust entering like the stiffness state, 12 s
 =====================  ==============  ==============  ==============
 case                   process-noise   autoregressive  Morelli–Klein
 =====================  ==============  ==============  ==============
-pitch, 0.4 m/s         0.93–1.06       0.91–1.03       0.81–0.98
-yaw, 0.4 m/s           0.95–1.12       0.82–0.92       0.62–1.01
-roll, 0.03 rad/s       1.08–1.15       0.52–0.81       0.39–0.67
-roll, 0.1 rad/s        0.82–1.13       0.47–0.69       0.29–0.49
-roll, 0.4 rad/s        1.34–2.87       0.95–2.18       0.57–1.19
+pitch, 0.4 m/s         0.91–1.03       0.91–1.03       0.81–0.98
+yaw, 0.4 m/s           0.94–1.11       0.82–0.92       0.62–1.01
+roll, 0.03 rad/s       1.11–1.19       0.52–0.81       0.39–0.67
+roll, 0.1 rad/s        0.85–1.17       0.47–0.69       0.29–0.49
+roll, 0.4 rad/s        1.34–2.80       0.95–2.18       0.57–1.19
 =====================  ==============  ==============  ==============
 
-(seed 11; with seed 12, roll at 0.1 rad/s 1.06–1.20; the plain bounds are
+(seed 11; with seed 12, roll at 0.1 rad/s 1.08–1.23; the plain bounds are
 0.05–0.42.)  Why the other two fall short:
 
 * the *exact* linearised sandwich (``Σ_vv`` from the gust model) is
@@ -107,18 +116,35 @@ roll, 0.4 rad/s        1.34–2.87       0.95–2.18       0.57–1.19
   :mod:`sidlib.estimation.filter_error`), or fdoe, whose band leaves out
   the drift.
 
-Which to use.  Under turbulence on a model with a neutral mode (roll: no
-stiffness), ``"process-noise"``; the autoregression there is half the
-scatter.  It is not the default because it trusts its residual model: on
-the virtual rig's records, whose residuals also hold the rig's 8 Hz
-structural vibration, IMU filtering and quantisation, it is pessimistic
-(``benchmarks/tdoe_rig_turbulence.py``, gyros corrected by the
-compatibility check, 30 seeds; s.e. / scatter): quiet rig pitch 3-2-1-1
-1.24–2.19 against the autoregression's 0.67–0.96, quiet rig roll doublet
-0.72–1.31 against 0.83–0.89.  Its REML sees every 12th sample, where the
-8 Hz mode aliases into the rigid-body band, and with finer samples it
-fits the mode as a gust (8–13 times the scatter).  Band-limiting the
-likelihood to where the model's sensitivities are is the next step.
+Which to use.  The default.  Under turbulence on a model with a neutral
+mode (roll: no stiffness) the autoregression is half the scatter, the
+process-noise bound honest; on pitch and yaw they agree.  On the virtual
+rig's records (``benchmarks/tdoe_rig_turbulence.py``, gyros corrected by
+the compatibility check, 100 seeds; s.e. / scatter, process-noise against
+autoregressive):
+
+=========================  ==============  ==============
+rig record                 process-noise   autoregressive
+=========================  ==============  ==============
+pitch 3-2-1-1, turbulent   1.01–1.13       0.95–1.10
+yaw 3-2-1-1, turbulent     1.10–1.28       0.90–1.16
+roll doublet, turbulent    0.93–1.07       0.81–0.98
+pitch 3-2-1-1, quiet       0.80–1.21       0.76–1.13
+yaw 3-2-1-1, quiet         1.06–1.78       0.74–1.39
+roll doublet, quiet        0.66–1.22       0.82–0.89
+=========================  ==============  ==============
+
+(turbulent: the rig's 0.9 % tunnel turbulence).  The quiet rig's
+residuals are not a gust but its IMU's attitude filtering, quantisation
+and 8 Hz vibration; the process-noise model takes their slow part for a
+gust (on yaw a 4 s one into r', which makes n_r pessimistic) and on the
+quiet roll doublet l_xi's bound is a third short.  With regularly spaced
+samples and the measurement noise white over the whole band, the quiet
+pitch records gave 1.24–2.30 (the vibration aliased into a gust).  A model of the sensors'
+own coloured errors beside the gust (a stationary Gauss–Markov or Matérn
+error per output, tried) fixed the quiet roll doublet (0.78–0.85) but
+took the attitude's error for the rates' too and doubled the quiet yaw
+and pitch V_T bounds (up to 2.3), so it is not used.
 
 References
 ----------
@@ -386,19 +412,21 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     max_iter : int
         Iteration limit.
     colored : bool or {"process-noise", "autoregressive", "morelli-klein"}
-        Also compute the coloured-residual correction of the bounds.
-        ``True`` or ``"autoregressive"`` (default) models the residuals as a
-        vector autoregression, with a bootstrap correction for the power
-        the fit absorbs (:func:`sidlib.mle.autoregressive_residual_covariance`),
-        optimistic (0.5-0.8) on a neutral mode (roll) under gusts;
-        ``"process-noise"`` models them as the fitted model's response to a
-        first-order gust in its state equations plus white noise, the gust
-        estimated by restricted maximum likelihood from the fitted
-        residuals (:func:`sidlib.mle.process_noise_residual_covariance`;
-        linear models only): honest under gusts on every rig model, roll
-        included, but pessimistic where the residuals hold what the gust
-        model cannot (the virtual rig's 8 Hz vibration; see the module
-        docstring);
+        Also compute the coloured-residual correction of the bounds
+        (``result.info["corrected_bounds"]`` says which one it is).
+        ``True`` (default): ``"process-noise"`` for a linear model,
+        ``"autoregressive"`` for a :class:`~sidlib.models.NonlinearModel`.
+        ``"process-noise"`` models the residuals as the fitted model's
+        response to a first-order gust in its state equations plus
+        measurement noise, the gust estimated by restricted maximum
+        likelihood from the fitted residuals
+        (:func:`sidlib.mle.process_noise_residual_covariance`; linear models
+        only): honest under gusts on every rig model, roll included; where
+        no gust explains the residuals it gives way to the autoregression.
+        ``"autoregressive"`` models them as a vector autoregression, with a
+        bootstrap correction for the power the fit absorbs
+        (:func:`sidlib.mle.autoregressive_residual_covariance`), optimistic
+        (0.5-0.8) on a neutral mode (roll) under gusts;
         ``"morelli-klein"`` is the lag-window sum of Morelli & Klein
         (:func:`sidlib.mle.colored_residual_covariance`), optimistic by up
         to 1.6 on the yaw rig model under gusts (see the module docstring);
