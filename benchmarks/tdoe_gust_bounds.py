@@ -7,9 +7,9 @@ The records are the slow test's (``tests/gust_cases.gust_case``:
 pitch, yaw or roll rig model, 12 s 3-2-1-1 through the paper's servo, a 0.5 s
 first-order gust entering like the stiffness state, white measurement noise).
 Every record is fitted by tdoe; printed per parameter: plain and corrected
-(process-noise, the default for these linear models, autoregressive and
-Morelli–Klein) mean s.e. / sample std of the estimates, and the bias /
-scatter.  ``--jobs N`` fits the records on N processes.  ``--fixed-noise`` also fits every
+(process-noise, autoregressive, Morelli–Klein, and the larger of the first
+two per record and parameter, the default for these linear models) mean
+s.e. / sample std of the estimates, and the bias / scatter.  ``--jobs N`` fits the records on N processes.  ``--fixed-noise`` also fits every
 record with the noise variances held fixed (``tdoe(noise_var=...)``) at
 their true values (the mean square of the residuals at the truth over the
 records) and prints the scatter of the maximum-likelihood estimates over
@@ -84,6 +84,7 @@ def measure(case, n, seed, gust=0.4, fixed_noise=False, exact=False, jobs=1):
     for key, val in (("plain", se.mean(0) / scatter), ("autoregressive", sec.mean(0) / scatter),
                      ("morelli-klein", mk.mean(0) / scatter),
                      ("process-noise", pn.mean(0) / scatter),
+                     ("larger", np.maximum(pn, sec).mean(0) / scatter),
                      ("bias", (est.mean(0) - truth) / scatter)):
         out[key] = dict(zip(m.free_names, np.round(val, 3).tolist()))
     if fixed_noise:

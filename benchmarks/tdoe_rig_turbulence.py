@@ -7,8 +7,10 @@ Each seed flies one maneuver on the rig (``sidlib.rig.simulate_maneuver``:
 the paper's servo, IMU, vibration, Dryden-like turbulence of the given
 intensity, the quiet rig otherwise), corrects its gyros by the
 compatibility check and fits it by tdoe, the paper's model of the axis,
-with the autoregressive and the process-noise corrections.  Printed per parameter: mean s.e. / sample std of the
-estimates (plain, autoregressive, process-noise) and bias / scatter.
+with the autoregressive and the process-noise corrections.  Printed per
+parameter: mean s.e. / sample std of the estimates (plain, autoregressive,
+process-noise, and the larger of the two per record and parameter: tdoe's
+default for these linear models) and bias / scatter.
 """
 
 import os
@@ -62,6 +64,7 @@ def measure(axis, n, turbulence, shape, jobs=1):
            "refused": n - len(kept), "seconds": round(time.perf_counter() - t0, 1)}
     for key, val in (("plain", se.mean(0) / scatter), ("autoregressive", ar.mean(0) / scatter),
                      ("process-noise", pn.mean(0) / scatter),
+                     ("larger", np.maximum(pn, ar).mean(0) / scatter),
                      ("bias", (est.mean(0) - truth) / scatter),
                      ("scatter_over_truth", scatter / np.abs(truth))):
         out[key] = dict(zip(names, np.round(val, 3).tolist()))

@@ -204,17 +204,19 @@ TDOE_GUST = {"pitch": 0.4, "yaw": 0.4, "roll": 0.1}
 def test_tdoe_corrected_bounds_with_gusts_on_the_rig_models(case, colored):
     """tdoe under first-order gusts (0.5 s) on the rig models, 40 or 60 seeds.
 
-    The default (the process-noise model of the residuals, REML) on every
-    model (40 seeds: it costs ~0.1 s a fit), the autoregression on pitch
-    and yaw (60).  Measured by ``benchmarks/tdoe_gust_bounds.py`` with 100
-    seeds (seed 11), mean corrected s.e. / scatter: process-noise pitch
-    0.91-1.03, yaw 0.94-1.11, roll 0.85-1.17 (1.08-1.23 with seed 12); the
-    autoregression 0.91-1.03, 0.82-0.92 and 0.47-0.69 (roll: the fit
-    absorbs the drift of the roll angle, which is why roll is tested with
-    the process-noise model only), Morelli–Klein 0.81-0.98, 0.62-1.01 and
-    0.29-0.49, the plain bounds 0.05-0.42.  These 40 seeds: pitch
-    0.91-1.14, yaw 0.89-1.11, roll 1.07-1.16, where the autoregression gives
-    roll 0.59-0.93 (outside the band).
+    The default (the larger of the process-noise and the autoregressive
+    bound) on every model (40 seeds: it costs ~0.1 s a fit), the
+    autoregression alone on pitch and yaw (60).  Measured by
+    ``benchmarks/tdoe_gust_bounds.py`` with 100 seeds (seed 11), mean
+    corrected s.e. / scatter: the default pitch 0.95-1.09, yaw 0.98-1.17,
+    roll 0.89-1.20 (1.14-1.28 with seed 12); the process-noise bound alone
+    0.91-1.03, 0.94-1.11, 0.85-1.17; the autoregression 0.91-1.03,
+    0.82-0.92 and 0.47-0.69 (roll: the fit absorbs the drift of the roll
+    angle, which is why roll is tested with the default only),
+    Morelli–Klein 0.81-0.98, 0.62-1.01 and 0.29-0.49, the plain bounds
+    0.05-0.42.  These 40 seeds: the default pitch 0.96-1.19, yaw 0.96-1.15,
+    roll 1.10-1.20, where the autoregression gives roll 0.59-0.93 (outside
+    the band).
     """
     n = 40 if colored is True else 60
     m, t, eta, Z = _gust_case(case, n, 11, gust=TDOE_GUST[case])
@@ -238,10 +240,10 @@ def test_tdoe_roll_bounds_are_not_optimistic_when_the_angle_wanders():
     """Roll under the 0.4 rad/s gust: the angle wanders by tens of degrees.
 
     The estimates are heavy-tailed there (excess kurtosis up to 33) and no
-    linearised bound measures their scatter; the default (process-noise)
-    bound is pessimistic for l_p and l_xi (2.8 with 100 seeds, 3.5-3.6 on
-    these 60; the autoregressive one 2.0-2.2), never optimistic
-    (Morelli–Klein's tau_xi: 0.57).  fem with the gust as a state is honest there
+    linearised bound measures their scatter; the default bound is
+    pessimistic for l_p and l_xi (2.95-3.03 with 100 seeds, 3.5-3.7 on
+    these 60; the process-noise one 2.8, the autoregressive one 2.0-2.2),
+    never optimistic (Morelli–Klein's tau_xi: 0.57).  fem with the gust as a state is honest there
     (tests/test_filter_error.py).
     """
     m, t, eta, Z = _gust_case("roll", 60, 11, gust=0.4)

@@ -244,13 +244,19 @@ def test_a_failed_noise_model_falls_back_to_the_autoregressive_bound(monkeypatch
 
 
 def test_tdoe_chooses_the_bound_by_the_model():
-    # the default: the process-noise bound for a linear model, the autoregression for a
-    # NonlinearModel (no state and output matrices to carry a gust)
+    # the default for a linear model: the larger of the process-noise and the
+    # autoregressive bound, parameter by parameter; for a NonlinearModel (no state and
+    # output matrices to carry a gust) the autoregression
     m, t, eta, Z = gust_case("roll", 1, 4, gust=0.03)
     r = sid.estimation.tdoe(t, eta[None], Z[0], m)
     pn = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="process-noise")
-    assert r.info["corrected_bounds"] == "process-noise"
-    assert_allclose(r.std_errors_corrected, pn.std_errors_corrected, rtol=1e-12)
+    ar = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="autoregressive")
+    assert r.info["corrected_bounds"] == "larger"
+    assert_allclose(r.std_errors_corrected,
+                    np.maximum(pn.std_errors_corrected, ar.std_errors_corrected), rtol=1e-12)
+    corr = lambda c: c / np.sqrt(np.outer(np.diag(c), np.diag(c)))   # noqa: E731
+    assert_allclose(corr(r.cov_corrected.to_numpy()), corr(pn.cov_corrected.to_numpy()),
+                    atol=1e-12)                                      # the process-noise ones
     nl = sid.models.NonlinearModel(
         name="first order", states=["x"], inputs=["u"], outputs=["x"],
         params={"a": -1.0, "b": 1.0},
@@ -259,6 +265,19 @@ def test_tdoe_chooses_the_bound_by_the_model():
     u = np.where((tt > 1) & (tt < 2), 1.0, 0.0)
     z = nl.simulate(tt, u[None]) + np.random.default_rng(1).normal(size=(1, 400)) * 0.01
     assert sid.estimation.tdoe(tt, u[None], z, nl).info["corrected_bounds"] == "autoregressive"
+    with pytest.raises(EstimationError, match="needs a linear model"):
+        sid.estimation.tdoe(tt, u[None], z, nl, colored="larger")
+
+
+def test_the_larger_covariance_keeps_the_first_ones_correlations():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, 3, 3))
+    ca, cb = a @ a.T, b @ b.T
+    c = mle.larger_covariance(ca, cb)
+    assert_allclose(np.diag(c), np.maximum(np.diag(ca), np.diag(cb)))
+    corr = lambda x: x / np.sqrt(np.outer(np.diag(x), np.diag(x)))   # noqa: E731
+    assert_allclose(corr(c), corr(ca))
+    assert np.all(np.linalg.eigvalsh(c) > -1e-12)
 
 
 def test_no_gust_in_the_residuals_gives_the_autoregressive_bound():

@@ -36,9 +36,11 @@ The estimate's error is to first order ``−M⁻¹ Gᵀ W v``, so its covariance
 the sandwich ``M⁻¹ Gᵀ W Σ_vv W G M⁻¹`` and the work is in ``Σ_vv``, which
 has to come from residuals the fit has already absorbed power from (``Gᵀ W
 v̂ = 0``: the gust excites the aircraft's own mode, and the fit takes part
-of the response for a parameter change).  Three estimates:
+of the response for a parameter change).  Three estimates, and the default
+for a linear model, ``colored="larger"``, the larger of the first two
+parameter by parameter (why: "Which to use" below):
 
-* ``colored="process-noise"``, the default for a linear model
+* ``colored="process-noise"``
   (:func:`sidlib.mle.process_noise_residual_covariance`): at the truth the
   residuals are the model's own response to the process noise plus the
   measurement noise, so that is their model: a first-order gust into
@@ -72,17 +74,18 @@ Measured (issue 13; ``benchmarks/tdoe_gust_bounds.py``, the rig models
 under a 0.5 s first-order gust entering like the stiffness state, 12 s
 3-2-1-1, 100 records; mean corrected s.e. / scatter of the estimates):
 
-=====================  ==============  ==============  ==============
-case                   process-noise   autoregressive  Morelli–Klein
-=====================  ==============  ==============  ==============
-pitch, 0.4 m/s         0.91–1.03       0.91–1.03       0.81–0.98
-yaw, 0.4 m/s           0.94–1.11       0.82–0.92       0.62–1.01
-roll, 0.03 rad/s       1.11–1.19       0.52–0.81       0.39–0.67
-roll, 0.1 rad/s        0.85–1.17       0.47–0.69       0.29–0.49
-roll, 0.4 rad/s        1.34–2.80       0.95–2.18       0.57–1.19
-=====================  ==============  ==============  ==============
+======================  ==========  =============  ==============  =============
+case                    larger      process-noise  autoregressive  Morelli–Klein
+======================  ==========  =============  ==============  =============
+pitch, 0.4 m/s          0.95–1.09   0.91–1.03      0.91–1.03       0.81–0.98
+yaw, 0.4 m/s            0.98–1.17   0.94–1.11      0.82–0.92       0.62–1.01
+roll, 0.03 rad/s        1.15–1.22   1.11–1.19      0.52–0.81       0.39–0.67
+roll, 0.1 rad/s         0.89–1.20   0.85–1.17      0.47–0.69       0.29–0.49
+roll, 0.4 rad/s         1.43–3.03   1.34–2.80      0.95–2.18       0.57–1.19
+======================  ==========  =============  ==============  =============
 
-(seed 11; with seed 12, roll at 0.1 rad/s 1.08–1.23; the plain bounds are
+(seed 11; with seed 12, roll at 0.1 rad/s 1.14–1.28 larger, 1.08–1.23
+process-noise, and yaw 0.97–1.35 and 0.92–1.29; the plain bounds are
 0.05–0.42.)  Why the other two fall short:
 
 * the *exact* linearised sandwich (``Σ_vv`` from the gust model) is
@@ -117,34 +120,39 @@ roll, 0.4 rad/s        1.34–2.80       0.95–2.18       0.57–1.19
   the drift.
 
 Which to use.  The default.  Under turbulence on a model with a neutral
-mode (roll: no stiffness) the autoregression is half the scatter, the
-process-noise bound honest; on pitch and yaw they agree.  On the virtual
-rig's records (``benchmarks/tdoe_rig_turbulence.py``, gyros corrected by
-the compatibility check, 100 seeds; s.e. / scatter, process-noise against
-autoregressive):
+mode (roll: no stiffness) the autoregression is half the scatter and the
+process-noise bound honest; on the virtual rig's quiet roll doublet it is
+the other way round (the residuals are the IMU's attitude-filter error,
+correlated with the gyro's noise, which the autoregression sees and the
+gust model does not).  Neither failure shows in the record, so the default
+takes the larger of the two for each parameter, at the price of a few per
+cent where they agree.  On the rig's records
+(``benchmarks/tdoe_rig_turbulence.py``, gyros corrected by the
+compatibility check, 100 seeds; s.e. / scatter; turbulent: the rig's 0.9 %
+tunnel turbulence):
 
-=========================  ==============  ==============
-rig record                 process-noise   autoregressive
-=========================  ==============  ==============
-pitch 3-2-1-1, turbulent   1.01–1.13       0.95–1.10
-yaw 3-2-1-1, turbulent     1.10–1.28       0.90–1.16
-roll doublet, turbulent    0.93–1.07       0.81–0.98
-pitch 3-2-1-1, quiet       0.80–1.21       0.76–1.13
-yaw 3-2-1-1, quiet         1.06–1.78       0.74–1.39
-roll doublet, quiet        0.66–1.22       0.82–0.89
-=========================  ==============  ==============
+=========================  ==========  =============  ==============
+rig record                 larger      process-noise  autoregressive
+=========================  ==========  =============  ==============
+pitch 3-2-1-1, turbulent   1.04–1.17   1.01–1.13      0.95–1.10
+yaw 3-2-1-1, turbulent     1.15–1.30   1.10–1.28      0.90–1.16
+roll doublet, turbulent    0.97–1.16   0.93–1.07      0.81–0.98
+pitch 3-2-1-1, quiet       0.83–1.24   0.80–1.21      0.76–1.13
+yaw 3-2-1-1, quiet         1.06–1.78   1.06–1.78      0.74–1.39
+roll doublet, quiet        0.89–1.22   0.66–1.22      0.82–0.89
+=========================  ==========  =============  ==============
 
-(turbulent: the rig's 0.9 % tunnel turbulence).  The quiet rig's
-residuals are not a gust but its IMU's attitude filtering, quantisation
-and 8 Hz vibration; the process-noise model takes their slow part for a
-gust (on yaw a 4 s one into r', which makes n_r pessimistic) and on the
-quiet roll doublet l_xi's bound is a third short.  With regularly spaced
-samples and the measurement noise white over the whole band, the quiet
-pitch records gave 1.24–2.30 (the vibration aliased into a gust).  A model of the sensors'
-own coloured errors beside the gust (a stationary Gauss–Markov or Matérn
-error per output, tried) fixed the quiet roll doublet (0.78–0.85) but
-took the attitude's error for the rates' too and doubled the quiet yaw
-and pitch V_T bounds (up to 2.3), so it is not used.
+The quiet yaw records' n_r is pessimistic: the process-noise model takes
+their slow attitude error for a 4 s gust into r'.  With regularly spaced
+REML samples and the measurement noise white over the whole band, the
+quiet pitch records gave 1.24–2.30 (the vibration aliased into a gust).  A
+model of the sensors' own coloured errors beside the gust (a stationary
+Gauss–Markov or Matérn error per output, tried) fixed the quiet roll
+doublet (0.78–0.85) but doubled the quiet yaw and pitch V_T bounds (up to
+2.3): an error per output cannot carry the attitude filter's error into the
+rates as the filter does.  Nor did a vector autoregression of the
+residuals less the gust's best linear prediction (12 quiet roll records:
+l_xi 0.62 against 0.60).
 
 References
 ----------
@@ -411,18 +419,24 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         Relative cost change for convergence (paper's rule).
     max_iter : int
         Iteration limit.
-    colored : bool or {"process-noise", "autoregressive", "morelli-klein"}
+    colored : bool or {"larger", "process-noise", "autoregressive", "morelli-klein"}
         Also compute the coloured-residual correction of the bounds
         (``result.info["corrected_bounds"]`` says which one it is).
-        ``True`` (default): ``"process-noise"`` for a linear model,
+        ``True`` (default): ``"larger"`` for a linear model,
         ``"autoregressive"`` for a :class:`~sidlib.models.NonlinearModel`.
+        ``"larger"`` is the larger of the next two, parameter by parameter
+        (:func:`sidlib.mle.larger_covariance`; the process-noise bound's
+        correlations): each is honest where its model of the residuals holds,
+        and a record does not say which.
         ``"process-noise"`` models the residuals as the fitted model's
         response to a first-order gust in its state equations plus
         measurement noise, the gust estimated by restricted maximum
         likelihood from the fitted residuals
         (:func:`sidlib.mle.process_noise_residual_covariance`; linear models
-        only): honest under gusts on every rig model, roll included; where
-        no gust explains the residuals it gives way to the autoregression.
+        only): honest under gusts on every rig model, roll included, short
+        (0.66) on the quiet rig's roll doublet, whose residuals are its IMU's
+        errors; where no gust explains the residuals it gives way to the
+        autoregression.
         ``"autoregressive"`` models them as a vector autoregression, with a
         bootstrap correction for the power the fit absorbs
         (:func:`sidlib.mle.autoregressive_residual_covariance`), optimistic
@@ -490,13 +504,13 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     Implements the output-error method of Klein & Morelli ch. 6 with the
     modified Newton–Raphson of Eqs. 22–23 and S_vv from Eq. 21.
     """
-    if colored is True:       # the structural model of the residuals where the model has one
-        colored = "autoregressive" if isinstance(model, NonlinearModel) else "process-noise"
-    if colored not in (False, None, "autoregressive", "morelli-klein", "process-noise"):
-        raise EstimationError(f"colored must be True, False, 'autoregressive', "
-                              f"'morelli-klein' or 'process-noise', got {colored!r}")
-    if colored == "process-noise" and isinstance(model, NonlinearModel):
-        raise EstimationError("colored='process-noise' needs a linear model (its state and "
+    if colored is True:       # both models of the residuals where the model allows both
+        colored = "autoregressive" if isinstance(model, NonlinearModel) else "larger"
+    if colored not in (False, None, "autoregressive", "morelli-klein", "process-noise", "larger"):
+        raise EstimationError(f"colored must be True, False, 'larger', 'process-noise', "
+                              f"'autoregressive' or 'morelli-klein', got {colored!r}")
+    if colored in ("process-noise", "larger") and isinstance(model, NonlinearModel):
+        raise EstimationError(f"colored={colored!r} needs a linear model (its state and "
                               "output matrices carry the gust to the residuals); for a "
                               "NonlinearModel use colored='autoregressive'")
     t, U, Z = as_record(t_s, u, z, model)
@@ -547,7 +561,7 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         cov_c = mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
     elif colored == "morelli-klein" and not fit.unidentifiable:
         cov_c = mle.colored_residual_covariance(fit.v, fit.dv, fit.s, fit.cov, max_lag=max_lag)
-    elif colored == "process-noise" and not fit.unidentifiable:
+    elif colored in ("process-noise", "larger") and not fit.unidentifiable:
         A, _, C, _ = prob.pm.matrices(fit.theta[:prob.n_model])
         try:
             cov_c, pn = mle.process_noise_residual_covariance(
@@ -562,6 +576,9 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
             # (sensor dynamics, a structural mode) is the autoregression's to measure
             colored = "autoregressive"
             cov_c = mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov)
+        elif colored == "larger":
+            cov_c = mle.larger_covariance(
+                cov_c, mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov))
     info = None if cov_c is None else {"corrected_bounds": colored}
     Y = Z - fit.v
     return build_result(
