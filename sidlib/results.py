@@ -1053,7 +1053,10 @@ class EstimationResult(FitResult):
     ``fit`` (per output: residual RMS in the named SI ``unit``, normalised
     RMS, R², Theil's inequality coefficient, and the same with the mean
     residual removed under ``bias_removed``), ``output_units``,
-    ``warnings`` and ``sidlib_version``; ``model`` is ``{"name",
+    ``warnings`` and ``sidlib_version``, and, for a time-domain fit with
+    corrected bounds, ``corrected_bounds`` (which correction:
+    ``"larger"``, ``"process-noise"``, ``"autoregressive"`` or
+    ``"morelli-klein"``, see :func:`sidlib.estimation.tdoe`); ``model`` is ``{"name",
     "definition"}`` (:func:`sidlib.modelfile.model_definition`).  The time
     series and the model object are not written: :meth:`from_json` rebuilds
     the model from its definition with the estimates and fixed values as its
@@ -1178,7 +1181,9 @@ class EstimationResult(FitResult):
                 "output_units": {str(k): str(v) for k, v in
                                  (self.info.get("output_units") or {}).items()},
                 "warnings": [str(w) for w in self.info.get("warnings") or ()],
-                "sidlib_version": str(self.info.get("sidlib_version") or __version__)}
+                "sidlib_version": str(self.info.get("sidlib_version") or __version__),
+                **({"corrected_bounds": str(self.info["corrected_bounds"])}
+                   if self.info.get("corrected_bounds") else {})}
 
     @classmethod
     def _extra_kwargs(cls, d):
@@ -1202,6 +1207,8 @@ class EstimationResult(FitResult):
                 "output_units": {str(k): str(v) for k, v in ounits.items()},
                 "warnings": [str(w) for w in warns],
                 "sidlib_version": str(d.get("sidlib_version", ""))}
+        if d.get("corrected_bounds"):       # which coloured-residual correction (tdoe)
+            info["corrected_bounds"] = str(d["corrected_bounds"])
         fixed = _series_from_dict(d.get("fixed") or {}, "fixed")
         estimates = {n: _unnum(e["estimate"]) for n, e in d["params"].items()}
         return {"model": name, "maneuver": record,

@@ -252,6 +252,9 @@ def test_tdoe_chooses_the_bound_by_the_model():
     pn = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="process-noise")
     ar = sid.estimation.tdoe(t, eta[None], Z[0], m, colored="autoregressive")
     assert r.info["corrected_bounds"] == "larger"
+    back = type(r).from_json(r.to_json())                 # and the JSON says so
+    assert back.info["corrected_bounds"] == "larger"
+    assert_allclose(back.std_errors_corrected, r.std_errors_corrected, rtol=1e-15)
     assert_allclose(r.std_errors_corrected,
                     np.maximum(pn.std_errors_corrected, ar.std_errors_corrected), rtol=1e-12)
     corr = lambda c: c / np.sqrt(np.outer(np.diag(c), np.diag(c)))   # noqa: E731
