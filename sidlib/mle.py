@@ -816,12 +816,15 @@ def _reml_objective(eta, K, y, X, n_ch, blocks, info=False):
     S = np.tensordot(c[:n_ch], K, axes=1)
     S[np.diag_indices_from(S)] += np.repeat(c[n_ch:], blocks)
     lapack = scipy.linalg.lapack
-    L, err = lapack.dpotrf(S, lower=1)
+    L, err = lapack.dpotrf(S, lower=1, clean=1)   # clean: the upper triangle zeroed
     if err != 0:
         return (np.inf, np.zeros_like(eta)) + ((np.eye(eta.size),) if info else ())
-    Si, err = lapack.dpotri(L, lower=1)           # Σ⁻¹, lower triangle
-    Si = np.tril(Si)
-    Si = Si + np.tril(Si, -1).T
+    # Σ⁻¹ in the lower triangle; LAPACK leaves the (zero) upper one alone, so the full
+    # matrix is it plus its transpose with the diagonal halved (exact, and without the
+    # two np.tril copies)
+    Si, err = lapack.dpotri(L, lower=1)
+    Si += Si.T
+    Si[np.diag_indices_from(Si)] *= 0.5
     SX = Si @ X
     XSX = X.T @ SX
     sign, logdet_x = np.linalg.slogdet(XSX)
