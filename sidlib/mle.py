@@ -929,7 +929,8 @@ def _measurement_spectrum(v, WG, c, r, F, b, Cz, nfft, *, smooth=8, min_bins=20)
     # the gust's stationary spectrum above the band, |Cz (e^{jω} − F)⁻¹ b_j|² per channel
     n2 = F.shape[0]
     z = np.exp(2j * np.pi * f[above])
-    H = Cz @ np.linalg.solve(z[:, None, None] * np.eye(n2) - F, np.broadcast_to(b, (z.size,) + b.shape))
+    H = Cz @ np.linalg.solve(z[:, None, None] * np.eye(n2) - F,
+                             np.broadcast_to(b, (z.size,) + b.shape))    # (f, n_y, n_ch)
     excess = np.zeros_like(Ps)
     excess[:, above] = Ps[:, above] - np.einsum("c,foc->of", c, np.abs(H) ** 2)
     near = above & (f <= 0.5 * (fc + 0.5))
