@@ -141,6 +141,15 @@ def _cmd_compat(args):
     return EXIT_OK
 
 
+#: What tdoe's corrected standard errors are, by ``result.info["corrected_bounds"]``.
+_CORRECTIONS = {
+    "larger": "the larger of the process-noise and the autoregressive bound",
+    "process-noise": "the residuals as the model's response to a gust",
+    "autoregressive": "the residuals as a vector autoregression",
+    "morelli-klein": "Morelli & Klein's lag-window sum",
+}
+
+
 def _cmd_estimate(args):
     out = (_out_path(args.json, args.maneuver, *([args.compat] if args.compat else []),
                      overwrite=args.overwrite) if args.json else None)
@@ -156,6 +165,9 @@ def _cmd_estimate(args):
               + ", ".join(f"{a}–{b} {r:+.2f}" for a, b, r in flagged))
     print(f"method: {res.method}  band: {res.band_hz[0]:.3f}–{res.band_hz[1]:.3f} Hz  "
           f"converged: {res.converged}  iterations: {res.iterations}  cost: {res.cost:.6g}")
+    if res.info.get("corrected_bounds"):
+        print(f"std_error_corrected: {_CORRECTIONS.get(res.info['corrected_bounds'], '')}"
+              f" ({res.info['corrected_bounds']})")
     if out:
         _write_json(res.to_dict(), out)
         print(f"wrote {out}")

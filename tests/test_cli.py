@@ -128,6 +128,15 @@ def test_compat_then_estimate_writes_the_contract_json(tmp_path, capsys):
         assert abs(p["estimate"] - truth[name]) < 3 * p["std_error"]
 
 
+def test_tdoe_estimate_says_what_its_corrected_bounds_are(tmp_path, capsys):
+    e = tmp_path / "roll.json"
+    assert main(["estimate", str(HAWK / "roll_doublet.csv"), "--model", "roll",
+                 "--method", "tdoe", "--json", str(e)]) == 0
+    text = capsys.readouterr().out
+    assert "std_error_corrected: the larger of the process-noise and the autoregressive" in text
+    assert json.loads(e.read_text())["corrected_bounds"] == "larger"
+
+
 def test_book_command_passes_parameters_indexes_artefacts_and_reports_failures(tmp_path, capsys):
     from test_book import write_tiny_book
 
