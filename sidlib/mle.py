@@ -780,26 +780,27 @@ def _sampled_covariances(F, b, Cz, idx):
     (:func:`~sidlib.models.propagate`), so any sample times cost the same."""
     idx = np.asarray(idx)
     n2, n_ch = b.shape
+    n_y, M = Cz.shape[0], idx.size
     top = int(idx[-1]) + 1
-    # F^m b_j for m < idx[-1], and Cz F^m for every lag up to it
+    # F^m b_j for m < idx[-1]; Cz F^m for every lag up to it, as (Fᵀ)^m Czᵀ (n_y scans)
     Z = propagate(np.broadcast_to(F, (n_ch, n2, n2)), np.zeros((n_ch, max(top - 2, 0), n2)),
                   b.T)[:, :max(top - 1, 0)]                        # (n_ch, top - 1, 2n)
-    Fm = propagate(np.broadcast_to(F, (n2, n2, n2)), np.zeros((n2, top - 1, n2)),
-                   np.eye(n2))                                      # [i, m] = F^m e_i
-    CF = np.einsum("yi,jmi->myj", Cz, Fm)                           # (top, n_y, 2n)
+    CF = np.swapaxes(propagate(np.broadcast_to(F.T, (n_y, n2, n2)),
+                               np.zeros((n_y, top - 1, n2)), Cz), 0, 1)   # (top, n_y, 2n)
     CZ = np.einsum("yi,cmi->cmy", Cz, Z)                            # Cz F^m b_j
     # P_l Czᵀ at the samples: running sums of z_m (Cz z_m)ᵀ, 0 at step 0
-    PC = np.zeros((idx.size, n_ch, n2, Cz.shape[0]))
-    run = np.concatenate([np.zeros((n_ch, 1, n2, Cz.shape[0])),
+    run = np.concatenate([np.zeros((n_ch, 1, n2, n_y)),
                           np.cumsum(Z[:, :, :, None] * CZ[:, :, None, :], axis=1)], axis=1)
-    PC[:] = np.swapaxes(run[:, idx], 0, 1)
-    ka, la = np.meshgrid(np.arange(idx.size), np.arange(idx.size), indexing="ij")
-    lag = np.abs(idx[ka] - idx[la])
-    first = np.minimum(ka, la)
-    D = CF[lag][:, :, None] @ PC[first]                            # (M, M, n_ch, n_y, n_y)
-    D = np.where((ka >= la)[:, :, None, None, None], D, np.swapaxes(D, -1, -2))
-    n_y = Cz.shape[0]
-    return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * idx.size, n_y * idx.size)
+    PC = run[:, idx].transpose(1, 2, 0, 3).reshape(M, n2, n_ch * n_y)   # (M, 2n, n_ch n_y)
+    # the lower triangle sample by sample, one product each: D[a, l] = Cz F^{k_a − k_l} P_l
+    # Czᵀ for a ≥ l (a batched product of the M² small blocks costs 7 times more)
+    D = np.empty((M, M, n_ch, n_y, n_y))
+    for l in range(M):
+        blk = (CF[idx[l:] - idx[l]].reshape(-1, n2) @ PC[l]).reshape(M - l, n_y, n_ch, n_y)
+        blk = blk.transpose(0, 2, 1, 3)
+        D[l:, l] = blk
+        D[l, l + 1:] = np.swapaxes(blk[1:], -1, -2)
+    return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * M, n_y * M)
 
 
 def _reml_objective(eta, K, y, X, n_ch, blocks, info=False):
