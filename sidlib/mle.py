@@ -803,7 +803,7 @@ def _sampled_covariances(F, b, Cz, idx):
     return D.transpose(2, 3, 0, 4, 1).reshape(n_ch, n_y * M, n_y * M)
 
 
-def _reml_objective(eta, K, y, X, n_ch, blocks, info=False):
+def _reml_objective(eta, K, y, X, n_ch, blocks, info=False, value_only=False):
     """−2 × the restricted log-likelihood of ``y`` (up to a constant) and its gradient in ``eta``.
 
     ``Σ = Σ_j e^{η_j} K_j + Σ_o e^{η_{n_ch+o}} I_o`` (``blocks``: the rows of
@@ -812,14 +812,25 @@ def _reml_objective(eta, K, y, X, n_ch, blocks, info=False):
     − Σ⁻¹ X (Xᵀ Σ⁻¹ X)⁻¹ Xᵀ Σ⁻¹``; gradient ``tr(P ∂Σ) − yᵀ P ∂Σ P y``.
     ``X`` an orthonormal basis (only its span matters).  ``info``: also the
     average information ``yᵀ P ∂Σ_i P ∂Σ_j P y`` in ``eta`` (Gilmour,
-    Thompson & Cullis 1995), the Gauss–Newton Hessian of the objective."""
+    Thompson & Cullis 1995), the Gauss–Newton Hessian of the objective.
+    ``value_only``: the objective alone, by triangular solves (no inverse)."""
     c = np.exp(eta)
     S = np.tensordot(c[:n_ch], K, axes=1)
     S[np.diag_indices_from(S)] += np.repeat(c[n_ch:], blocks)
     lapack = scipy.linalg.lapack
     L, err = lapack.dpotrf(S, lower=1, clean=1)   # clean: the upper triangle zeroed
     if err != 0:
+        if value_only:
+            return np.inf
         return (np.inf, np.zeros_like(eta)) + ((np.eye(eta.size),) if info else ())
+    if value_only:             # the value alone (the line search's): solves, no inverse
+        SyX, err = lapack.dpotrs(L, np.column_stack([y, X]), lower=1)
+        XSX = X.T @ SyX[:, 1:]
+        sign, logdet_x = np.linalg.slogdet(XSX)
+        if sign <= 0 or err != 0:
+            return np.inf
+        Py = SyX[:, 0] - SyX[:, 1:] @ np.linalg.solve(XSX, X.T @ SyX[:, 0])
+        return 2.0 * np.log(np.diag(L)).sum() + logdet_x + y @ Py
     # Σ⁻¹ in the lower triangle; LAPACK leaves the (zero) upper one alone, so the full
     # matrix is it plus its transpose with the diagonal halved (exact, and without the
     # two np.tril copies)
@@ -877,7 +888,7 @@ def _reml_scoring(eta, lo, hi, args, *, max_iter=40, tol=1e-7):
         step[free] = -np.linalg.solve(Hf + lam * np.eye(Hf.shape[0]), g[free])
         for _ in range(12):
             trial = np.clip(eta + step, lo, hi)
-            ft = _reml_objective(trial, *args)[0]
+            ft = _reml_objective(trial, *args, value_only=True)
             if ft <= f:
                 break
             step *= 0.5

@@ -43,6 +43,21 @@ def test_the_sampled_covariances_are_those_of_the_dense_maps(idx):
         assert_allclose(Kj, Td @ Td.T, rtol=0, atol=1e-13 * np.abs(Kj).max())
 
 
+def test_the_line_searchs_value_is_the_objectives():
+    # the REML objective by triangular solves (the line search's) and by the inverse
+    rng = np.random.default_rng(4)
+    F, b, Cz = mle._gm_noise_system(A2, C2, DT, 0.3)
+    idx = np.sort(rng.choice(97, 30, replace=False))
+    K = mle._sampled_covariances(F, b, Cz, idx)
+    K = K / np.array([np.trace(k) / k.shape[0] for k in K])[:, None, None]
+    X = np.linalg.qr(rng.normal(size=(60, 3)))[0]
+    y = rng.normal(size=60)
+    for eta in (np.zeros(4), np.array([1.0, -2.0, 0.5, -1.0])):
+        full = mle._reml_objective(eta, K, y, X, 2, np.array([30, 30]))[0]
+        assert_allclose(mle._reml_objective(eta, K, y, X, 2, np.array([30, 30]),
+                                            value_only=True), full, rtol=1e-12)
+
+
 def test_the_fft_products_are_those_of_the_dense_maps():
     rng = np.random.default_rng(1)
     N = 97
