@@ -600,21 +600,6 @@ def _var_meat(u, Se, *, diagonal=False):
     return acc.reshape(N, n_p).sum(axis=0)
 
 
-def _var_of(v, max_order=None):
-    """The residuals ``v`` (n, N) less their means, and their VAR: ``(x, order, A, Σ_e)``.
-
-    The order by the BIC up to ``max_order`` (default Schwert's ``12
-    (N/100)^¼``, at most what the record supports)."""
-    n, N = v.shape
-    x = v - v.mean(axis=1, keepdims=True)
-    if max_order is None:
-        max_order = int(12 * (N / 100.0) ** 0.25)
-    max_order = int(max(1, min(max_order, (N - 1) // (2 * n + 2))))
-    p = _var_order(x, max_order)
-    A, Se = _var_fit(x, p)
-    return x, p, A, Se
-
-
 def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boot=40, seed=0):
     """Covariance of a time-domain fit with coloured residuals from a vector autoregression.
 
@@ -688,7 +673,12 @@ def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boo
     dv = np.asarray(dv, float)
     s = np.asarray(s, float)
     n, N, n_p = dv.shape
-    x, p, A, Se = _var_of(v, max_order)
+    x = v - v.mean(axis=1, keepdims=True)
+    if max_order is None:
+        max_order = int(12 * (N / 100.0) ** 0.25)
+    max_order = int(max(1, min(max_order, (N - 1) // (2 * n + 2))))
+    p = _var_order(x, max_order)
+    A, Se = _var_fit(x, p)
     WG = np.moveaxis(dv / s[:, None, None], 1, 0)                  # (N, n, n_p)
     meat = _var_meat(_var_solve(A, WG, adjoint=True), Se)
     if n_boot:
@@ -951,21 +941,25 @@ def _measurement_spectrum(v, WG, c, r, F, b, Cz, nfft, *, smooth=8, min_bins=20)
     return S, r_in
 
 
-def _absorbed_weights(G, w, c, meas, r0, top, iters=2):
+def _absorbed_weights(G, w, c, Sm, top, iters=2):
     """The weights ``1/E[ŝ_o]`` at the noise model, and the sandwich's parts there.
 
     ``E[ŝ_o]``, the mean square of output ``o``'s fitted residual under the
     model, is ``(1/N) Σ_k [(I − H) Σ (I − H)ᵀ]_kk`` with ``H = G M⁻¹ Gᵀ W``
     the fit's projection: less than the model's own variance by what the
     fit absorbs.  ``Σ`` is the gust's part (``c``, ``top``) and the measurement
-    noise's: ``meas(X)`` its product with ``X`` (n_y, N, p), ``r0`` (n_y,) its
-    mean variance per output.  Iterated from the fit's weights ``w``.
+    noise's, stationary per output with the spectrum ``Sm`` (n_y, nfft // 2 + 1)
+    on ``top``'s grid (a Toeplitz covariance: its products by a circulant
+    embedding, ``nfft ≥ 2N``).  Iterated from the fit's weights ``w``.
     Returns ``(M⁻¹, meat, E[ŝ])`` at the final weights: ``meat = Gᵀ W Σ W G``."""
+    N, nfft = top.N, top.nfft
+    r0 = np.fft.irfft(Sm, nfft, axis=1)[:, 0]                         # its variances
     for it in range(iters + 1):
         WG = G * w[:, None, None]
         Mb = np.linalg.inv(np.einsum("onp,onq->pq", G, WG))
         U = top.tt(WG)                                               # (n_ch, N, p)
-        RWG = meas(WG)                                               # Σ_m W G
+        RWG = np.fft.irfft(np.fft.rfft(WG, nfft, axis=1) * Sm[:, :, None], nfft,
+                           axis=1)[:, :N]                            # Σ_m W G
         meat = (np.einsum("cnp,cnq,c->pq", U, U, c)
                 + np.einsum("onp,onq->pq", WG, RWG))
         if it == iters:
@@ -1175,12 +1169,7 @@ def _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s, samples, fu
                 ) if full_output else M_inv
     top = _Toeplitz(_impulse(F, b, Cz, N))
     Sm, r_in = _measurement_spectrum(v, dv / s[:, None, None], c, r, F, b, Cz, top.nfft)
-
-    def meas(X):               # Σ_m X: the Toeplitz product by a circulant embedding
-        return np.fft.irfft(np.fft.rfft(X, top.nfft, axis=1) * Sm[:, :, None], top.nfft,
-                            axis=1)[:, :N]
-    r0 = np.fft.irfft(Sm, top.nfft, axis=1)[:, 0]
-    Mb, meat, s_bar = _absorbed_weights(dv, 1.0 / s, c, meas, r0, top)
+    Mb, meat, s_bar = _absorbed_weights(dv, 1.0 / s, c, Sm, top)
     cov = Mb @ meat @ Mb
     if not full_output:
         return cov

@@ -164,15 +164,11 @@ def test_white_residuals_give_the_conventional_bound():
 
 
 def _vibration(rng, N, f_hz, amp, width_hz=0.3):
-    """A narrow-band random vibration at ``f_hz`` (rms ``amp``): white noise through a resonance."""
-    w0, zeta = 2 * np.pi * f_hz, width_hz / f_hz / 2
-    x, v, out = 0.0, 0.0, np.empty(N)
-    e = rng.normal(size=N)
-    for k in range(N):                        # semi-implicit Euler at a fine enough step
-        v += DT * (-2 * zeta * w0 * v - w0 * w0 * x + e[k] / np.sqrt(DT))
-        x += DT * v
-        out[k] = x
-    return amp * out / out.std()
+    """A narrow-band random vibration at ``f_hz`` of rms ``amp`` over the record: the rig's
+    noise-driven resonance (:func:`sidlib.rig.rig_vibration`), ``width_hz`` wide."""
+    x = sid.rig.rig_vibration(N, DT, rms_rad=1.0, frequency_hz=f_hz,
+                              damping=width_hz / f_hz / 2, rng=rng)[0]
+    return amp * x / x.std()
 
 
 def test_the_measurement_spectrum_is_white_in_the_band_under_a_vibration_above_it():
