@@ -516,6 +516,59 @@ def test_fdee_start_without_covariance_gives_the_same_estimates():
     assert np.array_equal(a.theta, b.theta) and b.cov is None and a.cov is not None
 
 
+@pytest.mark.parametrize("case", ["pitch", "tf"])
+def test_refined_fdee_start_reaches_the_same_minimum_in_fewer_iterations(case, tf):
+    if case == "pitch":
+        model, fd = _pitch_data()
+    else:
+        model, fd = tf[0], tf[1]
+    pm = common.ParamMap(model, model.free_names)
+    plain, _ = equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False,
+                                                 with_covariance=False)
+    fast, _ = equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False,
+                                                with_covariance=False, refined_start=True)
+    assert plain.converged and fast.converged
+    assert fast.iterations < plain.iterations
+    assert_allclose(fast.theta, plain.theta, rtol=1e-4)           # fdee's own tol: 1e-6 in cost
+    assert abs(fast.cost - plain.cost) <= 1e-6 * abs(plain.cost)
+    # fdoe from either start: the same estimates and standard errors
+    a = sid.estimation.fdoe(data=fd, model=model, time_response=False)
+    b = sid.estimation.fdoe(data=fd, model=model, time_response=False, start="fdee")
+    assert_allclose(a.params, b.params, rtol=1e-7)
+    assert_allclose(a.std_errors, b.std_errors, rtol=1e-7)
+
+
+def test_refined_start_changes_nothing_without_a_delay_grid(monkeypatch):
+    model, fd = _pitch_data()
+    pm = common.ParamMap(model, model.free_names)
+    for kw in ({"delay_start": "zero"}, {"delay_grid_s": [0.3]}):
+        plain, _ = equation_error.equation_error_fit(pm, fd, warn=False, **kw)
+        fast, _ = equation_error.equation_error_fit(pm, fd, warn=False, refined_start=True, **kw)
+        if "delay_start" in kw:
+            assert np.array_equal(fast.theta, plain.theta)
+            assert fast.cost_history == plain.cost_history
+        else:   # one grid point: no finer grid, only the linear sub-problem's start
+            assert fast.cost_history[0] < plain.cost_history[0]
+            assert_allclose(fast.theta, plain.theta, rtol=1e-4)
+    pm2 = common.ParamMap(model, [k for k in model.free_names if k != "tau_eta"])
+    a, _ = equation_error.equation_error_fit(pm2, fd)
+    b, _ = equation_error.equation_error_fit(pm2, fd, refined_start=True)
+    assert np.array_equal(a.theta, b.theta) and a.cost_history == b.cost_history
+    # the time-domain methods' fdoe start keeps fdee's plain start (fem's roll optimum
+    # follows its start's rounding)
+    seen = []
+    real = equation_error.equation_error_fit
+    monkeypatch.setattr(output_error, "equation_error_fit",
+                        lambda *a, **k: seen.append(k["refined_start"]) or real(*a, **k))
+    root = pathlib.Path(__file__).resolve().parents[1]
+    m = sid.read_maneuver(root / "data" / "hawk" / "roll_doublet.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sid.estimate(m, "roll", method="fdoe")
+        sid.estimate(m, "roll", method="tdoe", colored=False)
+    assert seen == [True, False]
+
+
 def test_covariance_from_the_eigendecomposition_equals_the_inverse():
     from sidlib import mle
     rng = np.random.default_rng(8)

@@ -318,9 +318,11 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # only a starting value: tdoe judges
+                    # from fdee's plain start: fem's roll optimum sits at a rounding floor
+                    # where a 3e-9 change of this start moved its standard errors by 3e-6
                     common["start"] = fdoe(t, U, Z, model, band_hz=band_hz, df_hz=df_hz,
                                            free=free, on_singular="warn", time_response=False,
-                                           warn=False).params
+                                           warn=False, start="fdee").params
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
         res = METHODS[method](t, U, Z, model, name=name, **common)

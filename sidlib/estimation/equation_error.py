@@ -387,7 +387,22 @@ def _grid_costs_gram(P, Q, E):
     return np.sum(np.log(s), axis=-1)
 
 
-def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
+#: Points of the finer grid of a refined start (:func:`_delay_grid_start`) between
+#: the coarse grid's neighbours of its best point: a step of a quarter of the coarse one.
+_REFINE_POINTS = 9
+
+
+def _grid_costs(P, Q, E):
+    """:func:`_grid_costs_gram`, or :func:`_grid_costs_direct` where it declines."""
+    cost = _grid_costs_gram(P, Q, E)
+    if cost is None:
+        a = P[None] + Q[None] * E[:, None, :, None]                           # (G, r, F, q+1)
+        cost = _grid_costs_direct(a[..., -1], a[..., :-1])
+    return cost
+
+
+def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *,
+                      refine=False):
     # make_ee(FrequencyData) -> the residual object on those transforms
     """Coarse grid over each delay with the linear sub-problem solved at every point.
 
@@ -397,6 +412,14 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
     least-squares problem (:func:`_grid_costs_gram`, or
     :func:`_grid_costs_direct` where that one declines).  One coordinate
     pass over the delays.
+
+    ``refine=True`` (fdoe's start, issue 12): after each delay's grid, a
+    second grid of :data:`_REFINE_POINTS` points between the best point's
+    neighbours (a quarter of the step; the same parts, one more small
+    product), so that Newton starts within a fraction of the coarse step of
+    the delay instead of up to half of it (0.25/f_max: 0.23 s on a 1 Hz
+    band, where the full Gauss-Newton steps from the coarse point fail and
+    the damping costs evaluations).
     """
     th = th0.copy()
     base = th.copy()
@@ -427,12 +450,13 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
         for m, part in enumerate(parts):
             if m != mj:
                 P = P + part * np.exp(-jw * tau[m])[None, :, None]
-        E = _phases(grid, jw)                                                 # (G, F)
-        cost = _grid_costs_gram(P, parts[mj], E)
-        if cost is None:
-            a = P[None] + parts[mj][None] * E[:, None, :, None]               # (G, r, F, q+1)
-            cost = _grid_costs_direct(a[..., -1], a[..., :-1])
-        th[j] = grid[int(np.argmin(cost))]
+        cost = _grid_costs(P, parts[mj], _phases(grid, jw))                   # (G,)
+        k = int(np.argmin(cost))
+        th[j] = grid[k]
+        if refine and grid.size > 1:
+            fine = np.linspace(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)],
+                               _REFINE_POINTS)
+            th[j] = fine[int(np.argmin(_grid_costs(P, parts[mj], _phases(fine, jw))))]
     return th
 
 
@@ -526,7 +550,8 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
 
 
 def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,
-              max_iter=100, on_singular="raise", warn=True, with_covariance=True):
+              max_iter=100, on_singular="raise", warn=True, with_covariance=True,
+              refined_start=False):
     """The equation-error fit itself, without the result assembly.
 
     Parameters
@@ -552,6 +577,16 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     with_covariance : bool
         Compute the information matrix and covariance (``False``: starting
         values only, ``fit.cov`` and ``fit.info`` None).
+    refined_start : bool
+        For a starting value only (fdoe's): with free delays on the grid
+        search, refine each delay on a finer grid around the best point and
+        start the other parameters from the linear sub-problem's solution
+        at those delays instead of ``start``.  The same minimum, reached in
+        fewer Newton iterations (issue 12: 6 → 3 on a transfer-function
+        case, 4 → 2 on the rig's pitch record); the cost history no longer
+        starts at ``start``, which is why fdee itself (the paper's method)
+        keeps the plain start.  Without free delays, or with
+        ``delay_start="zero"``, it changes nothing.
 
     Returns
     -------
@@ -604,7 +639,12 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
                             unidentifiable=bad)
     else:
         if delay_idx and affine and delay_start == "grid":
-            th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s)
+            th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s,
+                                    refine=refined_start)
+            if refined_start:
+                # the linear parameters of the sub-problem at the grid's delays: the grid
+                # solved it already; Newton's first step from ``start`` would solve it again
+                th0, _ = _affine_solve(ee, th0, lin_idx, n_pass=2)
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,

@@ -341,9 +341,14 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         Band; default ``(2/T, 3 Hz)``.
     df_hz : float, Hz
         Resolution.
-    start : mapping or EstimationResult, optional
-        Starting values; default the :func:`fdee` estimates (from zeros).
-        Pass ``"nominal"`` to start from the model's nominal values.
+    start : mapping, EstimationResult or str, optional
+        Starting values; default the :func:`fdee` estimates, their Newton
+        iterations started from a refined delay grid and the linear
+        sub-problem's solution there (fewer iterations to the same
+        minimum; see :func:`~sidlib.estimation.equation_error.equation_error_fit`).
+        ``"fdee"``: the fdee estimates from zeros as :func:`fdee` computes
+        them (the same minimum to within its ``tol``).  Pass ``"nominal"``
+        to start from the model's nominal values.
     free : list of str, optional
         Parameters to estimate (default the model's free ones).
     boundary : bool
@@ -402,11 +407,12 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
-    if start is None:
+    if start is None or (isinstance(start, str) and start == "fdee"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ee_fit, _ = equation_error_fit(pm, data, on_singular="warn", warn=False,
-                                           with_covariance=False)     # its estimates only
+                                           with_covariance=False,     # its estimates only
+                                           refined_start=start is None)
         start = dict(zip(pm.names, ee_fit.theta))
     elif isinstance(start, str) and start == "nominal":
         start = None
