@@ -430,6 +430,12 @@ def test_grid_costs_from_gram_matrices_equal_the_direct_path():
     assert gram is not None
     assert_allclose(gram, direct, rtol=1e-12, atol=1e-12)
     assert np.argmin(gram) == np.argmin(direct)
+    # the solutions too, and with the grid-independent parts computed once
+    c_d, d_d = equation_error._grid_costs_direct(a[..., -1], a[..., :-1], with_delta=True)
+    parts = equation_error._gram_parts(P, Q)
+    c_g, d_g = equation_error._grid_costs_gram(P, Q, E, parts, with_delta=True)
+    assert np.array_equal(c_g, gram) and np.array_equal(c_d, direct)
+    assert_allclose(d_g, d_d, rtol=1e-9, atol=1e-12 * np.abs(d_d).max())
 
 
 def test_grid_costs_fall_back_where_the_fit_leaves_no_residual():
@@ -454,11 +460,22 @@ def test_delay_grid_start_is_the_general_paths(name, model, monkeypatch):
     fast = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm)
     calls = []
     real = equation_error._grid_costs_direct
-    monkeypatch.setattr(equation_error, "_grid_costs_gram", lambda *a: None)
+    monkeypatch.setattr(equation_error, "_grid_costs_gram", lambda *a, **k: None)
     monkeypatch.setattr(equation_error, "_grid_costs_direct",
-                        lambda *a: calls.append(1) or real(*a))
+                        lambda *a, **k: calls.append(1) or real(*a, **k))
     general = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm)
     assert calls and np.array_equal(fast, general) and fast[delay[0]] > 0
+    # refined: the linear parameters are the sub-problem's solution at the chosen delay,
+    # from the Gram path and the general one alike
+    calls.clear()
+    general = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm, refine=True)
+    monkeypatch.undo()
+    fast = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm, refine=True)
+    assert calls and fast[delay[0]] == general[delay[0]] > 0
+    solved, _ = equation_error._affine_solve(ee, np.where(np.isin(np.arange(th0.size), delay),
+                                                          fast, th0), lin, n_pass=2)
+    assert_allclose(fast, solved, rtol=1e-8)
+    assert_allclose(general, solved, rtol=1e-8)
 
 
 def test_weighted_normal_by_blas_equals_the_einsums():

@@ -306,7 +306,7 @@ def _batched_step(H, g):
     return -np.linalg.solve(Hs, (g / d)[..., None])[..., 0] / d
 
 
-def _grid_costs_direct(v, J):
+def _grid_costs_direct(v, J, *, with_delta=False):
     """Concentrated costs Σ_r ln s_r of the linear sub-problem at every grid point.
 
     The general path: ``v`` (G, r, F) and ``J`` (G, r, F, q), the residuals
@@ -316,6 +316,7 @@ def _grid_costs_direct(v, J):
     Returns
     -------
     ndarray (G,)
+        With ``with_delta`` also the solutions (G, q), the second pass's.
     """
     s = np.mean(np.abs(v) ** 2, axis=-1)                                # (G, r)
     G, r, F, q = J.shape
@@ -328,7 +329,8 @@ def _grid_costs_direct(v, J):
         delta = _batched_step(H, g)
         vv = v + (Jf @ delta[:, :, None]).reshape(v.shape)      # BLAS, not einsum
         s = np.mean(np.abs(vv) ** 2, axis=-1)
-    return np.sum(np.log(s), axis=-1)
+    cost = np.sum(np.log(s), axis=-1)
+    return (cost, delta) if with_delta else cost
 
 
 #: :func:`_grid_costs_gram` falls back to the general path when a grid point's
@@ -337,7 +339,20 @@ def _grid_costs_direct(v, J):
 _GRAM_MIN_POWER = 1e-8
 
 
-def _grid_costs_gram(P, Q, E):
+def _gram_parts(P, Q):
+    """``C0`` (r, q+1, q+1) and ``O`` (F, r (q+1)²) of :func:`_grid_costs_gram`.
+
+    What does not depend on the grid: computed once for a coarse and a fine
+    grid over the same delay.
+    """
+    F = P.shape[1]
+    C0 = (np.matmul(P.conj().transpose(0, 2, 1), P)
+          + np.matmul(Q.conj().transpose(0, 2, 1), Q)).real                # (r, q1, q1)
+    O = (P.conj()[..., :, None] * Q[..., None, :]).transpose(1, 0, 2, 3).reshape(F, -1)
+    return C0, O
+
+
+def _grid_costs_gram(P, Q, E, gram=None, *, with_delta=False):
     """The costs of :func:`_grid_costs_direct` from Gram matrices, or None.
 
     With the searched input's part ``Q`` and the rest ``P`` (both (r, F, q +
@@ -362,16 +377,19 @@ def _grid_costs_gram(P, Q, E):
         zero delay.
     E : complex ndarray (G, F)
         ``e^{-jω τ_g}`` over the grid.
+    gram : tuple, optional
+        :func:`_gram_parts` of ``P, Q``, if already computed.
+    with_delta : bool
+        Also return the solutions (G, q) of the second pass.
 
     Returns
     -------
     ndarray (G,) or None
+        (or ``(costs, solutions)`` with ``with_delta``)
     """
     r, F, q1 = P.shape
     q = q1 - 1
-    C0 = (np.matmul(P.conj().transpose(0, 2, 1), P)
-          + np.matmul(Q.conj().transpose(0, 2, 1), Q)).real                # (r, q1, q1)
-    O = (P.conj()[..., :, None] * Q[..., None, :]).transpose(1, 0, 2, 3).reshape(F, -1)
+    C0, O = _gram_parts(P, Q) if gram is None else gram
     X = (E @ O).real.reshape(E.shape[0], r, q1, q1)
     M = C0[None] + X + X.transpose(0, 1, 3, 2)                              # (G, r, q1, q1)
     JJ, Jv, vv = M[..., :q, :q], M[..., :q, q], M[..., q, q]                # per output
@@ -384,7 +402,8 @@ def _grid_costs_gram(P, Q, E):
         if not np.all(power > _GRAM_MIN_POWER * vv):
             return None
         s = power / F
-    return np.sum(np.log(s), axis=-1)
+    cost = np.sum(np.log(s), axis=-1)
+    return (cost, delta) if with_delta else cost
 
 
 #: Points of the finer grid of a refined start (:func:`_delay_grid_start`) between
@@ -392,13 +411,13 @@ def _grid_costs_gram(P, Q, E):
 _REFINE_POINTS = 9
 
 
-def _grid_costs(P, Q, E):
-    """:func:`_grid_costs_gram`, or :func:`_grid_costs_direct` where it declines."""
-    cost = _grid_costs_gram(P, Q, E)
-    if cost is None:
+def _grid_costs(P, Q, E, gram):
+    """Costs and solutions (:func:`_grid_costs_gram`, or :func:`_grid_costs_direct` where it declines)."""
+    out = _grid_costs_gram(P, Q, E, gram, with_delta=True)
+    if out is None:
         a = P[None] + Q[None] * E[:, None, :, None]                           # (G, r, F, q+1)
-        cost = _grid_costs_direct(a[..., -1], a[..., :-1])
-    return cost
+        out = _grid_costs_direct(a[..., -1], a[..., :-1], with_delta=True)
+    return out
 
 
 def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *,
@@ -415,11 +434,13 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
 
     ``refine=True`` (fdoe's start, issue 12): after each delay's grid, a
     second grid of :data:`_REFINE_POINTS` points between the best point's
-    neighbours (a quarter of the step; the same parts, one more small
+    neighbours (a quarter of the step; the same Gram parts, one more small
     product), so that Newton starts within a fraction of the coarse step of
     the delay instead of up to half of it (0.25/f_max: 0.23 s on a 1 Hz
     band, where the full Gauss-Newton steps from the coarse point fail and
-    the damping costs evaluations).
+    the damping costs evaluations); and the linear parameters are returned
+    as the sub-problem's solution at the last delay's best point (with every
+    other delay at its chosen value), which the grid has computed already.
     """
     th = th0.copy()
     base = th.copy()
@@ -450,13 +471,18 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
         for m, part in enumerate(parts):
             if m != mj:
                 P = P + part * np.exp(-jw * tau[m])[None, :, None]
-        cost = _grid_costs(P, parts[mj], _phases(grid, jw))                   # (G,)
+        gram = _gram_parts(P, parts[mj])
+        cost, delta = _grid_costs(P, parts[mj], _phases(grid, jw), gram)     # (G,), (G, q)
         k = int(np.argmin(cost))
         th[j] = grid[k]
         if refine and grid.size > 1:
-            fine = np.linspace(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)],
+            grid = np.linspace(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)],
                                _REFINE_POINTS)
-            th[j] = fine[int(np.argmin(_grid_costs(P, parts[mj], _phases(fine, jw))))]
+            cost, delta = _grid_costs(P, parts[mj], _phases(grid, jw), gram)
+            k = int(np.argmin(cost))
+            th[j] = grid[k]
+        if refine:
+            th[lin_idx] = base[lin_idx] + delta[k]
     return th
 
 
@@ -641,10 +667,6 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         if delay_idx and affine and delay_start == "grid":
             th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s,
                                     refine=refined_start)
-            if refined_start:
-                # the linear parameters of the sub-problem at the grid's delays: the grid
-                # solved it already; Newton's first step from ``start`` would solve it again
-                th0, _ = _affine_solve(ee, th0, lin_idx, n_pass=2)
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
