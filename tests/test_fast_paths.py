@@ -809,3 +809,61 @@ def test_independent_frequencies_remembered_for_the_cached_kernels_only():
     other = K.copy()                              # the same numbers, another array: computed
     other.setflags(write=False)
     assert common._independent_frequencies(other) == first and id(other) in common._N_INDEPENDENT
+
+
+_MODAL_SYSTEMS = {
+    "pair": ([[-1.9, 1.0], [-48.0, -1.9]], [[0.0], [2.0]]),
+    "real": ([[-1.0, 0.5], [0.0, -3.0]], [[1.0], [0.5]]),
+    "mixed": ([[-0.5, 2.0, 0.0], [-2.0, -0.5, 1.0], [0.0, 0.0, -4.0]],
+              [[0.0, 1.0], [1.0, 0.0], [0.3, 2.0]]),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(_MODAL_SYSTEMS))
+@pytest.mark.parametrize("method", ["foh", "zoh"])
+def test_modal_outputs_equal_the_propagated_states(kind, method):
+    A, B = (np.array(x, float) for x in _MODAL_SYSTEMS[kind])
+    n, m = B.shape
+    rng = np.random.default_rng(3)
+    C, D = rng.normal(size=(2, n)), rng.normal(size=(2, m))
+    t = np.arange(700) * 0.01
+    U = np.cumsum(rng.normal(size=(m, t.size)), axis=1) * 0.01
+    general = C @ discrete.simulate_states(A, B, t, U, method=method) + D @ U
+    fast = discrete.modal_outputs(A, B, C, D, 0.01, U, method)
+    assert fast is not None
+    assert_allclose(fast, general, rtol=0, atol=1e-12 * np.abs(general).max())
+
+
+def test_modal_response_of_a_model_equals_simulate(tf):
+    model, _, (t, u, _) = tf
+    th = dict(TRUTH)
+    assert_allclose(model._modal_response(t, u, th), model.simulate(t, u, th),
+                    rtol=0, atol=1e-12 * np.abs(model.simulate(t, u, th)).max())
+    m = sid.models.pitch_model()
+    U = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0))[None]
+    assert_allclose(m._modal_response(t, U), m.simulate(t, U), rtol=0,
+                    atol=1e-12 * np.abs(m.simulate(t, U)).max())
+
+
+def test_modal_outputs_fall_back_for_defective_matrices_and_uneven_grids(monkeypatch):
+    one = np.ones((1, 1))
+    # a double integrator (defective) and a nearly defective pair: no modal form
+    assert discrete.modal_outputs(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+                                  np.eye(2)[:1], one, 0.01, np.ones((1, 5))) is None
+    assert discrete.modal_outputs(np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-9]]),
+                                  np.array([[0.0], [1.0]]), np.eye(2)[:1], one, 0.01,
+                                  np.ones((1, 5))) is None
+    # the model's response then (and on an uneven grid) is simulate's, bit for bit
+    model = LinearModel("dint", ["x", "v"], ["u"], ["x"], [Parameter("k", 1.0)],
+                        lambda p: (np.array([[0.0, 1.0], [0.0, 0.0]]),
+                                   np.array([[0.0], [p["k"]]]), np.eye(2)[:1], np.zeros((1, 1))))
+    seen = []
+    real = discrete.modal_outputs
+    monkeypatch.setattr(linear, "modal_outputs", lambda *a: seen.append(1) or real(*a))
+    t = np.arange(300) * 0.01
+    u = np.sin(t)[None]
+    assert np.array_equal(model._modal_response(t, u), model.simulate(t, u)) and seen
+    seen.clear()
+    tu = np.concatenate([t[:150], t[150:] + 0.003])
+    pm = sid.models.pitch_model()
+    assert np.array_equal(pm._modal_response(tu, u), pm.simulate(tu, u)) and not seen

@@ -1068,7 +1068,7 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z
-        Y = pm.fitted_model(fit.theta[:n_model]).simulate(t, data.u)
+        Y = pm.fitted_model(fit.theta[:n_model])._modal_response(t, data.u)
     freq_names = None
     if Zf is None:
         Zf = data.Z

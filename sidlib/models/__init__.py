@@ -8,9 +8,10 @@ linear      :class:`Parameter`, :class:`LinearModel` (Eqs. 14-15: named
             :func:`delay_inputs`, :func:`transfer_function_model`
 discrete    exact zero- and first-order-hold discretisation
             (:func:`discretise`, :func:`discretise_noise`), propagation
-            (:func:`propagate`, :func:`simulate_states`) and the batched
+            (:func:`propagate`, :func:`simulate_states`), the batched
             simulator (:func:`simulate_linear_batch`), used by the models, the
-            virtual rig, the servo and the time-domain estimator
+            virtual rig, the servo and the time-domain estimator, and the
+            modal outputs of a fit's time response (:func:`modal_outputs`)
 rigmodels   the rig models of Sec. V, table-driven (:data:`RIG_MODEL_SPECS`):
             :func:`pitch_model` (Eq. 2), :func:`yaw_model` (Eq. 4),
             :func:`roll_model` (Eq. 3), :func:`heave_pitch_model` (Eq. 1),

@@ -91,6 +91,7 @@ __all__ = [
     "propagate",
     "simulate_states",
     "simulate_linear_batch",
+    "modal_outputs",
 ]
 
 #: The input holds understood by :func:`discretise`.
@@ -484,9 +485,83 @@ def _uniform_step(t):
     dt = np.diff(t)
     if np.any(dt <= 0):
         raise ModelError("t_s must increase")
-    if np.allclose(dt, dt[0], rtol=1e-9, atol=1e-12):
+    # np.allclose(dt, dt[0], rtol=1e-9, atol=1e-12) for the finite, positive steps
+    # here, without its ~50 µs of checks and temporaries on a few thousand steps
+    if np.all(np.abs(dt - dt[0]) <= 1e-12 + 1e-9 * dt[0]):
         return float(dt[0])
     return None
+
+
+def modal_outputs(A, B, C, D, dt_s, U, method="foh"):
+    """Outputs of ``x' = A x + B u, y = C x + D u`` from ``x(0) = 0`` on a uniform grid, modally.
+
+    The outputs of :func:`simulate_states` (then ``C X + D U``) through the
+    eigendecomposition of ``A`` itself: with ``A = V Λ V⁻¹`` each mode obeys
+    ``z[k+1] = e^{λ dt} z[k] + dt (φ1 − φ2)(λ dt) b u[k] + dt φ2(λ dt) b
+    u[k+1]`` (``b`` its row of ``V⁻¹ B``; first-order hold, :func:`discretise`),
+    so neither ``Phi``, ``G0``, ``G1`` nor the eigendecomposition of ``Phi``
+    that :func:`propagate` makes is formed, and of a complex-conjugate pair
+    of modes only one is scanned (the other's contribution is its
+    conjugate: ``y = Re Σ w_i (C V)_i z_i`` with ``w_i = 2`` for the pair's
+    representative).  The same numbers to rounding (~1e-12 relative: the
+    eigendecomposition's error, bounded by :data:`_EXPM_MAX_COND`).  Not for
+    the virtual rig, whose states must stay bit for bit those of
+    :func:`propagate`.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray, shapes (n, n), (n, m), (r, n), (r, m)
+        State-space matrices (SI; ``A`` in 1/s).
+    dt_s : float, s
+        Step of the grid.
+    U : ndarray (m, N)
+        Inputs at the samples (already delayed).
+    method : {"foh", "zoh"}
+        Input hold (see :func:`discretise`).
+
+    Returns
+    -------
+    ndarray (r, N) or None
+        None when ``A`` has no eigendecomposition with eigenvectors of 1-norm
+        condition number at most :data:`_EXPM_MAX_COND` (defective or nearly
+        so), or no states: the caller takes the general path.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = modal_outputs(np.array([[-1.0]]), np.array([[1.0]]), np.eye(1), np.zeros((1, 1)),
+    ...                   0.5, np.ones((1, 3)))
+    >>> np.round(y[0], 6).tolist()
+    [0.0, 0.393469, 0.632121]
+    """
+    _check_method(method)
+    n = A.shape[0]
+    if n == 0:
+        return None
+    try:
+        lam, V = np.linalg.eig(A)
+        Vi = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return None
+    cond = np.abs(V).sum(axis=0).max() * np.abs(Vi).sum(axis=0).max()
+    if not cond <= _EXPM_MAX_COND:                      # also catches NaN
+        return None
+    keep = lam.imag >= 0                                 # real modes and one of each pair
+    if np.iscomplexobj(lam) and np.count_nonzero(lam.imag > 0) != np.count_nonzero(lam.imag < 0):
+        return None                                      # no exact pairs (not seen for real A)
+    weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
+    lam, CV, ViB = lam[keep], (C @ V)[:, keep] * weight, (Vi @ B)[keep]
+    z = lam * dt_s
+    p1, p2 = _phi12(z)
+    b0 = dt_s * (p1 - p2) if method == "foh" else dt_s * p1
+    Bu = ViB @ U                                         # (n_kept, N), complex
+    Zs = np.empty(Bu.shape, dtype=complex)
+    Zs[:, 0] = 0.0
+    np.multiply(b0[:, None], Bu[:, :-1], out=Zs[:, 1:])
+    if method == "foh":
+        Zs[:, 1:] += (dt_s * p2)[:, None] * Bu[:, 1:]
+    Zs = _first_order_scan(np.exp(z), Zs, overwrite=True)
+    return (CV @ Zs).real + D @ U
 
 
 def simulate_states(A, B, t_s, U, x0=None, *, method="foh"):

@@ -37,7 +37,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..exceptions import ModelError
-from .discrete import HOLDS, simulate_states
+from .discrete import HOLDS, _uniform_step, modal_outputs, simulate_states
 from .._lazy import isinstance_of, lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -737,6 +737,39 @@ class LinearModel:
         X = simulate_states(A, B, t, Ud, x0, method=method)
         Y = C @ X + D @ Ud
         return (Y, X) if return_states else Y
+
+    def _modal_response(self, t_s, u, theta=None):
+        """:meth:`simulate` from rest with first-order hold, by :func:`modal_outputs` if it can.
+
+        The time response of a frequency-domain fit (issue 12): on a
+        uniform grid with a diagonalisable ``A`` the outputs in ``A``'s own
+        modal form, the same as :meth:`simulate` to rounding (~1e-12
+        relative); else :meth:`simulate` itself.
+
+        Parameters
+        ----------
+        t_s : ndarray (N,), s
+            Increasing sample times.
+        u : ndarray (n_inputs, N)
+            Inputs, SI, before the delays.
+        theta : mapping, pandas.Series, array_like or None
+            Parameter values (see :meth:`values`).
+
+        Returns
+        -------
+        ndarray (n_outputs, N)
+            Outputs, SI.
+        """
+        t = np.asarray(t_s, dtype=float).ravel()
+        U = np.asarray(u, dtype=float)
+        if U.ndim == 2 and U.shape == (len(self.inputs), t.size) and t.size > 1:
+            dt = _uniform_step(t)
+            if dt is not None:
+                A, B, C, D = self.matrices(theta)
+                Y = modal_outputs(A, B, C, D, dt, delay_inputs(t, U, self.delays_s(theta)))
+                if Y is not None:
+                    return Y
+        return self.simulate(t, u, theta)
 
     def step_response(self, t_s, input=None, theta=None, *, amplitude=1.0):
         """Response to a step on one input at ``t_s[0]``, delay included.
