@@ -1530,8 +1530,8 @@ def _scaled_solve(A, b, *, by_inverse=False):
     the least squares otherwise, and always for the time-domain fits, whose
     rounding fem's roll optimum follows (see :func:`_weighted_normal`).
     """
-    sc = np.sqrt(np.diag(A))
-    As, bs = A / np.outer(sc, sc), b / sc
+    sc = np.sqrt(A.diagonal())
+    As, bs = A / (sc[:, None] * sc), b / sc            # np.outer's products, without its call
     if by_inverse:
         try:
             Ai = np.linalg.inv(As)
@@ -1603,9 +1603,12 @@ def _damped_step(problem, theta, idx, Ha, ga, w, q0, lam, max_damping, gn=None):
             step_a = np.zeros_like(ga)
         if predicted is None:
             predicted = float(-ga @ step_a) / q0 if q0 > 0 else 0.0
-        step = np.zeros(theta.size)
-        step[idx] = step_a
-        trial = _project(theta + step, problem.lower, problem.upper)
+        if isinstance(idx, slice):          # every parameter moves: the step is step_a
+            trial = _project(theta + step_a, problem.lower, problem.upper)
+        else:
+            step = np.zeros(theta.size)
+            step[idx] = step_a
+            trial = _project(theta + step, problem.lower, problem.upper)
         try:
             with np.errstate(all="ignore"):
                 vt, dvt = problem.evaluate(trial)

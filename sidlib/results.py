@@ -385,14 +385,15 @@ def fit_metrics(z, y, *, centre=True, as_frame=True):
         raise InputError(f"z and y must have the same shape, got {z.shape} and {y.shape}")
     power = lambda x: np.abs(x) ** 2  # noqa: E731 - real or complex alike
     v = z - y
-    rms = np.sqrt(np.mean(power(v), axis=-1))
+    pv = power(v)
+    rms = np.sqrt(np.mean(pv, axis=-1))
     rng = np.ptp(z, axis=-1) if np.isrealobj(z) else np.full(z.shape[0], np.nan)
     zc = z - z.mean(axis=-1, keepdims=True) if centre else z
     ss_tot = np.sum(power(zc), axis=-1)
     denom = np.sqrt(np.mean(power(z), axis=-1)) + np.sqrt(np.mean(power(y), axis=-1))
     with np.errstate(divide="ignore", invalid="ignore"):
         nrmse = np.where(rng > 0, rms / rng, np.nan)
-        r2 = np.where(ss_tot > 0, 1.0 - np.sum(power(v), axis=-1) / ss_tot, np.nan)
+        r2 = np.where(ss_tot > 0, 1.0 - np.sum(pv, axis=-1) / ss_tot, np.nan)
         tic = np.where(denom > 0, rms / denom, np.nan)
     out = {"rms": rms, "nrmse": nrmse, "r2": r2, "tic": tic}
     return pd.DataFrame(out) if as_frame else out

@@ -829,7 +829,7 @@ def test_modal_outputs_equal_the_propagated_states(kind, method):
     t = np.arange(700) * 0.01
     U = np.cumsum(rng.normal(size=(m, t.size)), axis=1) * 0.01
     general = C @ discrete.simulate_states(A, B, t, U, method=method) + D @ U
-    fast = discrete.modal_outputs(A, B, C, D, 0.01, U, method)
+    fast = discrete.modal_outputs(A, B, C, D, t, U, method)
     assert fast is not None
     assert_allclose(fast, general, rtol=0, atol=1e-12 * np.abs(general).max())
 
@@ -848,11 +848,14 @@ def test_modal_response_of_a_model_equals_simulate(tf):
 def test_modal_outputs_fall_back_for_defective_matrices_and_uneven_grids(monkeypatch):
     one = np.ones((1, 1))
     # a double integrator (defective) and a nearly defective pair: no modal form
+    t5 = np.arange(5) * 0.01
     assert discrete.modal_outputs(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
-                                  np.eye(2)[:1], one, 0.01, np.ones((1, 5))) is None
+                                  np.eye(2)[:1], one, t5, np.ones((1, 5))) is None
     assert discrete.modal_outputs(np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-9]]),
-                                  np.array([[0.0], [1.0]]), np.eye(2)[:1], one, 0.01,
+                                  np.array([[0.0], [1.0]]), np.eye(2)[:1], one, t5,
                                   np.ones((1, 5))) is None
+    # an uneven grid: no modal form either
+    assert discrete.modal_outputs(-one, one, one, one, t5 ** 2, np.ones((1, 5))) is None
     # the model's response then (and on an uneven grid) is simulate's, bit for bit
     model = LinearModel("dint", ["x", "v"], ["u"], ["x"], [Parameter("k", 1.0)],
                         lambda p: (np.array([[0.0, 1.0], [0.0, 0.0]]),
@@ -866,4 +869,4 @@ def test_modal_outputs_fall_back_for_defective_matrices_and_uneven_grids(monkeyp
     seen.clear()
     tu = np.concatenate([t[:150], t[150:] + 0.003])
     pm = sid.models.pitch_model()
-    assert np.array_equal(pm._modal_response(tu, u), pm.simulate(tu, u)) and not seen
+    assert np.array_equal(pm._modal_response(tu, u), pm.simulate(tu, u)) and seen

@@ -492,7 +492,7 @@ def _uniform_step(t):
     return None
 
 
-def modal_outputs(A, B, C, D, dt_s, U, method="foh"):
+def modal_outputs(A, B, C, D, t_s, U, method="foh"):
     """Outputs of ``x' = A x + B u, y = C x + D u`` from ``x(0) = 0`` on a uniform grid, modally.
 
     The outputs of :func:`simulate_states` (then ``C X + D U``) through the
@@ -512,8 +512,8 @@ def modal_outputs(A, B, C, D, dt_s, U, method="foh"):
     ----------
     A, B, C, D : ndarray, shapes (n, n), (n, m), (r, n), (r, m)
         State-space matrices (SI; ``A`` in 1/s).
-    dt_s : float, s
-        Step of the grid.
+    t_s : ndarray (N,), s
+        Increasing sample times.
     U : ndarray (m, N)
         Inputs at the samples (already delayed).
     method : {"foh", "zoh"}
@@ -522,21 +522,29 @@ def modal_outputs(A, B, C, D, dt_s, U, method="foh"):
     Returns
     -------
     ndarray (r, N) or None
-        None when ``A`` has no eigendecomposition with eigenvectors of 1-norm
-        condition number at most :data:`_EXPM_MAX_COND` (defective or nearly
-        so), or no states: the caller takes the general path.
+        None when the grid is not uniform (or has one sample), or ``A`` has
+        no eigendecomposition with eigenvectors of 1-norm condition number
+        at most :data:`_EXPM_MAX_COND` (defective or nearly so), or no
+        states: the caller takes the general path.
+
+    Raises
+    ------
+    ModelError
+        For times that do not increase or an unknown ``method``.
 
     Examples
     --------
     >>> import numpy as np
     >>> y = modal_outputs(np.array([[-1.0]]), np.array([[1.0]]), np.eye(1), np.zeros((1, 1)),
-    ...                   0.5, np.ones((1, 3)))
+    ...                   np.array([0.0, 0.5, 1.0]), np.ones((1, 3)))
     >>> np.round(y[0], 6).tolist()
     [0.0, 0.393469, 0.632121]
     """
     _check_method(method)
     n = A.shape[0]
-    if n == 0:
+    t = np.asarray(t_s, dtype=float).ravel()
+    dt_s = _uniform_step(t) if t.size > 1 else None
+    if n == 0 or dt_s is None:
         return None
     try:
         lam, V = np.linalg.eig(A)

@@ -37,7 +37,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..exceptions import ModelError
-from .discrete import HOLDS, _uniform_step, modal_outputs, simulate_states
+from .discrete import HOLDS, modal_outputs, simulate_states
 from .._lazy import isinstance_of, lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -762,13 +762,11 @@ class LinearModel:
         """
         t = np.asarray(t_s, dtype=float).ravel()
         U = np.asarray(u, dtype=float)
-        if U.ndim == 2 and U.shape == (len(self.inputs), t.size) and t.size > 1:
-            dt = _uniform_step(t)
-            if dt is not None:
-                A, B, C, D = self.matrices(theta)
-                Y = modal_outputs(A, B, C, D, dt, delay_inputs(t, U, self.delays_s(theta)))
-                if Y is not None:
-                    return Y
+        if U.ndim == 2 and U.shape == (len(self.inputs), t.size) and np.all(np.diff(t) > 0):
+            A, B, C, D = self.matrices(theta)
+            Y = modal_outputs(A, B, C, D, t, delay_inputs(t, U, self.delays_s(theta)))
+            if Y is not None:
+                return Y
         return self.simulate(t, u, theta)
 
     def step_response(self, t_s, input=None, theta=None, *, amplitude=1.0):
