@@ -513,7 +513,8 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     if t.size < 2 or k < 1:
         return None
     dt = float(t[1] - t[0])
-    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12):
+    # np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12) without its checks (~40 µs)
+    if not np.all(np.abs(np.diff(t) - dt) <= 1e-12 + 1e-6 * abs(dt)):
         return None
     h = float(t[0] + 1.5 * dt / k - (t[0] + 0.5 * dt / k))   # the fine grid's step
     ns = max(1, int(math.ceil(h / max_step_s - 1e-9))) if servo.limited else 1

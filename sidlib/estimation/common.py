@@ -187,7 +187,8 @@ def _uniform_time(t, *, what="t"):
     if t.size < 8:
         raise EstimationError(f"{what}: need at least 8 samples, got {t.size}")
     dt = np.diff(t)
-    if not np.all(dt > 0) or not np.allclose(dt, dt[0], rtol=1e-6, atol=1e-12):
+    # np.allclose(dt, dt[0], rtol=1e-6, atol=1e-12) without its checks (~40 µs)
+    if not (np.all(dt > 0) and np.all(np.abs(dt - dt[0]) <= 1e-12 + 1e-6 * abs(dt[0]))):
         raise EstimationError(f"{what}: sample times must be uniform and increasing")
     return t
 

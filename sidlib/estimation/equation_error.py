@@ -618,7 +618,9 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     -------
     fit : sidlib.mle.MLFit
     residuals : callable
-        The equation-error residual object (its ``names``, ``measured``).
+        The equation-error residual object (its ``names``, ``measured``;
+        with ``refined_start`` its ``measured`` is that of its last
+        evaluation, not necessarily at the estimate).
     """
     try:
         ee = _StateEE(pm, data)
@@ -672,7 +674,8 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
                                   on_singular=on_singular, warn=warn,
                                   with_covariance=with_covariance)
-    ee(fit.theta)
+    if not refined_start:               # a starting value needs no measured transforms
+        ee(fit.theta)
     return fit, ee
 
 
