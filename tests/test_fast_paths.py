@@ -430,10 +430,9 @@ def test_grid_costs_from_gram_matrices_equal_the_direct_path():
     assert gram is not None
     assert_allclose(gram, direct, rtol=1e-12, atol=1e-12)
     assert np.argmin(gram) == np.argmin(direct)
-    # the solutions too, and with the grid-independent parts computed once
+    # the solutions too
     c_d, d_d = equation_error._grid_costs_direct(a[..., -1], a[..., :-1], with_delta=True)
-    parts = equation_error._gram_parts(P, Q)
-    c_g, d_g = equation_error._grid_costs_gram(P, Q, E, parts, with_delta=True)
+    c_g, d_g = equation_error._grid_costs_gram(P, Q, E, with_delta=True)
     assert np.array_equal(c_g, gram) and np.array_equal(c_d, direct)
     assert_allclose(d_g, d_d, rtol=1e-9, atol=1e-12 * np.abs(d_d).max())
 
@@ -564,7 +563,7 @@ def test_refined_start_changes_nothing_without_a_delay_grid(monkeypatch):
         if "delay_start" in kw:
             assert np.array_equal(fast.theta, plain.theta)
             assert fast.cost_history == plain.cost_history
-        else:   # one grid point: no finer grid, only the linear sub-problem's start
+        else:   # a grid of its own is used as it is: only the linear sub-problem's start
             assert fast.cost_history[0] < plain.cost_history[0]
             assert_allclose(fast.theta, plain.theta, rtol=1e-4)
     pm2 = common.ParamMap(model, [k for k in model.free_names if k != "tau_eta"])

@@ -339,20 +339,7 @@ def _grid_costs_direct(v, J, *, with_delta=False):
 _GRAM_MIN_POWER = 1e-8
 
 
-def _gram_parts(P, Q):
-    """``C0`` (r, q+1, q+1) and ``O`` (F, r (q+1)²) of :func:`_grid_costs_gram`.
-
-    What does not depend on the grid: computed once for a coarse and a fine
-    grid over the same delay.
-    """
-    F = P.shape[1]
-    C0 = (np.matmul(P.conj().transpose(0, 2, 1), P)
-          + np.matmul(Q.conj().transpose(0, 2, 1), Q)).real                # (r, q1, q1)
-    O = (P.conj()[..., :, None] * Q[..., None, :]).transpose(1, 0, 2, 3).reshape(F, -1)
-    return C0, O
-
-
-def _grid_costs_gram(P, Q, E, gram=None, *, with_delta=False):
+def _grid_costs_gram(P, Q, E, *, with_delta=False):
     """The costs of :func:`_grid_costs_direct` from Gram matrices, or None.
 
     With the searched input's part ``Q`` and the rest ``P`` (both (r, F, q +
@@ -377,8 +364,6 @@ def _grid_costs_gram(P, Q, E, gram=None, *, with_delta=False):
         zero delay.
     E : complex ndarray (G, F)
         ``e^{-jω τ_g}`` over the grid.
-    gram : tuple, optional
-        :func:`_gram_parts` of ``P, Q``, if already computed.
     with_delta : bool
         Also return the solutions (G, q) of the second pass.
 
@@ -389,7 +374,9 @@ def _grid_costs_gram(P, Q, E, gram=None, *, with_delta=False):
     """
     r, F, q1 = P.shape
     q = q1 - 1
-    C0, O = _gram_parts(P, Q) if gram is None else gram
+    C0 = (np.matmul(P.conj().transpose(0, 2, 1), P)
+          + np.matmul(Q.conj().transpose(0, 2, 1), Q)).real                # (r, q1, q1)
+    O = (P.conj()[..., :, None] * Q[..., None, :]).transpose(1, 0, 2, 3).reshape(F, -1)
     X = (E @ O).real.reshape(E.shape[0], r, q1, q1)
     M = C0[None] + X + X.transpose(0, 1, 3, 2)                              # (G, r, q1, q1)
     JJ, Jv, vv = M[..., :q, :q], M[..., :q, q], M[..., q, q]                # per output
@@ -406,14 +393,13 @@ def _grid_costs_gram(P, Q, E, gram=None, *, with_delta=False):
     return (cost, delta) if with_delta else cost
 
 
-#: Points of the finer grid of a refined start (:func:`_delay_grid_start`) between
-#: the coarse grid's neighbours of its best point: a step of a quarter of the coarse one.
-_REFINE_POINTS = 9
+#: How many times finer a refined start's default delay grid is (:func:`_delay_grid_start`).
+_REFINE_FACTOR = 4
 
 
-def _grid_costs(P, Q, E, gram):
+def _grid_costs(P, Q, E):
     """Costs and solutions (:func:`_grid_costs_gram`, or :func:`_grid_costs_direct` where it declines)."""
-    out = _grid_costs_gram(P, Q, E, gram, with_delta=True)
+    out = _grid_costs_gram(P, Q, E, with_delta=True)
     if out is None:
         a = P[None] + Q[None] * E[:, None, :, None]                           # (G, r, F, q+1)
         out = _grid_costs_direct(a[..., -1], a[..., :-1], with_delta=True)
@@ -432,15 +418,15 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
     :func:`_grid_costs_direct` where that one declines).  One coordinate
     pass over the delays.
 
-    ``refine=True`` (fdoe's start, issue 12): after each delay's grid, a
-    second grid of :data:`_REFINE_POINTS` points between the best point's
-    neighbours (a quarter of the step; the same Gram parts, one more small
-    product), so that Newton starts within a fraction of the coarse step of
-    the delay instead of up to half of it (0.25/f_max: 0.23 s on a 1 Hz
-    band, where the full Gauss-Newton steps from the coarse point fail and
-    the damping costs evaluations); and the linear parameters are returned
-    as the sub-problem's solution at the last delay's best point (with every
-    other delay at its chosen value), which the grid has computed already.
+    ``refine=True`` (fdoe's start, issue 12): the default grid
+    :data:`_REFINE_FACTOR` times finer (one larger small product: cheaper
+    than a second grid around the best point, measured), so that Newton
+    starts within a fraction of the coarse step of the delay instead of up
+    to half of it (0.25/f_max: 0.23 s on a 1 Hz band, where the full
+    Gauss-Newton steps from the coarse point fail and the damping costs
+    evaluations); and the linear parameters are returned as the
+    sub-problem's solution at the last delay's best point (with every other
+    delay at its chosen value), which the grid has computed already.
     """
     th = th0.copy()
     base = th.copy()
@@ -464,23 +450,17 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
         mj = int(np.argmax(pm.delay_jac[j]))
         lo = max(pm.lower[j], 0.0)
         hi = min(pm.upper[j], lo + 1.0)
-        grid = (np.arange(lo, hi + 1e-12, 0.25 / f_max) if grid_s is None
+        step = 0.25 / f_max / (_REFINE_FACTOR if refine else 1)
+        grid = (np.arange(lo, hi + 1e-12, step) if grid_s is None
                 else np.asarray(grid_s, float))
         tau = pm.delays(th)
         P = z_part
         for m, part in enumerate(parts):
             if m != mj:
                 P = P + part * np.exp(-jw * tau[m])[None, :, None]
-        gram = _gram_parts(P, parts[mj])
-        cost, delta = _grid_costs(P, parts[mj], _phases(grid, jw), gram)     # (G,), (G, q)
+        cost, delta = _grid_costs(P, parts[mj], _phases(grid, jw))           # (G,), (G, q)
         k = int(np.argmin(cost))
         th[j] = grid[k]
-        if refine and grid.size > 1:
-            grid = np.linspace(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)],
-                               _REFINE_POINTS)
-            cost, delta = _grid_costs(P, parts[mj], _phases(grid, jw), gram)
-            k = int(np.argmin(cost))
-            th[j] = grid[k]
         if refine:
             th[lin_idx] = base[lin_idx] + delta[k]
     return th
@@ -605,8 +585,8 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
         values only, ``fit.cov`` and ``fit.info`` None).
     refined_start : bool
         For a starting value only (fdoe's): with free delays on the grid
-        search, refine each delay on a finer grid around the best point and
-        start the other parameters from the linear sub-problem's solution
+        search, search each delay on a grid four times finer (the default
+        grid only) and start the other parameters from the linear sub-problem's solution
         at those delays instead of ``start``.  The same minimum, reached in
         fewer Newton iterations (issue 12: 6 → 3 on a transfer-function
         case, 4 → 2 on the rig's pitch record); the cost history no longer
