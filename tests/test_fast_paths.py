@@ -430,6 +430,11 @@ def test_grid_costs_from_gram_matrices_equal_the_direct_path():
     assert gram is not None
     assert_allclose(gram, direct, rtol=1e-12, atol=1e-12)
     assert np.argmin(gram) == np.argmin(direct)
+    # the solutions too
+    c_d, d_d = equation_error._grid_costs_direct(a[..., -1], a[..., :-1], with_delta=True)
+    c_g, d_g = equation_error._grid_costs_gram(P, Q, E, with_delta=True)
+    assert np.array_equal(c_g, gram) and np.array_equal(c_d, direct)
+    assert_allclose(d_g, d_d, rtol=1e-9, atol=1e-12 * np.abs(d_d).max())
 
 
 def test_grid_costs_fall_back_where_the_fit_leaves_no_residual():
@@ -454,11 +459,22 @@ def test_delay_grid_start_is_the_general_paths(name, model, monkeypatch):
     fast = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm)
     calls = []
     real = equation_error._grid_costs_direct
-    monkeypatch.setattr(equation_error, "_grid_costs_gram", lambda *a: None)
+    monkeypatch.setattr(equation_error, "_grid_costs_gram", lambda *a, **k: None)
     monkeypatch.setattr(equation_error, "_grid_costs_direct",
-                        lambda *a: calls.append(1) or real(*a))
+                        lambda *a, **k: calls.append(1) or real(*a, **k))
     general = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm)
     assert calls and np.array_equal(fast, general) and fast[delay[0]] > 0
+    # refined: the linear parameters are the sub-problem's solution at the chosen delay,
+    # from the Gram path and the general one alike
+    calls.clear()
+    general = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm, refine=True)
+    monkeypatch.undo()
+    fast = equation_error._delay_grid_start(ee.on, fd, th0, lin, delay, pm, refine=True)
+    assert calls and fast[delay[0]] == general[delay[0]] > 0
+    solved, _ = equation_error._affine_solve(ee, np.where(np.isin(np.arange(th0.size), delay),
+                                                          fast, th0), lin, n_pass=2)
+    assert_allclose(fast, solved, rtol=1e-8)
+    assert_allclose(general, solved, rtol=1e-8)
 
 
 def test_weighted_normal_by_blas_equals_the_einsums():
@@ -514,6 +530,59 @@ def test_fdee_start_without_covariance_gives_the_same_estimates():
     a, _ = equation_error.equation_error_fit(pm2, fd)
     b, _ = equation_error.equation_error_fit(pm2, fd, with_covariance=False)
     assert np.array_equal(a.theta, b.theta) and b.cov is None and a.cov is not None
+
+
+@pytest.mark.parametrize("case", ["pitch", "tf"])
+def test_refined_fdee_start_reaches_the_same_minimum_in_fewer_iterations(case, tf):
+    if case == "pitch":
+        model, fd = _pitch_data()
+    else:
+        model, fd = tf[0], tf[1]
+    pm = common.ParamMap(model, model.free_names)
+    plain, _ = equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False,
+                                                 with_covariance=False)
+    fast, _ = equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False,
+                                                with_covariance=False, refined_start=True)
+    assert plain.converged and fast.converged
+    assert fast.iterations < plain.iterations
+    assert_allclose(fast.theta, plain.theta, rtol=1e-4)           # fdee's own tol: 1e-6 in cost
+    assert abs(fast.cost - plain.cost) <= 1e-6 * abs(plain.cost)
+    # fdoe from either start: the same estimates and standard errors
+    a = sid.estimation.fdoe(data=fd, model=model, time_response=False)
+    b = sid.estimation.fdoe(data=fd, model=model, time_response=False, start="fdee")
+    assert_allclose(a.params, b.params, rtol=1e-7)
+    assert_allclose(a.std_errors, b.std_errors, rtol=1e-7)
+
+
+def test_refined_start_changes_nothing_without_a_delay_grid(monkeypatch):
+    model, fd = _pitch_data()
+    pm = common.ParamMap(model, model.free_names)
+    for kw in ({"delay_start": "zero"}, {"delay_grid_s": [0.3]}):
+        plain, _ = equation_error.equation_error_fit(pm, fd, warn=False, **kw)
+        fast, _ = equation_error.equation_error_fit(pm, fd, warn=False, refined_start=True, **kw)
+        if "delay_start" in kw:
+            assert np.array_equal(fast.theta, plain.theta)
+            assert fast.cost_history == plain.cost_history
+        else:   # a grid of its own is used as it is: only the linear sub-problem's start
+            assert fast.cost_history[0] < plain.cost_history[0]
+            assert_allclose(fast.theta, plain.theta, rtol=1e-4)
+    pm2 = common.ParamMap(model, [k for k in model.free_names if k != "tau_eta"])
+    a, _ = equation_error.equation_error_fit(pm2, fd)
+    b, _ = equation_error.equation_error_fit(pm2, fd, refined_start=True)
+    assert np.array_equal(a.theta, b.theta) and a.cost_history == b.cost_history
+    # the time-domain methods' fdoe start keeps fdee's plain start (fem's roll optimum
+    # follows its start's rounding)
+    seen = []
+    real = equation_error.equation_error_fit
+    monkeypatch.setattr(output_error, "equation_error_fit",
+                        lambda *a, **k: seen.append(k["refined_start"]) or real(*a, **k))
+    root = pathlib.Path(__file__).resolve().parents[1]
+    m = sid.read_maneuver(root / "data" / "hawk" / "roll_doublet.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sid.estimate(m, "roll", method="fdoe")
+        sid.estimate(m, "roll", method="tdoe", colored=False)
+    assert seen == [True, False]
 
 
 def test_covariance_from_the_eigendecomposition_equals_the_inverse():
@@ -739,3 +808,64 @@ def test_independent_frequencies_remembered_for_the_cached_kernels_only():
     other = K.copy()                              # the same numbers, another array: computed
     other.setflags(write=False)
     assert common._independent_frequencies(other) == first and id(other) in common._N_INDEPENDENT
+
+
+_MODAL_SYSTEMS = {
+    "pair": ([[-1.9, 1.0], [-48.0, -1.9]], [[0.0], [2.0]]),
+    "real": ([[-1.0, 0.5], [0.0, -3.0]], [[1.0], [0.5]]),
+    "mixed": ([[-0.5, 2.0, 0.0], [-2.0, -0.5, 1.0], [0.0, 0.0, -4.0]],
+              [[0.0, 1.0], [1.0, 0.0], [0.3, 2.0]]),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(_MODAL_SYSTEMS))
+@pytest.mark.parametrize("method", ["foh", "zoh"])
+def test_modal_outputs_equal_the_propagated_states(kind, method):
+    A, B = (np.array(x, float) for x in _MODAL_SYSTEMS[kind])
+    n, m = B.shape
+    rng = np.random.default_rng(3)
+    C, D = rng.normal(size=(2, n)), rng.normal(size=(2, m))
+    t = np.arange(700) * 0.01
+    U = np.cumsum(rng.normal(size=(m, t.size)), axis=1) * 0.01
+    general = C @ discrete.simulate_states(A, B, t, U, method=method) + D @ U
+    fast = discrete.modal_outputs(A, B, C, D, t, U, method)
+    assert fast is not None
+    assert_allclose(fast, general, rtol=0, atol=1e-12 * np.abs(general).max())
+
+
+def test_modal_response_of_a_model_equals_simulate(tf):
+    model, _, (t, u, _) = tf
+    th = dict(TRUTH)
+    assert_allclose(model._modal_response(t, u, th), model.simulate(t, u, th),
+                    rtol=0, atol=1e-12 * np.abs(model.simulate(t, u, th)).max())
+    m = sid.models.pitch_model()
+    U = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0))[None]
+    assert_allclose(m._modal_response(t, U), m.simulate(t, U), rtol=0,
+                    atol=1e-12 * np.abs(m.simulate(t, U)).max())
+
+
+def test_modal_outputs_fall_back_for_defective_matrices_and_uneven_grids(monkeypatch):
+    one = np.ones((1, 1))
+    # a double integrator (defective) and a nearly defective pair: no modal form
+    t5 = np.arange(5) * 0.01
+    assert discrete.modal_outputs(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+                                  np.eye(2)[:1], one, t5, np.ones((1, 5))) is None
+    assert discrete.modal_outputs(np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-9]]),
+                                  np.array([[0.0], [1.0]]), np.eye(2)[:1], one, t5,
+                                  np.ones((1, 5))) is None
+    # an uneven grid: no modal form either
+    assert discrete.modal_outputs(-one, one, one, one, t5 ** 2, np.ones((1, 5))) is None
+    # the model's response then (and on an uneven grid) is simulate's, bit for bit
+    model = LinearModel("dint", ["x", "v"], ["u"], ["x"], [Parameter("k", 1.0)],
+                        lambda p: (np.array([[0.0, 1.0], [0.0, 0.0]]),
+                                   np.array([[0.0], [p["k"]]]), np.eye(2)[:1], np.zeros((1, 1))))
+    seen = []
+    real = discrete.modal_outputs
+    monkeypatch.setattr(linear, "modal_outputs", lambda *a: seen.append(1) or real(*a))
+    t = np.arange(300) * 0.01
+    u = np.sin(t)[None]
+    assert np.array_equal(model._modal_response(t, u), model.simulate(t, u)) and seen
+    seen.clear()
+    tu = np.concatenate([t[:150], t[150:] + 0.003])
+    pm = sid.models.pitch_model()
+    assert np.array_equal(pm._modal_response(tu, u), pm.simulate(tu, u)) and seen

@@ -306,7 +306,7 @@ def _batched_step(H, g):
     return -np.linalg.solve(Hs, (g / d)[..., None])[..., 0] / d
 
 
-def _grid_costs_direct(v, J):
+def _grid_costs_direct(v, J, *, with_delta=False):
     """Concentrated costs Σ_r ln s_r of the linear sub-problem at every grid point.
 
     The general path: ``v`` (G, r, F) and ``J`` (G, r, F, q), the residuals
@@ -316,6 +316,7 @@ def _grid_costs_direct(v, J):
     Returns
     -------
     ndarray (G,)
+        With ``with_delta`` also the solutions (G, q), the second pass's.
     """
     s = np.mean(np.abs(v) ** 2, axis=-1)                                # (G, r)
     G, r, F, q = J.shape
@@ -328,7 +329,8 @@ def _grid_costs_direct(v, J):
         delta = _batched_step(H, g)
         vv = v + (Jf @ delta[:, :, None]).reshape(v.shape)      # BLAS, not einsum
         s = np.mean(np.abs(vv) ** 2, axis=-1)
-    return np.sum(np.log(s), axis=-1)
+    cost = np.sum(np.log(s), axis=-1)
+    return (cost, delta) if with_delta else cost
 
 
 #: :func:`_grid_costs_gram` falls back to the general path when a grid point's
@@ -337,7 +339,7 @@ def _grid_costs_direct(v, J):
 _GRAM_MIN_POWER = 1e-8
 
 
-def _grid_costs_gram(P, Q, E):
+def _grid_costs_gram(P, Q, E, *, with_delta=False):
     """The costs of :func:`_grid_costs_direct` from Gram matrices, or None.
 
     With the searched input's part ``Q`` and the rest ``P`` (both (r, F, q +
@@ -362,10 +364,13 @@ def _grid_costs_gram(P, Q, E):
         zero delay.
     E : complex ndarray (G, F)
         ``e^{-jω τ_g}`` over the grid.
+    with_delta : bool
+        Also return the solutions (G, q) of the second pass.
 
     Returns
     -------
     ndarray (G,) or None
+        (or ``(costs, solutions)`` with ``with_delta``)
     """
     r, F, q1 = P.shape
     q = q1 - 1
@@ -384,10 +389,25 @@ def _grid_costs_gram(P, Q, E):
         if not np.all(power > _GRAM_MIN_POWER * vv):
             return None
         s = power / F
-    return np.sum(np.log(s), axis=-1)
+    cost = np.sum(np.log(s), axis=-1)
+    return (cost, delta) if with_delta else cost
 
 
-def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
+#: How many times finer a refined start's default delay grid is (:func:`_delay_grid_start`).
+_REFINE_FACTOR = 4
+
+
+def _grid_costs(P, Q, E):
+    """Costs and solutions (:func:`_grid_costs_gram`, or :func:`_grid_costs_direct` where it declines)."""
+    out = _grid_costs_gram(P, Q, E, with_delta=True)
+    if out is None:
+        a = P[None] + Q[None] * E[:, None, :, None]                           # (G, r, F, q+1)
+        out = _grid_costs_direct(a[..., -1], a[..., :-1], with_delta=True)
+    return out
+
+
+def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *,
+                      refine=False):
     # make_ee(FrequencyData) -> the residual object on those transforms
     """Coarse grid over each delay with the linear sub-problem solved at every point.
 
@@ -397,6 +417,16 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
     least-squares problem (:func:`_grid_costs_gram`, or
     :func:`_grid_costs_direct` where that one declines).  One coordinate
     pass over the delays.
+
+    ``refine=True`` (fdoe's start, issue 12): the default grid
+    :data:`_REFINE_FACTOR` times finer (one larger small product: cheaper
+    than a second grid around the best point, measured), so that Newton
+    starts within a fraction of the coarse step of the delay instead of up
+    to half of it (0.25/f_max: 0.23 s on a 1 Hz band, where the full
+    Gauss-Newton steps from the coarse point fail and the damping costs
+    evaluations); and the linear parameters are returned as the
+    sub-problem's solution at the last delay's best point (with every other
+    delay at its chosen value), which the grid has computed already.
     """
     th = th0.copy()
     base = th.copy()
@@ -420,19 +450,19 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None):
         mj = int(np.argmax(pm.delay_jac[j]))
         lo = max(pm.lower[j], 0.0)
         hi = min(pm.upper[j], lo + 1.0)
-        grid = (np.arange(lo, hi + 1e-12, 0.25 / f_max) if grid_s is None
+        step = 0.25 / f_max / (_REFINE_FACTOR if refine else 1)
+        grid = (np.arange(lo, hi + 1e-12, step) if grid_s is None
                 else np.asarray(grid_s, float))
         tau = pm.delays(th)
         P = z_part
         for m, part in enumerate(parts):
             if m != mj:
                 P = P + part * np.exp(-jw * tau[m])[None, :, None]
-        E = _phases(grid, jw)                                                 # (G, F)
-        cost = _grid_costs_gram(P, parts[mj], E)
-        if cost is None:
-            a = P[None] + parts[mj][None] * E[:, None, :, None]               # (G, r, F, q+1)
-            cost = _grid_costs_direct(a[..., -1], a[..., :-1])
-        th[j] = grid[int(np.argmin(cost))]
+        cost, delta = _grid_costs(P, parts[mj], _phases(grid, jw))           # (G,), (G, q)
+        k = int(np.argmin(cost))
+        th[j] = grid[k]
+        if refine:
+            th[lin_idx] = base[lin_idx] + delta[k]
     return th
 
 
@@ -526,7 +556,8 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
 
 
 def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,
-              max_iter=100, on_singular="raise", warn=True, with_covariance=True):
+              max_iter=100, on_singular="raise", warn=True, with_covariance=True,
+              refined_start=False):
     """The equation-error fit itself, without the result assembly.
 
     Parameters
@@ -552,12 +583,24 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     with_covariance : bool
         Compute the information matrix and covariance (``False``: starting
         values only, ``fit.cov`` and ``fit.info`` None).
+    refined_start : bool
+        For a starting value only (fdoe's): with free delays on the grid
+        search, search each delay on a grid four times finer (the default
+        grid only) and start the other parameters from the linear sub-problem's solution
+        at those delays instead of ``start``.  The same minimum, reached in
+        fewer Newton iterations (issue 12: 6 → 3 on a transfer-function
+        case, 4 → 2 on the rig's pitch record); the cost history no longer
+        starts at ``start``, which is why fdee itself (the paper's method)
+        keeps the plain start.  Without free delays, or with
+        ``delay_start="zero"``, it changes nothing.
 
     Returns
     -------
     fit : sidlib.mle.MLFit
     residuals : callable
-        The equation-error residual object (its ``names``, ``measured``).
+        The equation-error residual object (its ``names``, ``measured``;
+        with ``refined_start`` its ``measured`` is that of its last
+        evaluation, not necessarily at the estimate).
     """
     try:
         ee = _StateEE(pm, data)
@@ -604,13 +647,15 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
                             unidentifiable=bad)
     else:
         if delay_idx and affine and delay_start == "grid":
-            th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s)
+            th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s,
+                                    refine=refined_start)
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
                                   on_singular=on_singular, warn=warn,
                                   with_covariance=with_covariance)
-    ee(fit.theta)
+    if not refined_start:               # a starting value needs no measured transforms
+        ee(fit.theta)
     return fit, ee
 
 
