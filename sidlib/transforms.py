@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._cache import BoundedCache
 from .exceptions import InputError, ManeuverError
 
 __all__ = [
@@ -263,10 +264,9 @@ def _quadrature_weights(theta, rule):
 
 
 #: Largest DFT matrix formed [complex elements, 16 bytes each]; beyond it the
-#: phase is factored (:func:`_direct_dft`).  How many matrices / tables are kept.
+#: phase is factored (:func:`_direct_dft`).
 _DFT_MATRIX_ELEMENTS = 4_000_000
-_DFT_CACHE_SIZE = 4
-_DFT_TABLES = {}
+_DFT_TABLES = BoundedCache(4)
 
 
 def _dft_tables(theta, n):
@@ -276,22 +276,15 @@ def _dft_tables(theta, n):
     is ``R[r, k] = e^{-jθ_k r}`` (B, F) and ``P[q, k] = e^{-jθ_k qB}`` (Q, F) with
     ``B ≈ √n``, ``B·Q ≥ n``.
     """
-    key = (n, theta.size, theta.tobytes())
-    if key not in _DFT_TABLES:
-        if len(_DFT_TABLES) >= _DFT_CACHE_SIZE:
-            _DFT_TABLES.pop(next(iter(_DFT_TABLES)))
+    def build():
         if theta.size * n <= _DFT_MATRIX_ELEMENTS:
             # stored (n, F), C-contiguous: its float view (n, 2F) serves real data
-            tables = (np.exp(-1j * np.outer(np.arange(n), theta)),)
-        else:
-            B = max(1, math.isqrt(n - 1) + 1)
-            Q = -(-n // B)
-            tables = (np.exp(-1j * np.outer(np.arange(B), theta)),
-                      np.exp(-1j * np.outer(np.arange(Q) * B, theta)))
-        for a in tables:
-            a.setflags(write=False)
-        _DFT_TABLES[key] = tables
-    return _DFT_TABLES[key]
+            return (np.exp(-1j * np.outer(np.arange(n), theta)),)
+        B = max(1, math.isqrt(n - 1) + 1)
+        Q = -(-n // B)
+        return (np.exp(-1j * np.outer(np.arange(B), theta)),
+                np.exp(-1j * np.outer(np.arange(Q) * B, theta)))
+    return _DFT_TABLES.get((n, theta.size, theta.tobytes()), build)
 
 
 def _direct_dft(x, theta, n):
@@ -380,20 +373,13 @@ def _fft_dft(x, n, size, bins):
     return np.fft.rfft(x, size, axis=-1)[..., bins]
 
 
-_WEIGHTS = {}
+_WEIGHTS = BoundedCache(16)
 
 
 def _cached_weights(theta, rule):
     """:func:`_quadrature_weights`, remembered (read-only) for the last few grids."""
-    key = (rule, theta.size, theta.tobytes())
-    if key not in _WEIGHTS:
-        if len(_WEIGHTS) >= 16:
-            _WEIGHTS.pop(next(iter(_WEIGHTS)))
-        W, d = _quadrature_weights(theta, rule)
-        W.setflags(write=False)
-        d.setflags(write=False)
-        _WEIGHTS[key] = (W, d)
-    return _WEIGHTS[key]
+    return _WEIGHTS.get((rule, theta.size, theta.tobytes()),
+                        lambda: _quadrature_weights(theta, rule))
 
 
 class FourierTransform:

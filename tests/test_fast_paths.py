@@ -19,6 +19,7 @@ from numpy.testing import assert_allclose
 
 import sidlib as sid
 from sidlib import actuator
+from sidlib._cache import BoundedCache
 from sidlib import io as sid_io
 from sidlib.actuator import PAPER_SERVO, Servo
 from sidlib.estimation import common, equation_error, output_error
@@ -700,7 +701,7 @@ def test_rig_model_jacobians_are_shared_across_instances_with_the_same_numbers(m
     a = sid.models.pitch_model(29.0).jacobians()
     b = sid.models.pitch_model(29.0).jacobians()
     assert all(x is y for x, y in zip(a, b))                  # computed once
-    monkeypatch.setattr(linear, "_SHARED_JACOBIANS", {})
+    monkeypatch.setattr(linear, "_SHARED_JACOBIANS", BoundedCache(64))
     fresh = sid.models.pitch_model(29.0).jacobians()
     assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, fresh))
     # another airspeed, other values or another free set: its own entry
@@ -723,19 +724,38 @@ def test_jacobians_of_a_users_build_are_not_shared():
     assert all(x is not y and np.array_equal(x, y) for x, y in zip(a, b))
 
 
-def test_independent_frequencies_remembered_for_the_cached_kernels_only():
+def test_independent_frequencies_come_with_the_kernel_once_per_grid():
+    t = np.arange(1200) * 0.01
     rng = np.random.default_rng(2)
-    K = rng.standard_normal((30, 30)) + 1j * rng.standard_normal((30, 30))
-    K = K @ K.conj().T
-    ref = float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
-    assert common._independent_frequencies(K) == ref
-    K *= 1.0 + 1e-3 * np.eye(30)                  # writeable: never remembered
-    assert common._independent_frequencies(K) == float(
-        np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
-    K.setflags(write=False)
-    first = common._independent_frequencies(K)
-    assert common._N_INDEPENDENT[id(K)] == (K, first)
-    assert common._independent_frequencies(K) == first
-    other = K.copy()                              # the same numbers, another array: computed
-    other.setflags(write=False)
-    assert common._independent_frequencies(other) == first and id(other) in common._N_INDEPENDENT
+    model = sid.models.pitch_model(29.0)
+    u = rng.standard_normal((1, t.size))
+    fd = common.frequency_data(t, u, rng.standard_normal((2, t.size)), model)
+    K, L = fd.kernel
+    assert fd.n_independent == float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    assert not K.flags.writeable and not L.flags.writeable
+    # another record on the same grid: the same kernel and count, not computed again
+    other = common.frequency_data(t, u, rng.standard_normal((2, t.size)), model)
+    assert other.kernel[0] is K and other.n_independent == fd.n_independent
+    # another record length: its own
+    short = common.frequency_data(t[:1000], u[:, :1000], rng.standard_normal((2, 1000)), model)
+    assert short.kernel[0] is not K and short.n_independent != fd.n_independent
+
+
+def test_bounded_cache_builds_once_keeps_the_last_entries_and_shares_read_only_arrays():
+    cache = BoundedCache(2)
+    builds = []
+
+    def build(v):
+        def f():
+            builds.append(v)
+            return np.full(3, v), v
+        return f
+    a = cache.get("a", build(1.0))
+    assert cache.get("a", build(9.0)) is a and builds == [1.0]      # built once
+    assert not a[0].flags.writeable                                 # shared: read-only
+    cache.get("b", build(2.0))
+    cache.get("c", build(3.0))                                      # the oldest goes
+    assert "a" not in cache and "b" in cache and "c" in cache and len(cache) == 2
+    assert cache.get("a", build(4.0))[1] == 4.0 and "b" not in cache
+    cache.clear()
+    assert len(cache) == 0

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import mle, transforms
+from .._cache import BoundedCache
 from ..actuator import PAPER_SERVO, Servo, deflection_arrays
 from ..io import SURFACE_COLUMNS
 from ..compat import apply_compatibility
@@ -833,19 +834,16 @@ def noise_kernel(f_hz, duration_s, transform=None):
     return K / scale, L / scale
 
 
-_KERNELS = {}
+_KERNELS = BoundedCache(8)
 
 
 def _cached_kernel(key, f_hz, duration_s, transform):
-    """noise_kernel, remembered for the last few grids (a campaign reuses one)."""
-    if key not in _KERNELS:
-        if len(_KERNELS) >= 8:
-            _KERNELS.pop(next(iter(_KERNELS)))
+    """noise_kernel and its number of independent frequencies, remembered for the last
+    few grids (a campaign reuses one): ``(K, L, n)``."""
+    def build():
         K, L = noise_kernel(f_hz, duration_s, transform)
-        K.setflags(write=False)
-        L.setflags(write=False)
-        _KERNELS[key] = (K, L)
-    return _KERNELS[key]
+        return K, L, float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
+    return _KERNELS.get(key, build)
 
 
 @dataclass(frozen=True)
@@ -886,6 +884,17 @@ class FrequencyData:
 
         Computed once per grid and record length (cached, read-only arrays).
         """
+        return self._kernel()[:2]
+
+    @property
+    def n_independent(self):
+        """Effective number of independent frequencies of the grid, (tr K)² / ‖K‖²_F.
+
+        Computed with :attr:`kernel`, once per grid and record length.
+        """
+        return self._kernel()[2]
+
+    def _kernel(self):
         ft = self.transform
         if ft is None:
             key = (None, float(self.duration_s), self.f_hz.size, float(self.f_hz[0]),
@@ -952,26 +961,6 @@ def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
     return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z, ft)
 
 
-_N_INDEPENDENT = {}
-
-
-def _independent_frequencies(K):
-    """Effective number of independent frequencies, (tr K)² / ‖K‖²_F.
-
-    Remembered for the read-only kernels of :func:`_cached_kernel` (by the
-    array itself): a fit asks twice, and every fit on the grid again.
-    """
-    hit = _N_INDEPENDENT.get(id(K))
-    if hit is not None and hit[0] is K:
-        return hit[1]
-    n = float(np.real(np.trace(K)) ** 2 / np.sum(np.abs(K) ** 2))
-    if not K.flags.writeable:
-        if len(_N_INDEPENDENT) >= 8:
-            _N_INDEPENDENT.pop(next(iter(_N_INDEPENDENT)))
-        _N_INDEPENDENT[id(K)] = (K, n)
-    return n
-
-
 def frequency_covariances(fit, data):
     """Covariances of a frequency-domain fit: exact for white noise, and corrected.
 
@@ -1005,7 +994,7 @@ def frequency_covariances(fit, data):
         return cov, None
     # fitted residuals under-estimate the noise power by the degrees of freedom the
     # fit used: n_p of the 2 n_out F_eff real, independent observations in the band
-    n_real = 2.0 * fit.v.shape[0] * _independent_frequencies(K)
+    n_real = 2.0 * fit.v.shape[0] * data.n_independent
     dof = n_real / max(n_real - fit.theta.size, 1.0)
     ix = np.ix_(keep, keep)
     dv = fit.dv[..., keep]
@@ -1081,5 +1070,5 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         Zf=Zf, Yf=Yf, Vf=fit.v, output_names=list(model.outputs), noise_names=noise_names,
         param_map=pm, n_model=n_model, freq_names=freq_names, cov_corrected=cov_c,
         info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
-              "n_freq_independent": _independent_frequencies(data.kernel[0]),
+              "n_freq_independent": data.n_independent,
               "duration_s": data.duration_s, "df_hz": data.df_hz})

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..exceptions import ModelError
 from .discrete import HOLDS, simulate_states
+from .._cache import BoundedCache, read_only
 from .._lazy import isinstance_of, lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -55,8 +56,7 @@ _INPUT_SCALE = {"rad": 1.0, "deg": 180.0 / math.pi}
 
 #: Exact Jacobians of declared-affine models whose build is sidlib's own, across model
 #: instances: by build, parameter values, free set and input scale (bounded).
-_SHARED_JACOBIANS: dict = {}
-_SHARED_JACOBIANS_MAX = 64
+_SHARED_JACOBIANS = BoundedCache(64)
 
 
 def _jacobian_key(build, p, free, scale):
@@ -564,16 +564,9 @@ class LinearModel:
         # builds, by other instances at the same values: each estimate makes a new model)
         key = (_jacobian_key(self.build, p, self._free, self._scale)
                if self._declared_affine else None)
-        jac = _SHARED_JACOBIANS.get(key) if key is not None else None
-        if jac is None:
-            jac = self._fd_jacobians(p, exact_affine=True)
-            for M in jac:
-                M.setflags(write=False)
-            jac = tuple(jac)
-            if key is not None:
-                if len(_SHARED_JACOBIANS) >= _SHARED_JACOBIANS_MAX:
-                    _SHARED_JACOBIANS.pop(next(iter(_SHARED_JACOBIANS)))
-                _SHARED_JACOBIANS[key] = jac
+        def build():
+            return tuple(self._fd_jacobians(p, exact_affine=True))
+        jac = read_only(build()) if key is None else _SHARED_JACOBIANS.get(key, build)
         self._jac_cache = self._jac_shared[self._free] = jac
         return self._jac_cache
 
