@@ -7,6 +7,7 @@ and checks what each notebook declares it writes.
 
 import json
 import pathlib
+import shutil
 
 import pytest
 
@@ -217,9 +218,20 @@ def write_parallel_book(folder, n=4):
     return folder
 
 
-def test_notebooks_run_at_once_and_the_manifest_stays_in_chapter_order(tmp_path):
-    nb, out = write_parallel_book(tmp_path / "nb"), tmp_path / "out"
-    book = sid.book.run_book(out, notebook_dir=nb, progress=False, jobs=2)
+@pytest.fixture(scope="module")
+def parallel_run(tmp_path_factory):
+    """The four-chapter book of :func:`write_parallel_book` run on two jobs: (notebooks, out, book).
+
+    Shared by the tests that read it (each notebook costs a kernel); a test that
+    changes the output works on its own copy.
+    """
+    tmp = tmp_path_factory.mktemp("parallel")
+    nb, out = write_parallel_book(tmp / "nb"), tmp / "out"
+    return nb, out, sid.book.run_book(out, notebook_dir=nb, progress=False, jobs=2)
+
+
+def test_notebooks_run_at_once_and_the_manifest_stays_in_chapter_order(parallel_run, tmp_path):
+    nb, out, book = parallel_run
     assert not book.failed
     assert [c.name for c in book.chapters] == [f"{i:02d}_chapter.ipynb" for i in range(1, 5)]
     entries = sid.book.read_manifest(out / "artefacts")
@@ -240,10 +252,11 @@ def test_notebooks_run_at_once_and_the_manifest_stays_in_chapter_order(tmp_path)
     assert [c.name for c in serial.chapters] == [c.name for c in book.chapters]
 
 
-def test_a_rerun_of_one_chapter_replaces_only_its_own_manifest_entries(tmp_path):
-    nb, out = write_parallel_book(tmp_path / "nb", n=3), tmp_path / "out"
-    sid.book.run_book(out, notebook_dir=nb, progress=False, jobs=2)
+def test_a_rerun_of_one_chapter_replaces_only_its_own_manifest_entries(parallel_run, tmp_path):
+    nb, ran, _ = parallel_run
+    out = shutil.copytree(ran, tmp_path / "out")
     before = sid.book.read_manifest(out / "artefacts")
+    assert len(before) == 8
     sid.book.run_book(out, notebook_dir=nb, only=["02"], progress=False)
     assert sid.book.read_manifest(out / "artefacts") == before
 
