@@ -138,7 +138,7 @@ def test_tdoe_estimate_says_what_its_corrected_bounds_are(tmp_path, capsys):
 
 
 def test_book_command_passes_parameters_indexes_artefacts_and_reports_failures(tmp_path, capsys):
-    from test_book import write_tiny_book
+    from test_book_command import write_tiny_book
 
     nb = write_tiny_book(tmp_path / "nb", fail=True)
     out = tmp_path / "out"
@@ -160,7 +160,7 @@ def test_book_command_passes_parameters_indexes_artefacts_and_reports_failures(t
     (["--only", "99"], "no notebook matches 99"),
 ])
 def test_book_command_bad_input_is_exit_2_with_one_line(tmp_path, capsys, args, message):
-    from test_book import write_tiny_book
+    from test_book_command import write_tiny_book
 
     nb = write_tiny_book(tmp_path / "nb")
     assert main(["book", "--out", str(tmp_path / "out"), "--notebooks", str(nb)] + args) == 2
