@@ -39,6 +39,7 @@ from . import hawk
 from .exceptions import ManeuverError, ModelError
 from .io import SURFACE_COLUMNS
 from .models import discretise, propagate, simulate_states
+from ._cache import BoundedCache, read_only
 from ._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -520,19 +521,7 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     ns = max(1, int(math.ceil(h / max_step_s - 1e-9))) if servo.limited else 1
     h = h / ns
     K = k * ns
-    A, B = servo._matrices()
-    P, G0, G1 = discretise(A, B, h, "foh", cache=True)
-    G0, G1 = G0[:, 0], G1[:, 0]
-    g = G0 + G1
-    powers = np.empty((K + 1, 2, 2))               # Φ^0 .. Φ^K
-    sums = np.zeros((K + 1, 2))                    # S_i g
-    powers[0] = np.eye(2)
-    for i in range(K):
-        powers[i + 1] = P @ powers[i]
-        sums[i + 1] = sums[i] + powers[i] @ g
-    rho = np.zeros((ns + 1, 2))
-    for r in range(1, ns + 1):
-        rho[r] = P @ rho[r - 1] + ((r - 1) * G0 + r * G1) / ns
+    P, G0, G1, powers, sums, rho, bound = _held_constants(servo, h, K, ns)
     c = cmd - cmd[0]                               # about the rest state at cmd[0]
     dc = np.diff(c)
     d0 = servo.gain * cmd[0]
@@ -543,7 +532,7 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
         R = math.inf if servo.rate_limit_dps is None else math.radians(servo.rate_limit_dps)
         L = math.inf if servo.position_limit_deg is None else math.radians(
             servo.position_limit_deg)
-        if ns == 1 and _limits_clear(P, powers, g, G1, X, c, dc, d0, R, L, h):
+        if ns == 1 and _limits_clear(bound, G1, X, c, dc, d0, R, L, h):
             # no sub-step can reach a limit: only the two sub-steps the samples need
             first = X[:, 0] + d0
             last = (X @ powers[K - 1].T + c[:, None] * sums[K - 1])[:, 0] + d0
@@ -564,7 +553,67 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     return _at_samples(d[:, ::ns]), binds
 
 
-def _limits_clear(P, powers, g, G1, X, c, dc, d0, R, L, h):
+#: The constants of :func:`_held_response` per servo and sub-step (a campaign's
+#: records share one servo and one grid; issue 12).
+_HELD = BoundedCache(8)
+
+
+def _held_constants(servo, h, K, ns):
+    """:func:`_held_response`'s matrices for a servo and sub-step, built once and kept.
+
+    They depend on the servo's coefficients and gain, the sub-step ``h`` and
+    the sub-step counts only, not on the command: the sub-step's first-order
+    hold ``Φ, G0, G1``; ``Φ^0 .. Φ^K``; ``S_i g``; the ramp's ``ρ_r``; and
+    what :func:`_limits_clear` needs of them (``x* = (I − Φ)⁻¹ g``, or None
+    when ``I − Φ`` is singular, ``max_i |Φ^i − I|`` and ``max_i |Φ^{i+1} −
+    Φ^i|`` of the first row).  The same arithmetic as building them call by
+    call, so the same bits (read-only arrays, shared by every call).
+
+    Parameters
+    ----------
+    servo : Servo
+        The actuator model.
+    h : float, s
+        Sub-step.
+    K, ns : int
+        Sub-steps per sample and per fine step.
+
+    Returns
+    -------
+    tuple
+        ``(P, G0, G1, powers, sums, rho, bound)``, ``bound = (xs, a, step)``.
+    """
+    key = (servo.coefficients, float(servo.gain), float(h), int(K), int(ns))
+
+    def build():
+        A, B = servo._matrices()
+        P, G0, G1 = discretise(A, B, h, "foh", cache=True)
+        G0, G1 = G0[:, 0], G1[:, 0]
+        g = G0 + G1
+        powers = np.empty((K + 1, 2, 2))               # Φ^0 .. Φ^K
+        sums = np.zeros((K + 1, 2))                    # S_i g
+        powers[0] = np.eye(2)
+        for i in range(K):
+            powers[i + 1] = P @ powers[i]
+            sums[i + 1] = sums[i] + powers[i] @ g
+        rho = np.zeros((ns + 1, 2))
+        for r in range(1, ns + 1):
+            rho[r] = P @ rho[r - 1] + ((r - 1) * G0 + r * G1) / ns
+        try:
+            xs = np.linalg.solve(np.eye(2) - P, g)
+        except np.linalg.LinAlgError:
+            xs = None
+        if xs is not None and not np.all(np.isfinite(xs)):
+            xs = None
+        a = np.abs(powers[:K] - np.eye(2)).max(axis=0)                      # (2, 2)
+        step = np.abs(np.diff(powers[:, 0], axis=0)).max(axis=0)            # (2,)
+        read_only((a, step) if xs is None else (xs, a, step))
+        return P, G0, G1, powers, sums, rho, (xs, a, step)
+
+    return _HELD.get(key, build)
+
+
+def _limits_clear(bound, G1, X, c, dc, d0, R, L, h):
     """Whether no sub-step of the held-command response can reach a limit (a bound).
 
     For one sub-step per fine step (``ns = 1``) the sub-step ``i`` of sample
@@ -588,12 +637,12 @@ def _limits_clear(P, powers, g, G1, X, c, dc, d0, R, L, h):
 
     Parameters
     ----------
-    P : ndarray (2, 2)
-        The sub-step's transition matrix Φ.
-    powers : ndarray (K + 1, 2, 2)
-        Φ^0 .. Φ^K.
-    g, G1 : ndarray (2,)
-        ``G0 + G1`` and ``G1`` of the sub-step (first-order hold).
+    bound : tuple
+        ``(x*, max_i |Φ^i − I|, max_i |Φ^{i+1} − Φ^i|_0·)`` of the servo and
+        sub-step (:func:`_held_constants`; ``x*`` None when ``I − Φ`` is
+        singular).
+    G1 : ndarray (2,)
+        ``G1`` of the sub-step (first-order hold).
     X : ndarray (N, 2)
         States at the samples (about the rest state).
     c : ndarray (N,), rad
@@ -613,18 +662,14 @@ def _limits_clear(P, powers, g, G1, X, c, dc, d0, R, L, h):
     -------
     bool
     """
-    K = powers.shape[0] - 1
-    try:
-        xs = np.linalg.solve(np.eye(2) - P, g)
-    except np.linalg.LinAlgError:
-        return False
-    if not np.all(np.isfinite(xs)):
+    xs, amax, stepm = bound
+    if xs is None:
         return False
     e = np.abs(X - c[:, None] * xs).max(axis=0)                       # ē (2,)
     cm = float(np.abs(c).max())
     dcm = float(np.abs(dc).max(initial=0.0))
-    a = np.abs(powers[:K] - np.eye(2)).max(axis=0) @ e                 # (2,): position, rate
-    step = float(np.abs(np.diff(powers[:, 0], axis=0)).max(axis=0) @ e) + abs(G1[0]) * dcm
+    a = amax @ e                                                       # (2,): position, rate
+    step = float(stepm @ e) + abs(G1[0]) * dcm
     # margin: many times the rounding of terms of the size of the states and commands
     tol = 1e-9 * (float(np.abs(X).max()) + cm * (1.0 + float(np.abs(xs).max())) + abs(d0))
     pos = float(np.abs(X[:, 0] + d0).max()) + a[0]
