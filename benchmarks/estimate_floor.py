@@ -349,6 +349,7 @@ def covariances_part(c, v, dv, s):
     n_real = 2.0 * v.shape[0] * c.n_indep
     cov_w = (n_real / (n_real - p)) * 2.0 * cov @ (0.5 * (mid + mid.T)) @ cov
     # corrected: cluster-robust over blocks of frequencies, each divided by I - H_bb
+    # (by the push-through identity: an n_p x n_p system per block)
     F = v.shape[-1]
     nb = -(-F // c.block)
     qb, extra = divmod(F, nb)
@@ -366,9 +367,8 @@ def covariances_part(c, v, dv, s):
         x = np.concatenate([xb.real, xb.imag], axis=1)
         gw = g * np.tile(np.repeat(wv, size), 2)[:, None]
         gwT = gw.transpose(0, 2, 1)
-        Hbb = g @ Ainv @ gwT
-        u = np.linalg.solve(np.eye(x.shape[1]) - Hbb, x[..., None])
-        scores.append((gwT @ u)[..., 0])
+        Mb = np.eye(p) - (gwT @ g) @ Ainv
+        scores.append(np.linalg.solve(Mb, gwT @ x[..., None])[..., 0])
     score = np.concatenate(scores)
     cov_c = Ainv @ (score.T @ score) @ Ainv
     return cov_w, 0.5 * (cov_c + cov_c.T)

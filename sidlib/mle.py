@@ -1255,7 +1255,6 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
         Hermitian residual cross-spectral matrix per frequency (smoothed
         ``v_o conj(v_p)``); omitted, the residuals are taken as white with
         power ``s``.
-
     Returns
     -------
     ndarray, shape (n_p, n_p)
@@ -1370,14 +1369,67 @@ def block_residual_covariance(v, dv, s, M_inv, *, block):
         wb = np.tile(np.repeat(w, size), 2)
         g = np.concatenate([gb.real, gb.imag], axis=1)   # real-linear form of the fit
         x = np.concatenate([xb.real, xb.imag], axis=1)
-        gw = g * wb[:, None]
-        Hbb = g @ A_inv @ np.swapaxes(gw, 1, 2)
-        u = np.linalg.solve(np.eye(x.shape[1]) - Hbb, x[..., None])
-        scores.append((np.swapaxes(gw, 1, 2) @ u)[..., 0])
+        gwT = np.swapaxes(g * wb[:, None], 1, 2)         # (count, n_p, rows)
+        sc = _block_scores(g, gwT, x, A_inv)
+        if sc is None:                                   # the general path: I - H_bb itself
+            Hbb = g @ A_inv @ gwT
+            u = np.linalg.solve(np.eye(x.shape[1]) - Hbb, x[..., None])
+            sc = (gwT @ u)[..., 0]
+        scores.append(sc)
     score = np.concatenate(scores) if scores else np.zeros((0, n_p))
     meat = score.T @ score
     cov = A_inv @ meat @ A_inv
     return 0.5 * (cov + cov.T)
+
+
+#: :func:`_block_scores` declines (the general path of
+#: :func:`block_residual_covariance` decides) when some block's ``I − G_b A⁻¹``
+#: has a singular value below about this: a block that alone nearly determines
+#: a parameter combination (leverage near one).
+_BLOCK_MIN_RCOND = 1e-8
+
+
+def _block_scores(g, gwT, x, A_inv):
+    """The blocks' jackknife scores ``g_bᵀ W_b (I − H_bb)⁻¹ x_b`` in parameter space, or None.
+
+    ``H_bb = g_b A⁻¹ g_bᵀ W_b`` has rank ``n_p``, so by the push-through
+    identity ``g_bᵀ W_b (I − g_b A⁻¹ g_bᵀ W_b)⁻¹ = (I − G_b A⁻¹)⁻¹ g_bᵀ W_b``
+    with ``G_b = g_bᵀ W_b g_b``: one ``n_p × n_p`` solve per block instead of
+    one of the block's ``2 n_out size`` rows (5 against 36 for the rig's
+    pitch record; one batched inverse), the same scores to rounding
+    (tests/test_fast_paths.py).
+    Written by hand: an algebraic identity, not a library routine.
+
+    Parameters
+    ----------
+    g : ndarray (count, rows, n_p)
+        The blocks' sensitivities, real-linear form.
+    gwT : ndarray (count, n_p, rows)
+        ``(W_b g_b)ᵀ``.
+    x : ndarray (count, rows)
+        The blocks' residuals, real-linear form.
+    A_inv : ndarray (n_p, n_p)
+        ``A⁻¹`` (twice the independent-frequency bound).
+
+    Returns
+    -------
+    ndarray (count, n_p) or None
+        None when some ``I − G_b A⁻¹`` is singular or nearly so (``‖M⁻¹‖_F``
+        above 1/:data:`_BLOCK_MIN_RCOND`; its scale is that of I): the
+        general path decides.
+    """
+    n_p = g.shape[-1]
+    Mb = np.eye(n_p) - (gwT @ g) @ A_inv                   # (count, n_p, n_p)
+    a = (gwT @ x[..., None])[..., 0]                       # (count, n_p)
+    try:
+        Mi = np.linalg.inv(Mb)
+    except np.linalg.LinAlgError:
+        return None
+    # the eigenvalues of G_b A⁻¹ are the block's leverages, in [0, 1): M's scale
+    # is that of I, and ‖M⁻¹‖_F bounds 1/σ_min from above
+    if not np.all(np.sum(Mi * Mi, axis=(1, 2)) * _BLOCK_MIN_RCOND ** 2 < 1.0):
+        return None
+    return (Mi @ a[..., None])[..., 0]
 
 
 def spectral_residual_covariance(v, dv, s, M_inv, *, info_scale=1.0, window=None,

@@ -889,3 +889,89 @@ def test_modal_outputs_fall_back_for_defective_matrices_and_uneven_grids(monkeyp
     tu = np.concatenate([t[:150], t[150:] + 0.003])
     pm = sid.models.pitch_model()
     assert np.array_equal(pm._modal_response(tu, u), pm.simulate(tu, u)) and seen
+
+
+# -- issue 12, round 6: the held servo's constants kept, the blocks' scores in parameter space
+def test_held_constants_are_built_once_per_servo_with_the_fresh_numbers(monkeypatch):
+    monkeypatch.setattr(actuator, "_HELD", BoundedCache(8))
+    t = np.arange(0, 12, 0.01)
+    cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
+                                          start_s=1.0)) + 0.01
+    servo = Servo(rate_limit_dps=300.0, position_limit_deg=25.0)
+    y1, _ = actuator._held_response(servo, t, cmd, 10)
+    kept = actuator._held_constants(servo, 1e-3, 10, 1)
+    assert len(actuator._HELD) == 1
+    y2, _ = actuator._held_response(Servo(rate_limit_dps=300.0, position_limit_deg=25.0), t, cmd, 10)
+    assert len(actuator._HELD) == 1 and actuator._held_constants(servo, 1e-3, 10, 1) is kept
+    assert_allclose(y2, y1, rtol=0, atol=0)                  # the same numbers, call after call
+    monkeypatch.setattr(actuator, "_HELD", BoundedCache(8))  # built afresh: the same bits
+    assert_allclose(actuator._held_response(servo, t, cmd, 10)[0], y1, rtol=0, atol=0)
+    other = Servo(15.0, 0.4, gain=0.8, rate_limit_dps=200.0)
+    actuator._held_response(other, t, cmd, 10)
+    assert len(actuator._HELD) == 2                           # another servo, another entry
+    P, G0, G1, powers, sums, rho, (xs, a, step) = actuator._held_constants(other, 1e-3, 10, 1)
+    assert_allclose(powers[10], np.linalg.matrix_power(P, 10), rtol=1e-14)
+    assert_allclose(xs, np.linalg.solve(np.eye(2) - P, G0 + G1), rtol=1e-14)
+
+
+def test_limit_bound_declines_without_a_steady_state():
+    # x* = (I - Φ)⁻¹ g undefined: the bound cannot clear anything, the full check decides
+    X, c = np.zeros((5, 2)), np.zeros(5)
+    assert not actuator._limits_clear((None, np.zeros((2, 2)), np.zeros(2)), np.zeros(2), X, c,
+                                      np.diff(c), 0.0, 1.0, 1.0, 1e-3)
+
+
+def _block_problem(seed=0, n_out=2, F=40, n_p=3):
+    rng = np.random.default_rng(seed)
+    dv = rng.normal(size=(n_out, F, n_p)) + 1j * rng.normal(size=(n_out, F, n_p))
+    v = rng.normal(size=(n_out, F)) + 1j * rng.normal(size=(n_out, F))
+    s = np.array([0.7, 1.9])[:n_out]
+    a = (dv / np.sqrt(s)[:, None, None]).reshape(-1, n_p)
+    return v, dv, s, np.linalg.inv(2.0 * (a.conj().T @ a).real)
+
+
+def _block_reference(v, dv, s, M_inv, block):
+    """CR3 block by block, as its definition reads: (I − H_bb)⁻¹ on each block's rows."""
+    A_inv = 2.0 * M_inv
+    n_out, F, n_p = dv.shape
+    score = []
+    for idx in np.array_split(np.arange(F), int(np.ceil(F / block))):
+        g = np.concatenate([dv[:, idx].reshape(-1, n_p).real, dv[:, idx].reshape(-1, n_p).imag])
+        x = np.concatenate([v[:, idx].ravel().real, v[:, idx].ravel().imag])
+        w = np.tile(np.repeat(1.0 / s, idx.size), 2)
+        u = np.linalg.solve(np.eye(x.size) - g @ A_inv @ (g * w[:, None]).T, x)
+        score.append((g * w[:, None]).T @ u)
+    score = np.array(score)
+    return A_inv @ (score.T @ score) @ A_inv
+
+
+@pytest.mark.parametrize("F, block", [(40, 9), (142, 9), (37, 5)])
+def test_block_scores_in_parameter_space_equal_the_blocks_own_solves(F, block, monkeypatch):
+    v, dv, s, M_inv = _block_problem(F=F)
+    calls = []
+    orig = sid.mle._block_scores
+    monkeypatch.setattr(sid.mle, "_block_scores", lambda *a: calls.append(1) or orig(*a))
+    cov = sid.mle.block_residual_covariance(v, dv, s, M_inv, block=block)
+    assert calls                                             # the fast path ran
+    ref = _block_reference(v, dv, s, M_inv, block)
+    assert_allclose(cov, ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
+
+
+def test_block_scores_fall_back_where_a_block_alone_fixes_the_parameters(monkeypatch):
+    # one block holds all the information: I − G_b A⁻¹ = 0, the identity cannot be used
+    v, dv, s, M_inv = _block_problem(F=9)
+    n_p = dv.shape[-1]
+    g = np.concatenate([dv.reshape(-1, n_p).real, dv.reshape(-1, n_p).imag])
+    gwT = (g * np.tile(np.repeat(1.0 / s, 9), 2)[:, None]).T
+    x = np.concatenate([v.ravel().real, v.ravel().imag])
+    assert sid.mle._block_scores(g[None], gwT[None], x[None], 2.0 * M_inv) is None
+    # the general path where the fast path declines: the same numbers as the fast path
+    v, dv, s, M_inv = _block_problem(F=40)
+    fast = sid.mle.block_residual_covariance(v, dv, s, M_inv, block=9)
+    monkeypatch.setattr(sid.mle, "_BLOCK_MIN_RCOND", 2.0)    # every block declined
+    calls = []
+    orig = sid.mle._block_scores
+    monkeypatch.setattr(sid.mle, "_block_scores", lambda *a: calls.append(orig(*a)) or calls[-1])
+    general = sid.mle.block_residual_covariance(v, dv, s, M_inv, block=9)
+    assert calls and all(c is None for c in calls)
+    assert_allclose(general, fast, rtol=1e-11, atol=1e-13 * np.abs(fast).max())
