@@ -443,17 +443,22 @@ def test_grid_costs_fall_back_where_the_fit_leaves_no_residual():
     assert equation_error._grid_costs_gram(P, Q, E) is None
 
 
-@pytest.mark.parametrize("name, model", [("pitch_3211", sid.models.pitch_model),
-                                         ("yaw_3211", sid.models.yaw_model)])
-def test_delay_grid_start_is_the_general_paths(name, model, monkeypatch):
-    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+def _state_ee_of(name, model):
+    """(FrequencyData, ParamMap, _StateEE) of a committed Hawk record and a rig model factory."""
+    root = pathlib.Path(__file__).resolve().parents[1]
     m = sid.read_maneuver(root / "data" / "hawk" / f"{name}.csv")
     model = model(m.airspeed_mps)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fd = common.frequency_data(*sid.estimation.prepare_maneuver(m, model), model)
     pm = common.ParamMap(model, model.free_names)
-    ee = equation_error._StateEE(pm, fd)
+    return fd, pm, equation_error._StateEE(pm, fd)
+
+
+@pytest.mark.parametrize("name, model", [("pitch_3211", sid.models.pitch_model),
+                                         ("yaw_3211", sid.models.yaw_model)])
+def test_delay_grid_start_is_the_general_paths(name, model, monkeypatch):
+    fd, pm, ee = _state_ee_of(name, model)
     delay = [pm.names.index(k) for k in pm.delay_free]
     lin = [i for i in range(len(pm.names)) if i not in delay]
     th0 = np.zeros(len(pm.names))
@@ -975,3 +980,59 @@ def test_block_scores_fall_back_where_a_block_alone_fixes_the_parameters(monkeyp
     general = sid.mle.block_residual_covariance(v, dv, s, M_inv, block=9)
     assert calls and all(c is None for c in calls)
     assert_allclose(general, fast, rtol=1e-11, atol=1e-13 * np.abs(fast).max())
+
+
+def _captured_grid_parts(ee, fd, pm, monkeypatch, direct):
+    """The (P, Q) that _delay_grid_start hands to the grid search, with or without ``direct``."""
+    got = []
+    real = equation_error._grid_costs
+    with monkeypatch.context() as mp:
+        mp.setattr(equation_error, "_grid_costs", lambda P, Q, E: got.append((P, Q)) or real(P, Q, E))
+        delay = [pm.names.index(k) for k in pm.delay_free]
+        lin = [i for i in range(len(pm.names)) if i not in delay]
+        th = equation_error._delay_grid_start(ee.on, fd, np.zeros(len(pm.names)), lin, delay, pm,
+                                              refine=True, direct=direct)
+    return got, th
+
+
+@pytest.mark.parametrize("name, model", [("pitch_3211", sid.models.pitch_model),
+                                         ("yaw_3211", sid.models.yaw_model),
+                                         ("roll_doublet", lambda v: sid.models.roll_model())])
+def test_grid_parts_without_the_evaluations_are_their_bits(name, model, monkeypatch):
+    fd, pm, ee = _state_ee_of(name, model)
+    general, th_general = _captured_grid_parts(ee, fd, pm, monkeypatch, None)
+    fast, th_fast = _captured_grid_parts(ee, fd, pm, monkeypatch, ee.grid_parts)
+    assert general and len(fast) == len(general)
+    for (P, Q), (Pg, Qg) in zip(fast, general):
+        assert np.array_equal(P, Pg) and np.array_equal(Q, Qg)
+    assert np.array_equal(th_fast, th_general)
+    # and fdoe's start takes them
+    calls = []
+    real = equation_error._StateEE.grid_parts
+    monkeypatch.setattr(equation_error._StateEE, "grid_parts",
+                        lambda self, *a: calls.append(1) or real(self, *a))
+    equation_error.equation_error_fit(pm, fd, on_singular="warn", warn=False,
+                                      with_covariance=False, refined_start=True)
+    assert calls
+
+
+def test_grid_parts_decline_when_the_inputs_enter_the_outputs(monkeypatch):
+    # y = x + d u: the states from the outputs depend on the inputs, the evaluations decide
+    def build(p):
+        return (np.array([[p["a"]]]), np.array([[p["b"]]]), np.eye(1), np.array([[p["d"]]]))
+
+    model = LinearModel("direct", ["x"], ["u"], ["y"],
+                        [Parameter("a", -2.0), Parameter("b", 3.0), Parameter("d", 0.5),
+                         Parameter("tau", 0.1, bounds=(0.0, 1.0))], build,
+                        delays={"u": "tau"}, affine=True)
+    t = np.arange(1200) * 0.01
+    u = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
+                                        start_s=1.0))
+    y = model.simulate(t, u[None]) + np.random.default_rng(4).normal(0, 1e-4, t.size)
+    fd = common.frequency_data(t, u[None], y, model)
+    pm = common.ParamMap(model, model.free_names)
+    ee = equation_error._StateEE(pm, fd)
+    assert ee.grid_parts(np.array([-2.0, 3.0, 0.5, 0.0]), [0, 1, 2]) is None
+    general, th_general = _captured_grid_parts(ee, fd, pm, monkeypatch, None)
+    fast, th_fast = _captured_grid_parts(ee, fd, pm, monkeypatch, ee.grid_parts)
+    assert np.array_equal(th_fast, th_general) and th_fast[3] > 0

@@ -41,6 +41,7 @@ import dataclasses
 import numpy as np
 
 from .. import mle
+from .._cache import BoundedCache
 from ..exceptions import EstimationError
 from .common import ParamMap, frequency_data, frequency_result
 
@@ -81,6 +82,51 @@ class _StateEE:
         new.fd, new._X0, new.measured, new._dAX = fd, self.Cinv @ fd.Z, None, None
         new._zdot0 = None
         return new
+
+    def grid_parts(self, th, lin_idx):
+        """The delay grid's ``[J_lin | v]`` parts at ``th`` (delays zero), or None.
+
+        What :func:`_delay_grid_start` gets from evaluating the residuals on
+        the transforms with the inputs zeroed (the outputs' part) and with
+        the outputs and the other inputs zeroed (each input's part), computed
+        from those parts' only nonzero terms: ``[−dA x | jω x − A x]`` and
+        ``[−dB_m ũ_m | −B_m ũ_m]``.  The same operations on the same numbers
+        as the two evaluations (their other terms are exact zeros), so the
+        same bits (tests/test_fast_paths.py), without the evaluations'
+        copies of the data and of this object.  None when ``D`` enters (the
+        states then depend on the inputs): the evaluations decide.
+
+        Parameters
+        ----------
+        th : ndarray (n_p,)
+            Parameters, the delays zero.
+        lin_idx : list of int
+            The linear parameters' indices.
+
+        Returns
+        -------
+        (z_part, parts) or None
+            complex ndarrays (r, F, q + 1), ``parts`` one per input.
+        """
+        pm, fd, jw = self.pm, self.fd, self.jw
+        A, B, _, D = pm.matrices(th)
+        dA, dB, _, dD = pm.jacobians(th)
+        if np.any(D) or np.any(dD):
+            return None
+        X = self._X0
+        q = len(lin_idx)
+        z_part = np.empty(X.shape + (q + 1,), complex)
+        z_part[..., :q] = -np.matmul(dA[lin_idx], X).transpose(1, 2, 0)
+        z_part[..., q] = jw * X - A @ X
+        parts = []
+        for m in range(fd.U.shape[0]):
+            Um = np.zeros_like(fd.U)
+            Um[m] = fd.U[m]
+            part = np.empty_like(z_part)
+            part[..., :q] = -np.matmul(dB[lin_idx], Um).transpose(1, 2, 0)
+            part[..., q] = -(B @ Um)
+            parts.append(part)
+        return z_part, parts
 
     def __call__(self, th):
         pm, fd, jw = self.pm, self.fd, self.jw
@@ -279,14 +325,24 @@ def _is_affine(jac, th, idx):
     return True
 
 
+#: The delay grids' phases of the last few grids and bands (:func:`_phases`).
+_PHASES = BoundedCache(8)
+
+
 def _phases(grid, jw):
-    """``e^{-jω τ_g}`` (G, F) over a grid of delays.
+    """``e^{-jω τ_g}`` (G, F) over a grid of delays (read-only, kept for the last few grids).
 
     On a uniform grid as powers of one step's phase (a cumulative product:
     one complex exponential per frequency instead of G; the grid search
     compares costs, which the rounding of G products does not reorder).
+    A campaign's fits, and every fdoe start on one record length, search
+    the same grid on the same band: the table is built once (issue 12).
     """
     grid = np.asarray(grid, float)
+    return _PHASES.get((grid.tobytes(), np.asarray(jw).tobytes()), lambda: _build_phases(grid, jw))
+
+
+def _build_phases(grid, jw):
     if grid.size > 2:
         step = grid[1] - grid[0]
         # np.allclose(np.diff(grid), step, rtol=1e-12, atol=0), without its ~25 µs of checks
@@ -407,7 +463,7 @@ def _grid_costs(P, Q, E):
 
 
 def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *,
-                      refine=False):
+                      refine=False, direct=None):
     # make_ee(FrequencyData) -> the residual object on those transforms
     """Coarse grid over each delay with the linear sub-problem solved at every point.
 
@@ -437,13 +493,17 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
         v, J = vJ
         return np.concatenate([J[..., lin_idx], v[..., None]], axis=-1).astype(complex)
 
-    z_part = augmented(make_ee(dataclasses.replace(data, U=zeroU))(base))
-    parts = []
-    for m in range(data.U.shape[0]):
-        Um = zeroU.copy()
-        Um[m] = data.U[m]
-        parts.append(augmented(make_ee(dataclasses.replace(data, U=Um,
-                                                           Z=np.zeros_like(data.Z)))(base)))
+    got = direct(base, lin_idx) if direct is not None else None
+    if got is not None:
+        z_part, parts = got
+    else:
+        z_part = augmented(make_ee(dataclasses.replace(data, U=zeroU))(base))
+        parts = []
+        for m in range(data.U.shape[0]):
+            Um = zeroU.copy()
+            Um[m] = data.U[m]
+            parts.append(augmented(make_ee(dataclasses.replace(data, U=Um,
+                                                               Z=np.zeros_like(data.Z)))(base)))
     jw = 1j * data.omega_rad_s
     f_max = data.band_hz[1]
     for j in delay_idx:
@@ -648,7 +708,7 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     else:
         if delay_idx and affine and delay_start == "grid":
             th0 = _delay_grid_start(ee.on, data, th0, lin_idx, delay_idx, pm, delay_grid_s,
-                                    refine=refined_start)
+                                    refine=refined_start, direct=getattr(ee, "grid_parts", None))
         elif delay_start not in ("grid", "zero"):
             raise EstimationError(f"delay_start must be 'grid' or 'zero', got {delay_start!r}")
         fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter,
