@@ -1036,3 +1036,16 @@ def test_grid_parts_decline_when_the_inputs_enter_the_outputs(monkeypatch):
     general, th_general = _captured_grid_parts(ee, fd, pm, monkeypatch, None)
     fast, th_fast = _captured_grid_parts(ee, fd, pm, monkeypatch, ee.grid_parts)
     assert np.array_equal(th_fast, th_general) and th_fast[3] > 0
+
+
+def test_delay_grid_phases_are_kept_per_grid_and_band(monkeypatch):
+    monkeypatch.setattr(equation_error, "_PHASES", BoundedCache(8))
+    jw = 1j * 2 * np.pi * np.arange(9, 151) * 0.02
+    grid = np.arange(0, 1 + 1e-12, 0.25 / 3.0 / 4)
+    E = equation_error._phases(grid, jw)
+    assert equation_error._phases(grid.copy(), jw.copy()) is E and not E.flags.writeable
+    assert np.array_equal(E, equation_error._build_phases(grid, jw))    # the same bits
+    assert_allclose(E, np.exp(-np.outer(grid, jw)), rtol=0, atol=1e-12)
+    uneven = np.array([0.0, 0.1, 0.35, 0.4])                  # not uniform: the exponentials
+    assert np.array_equal(equation_error._phases(uneven, jw), np.exp(-np.outer(uneven, jw)))
+    assert equation_error._phases(grid, jw[:-1]) is not E and len(equation_error._PHASES) == 3
