@@ -1255,6 +1255,7 @@ def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, powe
         Hermitian residual cross-spectral matrix per frequency (smoothed
         ``v_o conj(v_p)``); omitted, the residuals are taken as white with
         power ``s``.
+
     Returns
     -------
     ndarray, shape (n_p, n_p)
