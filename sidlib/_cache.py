@@ -34,10 +34,12 @@ __all__ = ["BoundedCache", "read_only"]
 
 
 def read_only(value):
-    """``value`` with its arrays made read-only: an ndarray, or the ndarrays of a tuple."""
-    for a in value if isinstance(value, tuple) else (value,):
-        if isinstance(a, np.ndarray):
-            a.setflags(write=False)
+    """``value`` with its arrays made read-only: an ndarray, or the ndarrays of a (nested) tuple."""
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+    elif isinstance(value, tuple):
+        for a in value:
+            read_only(a)
     return value
 
 
@@ -64,8 +66,8 @@ class BoundedCache:
         key : hashable
             What determines the value (the caller's summary of its inputs).
         build : callable
-            No arguments; returns the value: an ndarray, a tuple of them (made
-            read-only) or any other object (kept as it is).
+            No arguments; returns the value: an ndarray, a (nested) tuple of them
+            (made read-only) or any other object (kept as it is).
 
         Returns
         -------

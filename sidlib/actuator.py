@@ -39,7 +39,7 @@ from . import hawk
 from .exceptions import ManeuverError, ModelError
 from .io import SURFACE_COLUMNS
 from .models import discretise, propagate, simulate_states
-from ._cache import BoundedCache, read_only
+from ._cache import BoundedCache
 from ._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -607,7 +607,6 @@ def _held_constants(servo, h, K, ns):
             xs = None
         a = np.abs(powers[:K] - np.eye(2)).max(axis=0)                      # (2, 2)
         step = np.abs(np.diff(powers[:, 0], axis=0)).max(axis=0)            # (2,)
-        read_only((a, step) if xs is None else (xs, a, step))
         return P, G0, G1, powers, sums, rho, (xs, a, step)
 
     return _HELD.get(key, build)
