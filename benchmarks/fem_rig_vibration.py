@@ -33,7 +33,7 @@ import pandas as pd
 
 import sidlib as sid
 from sidlib import rig
-from sidlib.actuator import Servo
+from sidlib.actuator import PAPER_SERVO
 from sidlib.imu import IMU
 
 SHAPES = {"pitch": "3-2-1-1", "yaw": "3-2-1-1", "roll": "doublet"}
@@ -56,7 +56,7 @@ CONFIGS = {
     "imu_ideal": ({"turbulence_intensity": TURB, "imu": IMU(gyro_errors={}, **_WHITE_ATT)},
                   False),
     "quiet_imu_ideal": ({"vibration": False, "imu": IMU(gyro_errors={}, **_WHITE_ATT)}, False),
-    "servo_ideal": ({"turbulence_intensity": TURB, "servo": Servo()}, True),
+    "servo_ideal": ({"turbulence_intensity": TURB, "servo": PAPER_SERVO}, True),
     "nobg": ({"turbulence_intensity": TURB, "background": False}, True),
 }
 

@@ -70,7 +70,7 @@ def in_process(repeat):
     import sidlib as sid
     import sidlib.cli
     from estimation_bench import TF_BAND_HZ, tf_case       # the tree's sidlib, on sys.path
-    from sidlib.actuator import Servo
+    from sidlib.actuator import PAPER_SERVO, Servo
 
     out = {}
     with warnings.catch_warnings():
@@ -91,7 +91,7 @@ def in_process(repeat):
             with contextlib.redirect_stdout(io.StringIO()):
                 sidlib.cli.main(["estimate", str(CSV), "--model", "pitch"])
         out["cli"] = _median(cli, repeat)
-        servo = Servo(rate_limit_dps=200.0, position_limit_deg=25.0)
+        servo = dataclasses.replace(PAPER_SERVO, rate_limit_dps=200.0, position_limit_deg=25.0)
         t = np.arange(1201) * 0.01
         c = np.deg2rad(0.5) * np.sign(np.sin(2 * np.pi * 0.4 * t))
         out["servo"] = _median(lambda: servo.simulate(t, c), repeat)

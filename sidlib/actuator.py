@@ -60,10 +60,12 @@ class Servo:
 
     Parameters
     ----------
-    wn_rad_s : float, default sqrt(482.657) = 21.97
-        Natural frequency [rad/s].
-    zeta : float, default 29.432 / (2 sqrt(482.657)) = 0.670
-        Damping ratio [-].
+    wn_rad_s : float
+        Natural frequency [rad/s].  Required: a servo's dynamics are the
+        user's to give (from its bench fit, :func:`sidlib.bench.fit_servo`,
+        or its data sheet); the paper's are :data:`PAPER_SERVO`.
+    zeta : float
+        Damping ratio [-].  Required, as ``wn_rad_s``.
     gain : float, default 1.0
         Linkage gain: surface deflection per servo deflection [-].
     rate_limit_dps : float or None, default None
@@ -78,6 +80,10 @@ class Servo:
     the surface deflection (the output, after the linkage gain); with a
     linear linkage this is the same as servo limits scaled by ``gain``.
 
+    No parameter defaults to the paper's servo: the Hawk's ``wn`` and
+    ``zeta`` enter only when asked for, as :data:`PAPER_SERVO` (with limits:
+    ``dataclasses.replace(PAPER_SERVO, rate_limit_dps=...)``).
+
     Examples
     --------
     >>> import sidlib as sid
@@ -86,10 +92,12 @@ class Servo:
     (21.969, 0.6698)
     >>> [round(float(c), 3) for c in s.transfer_function().den[0][0]]
     [1.0, 29.432, 482.657]
+    >>> sid.actuator.Servo(30.0, 0.7, rate_limit_dps=250.0).limited
+    True
     """
 
-    wn_rad_s: float = math.sqrt(hawk.SERVO_WN2_RAD2_S2)
-    zeta: float = hawk.SERVO_2ZETA_WN_RAD_S / (2.0 * math.sqrt(hawk.SERVO_WN2_RAD2_S2))
+    wn_rad_s: float
+    zeta: float
     gain: float = 1.0
     rate_limit_dps: float | None = None
     position_limit_deg: float | None = None
@@ -211,7 +219,7 @@ class Servo:
         --------
         >>> import numpy as np, sidlib as sid
         >>> t = np.arange(0, 1, 0.01)
-        >>> s = sid.actuator.Servo(rate_limit_dps=100.0)
+        >>> s = sid.actuator.Servo(22.0, 0.67, rate_limit_dps=100.0)
         >>> d = s.simulate(t, np.where(t > 0.1, np.deg2rad(20.0), 0.0))
         >>> round(float(np.rad2deg(np.abs(np.diff(d)).max() / 0.01)), 1)
         100.0
@@ -320,7 +328,8 @@ def _opt_float(v):
 
 
 #: The servo of Eq. 13 of the paper (no limits: the paper gives none).
-PAPER_SERVO = Servo()
+PAPER_SERVO = Servo(math.sqrt(hawk.SERVO_WN2_RAD2_S2),
+                    hawk.SERVO_2ZETA_WN_RAD_S / (2.0 * math.sqrt(hawk.SERVO_WN2_RAD2_S2)))
 
 
 def surface_deflection(maneuver, servo=None, *, hold="zoh", oversample=10,

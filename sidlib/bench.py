@@ -667,6 +667,9 @@ class RateLimitEstimate:
         Whether the limit binds: the linear model's rate, differentiated
         the same way, has a ``quantile`` at least 10 % above the measured
         one.
+    servo : Servo
+        The linear servo model the measured rate was compared with (no
+        limits).
     """
 
     rate_limit_dps: float
@@ -674,14 +677,14 @@ class RateLimitEstimate:
     linear_peak_dps: float
     fraction_at_limit: float
     binding: bool
+    servo: Servo
 
     def __float__(self):
         return float(self.rate_limit_dps)
 
 
-def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
-                        servo: Servo | None = None, window_s: float = 0.05,
-                        quantile: float = 0.99) -> RateLimitEstimate:
+def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
+                        window_s: float = 0.05, quantile: float = 0.99) -> RateLimitEstimate:
     """Report the rate limit seen in a (large-amplitude) bench sweep.
 
     Parameters
@@ -693,9 +696,12 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
         Measured deflections [rad].
     sample_rate_hz : float
         Sampling rate [Hz].
-    servo : Servo, optional
-        Linear model used for the rate the command *demands* (default
-        :data:`PAPER_SERVO`; its limits are ignored).
+    servo : Servo
+        Linear model of the servo for the rate the command *demands* (its
+        limits are ignored): the fit to a small-amplitude sweep of the same
+        servo (:attr:`ServoFit.servo`), or :data:`~sidlib.actuator.PAPER_SERVO`
+        for the paper's.  Required: a default would judge a user's servo by
+        the Hawk's.
     window_s : float, default 0.05
         Savitzky-Golay differentiation window [s] (quadratic fit, at least 5
         samples), which keeps the noise of the differentiated output small.
@@ -712,10 +718,11 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
     Examples
     --------
     >>> import sidlib as sid
-    >>> servo = sid.actuator.Servo(rate_limit_dps=200.0)
+    >>> import dataclasses
+    >>> servo = dataclasses.replace(sid.actuator.PAPER_SERVO, rate_limit_dps=200.0)
     >>> runs = sid.bench.bench_sweep(servo, amplitude_deg=20.0, repeats=2,
     ...                                 duration_s=30.0, seed=0)
-    >>> est = sid.bench.measured_rate_limit(runs)
+    >>> est = sid.bench.measured_rate_limit(runs, servo=sid.actuator.PAPER_SERVO)
     >>> round(est.rate_limit_dps / 10) * 10, est.binding
     (200, True)
     """
@@ -726,8 +733,11 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
     a = np.abs(rate[:, win:-win]).ravel()
     top = float(np.quantile(a, quantile))
     R = float(np.median(a[a >= 0.95 * top]))       # centre of the plateau
-    ref = servo or PAPER_SERVO
-    lin = Servo(ref.wn_rad_s, ref.zeta, gain=ref.gain)
+    if not isinstance(servo, Servo):
+        raise EstimationError(f"measured_rate_limit needs servo=, the linear model of the "
+                              f"servo (e.g. fit_servo(...).servo of a small-amplitude sweep, "
+                              f"or sidlib.actuator.PAPER_SERVO for the paper's), got {servo!r}")
+    lin = Servo(servo.wn_rad_s, servo.zeta, gain=servo.gain)
     t = np.arange(x.shape[-1]) * dt
     # the same differentiator on the linear model's output, so that the
     # comparison is like for like
@@ -738,4 +748,4 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *,
         rate_limit_dps=R, peak_rate_dps=float(a.max()),
         linear_peak_dps=float(lin_a.max()),
         fraction_at_limit=float(np.mean(np.abs(a - R) <= 0.05 * R)),
-        binding=bool(np.quantile(lin_a, quantile) > 1.1 * R))
+        binding=bool(np.quantile(lin_a, quantile) > 1.1 * R), servo=lin)

@@ -1,5 +1,7 @@
 """Specification of sidlib.actuator: the servo of Eq. 13, its limits, its bench fit."""
 
+import dataclasses
+
 import control
 import numpy as np
 import pytest
@@ -29,13 +31,25 @@ def test_paper_servo_is_eq_13():
 
 def test_servo_validates_its_parameters():
     with pytest.raises(ModelError):
-        Servo(wn_rad_s=-1.0)
+        Servo(wn_rad_s=-1.0, zeta=0.7)
     with pytest.raises(ModelError):
-        Servo(rate_limit_dps=0.0)
+        Servo(22.0, 0.67, rate_limit_dps=0.0)
+
+
+def test_no_servo_parameter_defaults_to_the_paper():
+    # a user's servo never silently gets the Hawk's dynamics: wn and zeta are theirs to give
+    with pytest.raises(TypeError, match="wn_rad_s"):
+        Servo()
+    with pytest.raises(TypeError, match="zeta"):
+        Servo(30.0, rate_limit_dps=100.0)
+    limited = dataclasses.replace(PAPER_SERVO, rate_limit_dps=100.0)   # the paper's, asked for
+    assert (limited.wn_rad_s, limited.zeta, limited.rate_limit_dps) == (
+        PAPER_SERVO.wn_rad_s, PAPER_SERVO.zeta, 100.0)
 
 
 @pytest.mark.parametrize("servo", [PAPER_SERVO, Servo(15.0, 0.4, gain=0.8),
-                                   Servo(rate_limit_dps=1e4, position_limit_deg=90.0)])
+                                   dataclasses.replace(PAPER_SERVO, rate_limit_dps=1e4,
+                                                       position_limit_deg=90.0)])
 def test_small_amplitude_simulation_equals_python_control(servo):
     t = np.arange(0, 5, 0.01)
     cmd = 1 * DEG * np.sin(2 * np.pi * 1.7 * t) * np.exp(-0.2 * t)
@@ -60,7 +74,7 @@ def test_unlimited_step_response_matches_the_second_order_closed_form():
 
 
 def test_rate_limit_binds_at_exactly_the_limit():
-    servo = Servo(rate_limit_dps=150.0)
+    servo = dataclasses.replace(PAPER_SERVO, rate_limit_dps=150.0)
     t = np.arange(0, 2, 0.01)
     cmd = 20 * DEG * (t > 0.5)
     d = servo.simulate(t, cmd)
@@ -74,7 +88,7 @@ def test_rate_limit_binds_at_exactly_the_limit():
 
 
 def test_position_limit_binds_at_exactly_the_limit():
-    servo = Servo(position_limit_deg=10.0)
+    servo = dataclasses.replace(PAPER_SERVO, position_limit_deg=10.0)
     t = np.arange(0, 2, 0.01)
     d = servo.simulate(t, 15 * DEG * np.sin(2 * np.pi * 1.0 * t))
     assert_allclose(np.abs(d).max(), 10 * DEG, rtol=1e-12)
@@ -84,16 +98,16 @@ def test_position_limit_binds_at_exactly_the_limit():
 def test_linkage_gain_scales_the_deflection_and_limits_act_on_the_surface():
     t = np.arange(0, 2, 0.01)
     cmd = 5 * DEG * (t > 0.2)
-    d = Servo(gain=0.6).simulate(t, cmd)
+    d = dataclasses.replace(PAPER_SERVO, gain=0.6).simulate(t, cmd)
     assert_allclose(d[-1], 3 * DEG, rtol=1e-6)
-    d = Servo(gain=2.0, position_limit_deg=8.0).simulate(t, cmd)
+    d = dataclasses.replace(PAPER_SERVO, gain=2.0, position_limit_deg=8.0).simulate(t, cmd)
     assert_allclose(d[-1], 8 * DEG, rtol=1e-12)
 
 
 def test_simulate_accepts_several_records():
     t = np.arange(0, 1, 0.01)
     cmd = np.stack([DEG * np.sin(5 * t), 2 * DEG * np.sin(5 * t)])
-    d = Servo(rate_limit_dps=500.0).simulate(t, cmd)
+    d = dataclasses.replace(PAPER_SERVO, rate_limit_dps=500.0).simulate(t, cmd)
     assert d.shape == cmd.shape
     assert_allclose(d[1], 2 * d[0], rtol=1e-9, atol=1e-15)
 
@@ -144,7 +158,7 @@ def test_surface_deflection_per_surface_metadata_and_no_silent_paper_servo():
     t = m.data.index.to_numpy()
     asked = surface_deflection(_maneuver(), servo=PAPER_SERVO, hold="linear")
     assert_allclose(asked["eta"], PAPER_SERVO.simulate(t, m.data["eta_cmd"].to_numpy()))
-    explicit = surface_deflection(m, servo=Servo(gain=3.0))
+    explicit = surface_deflection(m, servo=dataclasses.replace(PAPER_SERVO, gain=3.0))
     assert_allclose(explicit["eta"].iloc[-1], 12 * DEG, rtol=1e-4)
 
 
@@ -259,18 +273,44 @@ def test_fit_needs_coherent_frequencies(paper_bench):
 
 
 def test_measured_rate_limit_in_a_large_amplitude_sweep():
-    servo = Servo(rate_limit_dps=200.0)
+    servo = dataclasses.replace(PAPER_SERVO, rate_limit_dps=200.0)
     runs = bench_sweep(servo, amplitude_deg=20.0, repeats=2, duration_s=40.0, seed=2)
-    est = measured_rate_limit(runs)
+    est = measured_rate_limit(runs, servo=PAPER_SERVO)
     assert est.binding
     assert_allclose(est.rate_limit_dps, 200.0, rtol=0.03)
     assert est.linear_peak_dps > 1.3 * 200.0
     assert_allclose(float(est), est.rate_limit_dps)
+    assert est.servo == PAPER_SERVO
     # no limit: the rate the linear servo reaches, and not binding
     free = measured_rate_limit(bench_sweep(PAPER_SERVO, amplitude_deg=20.0, repeats=2,
-                                           duration_s=40.0, seed=2))
+                                           duration_s=40.0, seed=2), servo=PAPER_SERVO)
     assert not free.binding
     assert free.rate_limit_dps > 250.0
+
+
+def test_measured_rate_limit_judges_the_servo_by_the_model_it_is_given():
+    # another aircraft's servo (16 rad/s, 120 deg/s): its own linear model says what the
+    # command demands; the limit read off the data does not depend on the model
+    own = Servo(16.0, 0.7, rate_limit_dps=120.0)
+    runs = bench_sweep(own, amplitude_deg=20.0, repeats=2, duration_s=40.0, seed=3)
+    est = measured_rate_limit(runs, servo=dataclasses.replace(own, rate_limit_dps=None))
+    assert_allclose(est.rate_limit_dps, 120.0, rtol=0.03)
+    assert est.binding and not est.servo.limited
+    assert est.linear_peak_dps < 250.0
+    hawk = measured_rate_limit(runs, servo=PAPER_SERVO)
+    assert hawk.rate_limit_dps == est.rate_limit_dps
+    assert hawk.linear_peak_dps > 300.0
+    # a slow servo (12 rad/s) whose own demand barely reaches its 150 deg/s: the limit does
+    # not bind, which the Hawk's faster servo, taken as its model, would contradict
+    slow = Servo(12.0, 0.8, rate_limit_dps=150.0)
+    runs = bench_sweep(slow, amplitude_deg=20.0, repeats=2, duration_s=40.0, seed=3)
+    assert not measured_rate_limit(runs, servo=dataclasses.replace(slow, rate_limit_dps=None)
+                                   ).binding
+    assert measured_rate_limit(runs, servo=PAPER_SERVO).binding
+    with pytest.raises(TypeError, match="servo"):
+        measured_rate_limit(runs)
+    with pytest.raises(EstimationError, match="servo="):
+        measured_rate_limit(runs, servo=None)
 
 
 @pytest.mark.slow
@@ -297,8 +337,10 @@ def test_actuator_plots_return_figures(paper_bench):
     fit = fit_servo(fr)
     for fig in (splt.plot_bench_runs(paper_bench, t_range_s=(0, 10)),
                 splt.plot_frequency_response(fr, fit),
-                splt.plot_rate_limit(paper_bench)):
+                splt.plot_rate_limit(paper_bench, servo=PAPER_SERVO)):
         assert isinstance(fig, matplotlib.figure.Figure)
+    with pytest.raises(TypeError, match="servo="):
+        splt.plot_rate_limit(paper_bench)
     assert len(splt.plot_frequency_response(fr).axes) == 3
     assert "[Hz]" in splt.plot_frequency_response(fr).axes[2].get_xlabel()
     with pytest.raises(TypeError, match="unexpected"):

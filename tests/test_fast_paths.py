@@ -9,6 +9,7 @@ against the general path it replaces, and the fall-backs against the
 conditions that must trigger them.
 """
 
+import dataclasses
 import io
 import pathlib
 import warnings
@@ -168,7 +169,7 @@ def _general(servo, t, cmd, k=10):
 
 
 @pytest.mark.parametrize("fs", [100.0, 50.0, 32.0])          # 1, 2 and 4 sub-steps per fine step
-@pytest.mark.parametrize("servo", [PAPER_SERVO, Servo(rate_limit_dps=300.0, position_limit_deg=25.0),
+@pytest.mark.parametrize("servo", [PAPER_SERVO, dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=25.0),
                                    Servo(15.0, 0.4, gain=0.8, rate_limit_dps=200.0)])
 def test_held_servo_on_the_coarse_grid_equals_the_fine_grid(fs, servo):
     t = np.arange(0, 12, 1 / fs)
@@ -180,8 +181,8 @@ def test_held_servo_on_the_coarse_grid_equals_the_fine_grid(fs, servo):
     assert_allclose(y, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
-@pytest.mark.parametrize("servo", [Servo(rate_limit_dps=300.0, position_limit_deg=10.0),
-                                   Servo(rate_limit_dps=40.0)])
+@pytest.mark.parametrize("servo", [dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=10.0),
+                                   dataclasses.replace(PAPER_SERVO, rate_limit_dps=40.0)])
 def test_binding_limits_fall_back_to_the_sequential_loop(servo):
     t = np.arange(0, 12, 0.01)
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=15.0,
@@ -202,7 +203,7 @@ def _held_full_check(servo, t, cmd, monkeypatch):
         return actuator._held_response(servo, t, cmd, 10)
 
 
-@pytest.mark.parametrize("servo", [Servo(rate_limit_dps=300.0, position_limit_deg=25.0),
+@pytest.mark.parametrize("servo", [dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=25.0),
                                    Servo(15.0, 0.4, gain=0.8, rate_limit_dps=200.0),
                                    Servo(30.0, 0.9, position_limit_deg=5.0)])
 def test_limit_bound_skips_the_substep_check_with_the_same_numbers(servo, monkeypatch):
@@ -224,7 +225,7 @@ def test_limit_bound_defers_to_the_substep_check_near_and_beyond_the_limits(monk
     t = np.arange(0, 12, 0.01)
     base = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
                                            start_s=1.0))
-    servo = Servo(rate_limit_dps=300.0, position_limit_deg=10.0)
+    servo = dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=10.0)
     rng = np.random.default_rng(3)
     seen = {True: 0, False: 0}
     for amp in np.concatenate([[9.5, 10.5, 15.0], rng.uniform(1.0, 16.0, 25)]):
@@ -255,7 +256,7 @@ def test_limit_bound_not_used_with_substeps(monkeypatch):
                                           start_s=1.0))
     monkeypatch.setattr(actuator, "_limits_clear",
                         lambda *a: pytest.fail("the bound is for ns = 1 only"))
-    y, binds = actuator._held_response(Servo(rate_limit_dps=300.0), t, cmd, 10)
+    y, binds = actuator._held_response(dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0), t, cmd, 10)
     assert not binds
 
 
@@ -263,7 +264,7 @@ def test_prepare_warns_from_the_same_simulation():
     t = np.arange(0, 12, 0.01)
     base = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0,
                                            start_s=1.0))
-    servo = Servo(rate_limit_dps=300.0, position_limit_deg=10.0)
+    servo = dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=10.0)
     model = sid.models.pitch_model(30.0)
     for amp, warns in ((1.0, False), (15.0, True)):
         m = sid.Maneuver.from_arrays(t, {"eta_cmd": amp * base, "q": np.sin(t),
@@ -902,11 +903,11 @@ def test_held_constants_are_built_once_per_servo_with_the_fresh_numbers(monkeypa
     t = np.arange(0, 12, 0.01)
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5,
                                           start_s=1.0)) + 0.01
-    servo = Servo(rate_limit_dps=300.0, position_limit_deg=25.0)
+    servo = dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=25.0)
     y1, _ = actuator._held_response(servo, t, cmd, 10)
     kept = actuator._held_constants(servo, 1e-3, 10, 1)
     assert len(actuator._HELD) == 1
-    y2, _ = actuator._held_response(Servo(rate_limit_dps=300.0, position_limit_deg=25.0), t, cmd, 10)
+    y2, _ = actuator._held_response(dataclasses.replace(PAPER_SERVO, rate_limit_dps=300.0, position_limit_deg=25.0), t, cmd, 10)
     assert len(actuator._HELD) == 1 and actuator._held_constants(servo, 1e-3, 10, 1) is kept
     assert_allclose(y2, y1, rtol=0, atol=0)                  # the same numbers, call after call
     monkeypatch.setattr(actuator, "_HELD", BoundedCache(8))  # built afresh: the same bits

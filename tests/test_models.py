@@ -1,5 +1,6 @@
 """Specification of sidlib.models: rig models against closed forms (Sec. V)."""
 
+import dataclasses
 import pickle
 
 import control
@@ -415,7 +416,7 @@ def test_servo_linear_and_limited_paths_agree_with_the_core_and_python_control()
     servo = sid.actuator.PAPER_SERVO
     ref = control.forced_response(servo.transfer_function(), t, cmd).outputs
     assert_allclose(servo.simulate(t, cmd), ref, atol=1e-12)
-    wide = sid.actuator.Servo(rate_limit_dps=1e9, position_limit_deg=1e9)
+    wide = dataclasses.replace(sid.actuator.PAPER_SERVO, rate_limit_dps=1e9, position_limit_deg=1e9)
     assert_allclose(wide.simulate(t, cmd, max_step_s=0.01), ref, atol=1e-12)
 
 

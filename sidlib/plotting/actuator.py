@@ -129,7 +129,7 @@ def plot_frequency_response(freq_response, fit=None, *, reference="paper",
     return fig
 
 
-def plot_rate_limit(runs, estimate=None, *, surface=None, t_range_s=None,
+def plot_rate_limit(runs, estimate=None, *, servo=None, surface=None, t_range_s=None,
                     title=None, ax=None, **kwargs):
     """Deflection rate of bench runs against time, with the rate limit seen.
 
@@ -138,7 +138,11 @@ def plot_rate_limit(runs, estimate=None, *, surface=None, t_range_s=None,
     runs : Maneuver or sequence of Maneuver
         Large-amplitude bench runs.
     estimate : RateLimitEstimate, optional
-        From :func:`sidlib.bench.measured_rate_limit` (computed if None).
+        From :func:`sidlib.bench.measured_rate_limit`; its linear servo model
+        draws the rate the command demands.  Computed with ``servo`` if None.
+    servo : Servo, optional
+        The linear servo model, when ``estimate`` is not given (one of the
+        two is required: no default borrows the paper's servo).
     surface : str, optional
         ``eta``, ``zeta`` or ``xi``; default the first present.
     t_range_s : (float, float), optional
@@ -157,16 +161,20 @@ def plot_rate_limit(runs, estimate=None, *, surface=None, t_range_s=None,
 
     check_kwargs(kwargs, _LINE_KW, "plot_rate_limit")
     cmd, out, fs = bench_signals(runs, surface)
-    est = estimate if estimate is not None else measured_rate_limit(cmd, out, fs)
+    if estimate is None and servo is None:
+        raise TypeError("plot_rate_limit needs estimate= (a RateLimitEstimate) or servo= "
+                        "(the linear servo model, e.g. sidlib.actuator.PAPER_SERVO)")
+    est = estimate if estimate is not None else measured_rate_limit(cmd, out, fs, servo=servo)
     t = np.arange(cmd.shape[-1]) / fs
     win = max(5, int(round(0.05 * fs)) | 1)
     rate = np.rad2deg(scipy.signal.savgol_filter(out[0], win, 2, deriv=1, delta=1 / fs))
-    lin = np.rad2deg(scipy.signal.savgol_filter(PAPER_SERVO.simulate(t, cmd[0]), win, 2,
+    lin = np.rad2deg(scipy.signal.savgol_filter(est.servo.simulate(t, cmd[0]), win, 2,
                                                 deriv=1, delta=1 / fs))
+    lin_label = "linear servo (Eq. 13)" if est.servo == PAPER_SERVO else "linear servo model"
     k = slice(None) if t_range_s is None else (t >= t_range_s[0]) & (t <= t_range_s[1])
     with style():
         fig, a = subplots(1, 1, ax=ax)
-        a.plot(t[k], lin[k], color="0.6", lw=0.8, label="linear servo (Eq. 13)")
+        a.plot(t[k], lin[k], color="0.6", lw=0.8, label=lin_label)
         a.plot(t[k], rate[k], color=kwargs.get("color", "C0"),
                lw=kwargs.get("linewidth", 0.9), alpha=kwargs.get("alpha", 1.0),
                label="measured (run 1)")
