@@ -287,8 +287,11 @@ def _dft_tables(theta, n):
     return _DFT_TABLES.get((n, theta.size, theta.tobytes()), build)
 
 
-def _direct_dft(x, theta, n):
+def _direct_dft(x, theta, n, bins=False):
     """``Σ_j x_j e^{-jθ_k j}`` over the last axis of ``x``, for every θ_k.
+
+    ``bins`` is :func:`_fft_bins` of ``(theta, n)`` when the caller has it
+    (False: found here).
 
     The definition of the transform at the chosen frequencies, O(F·n) (cheaper
     than a chirp-z transform for F up to a few hundred, and free of
@@ -306,7 +309,7 @@ def _direct_dft(x, theta, n):
     :func:`numpy.fft.rfft`: O(N' log N') instead of O(F·n) and no table
     (:func:`_fft_bins`).  The two agree to rounding (tests/test_fast_paths.py).
     """
-    bins = _fft_bins(theta, n)
+    bins = _fft_bins(theta, n) if bins is False else bins
     if bins is not None:
         return _fft_dft(x, n, *bins)
     tables = _dft_tables(theta, n)
@@ -380,6 +383,23 @@ def _cached_weights(theta, rule):
     """:func:`_quadrature_weights`, remembered (read-only) for the last few grids."""
     return _WEIGHTS.get((rule, theta.size, theta.tobytes()),
                         lambda: _quadrature_weights(theta, rule))
+
+
+def _end_table(theta, n, rule):
+    """The end corrections as one table, and the FFT bins, for records of ``n`` samples.
+
+    Returns ``(index, E, bins)``: the samples ``x_0..x_3, x_M..x_{M-3}``
+    (``M = n - 1``) by ``index``, whose product with ``E`` (8, F) is
+    ``Σ_{i<4} d_ki x_i + e^{-jθ_k M} Σ_{i<4} conj(d_ki) x_{M-i}``; ``bins`` is
+    :func:`_fft_bins` (or None).  Remembered (read-only) for the last few grids.
+    """
+    def build():
+        W, d = _cached_weights(theta, rule)
+        endphase = np.exp(-1j * theta * (n - 1))
+        E = np.concatenate([d.T, endphase * np.conj(d).T])          # (8, F)
+        index = np.r_[0:4, n - 1 - np.arange(4)]
+        return index, E, _fft_bins(theta, n)
+    return _WEIGHTS.get(("ends", rule, n, theta.size, theta.tobytes()), build)
 
 
 class FourierTransform:
@@ -462,8 +482,7 @@ class FourierTransform:
         self.df_hz = float(df_hz) if f_hz is None else _uniform_step(f)
         theta = self.omega_rad_s * self.dt
         self._W, self._d = _cached_weights(theta, end_correction)
-        M = self.n - 1
-        self._endphase = np.exp(-1j * theta * M)
+        self._ends, self._E, self._bins = _end_table(theta, self.n, end_correction)
         self._theta = theta
 
     def __repr__(self):
@@ -494,12 +513,15 @@ class FourierTransform:
 
     def dft_sum(self, x, axis=-1):
         """The plain sum Σ_j x_j e^{-jω_k j dt} (no dt, no end correction)."""
-        x = np.moveaxis(np.asarray(x), axis, -1)
+        x = np.asarray(x)
+        last = axis == -1 or axis == x.ndim - 1       # the usual case: no axis moved
+        if not last:
+            x = np.moveaxis(x, axis, -1)
         if x.shape[-1] != self.n:
             raise InputError(f"x has {x.shape[-1]} samples along axis {axis}, "
                              f"this transform was set up for n = {self.n}")
-        S = _direct_dft(x, self._theta, self.n)
-        return np.moveaxis(S, -1, axis)
+        S = _direct_dft(x, self._theta, self.n, self._bins)
+        return S if last else np.moveaxis(S, -1, axis)
 
     def __call__(self, x, axis=-1):
         """Transform ``x`` (time along ``axis``); returns units of x times s.
@@ -515,16 +537,16 @@ class FourierTransform:
         -------
         X : complex ndarray
         """
-        x = np.moveaxis(np.asarray(x), axis, -1)
+        x = np.asarray(x)
+        last = axis == -1 or axis == x.ndim - 1
+        if not last:
+            x = np.moveaxis(x, axis, -1)
         if not np.all(np.isfinite(x)):
             raise InputError("x contains NaN or Inf")
         S = self.dft_sum(x, axis=-1)
-        head = x[..., :4]
-        tail = x[..., ::-1][..., :4]
-        corr = (np.einsum("...i,ki->...k", head, self._d)
-                + self._endphase * np.einsum("...i,ki->...k", tail, np.conj(self._d)))
-        X = self.dt * (self._W * S + corr)
-        return np.moveaxis(X, -1, axis)
+        # the end corrections of the first and last four samples: one (…, 8) x (8, F) product
+        X = self.dt * (self._W * S + x[..., self._ends] @ self._E)
+        return X if last else np.moveaxis(X, -1, axis)
 
 
 def fourier_transform(x, t, *, band_hz=None, df_hz=0.02, f_hz=None, axis=-1,

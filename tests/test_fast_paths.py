@@ -408,6 +408,34 @@ def test_fft_transform_equals_the_direct_sum(n, dt, band, fft):
     assert_allclose(ft.dft_sum(x[0]), ref[0], rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
+
+@pytest.mark.parametrize("n, dt, band, on_bins", [(1200, 0.01, (0.18, 3.0), True),
+                                                 (5241, 1 / 32, (0.1, 1.08), True),
+                                                 (1000, 0.013, (0.2, 2.0), False)])
+@pytest.mark.parametrize("rule", ["cubic", "trapezoid"])
+def test_end_table_transform_equals_the_end_corrected_sum(n, dt, band, on_bins, rule,
+                                                          monkeypatch):
+    # the end corrections as one (8, F) product, the FFT's bins found once per grid: the
+    # weighted sum of quadrature_weights' definition, on and off the FFT grid
+    from sidlib import transforms
+    ft = transforms.FourierTransform(n, dt, band_hz=band, end_correction=rule)
+    assert (ft._bins is not None) == on_bins
+    if not on_bins:          # the fall-back: the direct sum, no FFT
+        monkeypatch.setattr(transforms, "_fft_dft", lambda *a: pytest.fail("FFT off the bins"))
+    W, d = ft.quadrature_weights
+    th, M = ft.omega_rad_s * dt, n - 1
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(2, 3, n))
+    for data in (x, x + 0.3j * x[..., ::-1]):
+        S = data @ np.exp(-1j * np.outer(np.arange(n), th))
+        want = dt * (W * S + data[..., :4] @ d.T
+                     + np.exp(-1j * th * M) * (data[..., ::-1][..., :4] @ np.conj(d).T))
+        got = ft(data)
+        assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+        assert_allclose(ft(np.moveaxis(data, -1, 0), axis=0), np.moveaxis(got, -1, 0),
+                        rtol=0, atol=1e-13 * np.abs(want).max())
+
+
 # -- fdee's delay grid and the Newton loop's normal equations (issue 12, round 4) -----------
 def _grid_parts(seed=3, r=2, F=60, q=3, exact=False):
     """Random ``[J | v]`` parts of a grid search and the phases of a 9-point delay grid."""
@@ -1050,3 +1078,13 @@ def test_delay_grid_phases_are_kept_per_grid_and_band(monkeypatch):
     uneven = np.array([0.0, 0.1, 0.35, 0.4])                  # not uniform: the exponentials
     assert np.array_equal(equation_error._phases(uneven, jw), np.exp(-np.outer(uneven, jw)))
     assert equation_error._phases(grid, jw[:-1]) is not E and len(equation_error._PHASES) == 3
+
+
+def test_values_of_a_vector_equal_those_of_a_list_and_a_mapping():
+    # LinearModel.values takes an ndarray without the Mapping check (issue 12, round 7)
+    m = sid.models.pitch_model()
+    th = np.array([29.0, -1.8, -3.8, -2.1, 0.31])
+    by_name = dict(zip(m.free_names, th.tolist()))
+    assert m.values(th) == m.values(list(th)) == m.values(by_name)
+    with pytest.raises(sid.exceptions.ModelError, match="parameter vector has 2 values"):
+        m.values(np.zeros(2))

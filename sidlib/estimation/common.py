@@ -244,8 +244,10 @@ def as_record(t_s, u, z, model):
     return t, U, Z
 
 
-def _constant(x):
-    return bool(np.std(x) <= _NO_VARIANCE * np.abs(x).max())
+def _constant_rows(X):
+    """Which rows of ``X`` (n, N) are constant: std at most _NO_VARIANCE of the largest |x|."""
+    X = np.asarray(X, dtype=float)
+    return (np.std(X, axis=1) <= _NO_VARIANCE * np.abs(X).max(axis=1)).tolist()
 
 
 def check_excitation(U, Z, model):
@@ -270,8 +272,8 @@ def check_excitation(U, Z, model):
     IdentifiabilityError
         Naming the constant signals.
     """
-    dead_out = [k for k, z in zip(model.outputs, Z) if _constant(z)]
-    dead_in = [k for k, u in zip(model.inputs, U) if _constant(u)]
+    dead_out = [k for k, c in zip(model.outputs, _constant_rows(Z)) if c]
+    dead_in = [k for k, c in zip(model.inputs, _constant_rows(U)) if c]
     what = []
     if dead_out:
         what.append(f"output(s) {', '.join(dead_out)} do not vary")
@@ -318,9 +320,12 @@ def check_band_energy(f_hz, U, Z, u, z, dt_s, model):
     df = float(f_hz[1] - f_hz[0]) if f_hz.size > 1 else 1.0
     band = (f"{f_hz[0]:.3g}–{f_hz[-1]:.3g} Hz")
     for kind, names, X, x in (("input", model.inputs, U, u), ("output", model.outputs, Z, z)):
-        for k, Xk, xk in zip(names, X, x):
-            total = dt_s * float(np.sum(xk ** 2))
-            inband = 2.0 * df * float(np.sum(np.abs(Xk) ** 2))
+        # every row at once: Σ x² and Σ |X|² (X viewed as (re, im) pairs)
+        x = np.asarray(x, dtype=float)
+        totals = (dt_s * np.einsum("ij,ij->i", x, x)).tolist()
+        Xr = np.ascontiguousarray(X, dtype=complex).view(float)
+        inbands = (2.0 * df * np.einsum("ij,ij->i", Xr, Xr)).tolist()
+        for k, total, inband in zip(names, totals, inbands):
             floor = _NO_BAND_INPUT if kind == "input" else _NO_VARIANCE
             if not inband > floor * total or total == 0.0:
                 raise IdentifiabilityError(

@@ -370,7 +370,10 @@ class LinearModel:
         p = dict(self._nominal)
         if theta is None:
             return p
-        if isinstance(theta, Mapping) or isinstance_of(theta, pd, "Series"):
+        # a vector first: isinstance against typing.Mapping (an ABC check through typing)
+        # costs more than the rest of this for the estimators' ndarray of free values
+        if type(theta) is not np.ndarray and (isinstance(theta, Mapping)
+                                              or isinstance_of(theta, pd, "Series")):
             items = theta.items()
             unknown = [k for k in (theta.keys() if isinstance(theta, Mapping)
                                    else theta.index) if k not in p]
