@@ -1011,7 +1011,7 @@ class FitResult:
 
 @with_fit_fields_doc
 @_defer("fixed", "noise", "residuals", "outputs", "measured", "residuals_f", "outputs_f",
-        "measured_f")
+        "measured_f", "model_object")
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
 class EstimationResult(FitResult):
     """Estimates, Cramér–Rao standard errors and the fit record of one estimation.
@@ -1082,7 +1082,7 @@ class EstimationResult(FitResult):
     info: dict = field(default_factory=dict, repr=False)
 
     _DEFERRED_MORE = ("fixed", "noise", "residuals", "outputs", "measured", "residuals_f",
-                      "outputs_f", "measured_f")
+                      "outputs_f", "measured_f", "model_object")
 
     def _subject(self):
         return f"fit of {self.model or 'model'} to {self.maneuver or 'data'}"

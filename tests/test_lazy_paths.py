@@ -281,3 +281,23 @@ def test_only_heavy_packages_are_imported_lazily():
                     and path.name != "_lazy.py"):
                 named.update(a.value for a in node.args)
     assert named and named <= {"pandas", "scipy", "scipy.linalg"}, named
+
+
+def test_the_fitted_model_is_built_on_first_read_with_the_estimates():
+    # sidlib estimate never reads the fitted model: its copy (~0.1 ms) waits for a reader
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sid.estimate(sid.read_maneuver(PITCH), "pitch")
+        unread = sid.estimate(sid.read_maneuver(PITCH), "pitch")
+    assert type(r.__dict__["model_object"]).__name__ == "_Later"
+    model = r.model_object
+    assert model is r.model_object                                  # built once
+    values = model.values()
+    for k in r.params.index:
+        assert values[k] == r.params[k]
+    assert values["tau_eta"] == r.params["tau_eta"]
+    copy = pickle.loads(pickle.dumps(unread))                       # built for the pickle
+    assert type(unread.__dict__["model_object"]).__name__ != "_Later"
+    assert copy.model_object.values() == values
+    for a, b in zip(copy.model_object.matrices(), model.matrices()):
+        np.testing.assert_array_equal(a, b)

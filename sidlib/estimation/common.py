@@ -36,7 +36,7 @@ from ..exceptions import (
     IdentifiabilityError,
     ManeuverError,
 )
-from ..results import EstimationResult, deferred_frame, deferred_series, fit_metrics
+from ..results import EstimationResult, deferred, deferred_frame, deferred_series, fit_metrics
 from .._lazy import isinstance_of, lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -695,7 +695,9 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     fitted = None
     n_model = len(names) if n_model is None else n_model
     if param_map is not None:
-        fitted = param_map.fitted_model(fit.theta[:n_model])
+        # the model copy (~0.1 ms) on first read: sidlib estimate never reads it
+        theta = np.array(fit.theta[:n_model], dtype=float)
+        fitted = deferred(lambda: param_map.fitted_model(theta))
         if fixed is None:
             fixed = param_map.fixed_later()
     elif hasattr(model, "with_values"):
