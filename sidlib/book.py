@@ -305,19 +305,90 @@ def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("p
     files = [out / f"{name}.{fmt}" for fmt in formats]
     import matplotlib.pyplot as plt  # heavy (matplotlib): only when a figure is saved
 
-    fig.savefig(files[0], bbox_inches="tight", dpi=dpi)
-    if len(files) > 1:
-        # The tight box once: after the first save the layout is settled, so the
-        # other formats reuse it instead of laying the figure out again (for a
-        # multi-panel figure that costs as much as drawing it).
+    tight = _tight_box(fig, dpi)
+    if tight is None:
+        # the general path: savefig lays the figure out for the first format,
+        # and the other formats reuse the box it settled
+        fig.savefig(files[0], bbox_inches="tight", dpi=dpi)
         tight = fig.get_tightbbox(fig.canvas.get_renderer()).padded(plt.rcParams["savefig.pad_inches"])
-        for path in files[1:]:
+        rest = files[1:]
+    else:
+        rest = files
+    with _no_placeholder_layout(fig):
+        for path in rest:
             fig.savefig(path, bbox_inches=tight, dpi=dpi)
     _record(out, name, "figure", files, caption, number)
     if close:
 
         plt.close(fig)
     return SavedFigure(files=files, dpi=dpi, display_dpi=fig.get_dpi())
+
+
+def _tight_box(fig, dpi):
+    """The box ``fig.savefig(..., bbox_inches="tight", dpi=dpi)`` crops to, or None.
+
+    The same steps as matplotlib's ``print_figure`` for ``bbox_inches="tight"``
+    (a draw without rendering at ``dpi``, the figure's tight box, padded by
+    ``savefig.pad_inches``), done once so that every format of
+    :func:`save_figure` is saved with this one box: ``savefig`` would draw a
+    figure twice for a tight PNG, and a third and fourth time for the box of
+    the SVG and for a layout engine left in place by ``tight_layout``
+    (matplotlib keeps no such box between saves; each pass over a
+    multi-panel figure costs as much as drawing it).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    dpi : float
+        Resolution of the raster format [dots per inch].
+
+    Returns
+    -------
+    matplotlib.transforms.Bbox or None
+        The padded box [in]; None (use the general path) when the figure has
+        an active layout engine (it lays the figure out at every draw), an
+        axes locator (savefig then needs the renderer of its own draw), or a
+        canvas without an Agg renderer.
+    """
+    import matplotlib  # loaded already: the figure exists
+    import matplotlib.layout_engine  # loaded already: the figure exists
+
+    engine = fig.get_layout_engine()
+    if ((engine is not None
+             and not isinstance(engine, matplotlib.layout_engine.PlaceHolderLayoutEngine))
+            or any(ax.get_axes_locator() is not None for ax in fig.axes)
+            or not hasattr(fig.canvas, "get_renderer")):
+        return None
+    old = fig.dpi
+    try:
+        fig.dpi = dpi
+        renderer = fig.canvas.get_renderer()
+        fig.draw_without_rendering()
+        box = fig.get_tightbbox(renderer)
+    finally:
+        fig.dpi = old
+    return box.padded(matplotlib.rcParams["savefig.pad_inches"])
+
+
+@contextlib.contextmanager
+def _no_placeholder_layout(fig):
+    """Drop, while saving with a given box, the inert layout engine ``tight_layout`` leaves.
+
+    ``Figure.tight_layout`` leaves a ``PlaceHolderLayoutEngine`` (which does
+    nothing), and ``savefig`` draws a figure that has any layout engine once
+    more before saving; with the box given that draw is wasted.
+    """
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine  # loaded already: the figure exists
+
+    engine = fig.get_layout_engine()
+    if not isinstance(engine, PlaceHolderLayoutEngine):
+        yield
+        return
+    fig.set_layout_engine(None)
+    try:
+        yield
+    finally:
+        fig.set_layout_engine(engine)
 
 
 @dataclasses.dataclass
