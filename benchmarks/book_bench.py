@@ -9,9 +9,9 @@ set to a temporary folder as ``sidlib book`` sets it (so figures and tables
 are written, as in a book run).  A cell's last expression is formatted as
 Jupyter would (``_repr_html_``/``_repr_png_`` or ``repr``).  Each cell is
 timed in CPU time (``time.process_time`` plus the CPU of waited-for child
-processes: chapter 06 runs its campaign on a process pool), and ``start`` is
-the interpreter's start up to the first cell (the kernel's start and its own
-imports are not in it: the same for both trees).
+processes: chapter 06 runs its campaign on a process pool); ``start``, the
+interpreter's own start, is in each chapter's total (the imports of the
+chapter's first code cell are in that cell; nbformat's import is in neither).
 
 With ``--before DIR`` every chapter runs in both trees, the trees taking
 turns, ``--repeat`` times each; medians are printed per chapter with the
@@ -33,7 +33,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # The child: run one notebook's code cells, print one JSON line of times.
 _CHILD = r"""
 import ast, json, os, sys, time
-t_start = time.process_time()
+t_start = time.process_time()     # the interpreter's start (a kernel's start stands in for it)
 import nbformat
 path, out = sys.argv[1], sys.argv[2]
 nb = nbformat.read(path, as_version=4)
@@ -69,7 +69,7 @@ for i, c in enumerate(cells):
     if last is not None:
         show(eval(compile(last, f"<cell {i}>", "eval"), ns))
     times.append(cpu() - t0)
-print(json.dumps({"start": t_first, "cells": times}))
+print(json.dumps({"start": t_start, "cells": times}))
 """
 
 
@@ -102,7 +102,7 @@ def main(argv=None):
     print(f"load average at start: {os.getloadavg()[0]:.2f}", flush=True)
     totals = {k: 0.0 for k in trees}
     head = f"{'chapter':18s}" + "".join(f"{k:>9s}" for k in trees) + ("    ratio" if args.before else "")
-    print(head + "   [CPU s, median of %d; start = interpreter + imports of cell 1]" % args.repeat)
+    print(head + "   [CPU s, median of %d: interpreter start + cells]" % args.repeat)
     detail = []
     for stem in stems:
         runs = {k: [] for k in trees}

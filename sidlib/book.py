@@ -327,14 +327,19 @@ def save_figure(fig, name, output_dir, *, caption=None, number=None, formats=("p
 def _tight_box(fig, dpi):
     """The box ``fig.savefig(..., bbox_inches="tight", dpi=dpi)`` crops to, or None.
 
-    The same steps as matplotlib's ``print_figure`` for ``bbox_inches="tight"``
-    (a draw without rendering at ``dpi``, the figure's tight box, padded by
-    ``savefig.pad_inches``), done once so that every format of
-    :func:`save_figure` is saved with this one box: ``savefig`` would draw a
-    figure twice for a tight PNG, and a third and fourth time for the box of
-    the SVG and for a layout engine left in place by ``tight_layout``
-    (matplotlib keeps no such box between saves; each pass over a
-    multi-panel figure costs as much as drawing it).
+    The figure's tight box measured with an Agg renderer at ``dpi``, padded by
+    ``savefig.pad_inches``, as matplotlib's ``print_figure`` measures it for
+    ``bbox_inches="tight"``, so that every format of :func:`save_figure` is
+    saved with this one box.  ``savefig`` would lay a figure out three times
+    for a tight PNG (a draw without rendering, the box, the draw), and twice
+    more for the SVG (its box again, and a draw without rendering for the inert
+    layout engine ``tight_layout`` leaves); each pass over a multi-panel figure
+    costs about as much as drawing it.  ``print_figure`` draws before it
+    measures for the layout engines, which lay a figure out at draw time, and
+    for the draw event's callbacks; without either, the tight box computes
+    every position it needs itself (ticks, axis labels, titles, legends), so
+    the draw is skipped here (the PNG is the same bytes: tests/test_book_figures.py,
+    and every figure of the book).
 
     Parameters
     ----------
@@ -347,8 +352,8 @@ def _tight_box(fig, dpi):
     matplotlib.transforms.Bbox or None
         The padded box [in]; None (use the general path) when the figure has
         an active layout engine (it lays the figure out at every draw), an
-        axes locator (savefig then needs the renderer of its own draw), or a
-        canvas without an Agg renderer.
+        axes locator (savefig then needs the renderer of its own draw), a
+        callback on its draw event, or a canvas without an Agg renderer.
     """
     import matplotlib  # loaded already: the figure exists
     import matplotlib.layout_engine  # loaded already: the figure exists
@@ -357,14 +362,13 @@ def _tight_box(fig, dpi):
     if ((engine is not None
              and not isinstance(engine, matplotlib.layout_engine.PlaceHolderLayoutEngine))
             or any(ax.get_axes_locator() is not None for ax in fig.axes)
+            or fig.canvas.callbacks.callbacks.get("draw_event")
             or not hasattr(fig.canvas, "get_renderer")):
         return None
     old = fig.dpi
     try:
         fig.dpi = dpi
-        renderer = fig.canvas.get_renderer()
-        fig.draw_without_rendering()
-        box = fig.get_tightbbox(renderer)
+        box = fig.get_tightbbox(fig.canvas.get_renderer())
     finally:
         fig.dpi = old
     return box.padded(matplotlib.rcParams["savefig.pad_inches"])

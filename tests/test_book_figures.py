@@ -22,7 +22,7 @@ import sidlib as sid  # noqa: E402
 from sidlib import book  # noqa: E402
 
 
-def _figure(layout=None, tight=True, locator=False):
+def _figure(layout=None, tight=True, locator=False, callback=False):
     """A multi-panel figure like the book's: shared columns, log axes, long labels."""
     fig, axes = plt.subplots(3, 2, sharex="col", figsize=(7, 5), layout=layout)
     t = np.linspace(0.1, 10, 400)
@@ -33,10 +33,17 @@ def _figure(layout=None, tight=True, locator=False):
         if i % 2:
             ax.set_xscale("log")
     axes[0, 0].legend(loc="best")
+    twin = axes[2, 0].twinx()
+    twin.plot(t, t ** 2, color="k")
+    twin.set_ylabel("a twin axis [m]")
+    axes[1, 1].annotate("peak", xy=(1.0, 1.0), xytext=(3.0, 1.5), arrowprops={"arrowstyle": "->"})
+    fig.align_ylabels(axes[:, 0])
     axes[0, 0].set_title("a title that sticks out of the axes on the left side")
     fig.suptitle("Fig. 99  test figure")
     if tight:
         fig.tight_layout()
+    if callback:    # a draw event callback that moves an artist: only a draw settles the figure
+        fig.canvas.mpl_connect("draw_event", lambda event: fig.suptitle("moved at draw", x=0.1))
     if locator:     # an axes placed by a locator at each draw (as colorbars of some layouts)
         extra = fig.add_axes((0.8, 0.8, 0.1, 0.1))
         extra.plot([0, 1], [1, 0])
@@ -45,6 +52,7 @@ def _figure(layout=None, tight=True, locator=False):
 
 
 def _general_png(fig, path, dpi):
+    """The PNG matplotlib's own tight save writes."""
     fig.savefig(path, bbox_inches="tight", dpi=dpi)
     return path.read_bytes()
 
@@ -66,13 +74,14 @@ def test_one_tight_box_writes_the_png_savefig_writes(tmp_path, layout, tight, lo
     plt.close("all")
 
 
-@pytest.mark.parametrize("layout, tight, locator", [("constrained", False, False),
-                                                    ("tight", False, False),
-                                                    (None, True, True)])
-def test_fall_back_to_savefig_where_one_box_does_not_hold(tmp_path, layout, tight, locator):
-    expected = _general_png(_figure(layout, tight, locator), tmp_path / "general.png", 200)
-    fig = _figure(layout, tight, locator)
-    assert book._tight_box(fig, 200) is None, "an active layout engine or a locator: general path"
+@pytest.mark.parametrize("layout, tight, locator, callback", [("constrained", False, False, False),
+                                                              ("tight", False, False, False),
+                                                              (None, True, True, False),
+                                                              (None, True, False, True)])
+def test_fall_back_to_savefig_where_one_box_does_not_hold(tmp_path, layout, tight, locator, callback):
+    expected = _general_png(_figure(layout, tight, locator, callback), tmp_path / "general.png", 200)
+    fig = _figure(layout, tight, locator, callback)
+    assert book._tight_box(fig, 200) is None, "a layout engine, a locator, a draw callback: general path"
     sid.book.save_figure(fig, "fig_99_test", tmp_path / "out", caption="c")
     assert (tmp_path / "out" / "fig_99_test.png").read_bytes() == expected
     assert (tmp_path / "out" / "fig_99_test.svg").stat().st_size > 0
