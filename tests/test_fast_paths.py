@@ -1049,3 +1049,37 @@ def test_delay_grid_phases_are_kept_per_grid_and_band(monkeypatch):
     uneven = np.array([0.0, 0.1, 0.35, 0.4])                  # not uniform: the exponentials
     assert np.array_equal(equation_error._phases(uneven, jw), np.exp(-np.outer(uneven, jw)))
     assert equation_error._phases(grid, jw[:-1]) is not E and len(equation_error._PHASES) == 3
+
+
+# --- multisine as an inverse real FFT (issue 12: the book's chapter 01) -------------------
+
+def _direct_multisine(ms):
+    tau = ms.t_s - ms.t_s[0]
+    return np.sum(ms.amplitudes[:, None] * np.sin(2 * np.pi * ms.frequencies_hz[:, None] * tau
+                                                  + ms.phases_rad[:, None]), axis=0)
+
+
+@pytest.mark.parametrize("phases, n_components", [("schroeder", None), ("random", None),
+                                                  ("schroeder", 7), ("random", 40)])
+def test_multisine_by_irfft_is_the_direct_sum_of_sines(phases, n_components):
+    for t in (np.arange(0.0, 60.0, 0.01), np.arange(0.0, 7.77, 0.02), np.arange(3.0, 23.0, 0.05)):
+        ms = sid.inputs.multisine(t, band_hz=(0.1, 3.0), phases=phases, seed=3,
+                                  n_components=n_components, amplitude=2.5)
+        direct = _direct_multisine(ms)
+        assert_allclose(ms.u, direct, rtol=0, atol=1e-12 * 2.5)
+        assert ms.rpf == pytest.approx(sid.inputs.relative_peak_factor(direct), rel=1e-10)
+
+
+def test_multisine_off_the_uniform_grid_takes_the_direct_sum(monkeypatch):
+    t = np.arange(0.0, 20.0, 0.01)
+    t_jit = t + np.random.default_rng(0).uniform(-1e-4, 1e-4, t.size) * (np.arange(t.size) % 2)
+    t_jit[0], t_jit[-1] = t[0], t[-1]
+
+    def no_fft(*args, **kwargs):
+        raise AssertionError("the FFT path was taken")
+
+    monkeypatch.setattr(np.fft, "irfft", no_fft)
+    ms = sid.inputs.multisine(t_jit, band_hz=(0.2, 2.0))      # jittered: the direct sum
+    assert_allclose(ms.u, _direct_multisine(ms), rtol=0, atol=1e-14)
+    with pytest.raises(AssertionError, match="FFT path"):
+        sid.inputs.multisine(t, band_hz=(0.2, 2.0))           # uniform: the FFT
