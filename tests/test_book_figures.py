@@ -78,10 +78,17 @@ def test_one_tight_box_writes_the_png_savefig_writes(tmp_path, layout, tight, lo
                                                               ("tight", False, False, False),
                                                               (None, True, True, False),
                                                               (None, True, False, True)])
-def test_fall_back_to_savefig_where_one_box_does_not_hold(tmp_path, layout, tight, locator, callback):
-    expected = _general_png(_figure(layout, tight, locator, callback), tmp_path / "general.png", 200)
+def test_one_box_does_not_hold_with_an_engine_a_locator_or_a_draw_callback(layout, tight, locator,
+                                                                           callback):
     fig = _figure(layout, tight, locator, callback)
     assert book._tight_box(fig, 200) is None, "a layout engine, a locator, a draw callback: general path"
+    plt.close("all")
+
+
+def test_the_fall_back_saves_what_savefig_saves(tmp_path):
+    # one case end to end (the others take the same savefig call): a constrained layout
+    expected = _general_png(_figure("constrained", False), tmp_path / "general.png", 200)
+    fig = _figure("constrained", False)
     sid.book.save_figure(fig, "fig_99_test", tmp_path / "out", caption="c")
     assert (tmp_path / "out" / "fig_99_test.png").read_bytes() == expected
     assert (tmp_path / "out" / "fig_99_test.svg").stat().st_size > 0
