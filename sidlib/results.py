@@ -276,10 +276,13 @@ class _Deferred:
 
 
 def _defer(*names):
-    """Class decorator (outside ``@dataclass``): fields ``names`` accept :class:`_Later` values."""
+    """Class decorator (outside ``@dataclass``): fields ``names`` accept :class:`_Later` values.
+
+    The class's ``_DEFERRED`` lists them, its bases' included (what pickling builds)."""
     def wrap(cls):
         for n in names:
             setattr(cls, n, _Deferred(n))
+        cls._DEFERRED = getattr(cls, "_DEFERRED", ()) + names
         return cls
     return wrap
 
@@ -595,8 +598,7 @@ class FitResult:
 
     def __getstate__(self):
         # pickled (a campaign's worker) with every deferred field built
-        for f in ("params", "std_errors", "cov", "reference", "std_errors_corrected",
-                  "cov_corrected", *getattr(type(self), "_DEFERRED_MORE", ())):
+        for f in type(self)._DEFERRED:
             getattr(self, f)
         return self.__dict__
 
@@ -1080,9 +1082,6 @@ class EstimationResult(FitResult):
     measured_f: pd.DataFrame | None = None
     model_object: object = field(default=None, repr=False)
     info: dict = field(default_factory=dict, repr=False)
-
-    _DEFERRED_MORE = ("fixed", "noise", "residuals", "outputs", "measured", "residuals_f",
-                      "outputs_f", "measured_f", "model_object")
 
     def _subject(self):
         return f"fit of {self.model or 'model'} to {self.maneuver or 'data'}"
