@@ -37,6 +37,7 @@ estimation", Handbook of Statistics 15, 1997 (VARHAC).
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -454,19 +455,28 @@ def _var_fit(x, order):
 
     By the normal equations (a batch in one call; LAPACK's least squares is
     ~30 times slower here with threaded BLAS on a busy machine), one record
-    at a time by ``lstsq`` if they are singular."""
-    n = x.shape[-2]
-    X, Y = _lagged(x, order, order)
-    Xt = np.swapaxes(X, -1, -2)
+    at a time by ``lstsq`` if they are singular.  In the records' own
+    orientation (channels by samples): the regressors of order 1 are a view
+    of ``x``, not a copy, and every product takes rows of samples."""
+    n, N = x.shape[-2:]
+    Yt = x[..., order:]                                              # (..., n, m)
+    if order == 1:
+        Xt = x[..., :N - 1]
+    else:                                                            # lags 1 … order
+        Xt = np.concatenate([x[..., order - k:N - k] for k in range(1, order + 1)], axis=-2)
+    X = np.swapaxes(Xt, -1, -2)
     try:
-        coef = np.linalg.solve(Xt @ X, Xt @ Y)
+        coef = np.linalg.solve(Xt @ X, Xt @ np.swapaxes(Yt, -1, -2))
     except np.linalg.LinAlgError:              # a degenerate record
-        XX, YY = X.reshape((-1,) + X.shape[-2:]), Y.reshape((-1,) + Y.shape[-2:])
+        XX = X.reshape((-1,) + X.shape[-2:])
+        YY = np.swapaxes(Yt, -1, -2).reshape((-1,) + X.shape[-2:-1] + (n,))
         coef = np.stack([np.linalg.lstsq(a, b, rcond=None)[0] for a, b in zip(XX, YY)])
         coef = coef.reshape(X.shape[:-2] + coef.shape[-2:])
-    E = Y - X @ coef
-    A = np.swapaxes(coef, -1, -2).reshape(x.shape[:-2] + (n, order, n))
-    return np.swapaxes(A, -3, -2), np.swapaxes(E, -1, -2) @ E / E.shape[-2]
+    coefT = np.swapaxes(coef, -1, -2)                                # [A_1 … A_order]
+    Et = coefT @ Xt
+    Et = np.subtract(Yt, Et, out=Et)                                 # in place
+    A = coefT.reshape(x.shape[:-2] + (n, order, n))
+    return np.swapaxes(A, -3, -2), Et @ np.swapaxes(Et, -1, -2) / Et.shape[-1]
 
 
 def _var_order(x, max_order):
@@ -519,8 +529,9 @@ def _var_adjoint(A, WG):
     ``A`` (..., p, n, n), ``WG`` (..., N, n, n_p); solves ``u_k − Σ_l A_lᵀ
     u_{k+l} = WG_k`` from the end of the record, step by step (written by
     hand: a multivariate IIR filter run backwards, which scipy.signal does
-    not do).  For a batch of VARs (the bootstrap records; measured: one
-    banded solve per record, or all of them end to end, costs more than the
+    not do).  The definition for a batch of VARs, and the fall-back of the
+    bootstrap's blocked recursion (:func:`_var_boot_meat`; measured: one
+    banded solve per record, or all of them end to end, costs more than this
     loop's batched products); one VAR goes through :func:`_var_solve`."""
     p, n = A.shape[-3], A.shape[-1]
     N, n_p = WG.shape[-3], WG.shape[-1]
@@ -530,6 +541,121 @@ def _var_adjoint(A, WG):
     for k in range(N - 1, -1, -1):
         u[..., k, :, :] = WG[..., k, :, :] + At @ flat[..., (k + 1) * n:(k + 1 + p) * n, :]
     return u[..., :N, :, :]
+
+
+#: Largest element of ``F^L`` (the companion matrix to the block length) for
+#: :func:`_var_boot_meat`'s blocked recursion; a VAR that grows more over one
+#: block (an explosive bootstrap fit) goes step by step.
+_VAR_BLOCK_MAX_GAIN = 1e2
+
+
+def _var_boot_meat(A, Se, WG):
+    """``Σ_b diag(Σ_k u_bkᵀ Σ_e,b u_bk)``, ``u_b = Φ_b⁻ᵀ WG``: the bootstrap's meat diagonals.
+
+    The quantity of ``_var_meat(_var_adjoint(A, WG), Se, diagonal=True)``
+    (the general path, and the fall-back) for a batch of VARs sharing one
+    right-hand side, in ~3√N Python steps instead of ``N``.  The record is
+    cut into ``nb`` blocks of ``L ≈ √N`` samples, sample ``k = i L + r``
+    stored at row ``r``, column block ``i``, so that one batched product
+    advances every block at once.  Three passes (written by hand: a blocked
+    multivariate IIR filter run backwards, which numpy and scipy do not
+    offer; banded LAPACK solves per record cost more, round 5):
+
+    1. each block's first ``p`` rows as if the block ended the record
+       (zero carry): one product with the impulse response ``H_m`` of the
+       adjoint recursion, ``Σ_m H_m g_{j+m}``, since ``WG`` is shared;
+    2. the true block starts from the end, one block per step,
+       ``s_i = Y_i + F^L s_{i+1}`` (``F`` the companion matrix of the
+       adjoint, ``s_i`` its state ``[u_{iL}; …; u_{iL+p−1}]``);
+    3. the recursion inside all blocks at once from those carries, the meat
+       summed row by row (the rows stay in cache; ``u`` is never stored).
+
+    ``_var_meat`` of the general path keeps the whole ``u`` (40 records of
+    600 samples: ~8 MB) and takes it record by record; here each row
+    (~0.3 MB) is summed while it is in cache.
+
+    The same recursion reassociated: equal to the step-by-step one to
+    rounding (~1e-15 relative).  Step by step (the general path) when the
+    record is shorter than two blocks, or a VAR grows by more than
+    ``_VAR_BLOCK_MAX_GAIN`` over one block.
+
+    Parameters
+    ----------
+    A : ndarray, shape (B, p, n, n)
+        The VARs' coefficient matrices (dimensionless).
+    Se : ndarray, shape (B, n, n)
+        Their innovation covariances (output units squared).
+    WG : ndarray, shape (N, n, n_p)
+        The weighted sensitivities, the same for every VAR (per output unit
+        and parameter unit).
+
+    Returns
+    -------
+    ndarray, shape (n_p,)
+        The meats' diagonals summed over the batch (per parameter unit squared).
+    """
+    B, p, n = A.shape[0], A.shape[1], A.shape[-1]
+    N, _, c = WG.shape
+    L = max(p, math.isqrt(N))
+    nb = -(-N // L)
+    pn, M = p * n, nb * c
+    At = np.ascontiguousarray(np.swapaxes(A, -1, -2))                 # A_lᵀ
+    # K[r]: the first block row of F^(L−r), r = 0 … L + p − 1 (F^0 = I at r ≥ L)
+    K = np.zeros((L + p, B, n, pn))
+    for j in range(p):
+        K[L + j, :, :, j * n:(j + 1) * n] = np.eye(n)
+    tk = np.empty((B, n, pn))
+    for r in range(L - 1, -1, -1):
+        for lag in range(p):
+            np.matmul(At[:, lag], K[r + 1 + lag], out=tk)
+            K[r] += tk
+    if nb < 2 or not np.all(np.abs(K[:p]) <= _VAR_BLOCK_MAX_GAIN):
+        return _var_meat(_var_adjoint(A, np.broadcast_to(WG, (B,) + WG.shape)), Se,
+                         diagonal=True)
+    # g[r]: the samples i L + r of every block i side by side, (n, (i, column)); zero
+    # beyond the record, where u is zero too
+    g = np.zeros((L, n, nb, c))
+    blocks = g.transpose(2, 0, 1, 3)                                   # (i, r, n, column)
+    full = N // L
+    blocks[:full] = WG[:full * L].reshape(full, L, n, c)
+    if full < nb:
+        blocks[full, :N - full * L] = WG[full * L:]
+    g = g.reshape(L, n, M)
+    # 1. zero-carry block starts: y_j = Σ_{m < L−j} H_m g_{j+m}, H_m = K[L−m][:, :, :n],
+    #    one product for all records (WG is shared)
+    H = np.ascontiguousarray(K[L:0:-1, :, :, :n].transpose(1, 2, 0, 3)).reshape(B, n, L * n)
+    G = g.reshape(L * n, M)
+    y0 = np.empty((p, B, n, nb, c))
+    for j in range(p):
+        np.matmul(H[:, :, :(L - j) * n].reshape(B * n, (L - j) * n), G[j * n:],
+                  out=y0[j].reshape(B * n, M))
+    # 2. the true block starts s[i], the last block first (nothing after the record);
+    #    one array per block, so that no product reads what it writes (numpy would copy)
+    FL = np.ascontiguousarray(np.swapaxes(K[:p], 0, 1)).reshape(B, pn, pn)   # F^L
+    s = np.zeros((nb + 1, B, pn, c))
+    for i in range(nb - 1, -1, -1):
+        si = s[i]
+        np.matmul(FL, s[i + 1], out=si)
+        for j in range(p):
+            si[:, j * n:(j + 1) * n] += y0[j, :, :, i]
+    # 3. every block from its successor's start, the meat row by row
+    ring = np.empty((p + 1, B, n, nb, c))
+    after = s[1:].reshape(nb, B, p, n, c)
+    for j in range(p):
+        ring[(L + j) % (p + 1)] = after[:, :, j].transpose(1, 2, 0, 3)
+    ring = ring.reshape(p + 1, B, n, M)
+    acc = np.zeros(M)
+    w = np.empty((B, n, M))
+    for r in range(L - 1, -1, -1):
+        u = ring[r % (p + 1)]
+        np.matmul(At[:, 0], ring[(r + 1) % (p + 1)], out=u)
+        for lag in range(1, p):
+            np.matmul(At[:, lag], ring[(r + 1 + lag) % (p + 1)], out=w)
+            u += w
+        u += g[r]
+        np.matmul(Se, u, out=w)
+        acc += np.einsum("bim,bim->m", w, u)       # uᵀ Σ_e u, summed over the records
+    return acc.reshape(nb, c).sum(axis=0)
 
 
 def _var_simulate(A, e):
@@ -688,12 +814,14 @@ def autoregressive_residual_covariance(v, dv, s, M_inv, *, max_order=None, n_boo
         sim = _var_solve(A, np.moveaxis(e, 0, -1), adjoint=False)   # (N, n, n_boot)
         flat = np.moveaxis(sim, 2, 0).swapaxes(1, 2).reshape(n_boot, n * N)
         G = dv.reshape(n * N, n_p)
-        fitted = (flat - (flat @ WG.transpose(1, 0, 2).reshape(n * N, n_p)) @ M_inv @ G.T)
-        fitted = fitted.reshape(n_boot, n, N)
-        Ab, Sb = _var_fit(fitted - fitted.mean(axis=2, keepdims=True), p)
-        ub = _var_adjoint(Ab, np.broadcast_to(WG, (n_boot,) + WG.shape))
+        # v̂* = v* − G M⁻¹ Gᵀ W v*, then centred: in place, the same operations without
+        # two fresh 0.8 MB arrays (their page faults cost ~0.1 ms each, issue 12)
+        fitted = (flat @ WG.transpose(1, 0, 2).reshape(n * N, n_p)) @ M_inv @ G.T
+        fitted = np.subtract(flat, fitted, out=fitted).reshape(n_boot, n, N)
+        fitted -= fitted.mean(axis=2, keepdims=True)
+        Ab, Sb = _var_fit(fitted, p)
         # only the diagonal of their meat: all the correction uses
-        boot = _var_meat(ub, Sb, diagonal=True) / n_boot
+        boot = _var_boot_meat(Ab, Sb, WG) / n_boot
         d = np.sqrt(np.divide(np.diag(meat), boot, out=np.ones(n_p), where=boot > 0))
         meat = meat * d[:, None] * d[None, :]
     meat = 0.5 * (meat + meat.T)

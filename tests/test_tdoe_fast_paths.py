@@ -1,8 +1,10 @@
 """Issue 12 (h-12h): tdoe's fast paths give the numbers of the general ones.
 
 The autoregressive bound's VAR filters as banded LAPACK solves against the
-step-by-step recursions; the nonlinear RK4 linearisation's fast paths against
-the general batched evaluation.  No timing here (benchmarks/speed_bench.py).
+step-by-step recursions, the bootstrap's meats by the blocked recursion
+(h-12t) against the adjoint's loop, with its fall-backs; the nonlinear RK4
+linearisation's fast paths against the general batched evaluation.  No timing
+here (benchmarks/speed_bench.py).
 """
 
 import numpy as np
@@ -51,6 +53,18 @@ def test_var_meat_equals_its_definition():
                     rtol=1e-13)
 
 
+def _spy(monkeypatch, name):
+    """The calls of ``mle.<name>`` from now on (it still runs)."""
+    calls = []
+    orig = getattr(mle, name)
+
+    def spy(*a):
+        calls.append(a)
+        return orig(*a)
+    monkeypatch.setattr(mle, name, spy)
+    return calls
+
+
 @pytest.mark.parametrize("p,n,N,order", [(1, 1, 200, 1), (2, 4, 601, 2), (3, 2, 400, 3),
                                          (4, 3, 2000, 3)])
 def test_var_order_from_one_cholesky_equals_the_solves(p, n, N, order):
@@ -73,15 +87,82 @@ def test_var_order_falls_back_to_the_solves_on_a_singular_gram(monkeypatch):
     rng = np.random.default_rng(7)
     x = rng.normal(size=(2, 300))
     x[1] = 0.0
-    calls = []
-    orig = mle._var_order_by_solves
-
-    def spy(*a):
-        calls.append(a)
-        return orig(*a)
-    monkeypatch.setattr(mle, "_var_order_by_solves", spy)
+    calls = _spy(monkeypatch, "_var_order_by_solves")
     assert mle._var_order(x, 6) == 1
     assert len(calls) == 1
+
+
+@pytest.mark.parametrize("order", [1, 3])
+def test_var_fit_is_the_least_squares_of_the_lagged_regression(order):
+    """The batched normal equations in the records' orientation (order 1 on a
+    view of the records) against LAPACK's least squares of ``_lagged``'s
+    regressors, record by record; the residual covariance from its residuals."""
+    rng = np.random.default_rng(order)
+    A0 = np.stack([_var(rng, order, 3, 0.9) for _ in range(4)])
+    x = np.stack([np.moveaxis(mle._var_simulate(a, rng.normal(size=(1, 500, 3)))[0], 0, 1)
+                  for a in A0])                                       # (4, 3, 500)
+    A, Se = mle._var_fit(x, order)
+    for b in range(4):
+        X, Y = mle._lagged(x[b], order, order)
+        coef = np.linalg.lstsq(X, Y, rcond=None)[0]
+        ref = np.swapaxes(coef.T.reshape(3, order, 3), 0, 1)
+        assert_allclose(A[b], ref, rtol=1e-10, atol=1e-12)
+        E = Y - X @ coef
+        assert_allclose(Se[b], E.T @ E / E.shape[0], rtol=1e-10)
+    assert np.max(np.abs(A - A0)) < 0.2          # and the fit finds the generating VAR
+
+
+def _boot_meat_by_the_loop(A, Se, WG):
+    """The bootstrap meats' diagonals the general way: the adjoint step by step, then the meat."""
+    return mle._var_meat(mle._var_adjoint(A, np.broadcast_to(WG, (A.shape[0],) + WG.shape)),
+                         Se, diagonal=True)
+
+
+def _boot_batch(rng, B, p, n, N, c, radius=0.9):
+    A = np.stack([_var(rng, p, n, radius) for _ in range(B)])
+    R = rng.normal(size=(B, n, n))
+    Se = R @ np.swapaxes(R, 1, 2) + 0.1 * np.eye(n)
+    return A, Se, rng.normal(size=(N, n, c))
+
+
+@pytest.mark.parametrize("B,p,n,N,c", [(5, 1, 4, 600, 11), (3, 2, 2, 301, 3), (4, 3, 2, 157, 2),
+                                       (2, 1, 1, 50, 1), (2, 8, 2, 90, 2)])
+def test_blocked_bootstrap_meat_equals_the_step_by_step_one(monkeypatch, B, p, n, N, c):
+    """The blocked recursion (block starts by one product, the carries block by
+    block, the blocks together) against the adjoint's loop and the meat of its
+    output; records that are not a whole number of blocks, and orders up to 8
+    (with 90 samples the block is 9 long, barely more than p)."""
+    rng = np.random.default_rng(B + 10 * p + 100 * n + N)
+    A, Se, WG = _boot_batch(rng, B, p, n, N, c)
+    ref = _boot_meat_by_the_loop(A, Se, WG)
+    calls = _spy(monkeypatch, "_var_adjoint")
+    fast = mle._var_boot_meat(A, Se, WG)
+    assert not calls                                    # the blocked path ran
+    assert_allclose(fast, ref, rtol=1e-12)
+    # not a tautology: a different innovation covariance changes the meat
+    assert not np.allclose(mle._var_boot_meat(A, 2 * Se, WG), ref, rtol=0.5)
+
+
+@pytest.mark.parametrize("case", ["short", "explosive"])
+def test_blocked_bootstrap_meat_falls_back_to_the_loop(monkeypatch, case):
+    """A record no longer than the order (one block) and a VAR that grows by more
+    than ``_VAR_BLOCK_MAX_GAIN`` over a block (spectral radius 1.5: 1.5^24 over
+    the 24 samples of a block of 600) go step by step, with the same numbers."""
+    rng = np.random.default_rng(11)
+    if case == "short":
+        A, Se, WG = _boot_batch(rng, 3, 2, 2, 2, 3)
+    else:
+        A, Se, WG = _boot_batch(rng, 3, 1, 2, 600, 3, radius=1.5)
+    ref = _boot_meat_by_the_loop(A, Se, WG)
+    calls = _spy(monkeypatch, "_var_adjoint")
+    got = mle._var_boot_meat(A, Se, WG)
+    assert len(calls) == 1
+    assert_allclose(got, ref, rtol=1e-13)
+    # a mildly explosive VAR (1.01: 1.27 over a block) stays on the blocked path
+    A, Se, WG = _boot_batch(rng, 3, 1, 2, 600, 3, radius=1.01)
+    assert_allclose(mle._var_boot_meat(A, Se, WG), _boot_meat_by_the_loop(A, Se, WG),
+                    rtol=1e-11)
+    assert len(calls) == 2                              # only the reference's own call
 
 
 def test_autoregressive_covariance_equals_the_step_by_step_one(monkeypatch):
@@ -102,6 +183,7 @@ def test_autoregressive_covariance_equals_the_step_by_step_one(monkeypatch):
             return mle._var_adjoint(A, b)
         return np.moveaxis(mle._var_simulate(A, np.moveaxis(b, -1, 0)), 0, -1)
     monkeypatch.setattr(mle, "_var_solve", loops)
+    monkeypatch.setattr(mle, "_var_boot_meat", _boot_meat_by_the_loop)
     slow = mle.autoregressive_residual_covariance(v, dv, s, M_inv)
     assert_allclose(fast, slow, rtol=1e-10)
     assert not np.allclose(fast, M_inv, rtol=0.05)        # coloured: the correction is not nil
@@ -120,3 +202,4 @@ def test_linear_recursion_equals_the_plain_loop(K, n, c):
     ref = np.array(ref)
     assert_allclose(linear_recursion(Phi, G, M0), ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
     assert linear_recursion(Phi[:0], G[:0], M0).shape == (1, n, c)
+
