@@ -3,9 +3,16 @@
 The autoregressive bound's VAR filters as banded LAPACK solves against the
 step-by-step recursions, the bootstrap's meats by the blocked recursion
 (h-12t) against the adjoint's loop, with its fall-backs; the nonlinear RK4
-linearisation's fast paths against the general batched evaluation.  No timing
-here (benchmarks/speed_bench.py).
+linearisation's fast paths against the general batched evaluation, and its
+temporaries served from glibc's heap in a fresh process (page faults counted,
+not time).  No timing here (benchmarks/speed_bench.py).
 """
+
+import os
+import platform
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -203,3 +210,46 @@ def test_linear_recursion_equals_the_plain_loop(K, n, c):
     assert_allclose(linear_recursion(Phi, G, M0), ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
     assert linear_recursion(Phi[:0], G[:0], M0).shape == (1, n, c)
 
+
+_FAULTS_OF_FRESH_FITS = textwrap.dedent("""
+    import resource, sys, warnings
+    import numpy as np
+    import sidlib as sid
+    from sidlib.models import nonlinear
+    if sys.argv[1] == "without":
+        nonlinear._heap_for_temporaries = lambda nbytes: None
+    lon, trim = sid.models.longitudinal_model()
+    t = np.arange(600) * 0.1
+    de = trim["de"] + np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=1.0,
+                                                      amplitude=2.0, start_s=2.0))
+    y = lon.simulate(t, de[None])
+    z = y + np.random.default_rng(0).normal(size=y.shape) * np.array([0.1, 2e-3, 2e-3, 4e-3])[:, None]
+    start = {k: 1.1 * v for k, v in sid.models.LONGITUDINAL_TRUTH.items()}
+    warnings.simplefilter("ignore")
+    faults = []
+    for _ in range(3):
+        f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        sid.estimation.tdoe(t, de[None], z, lon, start=start, colored=False)
+        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
+    print(max(faults[1:]))
+""")
+
+
+@pytest.mark.skipif(platform.system() != "Linux" or platform.libc_ver()[0] != "glibc",
+                    reason="glibc's malloc thresholds")
+def test_nonlinear_fit_temporaries_come_from_the_heap_in_a_fresh_process():
+    """In a fresh interpreter, where nothing large has been freed yet, the
+    second and third fits of the nonlinear longitudinal model (4 states, 11
+    parameters, 600 samples, the fit alone) page-fault a few hundred times at
+    most; without the released block (:func:`_heap_for_temporaries`) every
+    batched temporary is a fresh mmap, thousands of faults per fit."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    env["OPENBLAS_NUM_THREADS"] = "1"
+
+    def faults(mode):
+        r = subprocess.run([sys.executable, "-c", _FAULTS_OF_FRESH_FITS, mode], env=env,
+                           capture_output=True, text=True, timeout=120, check=True)
+        return int(r.stdout.split()[-1])
+    with_heap, without = faults("with"), faults("without")
+    assert with_heap < 500, with_heap
+    assert without > 10 * max(with_heap, 100), without     # the mechanism is the one named

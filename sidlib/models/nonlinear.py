@@ -407,6 +407,33 @@ def rk4_sensitivities(f, t_s, u, X, p, free, h_x, h_p):
     return Phi, Gam
 
 
+#: glibc's largest dynamic mmap threshold on 64-bit systems (32 MiB, mallopt(3)): freeing a
+#: larger block leaves the threshold where it is
+_GLIBC_MMAP_THRESHOLD_MAX = 32 * 1024 * 1024
+
+
+def _heap_for_temporaries(nbytes):
+    """Let glibc's malloc serve a batch's temporaries from its heap; does nothing else.
+
+    glibc serves a block larger than its mmap threshold (128 KiB when a
+    process starts) by a fresh mmap, whose pages fault in one by one when
+    first written and go back to the system when it is freed.  It raises
+    the threshold to the size of an mmap'd block when that block is freed,
+    and the heap's trim threshold to twice that (mallopt(3), "dynamic mmap
+    threshold").  A batched model call makes dozens of temporaries of
+    0.1-1 MB: in a process that has not freed anything large yet, every one
+    of them is mapped, faulted in page by page and unmapped again (measured
+    on the longitudinal tdoe benchmark: ~7000 page faults and a third of the
+    fit's time).  Allocating ``nbytes`` and freeing them at once raises the
+    threshold as glibc's own rule does after any large numpy array: no page
+    is written, no setting is changed, and where malloc is not glibc's this
+    is an allocation and a free that cost microseconds.
+    """
+    n = min(int(nbytes), _GLIBC_MMAP_THRESHOLD_MAX) // 8
+    if n > 16384:                                # at or below glibc's starting threshold
+        np.empty(n)
+
+
 def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     """The one-step RK4 maps along a trajectory and their derivatives, all samples at once.
 
@@ -454,6 +481,11 @@ def rk4_linearise(f, t_s, u, X, p, free, h_x, h_p, *, central=False):
     free = list(free)
     nd = n + len(free)
     m = 1 + (2 if central else 1) * nd              # nominal, +steps, (-steps)
+    # at their peak the RK4 stages hold ~2.5 times the batch's inputs (k1 … k4, the stage
+    # states, the model's temporaries: 7.0 MB for 2.8 MB of states, parameters and inputs
+    # on the longitudinal benchmark, tracemalloc); freeing twice the inputs puts glibc's
+    # mmap threshold above every temporary and its trim threshold (4x) above that peak
+    _heap_for_temporaries(2 * 8 * m * K * (n + len(p) + 3 * u.shape[0]))
     steps = np.concatenate([h_x, h_p])
     xs = np.repeat(X[:, None, :-1], m, axis=1)       # (n, m, K)
     for i in range(n):
