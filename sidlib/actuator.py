@@ -40,6 +40,7 @@ from .exceptions import ManeuverError, ModelError
 from .io import SURFACE_COLUMNS
 from .models import discretise, propagate, simulate_states
 from ._cache import BoundedCache
+from ._grid import SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
 from ._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -188,7 +189,7 @@ class Servo:
         Parameters
         ----------
         t_s : array_like, shape (N,)
-            Uniform sample times [s].
+            Uniform, increasing sample times [s].
         cmd_rad : array_like, shape (N,) or (..., N)
             Commanded deflection [rad], linearly interpolated between samples.
         max_step_s : float, default 1e-3
@@ -198,6 +199,13 @@ class Servo:
         -------
         ndarray, same shape as ``cmd_rad``
             Deflection [rad].  The servo starts at rest at ``gain * cmd[0]``.
+
+        Raises
+        ------
+        ModelError
+            If ``cmd_rad`` and ``t_s`` differ in length, or a step of ``t_s``
+            is off its first step by more than
+            :data:`sidlib._grid.SAMPLING_RTOL` (or is not positive).
 
         Notes
         -----
@@ -230,13 +238,15 @@ class Servo:
             raise ModelError(f"cmd_rad has {c.shape[-1]} samples, t_s has {t.size}")
         if t.size < 2:
             return self.gain * c.copy()
-        dt = np.diff(t)
-        if not np.allclose(dt, dt[0], rtol=1e-6, atol=1e-12):
-            raise ModelError("Servo.simulate needs uniformly sampled t_s")
+        dt, bad = first_off_step(t, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)
+        if bad is not None:
+            raise ModelError(
+                "Servo.simulate needs uniformly sampled, increasing t_s: step "
+                f"{t[bad + 1] - t[bad]:g} s at index {bad}, first step {dt:g} s")
         flat = c.reshape(-1, t.size)
         out = np.empty_like(flat)
         for i, row in enumerate(flat):
-            out[i] = (self._simulate_limited(dt[0], row, max_step_s) if self.limited
+            out[i] = (self._simulate_limited(dt, row, max_step_s) if self.limited
                       else self._simulate_linear(t, row))
         return out.reshape(c.shape)
 
@@ -522,9 +532,8 @@ def _held_response(servo, t, cmd, k, max_step_s=1e-3):
     """
     if t.size < 2 or k < 1:
         return None
-    dt = float(t[1] - t[0])
-    # np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12) without its checks (~40 µs)
-    if not np.all(np.abs(np.diff(t) - dt) <= 1e-12 + 1e-6 * abs(dt)):
+    dt, bad = first_off_step(t, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)
+    if bad is not None:
         return None
     h = float(t[0] + 1.5 * dt / k - (t[0] + 0.5 * dt / k))   # the fine grid's step
     ns = max(1, int(math.ceil(h / max_step_s - 1e-9))) if servo.limited else 1

@@ -49,6 +49,7 @@ import numpy as np
 
 from . import hawk
 from .exceptions import InputError, ManeuverError, SaturationWarning
+from ._grid import CSV_RTOL, first_off_step
 from ._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -888,22 +889,20 @@ def _parse_fixed_decimals(body, n_cols):
 def _check_time(t, sample_rate_hz, csv_path):
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
-    d = np.diff(t)
-    bad = np.flatnonzero(d <= 0)
-    if bad.size:
-        i = int(bad[0])
+    dt, i = first_off_step(t, 1.0 / float(sample_rate_hz), rtol=CSV_RTOL)
+    if i is None:
+        return
+    # a non-positive step is off the grid too: name the first one before any other
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        i = int(back[0])
         raise ManeuverError(
             f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s)",
             file=csv_path, column="t", row=i + 2)
-    dt = 1.0 / float(sample_rate_hz)
-    # 1e-3·dt allows for rounding in the CSV text, not for dropped samples.
-    off = np.abs(d - dt) > 1e-3 * dt
-    if off.any():
-        i = int(np.flatnonzero(off)[0])
-        raise ManeuverError(
-            f"non-uniform sampling: step {d[i]:.6g} s, expected {dt:.6g} s "
-            f"(sample_rate_hz {sample_rate_hz:g})",
-            file=csv_path, column="t", row=i + 2)
+    raise ManeuverError(
+        f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s, expected {dt:.6g} s "
+        f"(sample_rate_hz {sample_rate_hz:g})",
+        file=csv_path, column="t", row=i + 2)
 
 
 def read_maneuver(path, *, required=None, gyro_range_rad_s=None):

@@ -55,6 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._cache import BoundedCache
+from ._grid import FREQUENCY_RTOL, SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
 from .exceptions import InputError, ManeuverError
 
 __all__ = [
@@ -187,15 +188,14 @@ def _time_step(t):
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ManeuverError(f"t must be a 1-D time vector, got shape {t.shape}", column="t")
-    d = np.diff(t)
-    dt = float(np.mean(d))
+    dt = float(np.mean(np.diff(t)))
     if not np.all(np.isfinite(t)) or dt <= 0:
         raise ManeuverError("t must be finite and increasing", column="t")
-    bad = np.flatnonzero(np.abs(d - dt) > 1e-6 * dt + 1e-12)
-    if bad.size:
+    dt, bad = first_off_step(t, dt, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)
+    if bad is not None:
         raise ManeuverError(
-            f"time is not uniformly sampled (step {d[bad[0]]:g} s vs mean {dt:g} s)",
-            column="t", row=int(bad[0]) + 2)
+            f"time is not uniformly sampled (step {t[bad + 1] - t[bad]:g} s vs mean {dt:g} s)",
+            column="t", row=bad + 2)
     return dt
 
 
@@ -203,11 +203,10 @@ def _uniform_step(f):
     """The step of a uniform grid, or None when ``f`` is not uniform."""
     if f.size == 1:
         return 1.0
-    d = np.diff(f)
     step = (f[-1] - f[0]) / (f.size - 1)
-    if step > 0 and np.all(np.abs(d - step) <= 1e-9 * max(step, abs(f[-1]))):
-        return step
-    return None
+    step, bad = first_off_step(f, step, rtol=0.0,
+                               atol=FREQUENCY_RTOL * max(step, abs(f[-1])))
+    return step if bad is None else None       # (a non-positive step is never on it)
 
 
 # -- end-corrected quadrature ----------------------------------------------

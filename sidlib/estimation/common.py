@@ -25,6 +25,7 @@ import numpy as np
 
 from .. import mle, transforms
 from .._cache import BoundedCache
+from .._grid import SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
 from ..actuator import PAPER_SERVO, Servo, deflection_arrays
 from ..io import SURFACE_COLUMNS
 from ..compat import apply_compatibility
@@ -187,10 +188,11 @@ def _uniform_time(t, *, what="t"):
     t = np.asarray(t, dtype=float).ravel()
     if t.size < 8:
         raise EstimationError(f"{what}: need at least 8 samples, got {t.size}")
-    dt = np.diff(t)
-    # np.allclose(dt, dt[0], rtol=1e-6, atol=1e-12) without its checks (~40 µs)
-    if not (np.all(dt > 0) and np.all(np.abs(dt - dt[0]) <= 1e-12 + 1e-6 * abs(dt[0]))):
-        raise EstimationError(f"{what}: sample times must be uniform and increasing")
+    dt, bad = first_off_step(t, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)
+    if bad is not None:
+        raise EstimationError(
+            f"{what}: sample times must be uniform and increasing: step "
+            f"{t[bad + 1] - t[bad]:g} s at index {bad}, first step {dt:g} s")
     return t
 
 

@@ -42,6 +42,7 @@ import numpy as np
 
 from .. import mle
 from .._cache import BoundedCache
+from .._grid import DELAY_GRID_RTOL, first_off_step
 from ..exceptions import EstimationError
 from .common import ParamMap, frequency_data, frequency_result
 
@@ -344,9 +345,8 @@ def _phases(grid, jw):
 
 def _build_phases(grid, jw):
     if grid.size > 2:
-        step = grid[1] - grid[0]
-        # np.allclose(np.diff(grid), step, rtol=1e-12, atol=0), without its ~25 µs of checks
-        if step > 0 and bool(np.all(np.abs(np.diff(grid) - step) <= 1e-12 * step)):
+        step, bad = first_off_step(grid, rtol=DELAY_GRID_RTOL)
+        if bad is None:
             E = np.empty((grid.size, jw.size), complex)
             E[0] = np.exp(-jw * grid[0])
             E[1:] = np.exp(-jw * step)

@@ -78,6 +78,7 @@ import math
 import numpy as np
 
 from ..exceptions import ModelError
+from .._grid import EXACT_RTOL, SAMPLING_ATOL, first_off_step
 from .._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -481,14 +482,16 @@ def _step_inputs(G0, G1, U):
 
 
 def _uniform_step(t):
-    """The step of a uniform grid, or None when the grid is not uniform."""
-    dt = np.diff(t)
-    if np.any(dt <= 0):
+    """The step of a uniform grid, or None when the grid is not uniform.
+
+    Raises ModelError when ``t`` does not increase (a non-positive step is
+    always off the grid, so that is tested only for a grid found not uniform).
+    """
+    dt, bad = first_off_step(t, rtol=EXACT_RTOL, atol=SAMPLING_ATOL)
+    if bad is None:
+        return dt
+    if np.any(np.diff(t) <= 0):
         raise ModelError("t_s must increase")
-    # np.allclose(dt, dt[0], rtol=1e-9, atol=1e-12) for the finite, positive steps
-    # here, without its ~50 µs of checks and temporaries on a few thousand steps
-    if np.all(np.abs(dt - dt[0]) <= 1e-12 + 1e-9 * dt[0]):
-        return float(dt[0])
     return None
 
 
