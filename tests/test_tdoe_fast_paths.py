@@ -212,12 +212,10 @@ def test_linear_recursion_equals_the_plain_loop(K, n, c):
 
 
 _FAULTS_OF_FRESH_FITS = textwrap.dedent("""
-    import resource, sys, warnings
+    import resource, warnings
     import numpy as np
     import sidlib as sid
     from sidlib.models import nonlinear
-    if sys.argv[1] == "without":
-        nonlinear._heap_for_temporaries = lambda nbytes: None
     lon, trim = sid.models.longitudinal_model()
     t = np.arange(600) * 0.1
     de = trim["de"] + np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=1.0,
@@ -226,30 +224,34 @@ _FAULTS_OF_FRESH_FITS = textwrap.dedent("""
     z = y + np.random.default_rng(0).normal(size=y.shape) * np.array([0.1, 2e-3, 2e-3, 4e-3])[:, None]
     start = {k: 1.1 * v for k, v in sid.models.LONGITUDINAL_TRUTH.items()}
     warnings.simplefilter("ignore")
-    faults = []
-    for _ in range(3):
-        f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        sid.estimation.tdoe(t, de[None], z, lon, start=start, colored=False)
-        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
-    print(max(faults[1:]))
+
+    def second_fit_faults():
+        for _ in range(2):
+            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            sid.estimation.tdoe(t, de[None], z, lon, start=start, colored=False)
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
+    # without the released block first: once released, glibc's threshold stays raised
+    released = nonlinear._heap_for_temporaries
+    nonlinear._heap_for_temporaries = lambda nbytes: None
+    without = second_fit_faults()
+    nonlinear._heap_for_temporaries = released
+    print(without, second_fit_faults())
 """)
 
 
 @pytest.mark.skipif(platform.system() != "Linux" or platform.libc_ver()[0] != "glibc",
                     reason="glibc's malloc thresholds")
 def test_nonlinear_fit_temporaries_come_from_the_heap_in_a_fresh_process():
-    """In a fresh interpreter, where nothing large has been freed yet, the
-    second and third fits of the nonlinear longitudinal model (4 states, 11
-    parameters, 600 samples, the fit alone) page-fault a few hundred times at
-    most; without the released block (:func:`_heap_for_temporaries`) every
-    batched temporary is a fresh mmap, thousands of faults per fit."""
+    """In a fresh interpreter, where nothing large has been freed yet, a
+    nonlinear fit of the longitudinal model (4 states, 11 parameters, 600
+    samples, the fit alone) page-faults a few hundred times at most once
+    :func:`_heap_for_temporaries` has released its block; without it, every
+    batched temporary is a fresh mmap, thousands of faults per fit (the
+    second fit of each kind counted: the first one grows the heap)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
     env["OPENBLAS_NUM_THREADS"] = "1"
-
-    def faults(mode):
-        r = subprocess.run([sys.executable, "-c", _FAULTS_OF_FRESH_FITS, mode], env=env,
-                           capture_output=True, text=True, timeout=120, check=True)
-        return int(r.stdout.split()[-1])
-    with_heap, without = faults("with"), faults("without")
+    r = subprocess.run([sys.executable, "-c", _FAULTS_OF_FRESH_FITS], env=env,
+                       capture_output=True, text=True, timeout=120, check=True)
+    without, with_heap = map(int, r.stdout.split()[-2:])
     assert with_heap < 500, with_heap
     assert without > 10 * max(with_heap, 100), without     # the mechanism is the one named
