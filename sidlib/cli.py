@@ -64,7 +64,7 @@ def _write_json(obj, path):
 # -- subcommands -------------------------------------------------------------
 
 def _cmd_check(args):
-    from .io import read_maneuver, saturated_samples
+    from .io import find_saturation, read_maneuver
 
     m = read_maneuver(args.maneuver)
     speed = "" if m.airspeed_mps is None else f", airspeed {m.airspeed_mps:g} m/s"
@@ -90,10 +90,14 @@ def _cmd_check(args):
         print("columns: " + named(m.data.columns))
     if m.description:
         print(f"description: {m.description.splitlines()[0] if m.description else ''}")
-    sat = {} if m.is_generic else saturated_samples(m)
-    if any(sat.values()):
-        print("saturated gyro samples: "
-              + ", ".join(f"{c} {n}" for c, n in sat.items() if n))
+    sat = find_saturation(m)                 # the reader has warned of each on stderr
+    for clipped, what in ((False, "saturated gyro samples"),
+                          (True, "gyro samples flat at their extreme (clipped?)")):
+        cols = [f"{c} {f.count}" for c, f in sat.items() if (f.range_rad_s is None) == clipped]
+        if cols:
+            print(f"{what}: " + ", ".join(cols)
+                  + ("; give gyro_range_dps in the sidecar to check against the gyro's range"
+                     if clipped else ""))
     if args.band is not None:
         from .io import check_band
         check_band(m, args.band)

@@ -73,7 +73,7 @@ import numpy as np
 
 from .exceptions import (ConvergenceWarning, IdentifiabilityError, IdentifiabilityWarning,
                          InputError, ManeuverError, SaturationWarning)
-from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, saturated_samples
+from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, find_saturation
 from .mle import MLProblem, minimize_ml
 from .transforms import smooth
 from .results import (FitResult, axis_index, frame_from_dict, frame_to_dict, json_number, labels,
@@ -621,12 +621,13 @@ def _validate(m, needed):
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
             raise ManeuverError("NaN or Inf value", file=file, column=c, row=int(bad[0]) + 1)
-    sat = {c: k for c, k in saturated_samples(m).items() if k and c in needed}
+    sat = [f for c, f in find_saturation(m).items() if c in needed]
     if sat:
+        seen = all(f.range_rad_s is None for f in sat)      # no range known: the data's word
         warnings.warn(
-            f"{m.name}: saturated gyro samples (at the range limit): "
-            + ", ".join(f"{c}: {k}" for c, k in sat.items())
-            + "; the compatibility estimates will be biased", SaturationWarning, stacklevel=3)
+            f"{m.name}: " + "; ".join(f.describe() for f in sat)
+            + ("; if clipped, the" if seen else "; the") + " compatibility estimates will be "
+            "biased", SaturationWarning, stacklevel=3)
 
 
 def _check_options(kinematics, covariance, max_iter, tol):
@@ -793,7 +794,9 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     Warns
     -----
     SaturationWarning
-        Gyro samples at the range limit (with their count).
+        Gyro samples at the range limit (the record's ``gyro_range_dps``),
+        or, with no range declared, flat at a gyro's extreme value (see
+        :func:`sidlib.io.find_saturation`); with their count and rows.
     IdentifiabilityWarning
         Attitude error parameters correlated above 0.9 with gyro errors.
     ConvergenceWarning

@@ -3,7 +3,9 @@
 A *maneuver* is two files with the same stem: ``NAME.csv`` (a header row, then
 one row per uniformly spaced sample; column ``t`` is time) and ``NAME.json``
 (metadata: ``axis``, ``airspeed_mps``, ``sample_rate_hz``, ``units`` and,
-optionally, ``actuator``, ``input`` and ``truth``).
+optionally, ``gyro_range_dps`` (the gyros' full-scale range, for the
+saturation check of :func:`find_saturation`), ``actuator``, ``input`` and
+``truth``).
 
 Besides these *rig maneuvers* a sidecar may describe a **generic record**: it
 declares ``"inputs": [...]`` and ``"outputs": [...]`` (any column names of the
@@ -72,6 +74,8 @@ __all__ = [
     "AXES",
     "REQUIRED_COLUMNS",
     "GYRO_RANGE_RAD_S",
+    "GyroSaturation",
+    "find_saturation",
     "AIRSPEED_RANGE_MPS",
     "MAX_ABS_VALUE",
 ]
@@ -90,8 +94,21 @@ ACCEL_COLUMNS = ("ax", "ay", "az")
 KNOWN_COLUMNS = (COMMAND_COLUMNS + GYRO_COLUMNS + ATTITUDE_COLUMNS
                  + ACCEL_COLUMNS + SURFACE_COLUMNS)
 
-#: Range of the paper's MEMS gyros, ±150 deg/s, in rad/s.
+#: Range of the paper's MEMS gyros (Sec. III, the IMU of Table 1: ±150 deg/s), in rad/s.
+#: The virtual rig's IMU, and for a user who asks for it
+#: (``read_maneuver(path, gyro_range_rad_s=GYRO_RANGE_RAD_S)``); never a default: a
+#: record is judged against its own ``gyro_range_dps``, or else its data
+#: (:func:`find_saturation`).
 GYRO_RANGE_RAD_S = float(np.deg2rad(hawk.IMU_GYRO_RANGE_DPS))
+
+# Fewest consecutive samples at a gyro column's extreme value that the data-only check
+# (no range known) calls clipping. A smooth peak touches its top value at one sample, or
+# at two when the top falls midway between two samples (or one quantisation step holds
+# two); a third equal sample means the signal stopped at its extreme, which a rate gyro
+# does when it clips. Longer would miss short clips (a 0.15 s aileron pulse clips a few
+# samples at 100 Hz). Slow, coarsely quantised data can also give three, hence the
+# warning asks ("clipped?") and says how to make the check exact.
+_CLIP_RUN_SAMPLES = 3
 
 _KIND = {"t": "time"}
 _KIND.update({c: "angle" for c in COMMAND_COLUMNS + SURFACE_COLUMNS + ATTITUDE_COLUMNS})
@@ -295,7 +312,8 @@ class Maneuver:
     meta : dict
         The sidecar: ``axis``, ``airspeed_mps`` [m/s], ``sample_rate_hz``
         [Hz], ``units`` (the units of the file it came from, or to write),
-        and optionally ``actuator``, ``input``, ``truth``.
+        and optionally ``gyro_range_dps`` [deg/s], ``actuator``, ``input``,
+        ``truth``.
     name : str
         The stem of the files.
     path : pathlib.Path, optional
@@ -918,7 +936,9 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
         for a generic record.
     gyro_range_rad_s : float, optional, rad/s
         Gyro full-scale range for the saturation check; defaults to the
-        sidecar's ``gyro_range_dps`` or ±150 deg/s.
+        sidecar's ``gyro_range_dps``. With neither, only clipping seen in
+        the data is warned of (see :func:`find_saturation`); pass
+        :data:`GYRO_RANGE_RAD_S` to judge against the paper's ±150 deg/s.
 
     Returns
     -------
@@ -944,7 +964,8 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     Warns
     -----
     SaturationWarning
-        When gyro samples sit at the range limit, with their count.
+        When gyro samples sit at the range limit, or (no range known) are
+        flat at the column's extreme value, with their count and rows.
 
     Notes
     -----
@@ -981,19 +1002,10 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
 
     data = {c: v * factors.get(c, 1.0) for c, v in values.items()}
     _check_magnitude(data, csv_path)
-    limit = gyro_range_rad_s
-    if limit is None:
-        limit = math.radians(meta.get("gyro_range_dps", 150.0))
-    for col in (() if generic else GYRO_COLUMNS):
-        if col in data:
-            n_sat = int(np.count_nonzero(np.abs(data[col]) >= limit * (1 - 1e-6)))
-            if n_sat:
-                first = int(np.flatnonzero(np.abs(data[col]) >= limit * (1 - 1e-6))[0])
-                warnings.warn(
-                    f"{csv_path}: column {col}, row {first + 1}: {n_sat} saturated "
-                    f"gyro sample(s) at ±{math.degrees(limit):g} deg/s",
-                    SaturationWarning, stacklevel=2)
-    return Maneuver._of_arrays(t, data, meta, name=csv_path.stem, path=csv_path)
+    m = Maneuver._of_arrays(t, data, meta, name=csv_path.stem, path=csv_path)
+    for found in find_saturation(m, gyro_range_rad_s).values():
+        warnings.warn(f"{csv_path}: {found.describe()}", SaturationWarning, stacklevel=2)
+    return m
 
 
 class _FrameField:
@@ -1048,20 +1060,148 @@ def _check_magnitude(data, file):
                             column=list(data)[j], row=i + 1)
 
 
-def saturated_samples(maneuver, gyro_range_rad_s=GYRO_RANGE_RAD_S):
-    """Count gyro samples at the range limit, per gyro column.
+@dataclass(frozen=True)
+class GyroSaturation:
+    """Saturated samples of one gyro column, as :func:`find_saturation` found them.
+
+    Attributes
+    ----------
+    column : str
+        The gyro column (``p``, ``q`` or ``r``).
+    count : int
+        Number of saturated samples.
+    runs : tuple of (int, int)
+        First and last data row (1-based, the header not counted) of each
+        run of consecutive saturated samples, in order.
+    range_rad_s : float or None, rad/s
+        The range the samples were judged against; None when no range was
+        known and the samples were seen flat at the column's extreme value.
+    extremes_rad_s : tuple of float, rad/s
+        The flat extreme values (data-only check); empty otherwise.
+    unit : str
+        The column's unit in its file, for the message.
+    """
+
+    column: str
+    count: int
+    runs: tuple
+    range_rad_s: float | None
+    extremes_rad_s: tuple = ()
+    unit: str = "rad/s"
+
+    def describe(self):
+        """One line saying what was found, where, and (data-only) how to check it exactly."""
+        if self.range_rad_s is not None:
+            return (f"column {self.column}, row {self.runs[0][0]}: {self.count} saturated "
+                    f"gyro sample(s) at ±{math.degrees(self.range_rad_s):g} deg/s")
+        shown = [f"{a}-{b}" for a, b in self.runs[:3]] + (["…"] if len(self.runs) > 3 else [])
+        unit = self.unit if _UNITS.get(self.unit, ("",))[0] == "rate" else "rad/s"
+        values = "/".join(f"{v / _UNITS[unit][1]:.6g}" for v in self.extremes_rad_s)
+        return (f"column {self.column}, rows {', '.join(shown)}: {self.count} samples flat at "
+                f"its extreme value{'s' if len(self.extremes_rad_s) > 1 else ''} {values} "
+                f"{unit} (clipped?); give gyro_range_dps in the sidecar to check against "
+                "the gyro's range")
+
+
+def _runs(mask, shortest=1):
+    """(start, stop) index pairs of the runs of True in ``mask`` at least ``shortest`` long."""
+    edges = np.diff(np.concatenate(([0], mask.view(np.int8), [0])))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    keep = stops - starts >= shortest
+    return starts[keep], stops[keep]
+
+
+def find_saturation(maneuver, gyro_range_rad_s=None):
+    """Which gyro samples of a record are saturated, per gyro column.
+
+    The one place that answers it, for :func:`read_maneuver`,
+    :func:`saturated_samples`, the compatibility check and ``sidlib check``.
 
     Parameters
     ----------
     maneuver : Maneuver
-    gyro_range_rad_s : float, rad/s
-        Full-scale range of the gyros (default ±150 deg/s).
+        The record; its sidecar (``meta``) may declare ``gyro_range_dps``.
+    gyro_range_rad_s : float, optional, rad/s
+        Full-scale range of the gyros; defaults to the record's declared
+        ``gyro_range_dps`` (sidecar). A sample with ``|x| >= range (1 -
+        1e-6)`` is saturated. With no range known, the data are the only
+        evidence: a run of at least 3 consecutive samples exactly equal to
+        the column's largest (or, separately, its most negative) value is
+        taken as clipping, and the samples in such runs are counted. No
+        range is borrowed: pass :data:`GYRO_RANGE_RAD_S` to judge against
+        the paper's ±150 deg/s.
+
+    Returns
+    -------
+    dict of str to GyroSaturation
+        Only the gyro columns with saturated samples. Empty for a generic
+        record (its columns are the user's own, gyros or not: not checked).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> q = np.deg2rad(np.r_[np.linspace(0, 199, 50), np.full(7, 200.0), 0.0])
+    >>> m = Maneuver.from_arrays(np.arange(q.size) * 0.01, {"q": q}, axis="pitch",
+    ...                          airspeed_mps=30.0, units={"q": "deg/s"})
+    >>> print(find_saturation(m)["q"].describe())  # doctest: +NORMALIZE_WHITESPACE
+    column q, rows 51-57: 7 samples flat at its extreme value 200 deg/s (clipped?);
+    give gyro_range_dps in the sidecar to check against the gyro's range
+    >>> find_saturation(Maneuver.from_arrays(m.t, {"q": q}, axis="pitch",
+    ...                 airspeed_mps=30.0, gyro_range_dps=2000.0))
+    {}
+    """
+    if maneuver.is_generic:
+        return {}
+    if gyro_range_rad_s is None and maneuver.meta.get("gyro_range_dps") is not None:
+        gyro_range_rad_s = math.radians(maneuver.meta["gyro_range_dps"])
+    units = maneuver.units
+    found = {}
+    for c in GYRO_COLUMNS:
+        if c not in maneuver.columns:
+            continue
+        x = np.asarray(maneuver[c], dtype=float)
+        if gyro_range_rad_s is not None:
+            starts, stops = _runs(np.abs(x) >= gyro_range_rad_s * (1 - 1e-6))
+            extremes = ()
+        else:
+            hi, lo = float(x.max()), float(x.min())
+            # each sign's extreme on its own; a constant column did not clip, it did not move
+            extremes = () if hi == lo else (hi,) * (hi > 0) + (lo,) * (lo < 0)
+            flat = np.zeros(x.shape, dtype=bool)
+            for v in extremes:
+                for a, b in zip(*_runs(x == v, _CLIP_RUN_SAMPLES)):
+                    flat[a:b] = True
+            starts, stops = _runs(flat)
+            extremes = tuple(v for v in extremes if flat[x == v].any())
+        if starts.size:
+            found[c] = GyroSaturation(
+                c, int((stops - starts).sum()),
+                tuple((int(a) + 1, int(b)) for a, b in zip(starts, stops)),
+                None if gyro_range_rad_s is None else float(gyro_range_rad_s),
+                extremes, units.get(c, "rad/s"))
+    return found
+
+
+def saturated_samples(maneuver, gyro_range_rad_s=None):
+    """Count saturated gyro samples, per gyro column.
+
+    Parameters
+    ----------
+    maneuver : Maneuver
+    gyro_range_rad_s : float, optional, rad/s
+        Full-scale range of the gyros; defaults to the record's declared
+        ``gyro_range_dps``, else only clipping seen in the data counts
+        (the rule of :func:`find_saturation`, which this counts).
 
     Returns
     -------
     dict of str to int
+        Every gyro column of the record (none for a generic record).
     """
-    return {c: int(np.count_nonzero(np.abs(maneuver[c]) >= gyro_range_rad_s * (1 - 1e-6)))
+    if maneuver.is_generic:
+        return {}
+    found = find_saturation(maneuver, gyro_range_rad_s)
+    return {c: found[c].count if c in found else 0
             for c in GYRO_COLUMNS if c in maneuver.columns}
 
 

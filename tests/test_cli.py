@@ -51,7 +51,10 @@ def test_check_band_too_short(tmp_path, capsys):
 def test_saturation_is_a_one_line_warning_not_an_error(tmp_path, capsys):
     text = "t,eta_cmd,q,theta\n" + "".join(
         f"{i * 0.01:.2f},0,{-150.0 if i == 4 else 1.0},0\n" for i in range(10))
-    p = _write_pair(tmp_path, text)
+    p = _write_pair(tmp_path, text, {          # the sidecar says the gyro's range
+        "axis": "pitch", "airspeed_mps": 30.0, "sample_rate_hz": 100.0,
+        "gyro_range_dps": 150.0,
+        "units": {"t": "s", "eta_cmd": "deg", "q": "deg/s", "theta": "deg"}})
     assert main(["check", str(p)]) == 0
     cap = capsys.readouterr()
     assert "warning" in cap.err and "1 saturated" in cap.err

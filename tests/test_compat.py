@@ -228,9 +228,12 @@ def test_too_short_record_is_rejected():
 def test_saturated_gyros_warn_with_their_count():
     m, _ = synthetic_record(nonlinear=False)
     data = m.data.copy()
-    data.iloc[100:107, data.columns.get_loc("q")] = sid.io.GYRO_RANGE_RAD_S
-    with pytest.warns(SaturationWarning, match="q: 7"):
-        estimate_compatibility(m.copy(data=data))
+    data.iloc[100:107, data.columns.get_loc("q")] = np.deg2rad(150.0)
+    data.iloc[300, data.columns.get_loc("q")] = -np.deg2rad(150.0)
+    # the record declares its gyro's range: all 8 samples at it count, the lone one too
+    with pytest.warns(SaturationWarning, match=r"column q, row 101: 8 saturated .*"
+                                               r"; the compatibility estimates will be biased"):
+        estimate_compatibility(m.copy(data=data, gyro_range_dps=150.0))
 
 
 def test_nan_sample_is_located():

@@ -201,12 +201,21 @@ def test_malformed_json_names_the_line(tmp_path):
 
 
 def test_saturated_gyro_samples_warn_with_their_count(tmp_path):
+    # the record declares its gyro's range: samples at it are saturated, runs or not
     text = "t,eta_cmd,q,theta\n" + "".join(
         f"{i * 0.01:.2f},0,{150.0 if i in (2, 3, 7) else 10.0},0\n" for i in range(10))
-    p = _write_pair(tmp_path, text)
+    meta = {"axis": "pitch", "airspeed_mps": 30.0, "sample_rate_hz": 100.0,
+            "gyro_range_dps": 150.0,
+            "units": {"t": "s", "eta_cmd": "deg", "q": "deg/s", "theta": "deg"}}
+    p = _write_pair(tmp_path, text, meta)
     with pytest.warns(SaturationWarning, match=r"column q, row 3: 3 saturated"):
         m = read_maneuver(p)
     assert sid.io.saturated_samples(m)["q"] == 3
+    del meta["gyro_range_dps"]                # no range: two equal samples are no clip
+    p = _write_pair(tmp_path, text, meta)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SaturationWarning)
+        assert sid.io.saturated_samples(read_maneuver(p))["q"] == 0
 
 
 def test_clean_file_raises_no_warning(tmp_path):

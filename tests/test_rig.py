@@ -1,5 +1,6 @@
 """The virtual rig: sensors, dynamics, vibration, limits, sidecar and the committed campaign."""
 
+import json
 import math
 import pathlib
 import warnings
@@ -89,8 +90,10 @@ def test_a_saturating_maneuver_warns_and_its_file_is_flagged_by_the_reader(tmp_p
     with pytest.warns(SaturationWarning, match="saturated at ±150 deg/s"):
         m = rig.simulate_maneuver("roll", "doublet", amplitude_deg=8.0, seed=0)
     assert np.rad2deg(m["p"]).min() == -150.0 or np.rad2deg(m["p"]).max() == 150.0
-    csv, _ = sid.write_maneuver(m, tmp_path / "sat.csv", float_format="%.6f")
-    with pytest.warns(SaturationWarning, match="saturated gyro sample"):
+    csv, js = sid.write_maneuver(m, tmp_path / "sat.csv", float_format="%.6f")
+    # the rig is the Hawk's: its sidecar declares the IMU's range, the reader judges by it
+    assert json.loads(js.read_text())["gyro_range_dps"] == 150.0
+    with pytest.warns(SaturationWarning, match=r"saturated gyro sample\(s\) at ±150 deg/s"):
         sid.read_maneuver(csv)
 
 
