@@ -1160,8 +1160,13 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
         if c not in maneuver.columns:
             continue
         x = np.asarray(maneuver[c], dtype=float)
+        # the runs only where a sample is saturated (or an extreme repeats): a clean
+        # record costs one comparison per column (sidlib estimate reads one, issue 12)
         if gyro_range_rad_s is not None:
-            starts, stops = _runs(np.abs(x) >= gyro_range_rad_s * (1 - 1e-6))
+            sat = np.abs(x) >= gyro_range_rad_s * (1 - 1e-6)
+            if not sat.any():
+                continue
+            starts, stops = _runs(sat)
             extremes = ()
         else:
             hi, lo = float(x.max()), float(x.min())
@@ -1169,8 +1174,13 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
             extremes = () if hi == lo else (hi,) * (hi > 0) + (lo,) * (lo < 0)
             flat = np.zeros(x.shape, dtype=bool)
             for v in extremes:
-                for a, b in zip(*_runs(x == v, _CLIP_RUN_SAMPLES)):
+                at = x == v
+                if np.count_nonzero(at) < _CLIP_RUN_SAMPLES:
+                    continue
+                for a, b in zip(*_runs(at, _CLIP_RUN_SAMPLES)):
                     flat[a:b] = True
+            if not flat.any():
+                continue
             starts, stops = _runs(flat)
             extremes = tuple(v for v in extremes if flat[x == v].any())
         if starts.size:
