@@ -51,7 +51,7 @@ import numpy as np
 
 from . import hawk
 from .exceptions import InputError, ManeuverError, SaturationWarning
-from ._grid import CSV_RTOL, first_off_step
+from ._grid import CSV_RTOL, SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
 from ._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -359,7 +359,11 @@ class Maneuver:
         Parameters
         ----------
         t_s : array_like, s
-            Uniformly spaced sample times.
+            Uniformly spaced, increasing sample times: each step within 1e-3
+            of the median step, as a file's steps must be of its declared
+            rate.  Times off a uniform grid by more than 1e-6 of a step
+            (rounded timestamps) are spread evenly between the first and the
+            last, as :func:`read_maneuver` does.
         columns : dict of str to array_like
             Signals: in SI units (rad, rad/s, m/s^2) for rig columns and
             angle-unit columns, in their declared unit for the kept units of
@@ -385,14 +389,16 @@ class Maneuver:
         Raises
         ------
         ManeuverError
-            For the same sidecar rules as :func:`read_maneuver` (wrong types,
-            an airspeed out of range, inputs naming absent columns ...).
+            For the same time and sidecar rules as :func:`read_maneuver` (time
+            not increasing or not uniform, wrong types, an airspeed out of
+            range, inputs naming absent columns ...).
         """
         t = np.array(t_s, dtype=float)
         if t.ndim != 1 or t.size < 2:
             raise ManeuverError("t must be a 1-D array of at least 2 samples",
                                 column="t")
-        dt = float(np.mean(np.diff(t)))
+        t = _check_time(t, None, None)            # as the reader checks a file's times
+        dt = (float(t[-1]) - float(t[0])) / (t.size - 1)
         cols = {k: np.array(v, dtype=float) for k, v in columns.items()}   # our own copies
         for k, v in cols.items():
             if v.shape != t.shape:
@@ -905,22 +911,46 @@ def _parse_fixed_decimals(body, n_cols):
 
 
 def _check_time(t, sample_rate_hz, csv_path):
+    """The record's times, checked against the declared rate; on one uniform grid.
+
+    Every step must lie within :data:`~sidlib._grid.CSV_RTOL` of ``1 /
+    sample_rate_hz`` (``sample_rate_hz`` None: of the median step), which
+    allows the rounding of times written with a few digits and no dropped
+    or doubled sample.  The estimators, the servo and the transforms take a
+    grid uniform to :data:`~sidlib._grid.SAMPLING_RTOL` (1e-6 of a step);
+    times that pass here but not there (a 30 Hz log written to the
+    microsecond is off by up to 1.5e-5 of a step) are returned as
+    ``np.linspace(t[0], t[-1], N)``: the same first and last sample, the
+    text's rounding spread evenly.  Times uniform to 1e-6 come back as given.
+    ``csv_path`` None (an in-memory record) names the sample's index instead
+    of the file's row.
+    """
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
-    dt, i = first_off_step(t, 1.0 / float(sample_rate_hz), rtol=CSV_RTOL)
+    mean = (float(t[-1]) - float(t[0])) / (t.size - 1)
+    # no declared rate: the median step, which one dropped or doubled sample does not move
+    step = float(np.median(np.diff(t))) if sample_rate_hz is None else 1.0 / float(sample_rate_hz)
+    dt, i = first_off_step(t, step, rtol=CSV_RTOL)
     if i is None:
-        return
+        if first_off_step(t, mean, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)[1] is None:
+            return t
+        return np.linspace(t[0], t[-1], t.size)
     # a non-positive step is off the grid too: name the first one before any other
     back = np.flatnonzero(np.diff(t) <= 0)
+    where = {"file": csv_path, "column": "t"}
     if back.size:
         i = int(back[0])
+    if csv_path is not None:
+        where["row"], at = i + 2, ""
+    else:
+        at = f" at index {i + 1}"
+    if back.size:
         raise ManeuverError(
-            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s)",
-            file=csv_path, column="t", row=i + 2)
+            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at})", **where)
+    rate = ("" if sample_rate_hz is None else f" (sample_rate_hz {sample_rate_hz:g})")
     raise ManeuverError(
-        f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s, expected {dt:.6g} s "
-        f"(sample_rate_hz {sample_rate_hz:g})",
-        file=csv_path, column="t", row=i + 2)
+        f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s{at}, expected {dt:.6g} s{rate}",
+        **where)
 
 
 def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
@@ -945,7 +975,10 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     Maneuver
         Samples in SI units (s, rad, rad/s, m/s^2; a generic record's
         non-angle units as given, see :attr:`Maneuver.data_units`), the
-        sidecar as ``meta``.
+        sidecar as ``meta``.  Times within 1e-3 of a step of the declared
+        rate but off a uniform grid by more than 1e-6 of a step (times
+        written with a few digits) are spread evenly between the file's
+        first and last: the estimators need a grid uniform to 1e-6.
 
     Raises
     ------
@@ -997,8 +1030,7 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
         if raw.shape[0] == 0:
             raise ManeuverError("no data rows", file=csv_path)
         values = _parse_numeric(raw, csv_path)
-    t = values.pop("t") * factors["t"]
-    _check_time(t, meta["sample_rate_hz"], csv_path)
+    t = _check_time(values.pop("t") * factors["t"], meta["sample_rate_hz"], csv_path)
 
     data = {c: v * factors.get(c, 1.0) for c, v in values.items()}
     _check_magnitude(data, csv_path)

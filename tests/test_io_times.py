@@ -1,0 +1,111 @@
+"""A record's sample times: what the reader and ``Maneuver.from_arrays`` accept, and what
+they hand on.
+
+A file's times are text, and a logger writes them with a few digits: a 30 Hz log written to
+the microsecond is off a uniform grid by up to 1.5e-5 of a step.  The reader accepts steps
+within 1e-3 of the declared one, but the estimators, the servo and the transforms need a
+grid uniform to 1e-6; so a record the reader accepts is handed on uniform, and one it
+refuses is refused where it is read, naming the file, column and row.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+import sidlib as sid
+from sidlib._grid import SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
+from sidlib.exceptions import ManeuverError
+from sidlib.io import Maneuver, read_maneuver
+
+
+def _pitch_record(tmp_path, t_text, rate_hz, stem="log"):
+    """A pitch maneuver at ``rate_hz`` with times written as ``t_text`` (format strings)."""
+    rng = np.random.default_rng(3)
+    n = len(t_text)
+    rows = ["t,eta_cmd,q,theta"] + [
+        f"{tt},{e:.6f},{q:.6f},{th:.6f}"
+        for tt, e, q, th in zip(t_text, rng.normal(size=n), rng.normal(size=n),
+                                rng.normal(size=n))]
+    (tmp_path / f"{stem}.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / f"{stem}.json").write_text(json.dumps({
+        "axis": "pitch", "airspeed_mps": 25.0, "sample_rate_hz": rate_hz,
+        "units": {"t": "s", "eta_cmd": "deg", "q": "deg/s", "theta": "deg"}}))
+    return tmp_path / f"{stem}.csv"
+
+
+def _uniform_for_the_estimators(t):
+    return first_off_step(t, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)[1] is None
+
+
+def test_times_written_to_the_microsecond_are_handed_on_uniform(tmp_path):
+    k = np.arange(900)
+    path = _pitch_record(tmp_path, [f"{x:.6f}" for x in k / 30.0], 30.0)
+    text = np.loadtxt(path, delimiter=",", skiprows=1, usecols=0)
+    assert not _uniform_for_the_estimators(text)          # the case: off by up to 1.5e-5
+    t = read_maneuver(path).t
+    assert _uniform_for_the_estimators(t)
+    assert t[0] == text[0] and t[-1] == text[-1]            # the file's first and last sample
+    assert np.max(np.abs(t - text)) <= 1e-6     # by the text's rounding (its ends' included)
+
+
+def test_the_servo_takes_such_a_record(tmp_path):
+    """Before: read, then refused by the servo ('needs uniformly sampled ... t_s')."""
+    k = np.arange(360)                                     # 12 s at 30 Hz
+    path = _pitch_record(tmp_path, [f"{x:.6f}" for x in k / 30.0], 30.0)
+    m = read_maneuver(path)
+    servo = sid.actuator.Servo(wn_rad_s=60.0, zeta=0.7, rate_limit_dps=300.0)
+    assert servo.simulate(m.t, m["eta_cmd"]).shape == m.t.shape
+
+
+def test_times_uniform_to_rounding_are_kept_bit_for_bit(tmp_path):
+    t_text = [repr(float(x)) for x in np.arange(500) / 100.0]
+    t = read_maneuver(_pitch_record(tmp_path, t_text, 100.0)).t
+    np.testing.assert_array_equal(t, np.array([float(x) for x in t_text]))
+
+
+@pytest.mark.parametrize("fault, bad_row, words", [
+    ("dropped", 6, "non-uniform sampling: step 0.066667 s, expected 0.0333333 s"),
+    ("repeated", 6, "not increasing"),
+])
+def test_a_timing_fault_is_refused_naming_file_column_and_row(tmp_path, fault, bad_row, words):
+    k = list(range(40))
+    if fault == "dropped":
+        del k[5]                                   # data row 6 is the seventh sample's time
+    else:
+        k[5] = 4                                   # data row 6 repeats row 5's time
+    path = _pitch_record(tmp_path, [f"{x / 30.0:.6f}" for x in k], 30.0)
+    with pytest.raises(ManeuverError, match=words) as e:
+        read_maneuver(path)
+    assert (e.value.file, e.value.column, e.value.row) == (str(path), "t", bad_row)
+
+
+def test_a_step_off_the_declared_rate_is_refused(tmp_path):
+    """Uniform times at 30 Hz under a sidecar that says 32 Hz."""
+    path = _pitch_record(tmp_path, [repr(float(x)) for x in np.arange(40) / 30.0], 32.0)
+    with pytest.raises(ManeuverError, match=r"expected 0.03125 s \(sample_rate_hz 32\)"):
+        read_maneuver(path)
+
+
+def test_from_arrays_applies_the_readers_rule():
+    t = np.round(np.arange(900) / 30.0, 6)
+    m = Maneuver.from_arrays(t, {"q": np.zeros(t.size)}, axis="pitch")
+    assert _uniform_for_the_estimators(m.t) and m.t[-1] == t[-1]
+    assert m.sample_rate_hz == pytest.approx(30.0, rel=1e-7)   # the times' own rate
+    exact = np.arange(900) * 0.01
+    assert Maneuver.from_arrays(exact, {"q": exact}, axis="pitch").t is not exact  # own copy
+    np.testing.assert_array_equal(Maneuver.from_arrays(exact, {"q": exact}, axis="pitch").t,
+                                  exact)
+
+
+@pytest.mark.parametrize("t, words", [
+    (np.r_[0.0, 0.01, 0.02, 0.04, 0.05], "non-uniform sampling: step 0.02 s at index 3"),
+    (np.r_[0.0, 0.01, 0.02, 0.015, 0.03], "not increasing .* at index 3"),
+    (np.r_[0.0, 0.01, np.nan, 0.03], "non-uniform sampling"),
+])
+def test_from_arrays_refuses_a_timing_fault_naming_the_sample(t, words):
+    """Before: accepted, with a sample rate from the mean step, and refused later by the
+    servo or the estimator."""
+    with pytest.raises(ManeuverError, match=words) as e:
+        Maneuver.from_arrays(t, {"q": np.zeros(t.size)}, axis="pitch")
+    assert e.value.column == "t" and e.value.row is None
