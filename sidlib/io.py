@@ -360,8 +360,8 @@ class Maneuver:
         ----------
         t_s : array_like, s
             Uniformly spaced, increasing sample times: each step within 1e-3
-            of the median step, as a file's steps must be of its declared
-            rate.  Times off a uniform grid by more than 1e-6 of a step
+            (or one written digit) of the median step, as a file's steps
+            must be of its declared rate.  Times off a uniform grid by more than 1e-6 of a step
             (rounded timestamps) are spread evenly between the first and the
             last, as :func:`read_maneuver` does.
         columns : dict of str to array_like
@@ -910,20 +910,42 @@ def _parse_fixed_decimals(body, n_cols):
     return x.reshape(n_rows, n_cols).T
 
 
+#: Times written with a last digit coarser than this fraction of a step cannot
+#: be told from a timing fault by their text (``_check_time``).
+_COARSEST_TIME_DIGIT = 0.25
+
+
+def _time_resolution(t):
+    """The last decimal digit the times were written to, s (0.0 when not decimal).
+
+    ``10**-d`` for the fewest decimals ``d`` (0-9) that write every value to
+    within a thousandth of that digit.  Floats parsed from ``d``-decimal text
+    meet that by far (``|t| 10**d`` eps); times of full precision meet it for
+    no ``d`` (each sample would have to fall within 1e-3 of a digit by
+    chance).  Written by hand: numpy has no inverse of ``round``.
+    """
+    for d in range(10):
+        r = t * 10.0 ** d
+        if np.all(np.abs(r - np.rint(r)) <= 1e-3):
+            return 10.0 ** -d
+    return 0.0
+
+
 def _check_time(t, sample_rate_hz, csv_path):
     """The record's times, checked against the declared rate; on one uniform grid.
 
     Every step must lie within :data:`~sidlib._grid.CSV_RTOL` of ``1 /
-    sample_rate_hz`` (``sample_rate_hz`` None: of the median step), which
-    allows the rounding of times written with a few digits and no dropped
-    or doubled sample.  The estimators, the servo and the transforms take a
-    grid uniform to :data:`~sidlib._grid.SAMPLING_RTOL` (1e-6 of a step);
-    times that pass here but not there (a 30 Hz log written to the
-    microsecond is off by up to 1.5e-5 of a step) are returned as
-    ``np.linspace(t[0], t[-1], N)``: the same first and last sample, the
-    text's rounding spread evenly.  Times uniform to 1e-6 come back as given.
-    ``csv_path`` None (an in-memory record) names the sample's index instead
-    of the file's row.
+    sample_rate_hz`` (``sample_rate_hz`` None: of the median step), widened
+    by the last digit the times were written to (two roundings of half a
+    digit each), so long as that digit is at most a quarter of a step: a
+    60 Hz log written to the millisecond has steps of 16 and 17 ms, a
+    dropped or doubled sample is a whole step off.  The estimators, the servo
+    and the transforms take a grid uniform to
+    :data:`~sidlib._grid.SAMPLING_RTOL` (1e-6 of a step); times that pass
+    here but not there are returned as ``np.linspace(t[0], t[-1], N)``: the
+    same first and last sample, the text's rounding spread evenly.  Times
+    uniform to 1e-6 come back as given.  ``csv_path`` None (an in-memory
+    record) names the sample's index instead of the file's row.
     """
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
@@ -931,6 +953,11 @@ def _check_time(t, sample_rate_hz, csv_path):
     # no declared rate: the median step, which one dropped or doubled sample does not move
     step = float(np.median(np.diff(t))) if sample_rate_hz is None else 1.0 / float(sample_rate_hz)
     dt, i = first_off_step(t, step, rtol=CSV_RTOL)
+    digit = 0.0
+    if i is not None:                # only then: the digits' cost is for rounded times alone
+        digit = _time_resolution(t)
+        if 0.0 < digit <= _COARSEST_TIME_DIGIT * abs(step):
+            dt, i = first_off_step(t, step, rtol=CSV_RTOL, atol=digit * (1.0 + 1e-6))
     if i is None:
         if first_off_step(t, mean, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)[1] is None:
             return t
@@ -944,13 +971,16 @@ def _check_time(t, sample_rate_hz, csv_path):
         where["row"], at = i + 2, ""
     else:
         at = f" at index {i + 1}"
+    coarse = ("" if digit <= _COARSEST_TIME_DIGIT * abs(step) else
+              f"; the times are written to {digit:g} s, too coarse to tell a step of "
+              f"{abs(step):.6g} s from a timing fault: write them with more digits")
     if back.size:
         raise ManeuverError(
-            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at})", **where)
+            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}", **where)
     rate = ("" if sample_rate_hz is None else f" (sample_rate_hz {sample_rate_hz:g})")
     raise ManeuverError(
-        f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s{at}, expected {dt:.6g} s{rate}",
-        **where)
+        f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s{at}, expected {dt:.6g} s{rate}"
+        f"{coarse}", **where)
 
 
 def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
@@ -975,10 +1005,10 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     Maneuver
         Samples in SI units (s, rad, rad/s, m/s^2; a generic record's
         non-angle units as given, see :attr:`Maneuver.data_units`), the
-        sidecar as ``meta``.  Times within 1e-3 of a step of the declared
-        rate but off a uniform grid by more than 1e-6 of a step (times
-        written with a few digits) are spread evenly between the file's
-        first and last: the estimators need a grid uniform to 1e-6.
+        sidecar as ``meta``.  Times that pass the check below but are off
+        a uniform grid by more than 1e-6 of a step (times written with a
+        few digits) are spread evenly between the file's first and last:
+        the estimators need a grid uniform to 1e-6.
 
     Raises
     ------
@@ -991,8 +1021,10 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
         except for a ``bench`` run), ``inputs``/``outputs`` that are not
         lists of CSV column names, duplicate or empty header names, missing
         required columns, non-numeric values, NaN/Inf, magnitudes above
-        :data:`MAX_ABS_VALUE`, non-monotonic or non-uniform time, unknown,
-        empty or wrong-kind units.
+        :data:`MAX_ABS_VALUE`, non-monotonic or non-uniform time (a step
+        more than 1e-3 of ``1 / sample_rate_hz`` off it, or more than the
+        last digit the times are written to, when that digit is at most a
+        quarter of a step), unknown, empty or wrong-kind units.
 
     Warns
     -----

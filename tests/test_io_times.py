@@ -109,3 +109,46 @@ def test_from_arrays_refuses_a_timing_fault_naming_the_sample(t, words):
     with pytest.raises(ManeuverError, match=words) as e:
         Maneuver.from_arrays(t, {"q": np.zeros(t.size)}, axis="pitch")
     assert e.value.column == "t" and e.value.row is None
+
+
+@pytest.mark.parametrize("rate_hz, decimals", [(60.0, 3), (30.0, 4), (32.0, 3), (50.0, 2), (100.0, 2)])
+def test_times_rounded_to_their_last_digit_are_read(tmp_path, rate_hz, decimals):
+    """A 60 Hz log written to the millisecond steps 16, 17, 17, 16 ... ms: up to 6 % off a
+    step, but never more than one digit, and a dropped sample is a whole step."""
+    t_text = [f"{x:.{decimals}f}" for x in np.arange(600) / rate_hz]
+    t = read_maneuver(_pitch_record(tmp_path, t_text, rate_hz)).t
+    assert _uniform_for_the_estimators(t)
+    assert np.max(np.abs(t - np.arange(600) / rate_hz)) <= 10.0 ** -decimals
+    m = Maneuver.from_arrays(np.array([float(x) for x in t_text]), {"q": np.zeros(600)},
+                             axis="pitch")
+    assert _uniform_for_the_estimators(m.t)
+
+
+@pytest.mark.parametrize("fault", ["dropped", "doubled"])
+def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault):
+    k = list(range(600))
+    if fault == "dropped":
+        del k[100]
+    else:
+        k.insert(100, 99.5)                        # a sample half way: a doubled rate
+    t_text = [f"{x / 60.0:.3f}" for x in k]
+    with pytest.raises(ManeuverError, match="non-uniform sampling") as e:
+        read_maneuver(_pitch_record(tmp_path, t_text, 60.0))
+    assert e.value.row == 101
+
+
+def test_times_too_coarse_for_the_rate_are_refused_saying_so(tmp_path):
+    """30 Hz written to 0.01 s: a digit is 30 % of a step, a timing fault and the text's
+    rounding cannot be told apart."""
+    t_text = [f"{x:.2f}" for x in np.arange(90) / 30.0]
+    with pytest.raises(ManeuverError, match="written to 0.01 s, too coarse .* more digits"):
+        read_maneuver(_pitch_record(tmp_path, t_text, 30.0))
+
+
+def test_the_digit_is_found_in_other_time_units(tmp_path):
+    """Times in ms written to 0.1 ms at 60 Hz (a digit of 1e-4 s)."""
+    path = _pitch_record(tmp_path, [f"{x:.1f}" for x in 1e3 * np.arange(300) / 60.0], 60.0)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    meta["units"]["t"] = "ms"
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    assert _uniform_for_the_estimators(read_maneuver(path).t)
