@@ -19,6 +19,7 @@ __all__ = [
     "FitWarning",
     "ActuatorLimitWarning",
     "CompatibilityWarning",
+    "PaperValueWarning",
 ]
 
 
@@ -112,6 +113,14 @@ class FitWarning(UserWarning):
 
 class ActuatorLimitWarning(UserWarning):
     """Commands drive an actuator beyond its position or rate limit."""
+
+
+class PaperValueWarning(UserWarning):
+    """A value of the paper's Hawk enters a fit of a record that is not the paper's.
+
+    A rig model's parameters start at the paper's Table 2 estimates; one
+    left out of ``free`` stays there, in an answer about another aircraft.
+    """
 
 
 class CompatibilityWarning(UserWarning):

@@ -191,3 +191,41 @@ def test_cli_q_zero_exits_2(hawk, tmp_path, capsys):
                              "--method", method]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "q do not vary" in err[0]
+
+
+# -- a parameter left out of the fit keeps its value: never the Hawk's, unsaid ---------------
+
+@pytest.fixture(scope="module")
+def at_45_mps():
+    """A record of another aircraft: the virtual rig's pitch record, declared at 45 m/s."""
+    return sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0).copy(airspeed_mps=45.0)
+
+
+def test_a_fixed_parameter_at_the_papers_value_is_warned_of(at_45_mps):
+    """Before: V_T silently fixed at the Hawk's 29.0356 m/s on a record flown at 45."""
+    with pytest.warns(sid.exceptions.PaperValueWarning,
+                      match=r"Table 2 values for the Hawk: V_T = 29.0356 m/s"):
+        r = estimate(at_45_mps, "pitch", method="fdee", free=["m_w", "m_q", "m_eta", "tau_eta"])
+    assert any("V_T = 29.0356" in w for w in r.info["warnings"])
+
+
+def test_every_fixed_paper_value_is_named():
+    m = sid.rig.simulate_maneuver("roll", "3-2-1-1", seed=1)
+    with pytest.warns(sid.exceptions.PaperValueWarning, match=r"l_xi = -4.3589 .*tau_xi = 0.2009 s"):
+        estimate(m, "roll", method="fdee", free=["l_p"])
+
+
+@pytest.mark.parametrize("case", ["own value", "all estimated", "the paper's campaign"])
+def test_no_warning_when_the_values_are_the_users_or_the_papers_own_record(at_45_mps, hawk,
+                                                                           case):
+    free = ["m_w", "m_q", "m_eta", "tau_eta"]
+    record, model = at_45_mps, "pitch"
+    if case == "own value":
+        model = sid.models.pitch_model(45.0).with_values(V_T=45.0)
+    elif case == "all estimated":
+        free = None
+    else:
+        record = hawk
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sid.exceptions.PaperValueWarning)
+        estimate(record, model, method="fdee", free=free)

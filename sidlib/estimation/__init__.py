@@ -157,6 +157,37 @@ def _definition(spec, model, airspeed):
         return None
 
 
+#: The Table 2 column holding each rig model's paper values (heave_pitch: the pitch ones).
+_PAPER_TABLE = {"pitch": "pitch", "yaw": "yaw", "roll": "roll", "heave_pitch": "pitch"}
+
+
+def _warn_fixed_paper_values(model, free, maneuver):
+    """Warn when a parameter left out of the fit keeps the paper's Table 2 value.
+
+    A rig model's nominal values are the paper's estimates for the Hawk; a
+    parameter not estimated stays at its nominal value.  On a record of the
+    paper's own campaigns that is the paper's analysis; on any other it puts
+    the Hawk's value into an answer about another aircraft, unasked.
+    """
+    if maneuver is not None and maneuver.meta.get("campaign") in PAPER_CAMPAIGNS:
+        return
+    table = hawk.TABLE2_ESTIMATES.get(_PAPER_TABLE.get(getattr(model, "name", None)), {})
+    if not table:
+        return
+    fitted = set(model.free_names if free is None else free)
+    nominal = model.nominal
+    borrowed = [k for k in model.param_names
+                if k not in fitted and k in table and float(nominal[k]) == table[k]]
+    if borrowed:
+        units = getattr(model, "units", {})
+        values = ", ".join(f"{k} = {table[k]:g} {units.get(k, '')}".rstrip() for k in borrowed)
+        warnings.warn(
+            f"{_record_name(maneuver)}: not estimated and fixed at the paper's Table 2 values "
+            f"for the Hawk: {values}; unless they are this aircraft's, fix them at yours "
+            f"(a model with .with_values(...)) or estimate them", exceptions.PaperValueWarning,
+            stacklevel=4)
+
+
 def _references(model, maneuver, reference):
     refs = {}
     if maneuver is not None and maneuver.truth:
@@ -216,7 +247,11 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         paper's Eq. 13 servo, ``"none"`` to take commands as deflections
         (see :func:`~sidlib.estimation.common.prepare_maneuver`).
     free : list of str, optional
-        Parameters to estimate.
+        Parameters to estimate (default the model's free ones); the others
+        stay at the model's values.  A rig model's values are the paper's
+        Table 2 estimates for the Hawk: to fix one for another aircraft,
+        give a model with it set, e.g. ``sid.models.pitch_model(V).with_values(V_T=V)``
+        (a Table 2 value left fixed is warned of, PaperValueWarning).
     detrend : bool
         Remove the trim (the mean before the input starts) from a maneuver.
     airspeed_mps : float, m/s, optional
@@ -266,6 +301,10 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         :data:`~sidlib.estimation.common.MIN_R_SQUARED`).
     ActuatorLimitWarning, CompatibilityWarning
         See :func:`~sidlib.estimation.common.prepare_maneuver`.
+    PaperValueWarning
+        A rig model's parameter left out of ``free`` keeps the paper's
+        Table 2 value for the Hawk, on a record not of the paper's campaigns
+        (:data:`PAPER_CAMPAIGNS`).
     """
     if method not in METHODS:
         raise EstimationError(f"unknown method {method!r}; choose from {sorted(METHODS)}")
@@ -290,6 +329,7 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
     name = kwargs.pop("name", "")
     spec = model
     model = _resolve_model(model, maneuver, airspeed_mps)
+    _warn_fixed_paper_values(model, free, maneuver)
     definition = _definition(spec, model, airspeed_mps)
     refs = _references(model, maneuver, reference)
     common = dict(start=start, free=free, tol=tol, max_iter=max_iter, on_singular=on_singular,
