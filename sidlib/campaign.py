@@ -193,10 +193,9 @@ def _check_shape(key, value):
 def _check_model(key, value):
     if not isinstance(value, str):
         raise CampaignError(f"{key}: expected a model name, got {value!r}")
-    try:
-        models.rig_model(value)
-    except (SidlibError, ValueError, KeyError, TypeError) as exc:
-        raise CampaignError(f"{key}: unknown model {value!r} ({exc})") from None
+    if value not in models.RIG_MODELS:
+        raise CampaignError(f"{key}: unknown model {value!r}; choose from "
+                            f"{sorted(models.RIG_MODELS)}")
 
 
 def _check_value(key, kw, default, value):

@@ -8,6 +8,8 @@ Monte Carlo tests (tests/test_estimation_montecarlo.py), by fem's
 (tests/test_filter_error.py) and by benchmarks/fem_gust_montecarlo.py.
 """
 
+import functools
+
 import numpy as np
 
 import sidlib as sid
@@ -20,9 +22,9 @@ DT = 0.01       # s
 NOISE_DEG = (0.05, 0.35)   # white measurement noise of the attitude [deg] and the rate [deg/s]
 
 #: case -> (model factory, row, col): the gust enters state ``row``'s equation like state ``col``.
-GUST_ENTRY = {"pitch": (sid.models.pitch_model, 1, 0),    # w_g into q' via m_w
-              "yaw": (sid.models.yaw_model, 1, 0),        # v_g into r' via n_v
-              "roll": (sid.models.roll_model, 0, 0)}      # p_g into p' via l_p
+GUST_ENTRY = {"pitch": (functools.partial(sid.models.pitch_model, 30.0), 1, 0),  # w_g: q' via m_w
+              "yaw": (functools.partial(sid.models.yaw_model, 30.0), 1, 0),      # v_g: r' via n_v
+              "roll": (sid.models.roll_model, 0, 0)}                          # p_g: p' via l_p
 
 
 def turbulent_records(m, t, eta, rng, n, tc_s=0.3, gust_mps=0.4, row=1, col=0):

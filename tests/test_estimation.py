@@ -50,7 +50,7 @@ def test_fdee_converges_from_zero(rig):
     coarse grid search on the linear sub-problem (derivatives still zero).
     """
     m = rig["pitch"]
-    model = sid.models.pitch_model()
+    model = sid.models.pitch_model(30.0)
     t, U, Z = sid.estimation.prepare_maneuver(m, model, compat=_compat(m, "pitch"))
     g = fdee(t, U, Z, model)                                   # derivatives from zero
     with pytest.warns(sid.exceptions.FitWarning, match="explains little"):
@@ -123,7 +123,7 @@ def test_transfer_function_model_from_plain_arrays():
 
 
 def test_state_equation_error_needs_states_from_outputs():
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     bad = sid.models.LinearModel(
         "two_in", ["w", "q"], ["eta", "x"], ["q"],
         [sid.models.Parameter("m_q", -3.0)],

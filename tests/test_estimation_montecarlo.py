@@ -45,7 +45,7 @@ DT = 0.01
 
 
 def _pitch_record(oversample=10):
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     tf = np.arange(0, 12, DT / oversample)
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", tf, pulse_width_s=0.3, amplitude=1.5))
     eta_f = sid.actuator.PAPER_SERVO.simulate(tf, cmd)
@@ -95,7 +95,7 @@ def _tdoe_monte_carlo(m, t, u, Z, colored=True):
 
 @pytest.mark.slow
 def test_tdoe_colored_residual_correction_with_turbulence():
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     t = np.arange(0, 12, DT)
     cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
     eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)
@@ -147,7 +147,7 @@ def test_fdoe_white_noise_bounds_exact_for_any_record_length(T_s):
     0.99-1.01 at 30 s (see the fdoe module docstring); the tau_eta excess
     of 1.04-1.16 seen before with 150 seeds was sampling scatter.
     """
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     t, eta, y = _multistep_record(m, T_s, 0.3, 1.5)
     sig = np.deg2rad([0.2, 1.0])
     rng = np.random.default_rng(int(T_s))

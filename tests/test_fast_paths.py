@@ -57,7 +57,7 @@ def test_transfer_polynomials_are_the_coefficients(tf):
     num = base[1] + S[1] @ th
     assert_allclose(den, [1.0, 3.8, 52.0])
     assert_allclose(num, np.array([0.0, -2.0, -3.0]) * 180 / np.pi)      # per rad of input
-    assert sid.models.pitch_model()._transfer_polynomials() is None
+    assert sid.models.pitch_model(30.0)._transfer_polynomials() is None
 
 
 def test_transfer_polynomials_through_a_model_file():
@@ -148,7 +148,7 @@ def test_siso_state_space_model_keeps_the_general_path():
 
 
 def test_declared_affine_models_share_exact_jacobians():
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     ref = m._fd_jacobians(m.values(), exact_affine=True)
     a = m.with_free(m.free_names, only=True)
     b = m.with_values(m_q=-7.0).with_free(m.free_names, only=True)
@@ -892,7 +892,7 @@ def test_modal_response_of_a_model_equals_simulate(tf):
     th = dict(TRUTH)
     assert_allclose(model._modal_response(t, u, th), model.simulate(t, u, th),
                     rtol=0, atol=1e-12 * np.abs(model.simulate(t, u, th)).max())
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     U = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.0))[None]
     assert_allclose(m._modal_response(t, U), m.simulate(t, U), rtol=0,
                     atol=1e-12 * np.abs(m.simulate(t, U)).max())
@@ -921,7 +921,7 @@ def test_modal_outputs_fall_back_for_defective_matrices_and_uneven_grids(monkeyp
     assert np.array_equal(model._modal_response(t, u), model.simulate(t, u)) and seen
     seen.clear()
     tu = np.concatenate([t[:150], t[150:] + 0.003])
-    pm = sid.models.pitch_model()
+    pm = sid.models.pitch_model(30.0)
     assert np.array_equal(pm._modal_response(tu, u), pm.simulate(tu, u)) and seen
 
 
@@ -1082,7 +1082,7 @@ def test_delay_grid_phases_are_kept_per_grid_and_band(monkeypatch):
 
 def test_values_of_a_vector_equal_those_of_a_list_and_a_mapping():
     # LinearModel.values takes an ndarray without the Mapping check (issue 12, round 7)
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     th = np.array([29.0, -1.8, -3.8, -2.1, 0.31])
     by_name = dict(zip(m.free_names, th.tolist()))
     assert m.values(th) == m.values(list(th)) == m.values(by_name)

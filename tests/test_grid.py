@@ -165,7 +165,7 @@ def test_estimation_records_refuse_a_bad_grid_naming_the_step():
         common._uniform_time(T[::-1])
     with pytest.raises(EstimationError, match="at least 8"):
         common._uniform_time(T[:7])
-    model = sid.models.pitch_model()
+    model = sid.models.pitch_model(30.0)
     with pytest.raises(EstimationError, match="index 300"):
         common.as_record(_bad_t(), np.zeros((1, T.size)), np.zeros((2, T.size)), model)
     assert common._uniform_time(list(T)) is not None

@@ -19,13 +19,18 @@ from sidlib.models import (LinearModel, Parameter,
 DEG = np.pi / 180
 
 
+def _rig(name):
+    """A rig model by name, at 30 m/s where it takes an airspeed."""
+    return rig_model(name) if name == "roll" else rig_model(name, airspeed_mps=30.0)
+
+
 # -- the rig models: parameter names, truth, units ----------------------------------
 def test_rig_models_carry_the_command_line_parameter_names_and_table_2_nominals():
-    assert pitch_model().param_names == ["V_T", "m_w", "m_q", "m_eta", "tau_eta"]
-    assert yaw_model().param_names == ["V_T", "n_v", "n_r", "n_zeta", "tau_zeta"]
+    assert pitch_model(30.0).param_names == ["V_T", "m_w", "m_q", "m_eta", "tau_eta"]
+    assert yaw_model(30.0).param_names == ["V_T", "n_v", "n_r", "n_zeta", "tau_zeta"]
     assert roll_model().param_names == ["l_p", "l_xi", "tau_xi"]
     for axis in ("pitch", "yaw", "roll"):
-        m = rig_model(axis)
+        m = _rig(axis)
         assert m.nominal.to_dict() == HAWK_TRUTH[axis]
         assert set(HAWK_EMPIRICAL[axis]) <= set(m.param_names)
     assert HAWK_TRUTH["pitch"]["m_eta"] == -2.1343
@@ -33,23 +38,37 @@ def test_rig_models_carry_the_command_line_parameter_names_and_table_2_nominals(
 
 
 def test_rig_model_names_and_unknown_name():
-    assert rig_model("dutch_roll").param_names == yaw_model().param_names
-    assert rig_model("heave_pitch").n_states == 2
+    assert _rig("dutch_roll").param_names == yaw_model(30.0).param_names
+    assert _rig("heave_pitch").n_states == 2
     with pytest.raises(ModelError, match="unknown model"):
         rig_model("spiral")
 
 
+@pytest.mark.parametrize("name", ["pitch", "yaw", "dutch_roll", "heave_pitch"])
+def test_a_rig_model_with_an_airspeed_takes_no_default_one(name):
+    """No default borrows the paper's 30 m/s: the airspeed is asked for, by name."""
+    with pytest.raises(ModelError, match=r"needs the tunnel speed: give airspeed_mps .* 30 m/s"):
+        rig_model(name)
+    with pytest.raises(ModelError, match=r"needs the tunnel speed"):
+        sid.models.RIG_MODELS[name]()
+    for bad in (0.0, -5.0, float("nan"), float("inf"), True, "fast"):
+        with pytest.raises(ModelError, match="finite positive number"):
+            rig_model(name, airspeed_mps=bad)
+    with pytest.raises(ModelError, match="takes no airspeed_mps"):
+        rig_model("roll", airspeed_mps=30.0)
+
+
 def test_every_rig_parameter_states_its_unit():
     for name in ("pitch", "yaw", "roll", "heave_pitch"):
-        m = rig_model(name)
+        m = _rig(name)
         assert all(p.unit for p in m.params), name
-    assert pitch_model().units["m_w"] == "1/(m·s)"
-    assert pitch_model().units["m_eta"] == "rad/s² per deg"
-    assert pitch_model().units["tau_eta"] == "s"
+    assert pitch_model(30.0).units["m_w"] == "1/(m·s)"
+    assert pitch_model(30.0).units["m_eta"] == "rad/s² per deg"
+    assert pitch_model(30.0).units["tau_eta"] == "s"
 
 
 def test_control_derivatives_are_per_degree_and_matrices_act_on_rad():
-    m = pitch_model()
+    m = pitch_model(30.0)
     A, B, C, D = m.matrices()
     assert_allclose(B[1, 0], HAWK_TRUTH["pitch"]["m_eta"] * 180 / np.pi, rtol=1e-12)
     assert_allclose(A, [[0, 29.0356], [-1.7897, -3.7925]], rtol=1e-12)
@@ -58,7 +77,7 @@ def test_control_derivatives_are_per_degree_and_matrices_act_on_rad():
 
 def test_pitch_response_is_several_degrees_for_two_degrees_of_elevator():
     """The brief: per-degree derivatives give pitch responses of several degrees."""
-    m = pitch_model()
+    m = pitch_model(30.0)
     t = np.arange(0, 10, 0.01)
     y = m.simulate(t, np.full(t.size, 2 * DEG))
     theta_ss = -HAWK_TRUTH["pitch"]["m_eta"] * 2 / HAWK_TRUTH["pitch"]["m_w"] / 30.0
@@ -70,7 +89,7 @@ def test_pitch_response_is_several_degrees_for_two_degrees_of_elevator():
 @pytest.mark.parametrize("V_T,m_w,m_q", [(29.0356, -1.7897, -3.7925), (30, -1.64, -4.01),
                                          (25, -3.0, -1.0)])
 def test_short_period_frequency_and_damping(V_T, m_w, m_q):
-    sp = pitch_model().modes({"V_T": V_T, "m_w": m_w, "m_q": m_q}).loc["short_period"]
+    sp = pitch_model(30.0).modes({"V_T": V_T, "m_w": m_w, "m_q": m_q}).loc["short_period"]
     wn = np.sqrt(-m_w * V_T)
     assert_allclose(sp["wn_rad_s"], wn, rtol=1e-12)
     assert_allclose(2 * sp["zeta"] * sp["wn_rad_s"], -m_q, rtol=1e-12)
@@ -79,14 +98,14 @@ def test_short_period_frequency_and_damping(V_T, m_w, m_q):
 
 
 def test_short_period_of_the_hawk_is_about_7_rad_s():
-    sp = pitch_model().modes().loc["short_period"]
+    sp = pitch_model(30.0).modes().loc["short_period"]
     assert_allclose(sp["wn_rad_s"], 7.2088, atol=1e-3)
     assert_allclose(sp["zeta"], 0.2630, atol=1e-3)
 
 
 def test_dutch_roll_frequency_and_damping():
     t = HAWK_TRUTH["yaw"]
-    dr = yaw_model().modes().loc["dutch_roll"]
+    dr = yaw_model(30.0).modes().loc["dutch_roll"]
     assert_allclose(dr["wn_rad_s"], np.sqrt(t["n_v"] * t["V_T"]), rtol=1e-12)
     assert_allclose(2 * dr["zeta"] * dr["wn_rad_s"], -t["n_r"], rtol=1e-12)
 
@@ -118,13 +137,13 @@ def test_heave_pitch_at_nominal_reduces_to_the_constrained_pitch_model():
 
 # -- frequency response and delays ---------------------------------------------------
 def test_frequency_response_equals_python_control_without_delay():
-    m = pitch_model().with_values(tau_eta=0.0)
+    m = pitch_model(30.0).with_values(tau_eta=0.0)
     w = np.geomspace(0.1, 60, 80)
     assert_allclose(m.frequency_response(w), m.ss().frequency_response(w).complex,
                     rtol=1e-10)
 
 
-@pytest.mark.parametrize("model", [pitch_model(), yaw_model(), roll_model()])
+@pytest.mark.parametrize("model", [pitch_model(30.0), yaw_model(30.0), roll_model()])
 def test_delay_phase_is_minus_omega_tau(model):
     w = np.linspace(0.2, 15, 40)
     tau = model.delays_s()[0]
@@ -137,7 +156,7 @@ def test_delay_phase_is_minus_omega_tau(model):
 
 # -- simulation ------------------------------------------------------------------------
 def test_simulate_equals_control_forced_response():
-    m = yaw_model().with_values(tau_zeta=0.0)
+    m = yaw_model(30.0).with_values(tau_zeta=0.0)
     t = np.arange(0, 8, 0.01)
     u = 3 * DEG * np.sin(2 * np.pi * 0.8 * t) * (t > 0.5)
     r = control.forced_response(m.ss(), t, u)
@@ -145,7 +164,7 @@ def test_simulate_equals_control_forced_response():
 
 
 def test_simulate_delay_is_an_input_time_shift_with_linear_interpolation():
-    m = pitch_model()                                   # tau_eta = 0.3125 s: fractional
+    m = pitch_model(30.0)                                   # tau_eta = 0.3125 s: fractional
     t = np.arange(0, 6, 0.01)
     u = 2 * DEG * np.sin(2 * np.pi * 0.9 * t) * (t > 1)
     shifted = np.interp(t - 0.3125, t, u)
@@ -168,7 +187,7 @@ def test_roll_step_response_matches_the_analytic_solution():
 
 
 def test_short_period_step_response_matches_the_second_order_closed_form():
-    m = pitch_model().with_values(tau_eta=0.0)
+    m = pitch_model(30.0).with_values(tau_eta=0.0)
     V, m_w, m_q, m_eta = 29.0356, -1.7897, -3.7925, -2.1343 * 180 / np.pi
     t = np.arange(0, 4, 0.01)
     y = m.step_response(t, amplitude=DEG)
@@ -207,12 +226,12 @@ def test_nonuniform_time_is_propagated_exactly():
 
 def test_simulate_rejects_wrong_input_shape():
     with pytest.raises(ModelError, match="shape"):
-        pitch_model().simulate(np.arange(10) * 0.01, np.zeros((2, 10)))
+        pitch_model(30.0).simulate(np.arange(10) * 0.01, np.zeros((2, 10)))
 
 
 # -- parameters, vectors, copies --------------------------------------------------------
 def test_theta_as_mapping_series_or_free_vector():
-    m = pitch_model().with_fixed("V_T")
+    m = pitch_model(30.0).with_fixed("V_T")
     assert m.free_names == ["m_w", "m_q", "m_eta", "tau_eta"]
     A1 = m.matrices({"m_q": -5.0})[0]
     A2 = m.matrices(m.nominal.drop("V_T").replace(-3.7925, -5.0))[0]
@@ -227,7 +246,7 @@ def test_theta_as_mapping_series_or_free_vector():
 
 
 def test_with_free_with_fixed_with_values_return_new_models():
-    m = pitch_model()
+    m = pitch_model(30.0)
     f = m.with_free(["m_w", "m_q"], only=True)
     assert f.free_names == ["m_w", "m_q"]
     assert m.free_names == ["V_T", "m_w", "m_q", "m_eta", "tau_eta"]
@@ -252,7 +271,7 @@ def test_build_with_wrong_shapes_is_a_model_error():
 
 def test_models_pickle():
     for name in ("pitch", "yaw", "roll", "heave_pitch"):
-        m = rig_model(name)
+        m = _rig(name)
         m2 = pickle.loads(pickle.dumps(m))
         assert_allclose(m2.matrices()[0], m.matrices()[0])
     tf = transfer_function_model("g", ["b0"], ["a1", "a0"], nominal={"b0": 1, "a1": 2, "a0": 3})
@@ -261,7 +280,7 @@ def test_models_pickle():
 
 # -- Jacobians ----------------------------------------------------------------------------
 def test_jacobians_of_affine_rig_models_are_exact():
-    m = pitch_model()
+    m = pitch_model(30.0)
     dA, dB, dC, dD = m.jacobians()
     assert dA.shape == (5, 2, 2) and dB.shape == (5, 2, 1) and dC.shape == (5, 2, 2)
     i = m.free_names.index
@@ -439,7 +458,7 @@ def test_rig_axis_integration_is_the_core_zoh_of_mid_step_inputs():
 def test_tdoe_linear_path_uses_the_core_and_equals_the_model_simulation():
     from sidlib.estimation import tdoe
 
-    m = pitch_model()
+    m = pitch_model(30.0)
     t = np.arange(0.0, 6.0, 0.01)
     u = np.deg2rad(1.0) * np.sign(np.sin(2 * np.pi * 0.5 * t)) * (t > 1)
     y = m.simulate(t, u)
@@ -454,7 +473,7 @@ def test_tdoe_linear_path_uses_the_core_and_equals_the_model_simulation():
 # -- the rig models are one table ------------------------------------------------------
 def test_every_rig_model_spec_builds_its_factory_model():
     for name, spec in RIG_MODEL_SPECS.items():
-        m = rig_model(name)
+        m = _rig(name)
         assert m.states == tuple(spec.states) and m.outputs == tuple(spec.outputs)
         assert m.param_names == [p[0] for p in spec.params]
         assert m.delays == {spec.input: spec.params[-1][0]}
@@ -465,7 +484,7 @@ def test_every_rig_model_spec_builds_its_factory_model():
 
 def test_rig_model_nominals_are_hawk_table_2():
     for axis in ("pitch", "yaw", "roll"):
-        assert rig_model(axis).nominal.to_dict() == sid.hawk.TABLE2_ESTIMATES[axis]
+        assert _rig(axis).nominal.to_dict() == sid.hawk.TABLE2_ESTIMATES[axis]
     hp = heave_pitch_model(airspeed_mps=25.0).nominal
     assert hp["z_q"] == 25.0 and hp["z_w"] == 0.0 and hp["z_eta"] == 0.0
     assert hp["m_eta"] == sid.hawk.TABLE2_ESTIMATES["pitch"]["m_eta"]

@@ -73,7 +73,7 @@ def _record(model, bias=0.0, seed=0):
 
 
 def test_predict_holds_the_model_and_recovers_added_output_biases():
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     rec = _record(m, bias=np.array([[0.0], [0.0]]))
     t, Z, Y, nuis = predict(m, rec, detrend=False)
     assert_allclose(nuis.to_numpy(), 0.0, atol=1e-5)
@@ -85,7 +85,7 @@ def test_predict_holds_the_model_and_recovers_added_output_biases():
 
 
 def test_predict_can_estimate_the_initial_state_of_a_record_in_motion():
-    m = sid.models.pitch_model()
+    m = sid.models.pitch_model(30.0)
     t = np.arange(0, 6, 0.01)
     x0 = np.array([0.02, 0.05])
     z = m.simulate(t, np.zeros((1, t.size)), x0=x0)
@@ -171,6 +171,6 @@ def test_validation_summary_and_figures(campaign_validations):
 
 def test_a_result_without_a_model_cannot_be_validated():
     r = sid.results.EstimationResult.from_covariance(pd.Series({"a": 1.0}), [[0.01]])
-    m = _record(sid.models.pitch_model())
+    m = _record(sid.models.pitch_model(30.0))
     with pytest.raises(sid.EstimationError, match="no model"):
         validate(r, m)

@@ -591,7 +591,7 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
     servo), the derivatives from zero:
 
     >>> import numpy as np, sidlib as sid
-    >>> m = sid.models.pitch_model()
+    >>> m = sid.models.pitch_model(30.0)
     >>> t = np.arange(0, 12, 0.01)
     >>> cmd = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.3, amplitude=1.5))
     >>> eta = sid.actuator.PAPER_SERVO.simulate(t, cmd)

@@ -26,7 +26,7 @@ paper's numbers (Table 2 truth, standard errors, empirical values) are in
 Examples
 --------
 >>> import sidlib as sid
->>> m = sid.models.pitch_model()
+>>> m = sid.models.pitch_model(30.0)
 >>> round(float(m.modes().loc["short_period", "wn_rad_s"]), 3)
 7.209
 """

@@ -416,7 +416,7 @@ class LinearModel:
         Examples
         --------
         >>> import sidlib as sid
-        >>> sid.models.pitch_model().with_values(m_q=-4.0).nominal["m_q"]
+        >>> sid.models.pitch_model(30.0).with_values(m_q=-4.0).nominal["m_q"]
         np.float64(-4.0)
         """
         p = self.values({**(dict(values) if values is not None else {}), **kw})
@@ -537,7 +537,7 @@ class LinearModel:
         Examples
         --------
         >>> import sidlib as sid
-        >>> m = sid.models.pitch_model()
+        >>> m = sid.models.pitch_model(30.0)
         >>> dA, dB, dC, dD = m.jacobians()
         >>> dA[m.free_names.index("m_w")].tolist()
         [[0.0, 0.0], [1.0, 0.0]]
@@ -711,7 +711,7 @@ class LinearModel:
         Steady pitch attitude for a 2 deg elevator step (Eq. 2):
 
         >>> import numpy as np, sidlib as sid
-        >>> m = sid.models.pitch_model()
+        >>> m = sid.models.pitch_model(30.0)
         >>> t = np.arange(0, 10, 0.01)
         >>> y = m.simulate(t, np.full(t.size, np.deg2rad(2.0)))
         >>> round(float(np.rad2deg(y[0, -1])), 2)       # theta [deg]
@@ -820,7 +820,7 @@ class LinearModel:
         Examples
         --------
         >>> import sidlib as sid
-        >>> sp = sid.models.pitch_model().modes().loc["short_period"]
+        >>> sp = sid.models.pitch_model(30.0).modes().loc["short_period"]
         >>> round(float(sp["wn_rad_s"]), 3), round(float(sp["zeta"]), 3)
         (7.209, 0.263)
         """

@@ -12,14 +12,16 @@ the truth of the simulated campaign.
 On the rig the pitch attitude is the angle of attack (``w = V theta``) and a
 positive yaw angle is a negative sideslip (``v = -V psi``), with ``V`` the
 tunnel speed, a fixed argument ``airspeed_mps`` of the factory, not a
-parameter.  Control derivatives are per degree of surface deflection.
+parameter, and required: no model borrows the paper's 30 m/s (pass
+:data:`sidlib.hawk.AIRSPEED_MPS` to ask for it).  Control derivatives are per
+degree of surface deflection.
 
 Examples
 --------
 >>> import sidlib as sid
 >>> sorted(sid.models.RIG_MODELS)
 ['dutch_roll', 'heave_pitch', 'pitch', 'roll', 'yaw']
->>> sid.models.rig_model("pitch").parameter_table().loc["m_q", "unit"]
+>>> sid.models.rig_model("pitch", airspeed_mps=25.0).parameter_table().loc["m_q", "unit"]
 '1/s'
 """
 
@@ -137,9 +139,11 @@ class RigModelSpec:
 
         Parameters
         ----------
-        airspeed_mps : float, m/s, optional
-            Tunnel speed in the outputs (default :data:`sidlib.hawk.AIRSPEED_MPS`);
-            not taken by models without airspeed.
+        airspeed_mps : float, m/s
+            Tunnel speed in the outputs, finite and positive: required by the
+            models that use it (no default: the paper's 30 m/s is
+            :data:`sidlib.hawk.AIRSPEED_MPS`, to be asked for), not taken by
+            the others.
 
         Returns
         -------
@@ -148,10 +152,11 @@ class RigModelSpec:
         Raises
         ------
         ModelError
-            When ``airspeed_mps`` is given to a model that does not use it.
+            When ``airspeed_mps`` is missing (or not a finite positive number)
+            for a model that uses it, or given to one that does not.
         """
         if self.uses_airspeed:
-            V = float(hawk.AIRSPEED_MPS if airspeed_mps is None else airspeed_mps)
+            V = _airspeed(self.name, airspeed_mps)
             build = functools.partial(self.build, airspeed_mps=V)
         elif airspeed_mps is not None:
             raise ModelError(f"model {self.name} takes no airspeed_mps")
@@ -166,6 +171,21 @@ class RigModelSpec:
             delays={self.input: self.params[-1][0]}, input_units={self.input: "deg"},
             state_units=dict(self.states), output_units=dict(self.outputs),
             description=self.description, affine=True)
+
+
+def _airspeed(name, airspeed_mps):
+    if airspeed_mps is None:
+        raise ModelError(f"model {name} needs the tunnel speed: give airspeed_mps [m/s] "
+                         f"(the paper's rig ran at sidlib.hawk.AIRSPEED_MPS = "
+                         f"{hawk.AIRSPEED_MPS:g} m/s)")
+    try:
+        V = float(airspeed_mps)
+    except (TypeError, ValueError):
+        V = float("nan")
+    if isinstance(airspeed_mps, bool) or not (V > 0 and V < float("inf")):
+        raise ModelError(f"model {name}: airspeed_mps must be a finite positive number "
+                         f"of m/s, got {airspeed_mps!r}")
+    return V
 
 
 def _table2(axis):
@@ -220,7 +240,7 @@ RIG_MODEL_SPECS = {
 }
 
 
-def pitch_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
+def pitch_model(airspeed_mps: float | None = None) -> LinearModel:
     """Constrained pitch model of the rig (Eq. 2).
 
     States ``[w, q]`` (normal velocity [m/s], pitch rate [rad/s]), input
@@ -228,9 +248,11 @@ def pitch_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
 
     Parameters
     ----------
-    airspeed_mps : float, default 30.0
+    airspeed_mps : float, m/s
         Tunnel speed V [m/s] used in the output ``theta = w / V`` (on the rig
         alpha = theta and w = V alpha).  Fixed, unlike ``V_T``.
+        Required (a ModelError without it: no default borrows the paper's
+        30 m/s, :data:`sidlib.hawk.AIRSPEED_MPS`).
 
     Returns
     -------
@@ -249,14 +271,14 @@ def pitch_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
     Examples
     --------
     >>> import sidlib as sid
-    >>> m = sid.models.pitch_model()
+    >>> m = sid.models.pitch_model(25.0)
     >>> m.free_names
     ['V_T', 'm_w', 'm_q', 'm_eta', 'tau_eta']
     """
     return RIG_MODEL_SPECS["pitch"].model(airspeed_mps)
 
 
-def yaw_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
+def yaw_model(airspeed_mps: float | None = None) -> LinearModel:
     """Dutch roll (yaw) model of the rig (Eq. 4).
 
     States ``[v, r]`` (sideslip velocity [m/s], yaw rate [rad/s]), input
@@ -264,9 +286,11 @@ def yaw_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
 
     Parameters
     ----------
-    airspeed_mps : float, default 30.0
+    airspeed_mps : float, m/s
         Tunnel speed V [m/s] in ``psi = -v / V`` (at wings level a positive
         yaw angle is a negative sideslip, Sec. V).
+        Required (a ModelError without it: no default borrows the paper's
+        30 m/s, :data:`sidlib.hawk.AIRSPEED_MPS`).
 
     Returns
     -------
@@ -282,7 +306,7 @@ def yaw_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
     Examples
     --------
     >>> import sidlib as sid
-    >>> dr = sid.models.yaw_model().modes().loc["dutch_roll"]
+    >>> dr = sid.models.yaw_model(25.0).modes().loc["dutch_roll"]
     >>> round(float(dr["wn_rad_s"]), 3), round(float(dr["zeta"]), 3)
     (5.191, 0.16)
     """
@@ -315,7 +339,7 @@ def roll_model() -> LinearModel:
     return RIG_MODEL_SPECS["roll"].model()
 
 
-def heave_pitch_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
+def heave_pitch_model(airspeed_mps: float | None = None) -> LinearModel:
     """Heave and pitch (short period, 4-DOF rig) model (Eq. 1).
 
     States ``[w, q]``, input ``eta`` (rad in, derivatives per deg), outputs
@@ -324,8 +348,10 @@ def heave_pitch_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
 
     Parameters
     ----------
-    airspeed_mps : float, default 30.0
+    airspeed_mps : float, m/s
         Tunnel speed V [m/s].
+        Required (a ModelError without it: no default borrows the paper's
+        30 m/s, :data:`sidlib.hawk.AIRSPEED_MPS`).
 
     Returns
     -------
@@ -339,7 +365,7 @@ def heave_pitch_model(airspeed_mps: float = hawk.AIRSPEED_MPS) -> LinearModel:
     Examples
     --------
     >>> import sidlib as sid
-    >>> sid.models.heave_pitch_model().free_names
+    >>> sid.models.heave_pitch_model(25.0).free_names
     ['z_w', 'z_q', 'm_w', 'm_q', 'z_eta', 'm_eta', 'tau_eta']
     """
     return RIG_MODEL_SPECS["heave_pitch"].model(airspeed_mps)
@@ -363,7 +389,8 @@ def rig_model(name: str, **kwargs) -> LinearModel:
     name : str
         Model name (the ``--model`` of the command line).
     **kwargs
-        Passed to the factory (``airspeed_mps`` [m/s]; not for roll).
+        Passed to the factory: ``airspeed_mps`` [m/s], required for the
+        models with an airspeed (all but roll), refused by roll.
 
     Returns
     -------
@@ -372,7 +399,7 @@ def rig_model(name: str, **kwargs) -> LinearModel:
     Raises
     ------
     ModelError
-        For an unknown name.
+        For an unknown name, or an airspeed missing or not wanted.
 
     Examples
     --------
@@ -385,4 +412,8 @@ def rig_model(name: str, **kwargs) -> LinearModel:
     except KeyError:
         raise ModelError(f"unknown model {name!r}; choose from "
                          f"{sorted(RIG_MODELS)}") from None
+    if factory is roll_model and kwargs.get("airspeed_mps") is not None:
+        raise ModelError("model roll takes no airspeed_mps")
+    if factory is roll_model:
+        kwargs.pop("airspeed_mps", None)               # None: nothing asked
     return factory(**kwargs)
