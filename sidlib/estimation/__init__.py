@@ -175,9 +175,11 @@ def _warn_fixed_paper_values(model, free, maneuver):
     if not table:
         return
     fitted = set(model.free_names if free is None else free)
-    nominal = model.nominal
-    borrowed = [k for k in model.param_names
-                if k not in fitted and k in table and float(nominal[k]) == table[k]]
+    fixed = [k for k in model.param_names if k not in fitted and k in table]
+    if not fixed:                                 # the usual case: no pandas, no dict built
+        return
+    nominal = model.values()
+    borrowed = [k for k in fixed if float(nominal[k]) == table[k]]
     if borrowed:
         units = getattr(model, "units", {})
         values = ", ".join(f"{k} = {table[k]:g} {units.get(k, '')}".rstrip() for k in borrowed)
