@@ -944,7 +944,7 @@ def _check_time(t, sample_rate_hz, csv_path):
     :data:`~sidlib._grid.SAMPLING_RTOL` (1e-6 of a step); times that pass
     here but not there are returned as ``np.linspace(t[0], t[-1], N)``: the
     same first and last sample, the text's rounding spread evenly.  Times
-    uniform to 1e-6 come back as given.  ``csv_path`` None (an in-memory
+    uniform to a quarter of that come back as given.  ``csv_path`` None (an in-memory
     record) names the sample's index instead of the file's row.
     """
     if t.size < 2:
@@ -953,13 +953,20 @@ def _check_time(t, sample_rate_hz, csv_path):
     # no declared rate: the median step, which one dropped or doubled sample does not move
     step = float(np.median(np.diff(t))) if sample_rate_hz is None else 1.0 / float(sample_rate_hz)
     dt, i = first_off_step(t, step, rtol=CSV_RTOL)
+    # the step a digit is measured against: the declared one, else the mean (a median of
+    # rounded steps is itself rounded: 24 Hz to 0.01 s has steps of 0.04 and 0.05 s)
+    scale = abs(mean if sample_rate_hz is None else step) * (1.0 + 1e-9)
     digit = 0.0
     if i is not None:                # only then: the digits' cost is for rounded times alone
         digit = _time_resolution(t)
-        if 0.0 < digit <= _COARSEST_TIME_DIGIT * abs(step):
+        if 0.0 < digit <= _COARSEST_TIME_DIGIT * scale:
+            # a rounded step is one of the two multiples of the digit around the true step,
+            # so it is within one digit of the declared step and of the median one
             dt, i = first_off_step(t, step, rtol=CSV_RTOL, atol=digit * (1.0 + 1e-6))
     if i is None:
-        if first_off_step(t, mean, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)[1] is None:
+        # kept as given only when uniform well within what every consumer tests, whichever
+        # step it tests against (the first: estimators, servo; the mean: transforms)
+        if first_off_step(t, mean, rtol=SAMPLING_RTOL / 4, atol=SAMPLING_ATOL / 4)[1] is None:
             return t
         return np.linspace(t[0], t[-1], t.size)
     # a non-positive step is off the grid too: name the first one before any other
@@ -971,9 +978,9 @@ def _check_time(t, sample_rate_hz, csv_path):
         where["row"], at = i + 2, ""
     else:
         at = f" at index {i + 1}"
-    coarse = ("" if digit <= _COARSEST_TIME_DIGIT * abs(step) else
+    coarse = ("" if digit <= _COARSEST_TIME_DIGIT * scale else
               f"; the times are written to {digit:g} s, too coarse to tell a step of "
-              f"{abs(step):.6g} s from a timing fault: write them with more digits")
+              f"{scale:.6g} s from a timing fault: write them with more digits")
     if back.size:
         raise ManeuverError(
             f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}", **where)

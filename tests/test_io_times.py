@@ -35,7 +35,10 @@ def _pitch_record(tmp_path, t_text, rate_hz, stem="log"):
 
 
 def _uniform_for_the_estimators(t):
-    return first_off_step(t, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)[1] is None
+    """As the estimators and the servo test (the first step) and the transforms (the mean)."""
+    mean = (t[-1] - t[0]) / (t.size - 1)
+    return all(first_off_step(t, step, rtol=SAMPLING_RTOL, atol=SAMPLING_ATOL)[1] is None
+               for step in (None, mean))
 
 
 def test_times_written_to_the_microsecond_are_handed_on_uniform(tmp_path):
@@ -152,3 +155,43 @@ def test_the_digit_is_found_in_other_time_units(tmp_path):
     meta["units"]["t"] = "ms"
     path.with_suffix(".json").write_text(json.dumps(meta))
     assert _uniform_for_the_estimators(read_maneuver(path).t)
+
+
+# -- the rule as properties: any rounding the rule allows passes, any dropped sample does not --
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+_RATES_HZ = st.sampled_from([10.0, 24.0, 25.0, 30.0, 32.0, 50.0, 60.0, 64.0, 100.0, 120.0,
+                             200.0, 250.0, 400.0, 1000.0])
+
+
+@st.composite
+def _rounded_grids(draw):
+    """Times ``t0 + k / rate`` written with the fewest decimals the rule still resolves."""
+    rate = draw(_RATES_HZ)
+    d = draw(st.integers(int(np.ceil(-np.log10(0.25 / rate))), 9))
+    n = draw(st.integers(3, 2000))
+    t0 = round(draw(st.floats(0.0, 1e3)), d)
+    return rate, d, np.round(t0 + np.arange(n) / rate, d)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_rounded_grids())
+def test_any_grid_rounded_to_a_digit_of_a_quarter_step_or_less_is_read_uniform(grid):
+    rate, d, t = grid
+    m = Maneuver.from_arrays(t, {"q": np.zeros(t.size)}, axis="pitch")
+    assert _uniform_for_the_estimators(m.t)
+    assert m.t[0] == t[0] and m.t[-1] == t[-1]
+    # the step the ends give: off by at most their rounding over the record
+    assert abs(1.0 / m.sample_rate_hz - 1.0 / rate) <= 10.0 ** -d / (t.size - 1) + 1e-9 / rate
+
+
+@settings(max_examples=60, deadline=None)
+@given(_rounded_grids(), st.data())
+def test_a_dropped_sample_in_any_such_grid_is_refused_at_its_index(grid, data):
+    rate, d, t = grid
+    if t.size < 6:                       # a median step needs most steps to be right
+        t = np.round(t[0] + np.arange(6) / rate, d)
+    k = data.draw(st.integers(1, t.size - 2))
+    with pytest.raises(ManeuverError, match=f"non-uniform sampling: .* at index {k}"):
+        Maneuver.from_arrays(np.delete(t, k), {"q": np.zeros(t.size - 1)}, axis="pitch")
