@@ -361,9 +361,9 @@ class Maneuver:
         t_s : array_like, s
             Uniformly spaced, increasing sample times: each step within 1e-3
             (or one written digit) of the median step, as a file's steps
-            must be of its declared rate.  Times off a uniform grid by more than 1e-6 of a step
-            (rounded timestamps) are spread evenly between the first and the
-            last, as :func:`read_maneuver` does.
+            must be of its declared rate.  Times off a uniform grid by more
+            than 1e-6 of a step (rounded timestamps) are spread evenly between
+            the first and the last, as :func:`read_maneuver` does.
         columns : dict of str to array_like
             Signals: in SI units (rad, rad/s, m/s^2) for rig columns and
             angle-unit columns, in their declared unit for the kept units of
@@ -944,8 +944,8 @@ def _check_time(t, sample_rate_hz, csv_path):
     :data:`~sidlib._grid.SAMPLING_RTOL` (1e-6 of a step); times that pass
     here but not there are returned as ``np.linspace(t[0], t[-1], N)``: the
     same first and last sample, the text's rounding spread evenly.  Times
-    uniform to a quarter of that come back as given.  ``csv_path`` None (an in-memory
-    record) names the sample's index instead of the file's row.
+    uniform to a quarter of that come back as given.  ``csv_path`` None (an
+    in-memory record) names the sample's index instead of the file's row.
     """
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
@@ -1244,16 +1244,20 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
             # each sign's extreme on its own; a constant column did not clip, it did not move
             extremes = () if hi == lo else (hi,) * (hi > 0) + (lo,) * (lo < 0)
             flat = np.zeros(x.shape, dtype=bool)
+            clipped_at = []
             for v in extremes:
                 at = x == v
                 if np.count_nonzero(at) < _CLIP_RUN_SAMPLES:
                     continue
-                for a, b in zip(*_runs(at, _CLIP_RUN_SAMPLES)):
+                runs = list(zip(*_runs(at, _CLIP_RUN_SAMPLES)))
+                for a, b in runs:
                     flat[a:b] = True
-            if not flat.any():
+                if runs:
+                    clipped_at.append(v)
+            if not clipped_at:
                 continue
             starts, stops = _runs(flat)
-            extremes = tuple(v for v in extremes if flat[x == v].any())
+            extremes = tuple(clipped_at)
         if starts.size:
             found[c] = GyroSaturation(
                 c, int((stops - starts).sum()),

@@ -561,11 +561,7 @@ def _rig(name, airspeed_mps):
         return models.rig_model(name)
     if airspeed_mps is None:
         raise ModelError(f"model {name} needs the airspeed (airspeed_mps)")
-    v = float(airspeed_mps)
-    if not (math.isfinite(v) and v > 0):
-        raise ModelError(f"model {name}: airspeed must be a finite positive number of m/s, "
-                         f"got {airspeed_mps!r}")
-    return models.rig_model(name, airspeed_mps=v)
+    return models.rig_model(name, airspeed_mps=airspeed_mps)   # it checks finite, positive
 
 
 @functools.lru_cache(maxsize=None)

@@ -412,8 +412,6 @@ def rig_model(name: str, **kwargs) -> LinearModel:
     except KeyError:
         raise ModelError(f"unknown model {name!r}; choose from "
                          f"{sorted(RIG_MODELS)}") from None
-    if factory is roll_model and kwargs.get("airspeed_mps") is not None:
-        raise ModelError("model roll takes no airspeed_mps")
-    if factory is roll_model:
-        kwargs.pop("airspeed_mps", None)               # None: nothing asked
+    if factory is roll_model and kwargs.pop("airspeed_mps", None) is not None:
+        raise ModelError("model roll takes no airspeed_mps")      # None: nothing asked
     return factory(**kwargs)
