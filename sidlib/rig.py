@@ -344,7 +344,7 @@ def turbulence(n, dt_s, *, intensity, airspeed_mps=hawk.AIRSPEED_MPS,
     }
 
 
-def gust_state(axis, *, airspeed_mps=hawk.AIRSPEED_MPS, length_scale_m=TURBULENCE_SCALE_M,
+def gust_state(axis, *, airspeed_mps=None, length_scale_m=TURBULENCE_SCALE_M,
                span_m=SPAN_M, estimate_tau=False):
     """The rig's gust of one axis as a shaping-filter state for ``fem(gust_state=...)``.
 
@@ -357,10 +357,12 @@ def gust_state(axis, *, airspeed_mps=hawk.AIRSPEED_MPS, length_scale_m=TURBULENC
     axis : {"pitch", "yaw", "roll"}
     airspeed_mps : float, m/s
         Tunnel speed of the run (the correlation times are L/V and 4b/(πV)).
+        Required: the record's, never the paper's by default
+        (``sidlib.hawk.AIRSPEED_MPS`` to ask for it).
     length_scale_m : float, m
-        Turbulence scale length L.
+        Turbulence scale length L (the virtual rig's by default).
     span_m : float, m
-        Wing span b (roll gust).
+        Wing span b, roll gust (the model's by default).
     estimate_tau : bool
         Estimate the correlation time too (starting at the rig's).
 
@@ -377,6 +379,10 @@ def gust_state(axis, *, airspeed_mps=hawk.AIRSPEED_MPS, length_scale_m=TURBULENC
     ({'q': 'w'}, 0.02)
     """
     _check_axis(axis)
+    if airspeed_mps is None:
+        raise InputError("gust_state needs the run's tunnel speed: give airspeed_mps [m/s] "
+                         "(the gust's correlation time is L/V; the paper's rig ran at "
+                         f"sidlib.hawk.AIRSPEED_MPS = {hawk.AIRSPEED_MPS:g} m/s)")
     v = _arg("airspeed_mps", airspeed_mps, "m/s", above=0.0)
     if axis == "roll":
         return {"p_g": {"enters": {"p": "-p"}, "tau_s": 4.0 * span_m / (math.pi * v),

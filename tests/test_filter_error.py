@@ -270,6 +270,19 @@ def test_rig_gust_state_matches_where_the_rig_applies_its_gust():
         assert g.name == name and g.tau_s > 0
 
 
+def test_rig_gust_state_asks_for_the_airspeed_of_the_run():
+    # the correlation time is L/V: never the paper's 30 m/s unasked
+    from sidlib import hawk, rig
+    from sidlib.exceptions import InputError
+    with pytest.raises(InputError, match="needs the run's tunnel speed"):
+        rig.gust_state("pitch")
+    with pytest.raises(InputError, match="above 0"):
+        rig.gust_state("yaw", airspeed_mps=0.0)
+    fast, paper = (rig.gust_state("pitch", airspeed_mps=v)["w_g"]["tau_s"]
+                   for v in (2 * hawk.AIRSPEED_MPS, hawk.AIRSPEED_MPS))
+    assert fast == pytest.approx(paper / 2, rel=1e-12)
+
+
 def test_fem_with_a_gust_state_recovers_the_truth():
     t, U, Z = simulate_gust(STABLE, 11, gust_rms=1.0)
     r = fem(t, U, Z, uav_model({k: 0.8 * v for k, v in STABLE.items()}), hold="zoh",
