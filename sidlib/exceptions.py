@@ -20,6 +20,7 @@ __all__ = [
     "ActuatorLimitWarning",
     "CompatibilityWarning",
     "PaperValueWarning",
+    "RecordWarning",
 ]
 
 
@@ -120,6 +121,15 @@ class PaperValueWarning(UserWarning):
 
     A rig model's parameters start at the paper's Table 2 estimates; one
     left out of ``free`` stays there, in an answer about another aircraft.
+    """
+
+
+class RecordWarning(UserWarning):
+    """A record breaks an assumption of the method fitting it.
+
+    For example, a frequency-domain fit of a record that does not end at
+    rest: the finite Fourier transform's end terms, which its model leaves
+    out, then bias the estimates beyond their standard errors.
     """
 
 

@@ -36,6 +36,7 @@ from ..exceptions import (
     FitWarning,
     IdentifiabilityError,
     ManeuverError,
+    RecordWarning,
 )
 from ..results import EstimationResult, deferred, deferred_frame, deferred_series, fit_metrics
 from .._lazy import isinstance_of, lazy_module
@@ -55,10 +56,13 @@ __all__ = [
     "frequency_data",
     "frequency_covariances",
     "frequency_result",
+    "input_onset",
     "noise_kernel",
+    "not_at_rest",
     "prepare_maneuver",
     "start_mapping",
     "trim_window",
+    "warn_unless_at_rest",
 ]
 
 #: Coefficient of determination below which a fit warns (:class:`FitWarning`).
@@ -391,16 +395,146 @@ def _check_fit(res, stats, domain):
     return res
 
 
-def trim_window(maneuver, t):
+def _rest_levels(t, X):
+    """The level, noise and thresholds of each signal at the record's start.
+
+    The reference window is the first 0.1 s (at least 5 samples).  Returns
+    ``(ref, move, quiet)``, each (n,): the median there, and the deviation
+    from it that counts as a move (5 % of the signal's peak-to-peak, or
+    five times its robust noise in the window, whichever is larger) and as
+    still quiet (1 %, or three times the noise).
+    """
+    dt = float(t[1] - t[0])
+    n0 = min(X.shape[1], max(5, int(round(0.1 / dt))))
+    head = X[:, :n0]
+    ref = np.median(head, axis=1)
+    noise = 1.4826 * np.median(np.abs(head - ref[:, None]), axis=1)
+    ptp = X.max(axis=1) - X.min(axis=1)
+    return ref, np.maximum(0.05 * ptp, 5.0 * noise), np.maximum(0.01 * ptp, 3.0 * noise)
+
+
+def input_onset(t, U):
+    """Index of the last quiet sample before the first input moves, or None.
+
+    Parameters
+    ----------
+    t : ndarray (N,), s
+        Uniform sample times.
+    U : ndarray (n_inputs, N)
+        Inputs (surface deflections, or commands), any units.
+
+    Returns
+    -------
+    int or None
+        The first input's move is the first sample that departs from the
+        record's starting level by more than 5 % of its peak-to-peak (or
+        five times its noise in the first 0.1 s); the onset is the last
+        sample before it still within 1 % (three times the noise).  None
+        when no input moves.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 10, 0.02)
+    >>> u = np.where(t >= 1.0, np.sin(2 * np.pi * 0.5 * (t - 1.0)), 0.0)[None]
+    >>> round(float(t[input_onset(t, u)]), 2)
+    1.0
+    """
+    U = np.atleast_2d(np.asarray(U, float))
+    ref, move, quiet = _rest_levels(t, U)
+    dev = np.abs(U - ref[:, None])
+    onset = None
+    for k in range(U.shape[0]):
+        moved = np.flatnonzero(dev[k] > move[k])
+        if moved.size == 0:
+            continue
+        still = np.flatnonzero(dev[k, :moved[0]] <= quiet[k])
+        i = int(still[-1]) if still.size else 0
+        onset = i if onset is None else min(onset, i)
+    return onset
+
+
+def not_at_rest(t, U, Z):
+    """Which inputs and outputs of a record are not at rest at its end.
+
+    Parameters
+    ----------
+    t : ndarray (N,), s
+        Uniform sample times.
+    U : ndarray (n_inputs, N)
+        Inputs.
+    Z : ndarray (n_outputs, N)
+        Outputs.
+
+    Returns
+    -------
+    (list of int, list of int)
+        Indices of the inputs that still move over the record's last 1 %
+        (at least 5 samples): they depart from their starting level by
+        more than 5 % of their peak-to-peak (or five times their noise,
+        :func:`input_onset`'s rule); and of the outputs whose mean there
+        is more than a quarter of their peak-to-peak off their starting
+        level (a drift, such as an attitude left at a new angle).  An
+        output's noise or turbulence alone does not reach a quarter.
+
+    Notes
+    -----
+    The frequency-domain methods take ``x̃'(ω) = jω x̃(ω)``, true for a
+    record that starts and ends at rest (the rig's: a second of trim, the
+    response dead before the end).  An input still moving at the end
+    leaves the states moving, and the end term ``x(T) e^{-jωT}`` the
+    model leaves out biases the estimates: a 1 Hz sine to the end of a
+    20 s short-period record moved ``Z_α`` by 4.5 standard errors in 30
+    seeds, with ``boundary=True`` (or tdoe) unbiased.
+    """
+    n = min(t.size, max(5, int(round(0.01 * t.size))))
+    ref, move, _ = _rest_levels(t, U)
+    moving = np.abs(U[:, -n:] - ref[:, None]).max(axis=1) > move
+    zref = _rest_levels(t, Z)[0]
+    ptp = Z.max(axis=1) - Z.min(axis=1)
+    drift = np.abs(Z[:, -n:].mean(axis=1) - zref) > 0.25 * ptp
+    return [int(i) for i in np.flatnonzero(moving)], [int(i) for i in np.flatnonzero(drift)]
+
+
+def warn_unless_at_rest(data, model, method):
+    """Warn (:class:`RecordWarning`) when a frequency-domain fit's record does not end at rest.
+
+    Parameters
+    ----------
+    data : FrequencyData
+        With its time-domain record (``t``, ``u``, ``z``); without it nothing is checked.
+    model : LinearModel
+        Names the inputs and outputs.
+    method : str
+        For the message.
+    """
+    if data.t is None or data.u is None or data.z is None or data.t.size < 10:
+        return
+    moving, drift = not_at_rest(data.t, data.u, data.z)
+    if not (moving or drift):
+        return
+    what = ([f"input {model.inputs[i]} still moves" for i in moving]
+            + [f"output {model.outputs[i]} ends away from its start" for i in drift])
+    fix = "pass boundary=True (--boundary)" if method == "fdoe" else "use fdoe with boundary=True"
+    warnings.warn(f"the record does not end at rest ({'; '.join(what)} over its last 1 %): "
+                  f"{method} assumes it starts and ends at rest, and its end terms bias the "
+                  f"estimates; {fix}, or tdoe", RecordWarning, stacklevel=3)
+
+
+def trim_window(maneuver, t, U=None):
     """Samples that lie before the input starts (the trim), as a boolean mask.
 
     Parameters
     ----------
     maneuver : sidlib.io.Maneuver or None
-        Its sidecar's ``input.start_s`` [s] marks the start of the input;
-        without it the first 5 % of the record is taken as trim.
+        Its sidecar's ``input.start_s`` [s] marks the start of the input.
     t : ndarray (N,), s
         Sample times.
+    U : ndarray (n_inputs, N), optional
+        The inputs.  Without ``input.start_s`` the trim is the first 5 % of
+        the record, cut short at the inputs' onset (:func:`input_onset`)
+        when they move before that: a trim taken while the input moves
+        would shift every signal by part of its response.
 
     Returns
     -------
@@ -413,6 +547,10 @@ def trim_window(maneuver, t):
         start = float(inp["start_s"]) - 0.1
     if start is None or start <= t[0] + 4 * (t[1] - t[0]):
         start = t[0] + max(0.05 * (t[-1] - t[0]), 5 * (t[1] - t[0]))
+        if U is not None:
+            onset = input_onset(t, U)
+            if onset is not None:
+                start = min(start, t[onset] + 0.5 * (t[1] - t[0]))
     mask = t < start
     if mask.sum() < 2:
         mask[:2] = True
@@ -629,7 +767,7 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
         outs.append(m[k])
     U, Z = np.array(inputs), np.array(outs)
     if detrend:
-        w = trim_window(m, t)
+        w = trim_window(m, t, U)
         U = U - U[:, w].mean(axis=1, keepdims=True)
         Z = Z - Z[:, w].mean(axis=1, keepdims=True)
     return t, U, Z

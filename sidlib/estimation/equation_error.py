@@ -44,9 +44,15 @@ from .. import mle
 from .._cache import BoundedCache
 from .._grid import DELAY_GRID_RTOL, first_off_step
 from ..exceptions import EstimationError
-from .common import ParamMap, frequency_data, frequency_result
+from .common import ParamMap, frequency_data, frequency_result, warn_unless_at_rest
 
 __all__ = ["equation_error_fit", "fdee"]
+
+
+class StructureError(EstimationError):
+    """Equation error does not apply to the model's structure (the states not
+    reconstructible from the outputs: C not square, not fixed or singular,
+    and not single-input single-output)."""
 
 
 class _StateEE:
@@ -58,16 +64,16 @@ class _StateEE:
         th = pm.start()
         C = pm.matrices(th)[2]
         if C.shape[0] != C.shape[1]:
-            raise EstimationError(f"model {pm.m.name}: equation error needs as many outputs as "
-                                  f"states (C is {C.shape[0]}x{C.shape[1]})")
+            raise StructureError(f"model {pm.m.name}: equation error needs as many outputs as "
+                                 f"states (C is {C.shape[0]}x{C.shape[1]})")
         dC = pm.jacobians(th)[2]
         if np.any(dC):
             bad = [pm.names[i] for i in range(len(pm.names)) if np.any(dC[i])]
-            raise EstimationError(f"model {pm.m.name}: equation error needs a fixed C; "
-                                  f"{bad} enter C")
+            raise StructureError(f"model {pm.m.name}: equation error needs a fixed C; "
+                                 f"{bad} enter C")
         if np.linalg.cond(C) > 1e12:
-            raise EstimationError(f"model {pm.m.name}: C is singular, the states cannot be "
-                                  "reconstructed from the outputs")
+            raise StructureError(f"model {pm.m.name}: C is singular, the states cannot be "
+                                 "reconstructed from the outputs")
         self.Cinv = np.linalg.inv(C)
         self._X0 = self.Cinv @ fd.Z
         self.names = [f"{s}_dot" for s in pm.m.states]
@@ -220,7 +226,7 @@ class _TransferEE:
 
     def __init__(self, pm, fd, *, structure=True):
         if pm.m.n_inputs != 1 or pm.m.n_outputs != 1:
-            raise EstimationError(
+            raise StructureError(
                 f"model {pm.m.name}: equation error needs C square and fixed (states from "
                 "outputs) or a single-input single-output model")
         self.pm, self.fd = pm, fd
@@ -604,6 +610,8 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         raise EstimationError("fdee needs a model")
     if data is None:
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
+    if warn:
+        warn_unless_at_rest(data, model, "fdee")
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
     fit, ee = equation_error_fit(pm, data, start=start, delay_start=delay_start,
@@ -664,7 +672,7 @@ def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s
     """
     try:
         ee = _StateEE(pm, data)
-    except EstimationError:
+    except StructureError:
         if pm.m.n_inputs == 1 and pm.m.n_outputs == 1:
             ee = _TransferEE(pm, data)
         else:

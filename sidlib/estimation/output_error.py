@@ -164,8 +164,8 @@ import numpy as np
 
 from .. import mle
 from ..exceptions import EstimationError
-from .common import ParamMap, frequency_data, frequency_result
-from .equation_error import equation_error_fit
+from .common import ParamMap, frequency_data, frequency_result, warn_unless_at_rest
+from .equation_error import StructureError, equation_error_fit
 
 __all__ = ["fdoe"]
 
@@ -348,7 +348,11 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         minimum; see :func:`~sidlib.estimation.equation_error.equation_error_fit`).
         ``"fdee"``: the fdee estimates from zeros as :func:`fdee` computes
         them (the same minimum to within its ``tol``).  Pass ``"nominal"``
-        to start from the model's nominal values.
+        to start from the model's nominal values.  When equation error does
+        not apply to the model (states not reconstructible from the outputs:
+        a parameter in C, C not square, and not single-input single-output)
+        the default starts from the nominal values, and ``info["start"]``
+        says so and why; ``"fdee"`` then raises.
     free : list of str, optional
         Parameters to estimate (default the model's free ones).
     boundary : bool
@@ -405,15 +409,27 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         raise EstimationError("fdoe needs a model")
     if data is None:
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
+    if warn and not boundary:
+        warn_unless_at_rest(data, model, "fdoe")
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
+    started = "fdee"
     if start is None or (isinstance(start, str) and start == "fdee"):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ee_fit, _ = equation_error_fit(pm, data, on_singular="warn", warn=False,
-                                           with_covariance=False,     # its estimates only
-                                           refined_start=start is None)
-        start = dict(zip(pm.names, ee_fit.theta))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ee_fit, _ = equation_error_fit(pm, data, on_singular="warn", warn=False,
+                                               with_covariance=False,     # its estimates only
+                                               refined_start=start is None)
+        except StructureError as e:
+            if start is not None:           # asked for by name: say why not
+                raise
+            # equation error cannot see this model's states (an output such as n_z
+            # with a parameter in C): its own starting values, as "nominal" would
+            started = f"nominal ({e})"
+            start = None
+        else:
+            start = dict(zip(pm.names, ee_fit.theta))
     elif isinstance(start, str) and start == "nominal":
         start = None
     elif hasattr(start, "params"):
@@ -433,6 +449,9 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
                              upper=hi, complex_residuals=True)
     fit = mle.minimize_ml(prob, th0, tol=tol, max_iter=max_iter, on_singular=on_singular,
                               warn=warn)
-    return frequency_result(fit, names, pm, data, model, method="fdoe", name=name,
-                        model_name=model_name, reference=reference,
-                        time_response=time_response, n_model=len(pm.names))
+    res = frequency_result(fit, names, pm, data, model, method="fdoe", name=name,
+                           model_name=model_name, reference=reference,
+                           time_response=time_response, n_model=len(pm.names))
+    if started != "fdee":
+        res.info["start"] = started
+    return res
