@@ -550,7 +550,7 @@ def trim_window(maneuver, t, U=None):
         if U is not None:
             onset = input_onset(t, U)
             if onset is not None:
-                start = min(start, t[onset] + 0.5 * (t[1] - t[0]))
+                start = min(start, t[onset])      # the quiet samples before it
     mask = t < start
     if mask.sum() < 2:
         mask[:2] = True

@@ -1,0 +1,151 @@
+"""What the estimators assume of a record, checked on the record (from the user audit).
+
+* Without ``input.start_s`` the trim is taken before the input first moves,
+  never while it moves: a trim over a moving input shifts every signal by part
+  of its response, and tdoe (which starts from rest) is then biased.
+* A record that does not end at rest warns in the frequency-domain methods
+  (their model has no end term); ``boundary=True`` and tdoe do not warn.
+* fdoe starts from the model's own values, and says so, when equation error
+  cannot see the model's states (a parameter in C); ``start="fdee"`` refuses.
+
+A generic short-period aircraft (no Hawk value anywhere): alpha [rad], q [rad/s],
+elevator de [rad]; records simulated with the truth below.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import sidlib as sid
+from sidlib.estimation.common import input_onset, not_at_rest, trim_window
+from sidlib.estimation.equation_error import StructureError
+from sidlib.exceptions import RecordWarning
+
+TRUTH = {"Za": -1.2, "Ma": -9.0, "Mq": -2.5, "Mde": -12.0, "Zde": -0.15}
+
+SP = """
+name = "short_period"
+kind = "state_space"
+inputs = ["de"]
+outputs = ["alpha", "q"]
+states = ["alpha", "q"]
+A = [["Za", 1.0], ["Ma", "Mq"]]
+B = [["Zde"], ["Mde"]]
+C = [[1, 0], [0, 1]]
+[start]
+Za = -1.0
+Ma = -5.0
+Mq = -1.0
+Mde = -5.0
+Zde = 0.0
+"""
+
+
+def _record(de, t, *, seed=0, nz=False, **meta):
+    A = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
+    B = [[TRUTH["Zde"]], [TRUTH["Mde"]]]
+    _, y, x = signal.lsim((A, B, np.eye(2), np.zeros((2, 1))), de, t)
+    rng = np.random.default_rng(seed)
+    cols = {"de": de, "alpha": y[:, 0] + rng.normal(0, 5e-4, t.size),
+            "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
+    outputs = ["alpha", "q"]
+    units = {"de": "rad", "alpha": "rad", "q": "rad/s"}
+    if nz:
+        cols["nz"] = 0.8 * x[:, 0] + rng.normal(0, 5e-4, t.size)
+        outputs, units["nz"] = ["q", "nz"], "1"
+    return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=outputs, units=units,
+                                    **meta)
+
+
+def _sweep(t, start_s, f0=0.1, f1=2.0, end_s=None):
+    end_s = t[-1] - 2.0 if end_s is None else end_s
+    tau = np.clip(t - start_s, 0.0, end_s - start_s)
+    k = np.log(f1 / f0) / (end_s - start_s)
+    u = 0.03 * np.sin(2 * np.pi * f0 * (np.exp(k * tau) - 1) / k)
+    return np.where((t >= start_s) & (t <= end_s), u, 0.0)
+
+
+def _model():
+    return sid.modelfile.model_from_toml(SP)
+
+
+def test_the_onset_is_the_last_quiet_sample_before_the_input_moves():
+    t = np.arange(0, 20, 0.02)
+    for start in (0.5, 1.0, 4.0):
+        u = _sweep(t, start)[None]
+        assert start <= t[input_onset(t, u)] <= start + 0.021   # within a sample after
+    assert input_onset(t, np.zeros((1, t.size))) is None
+
+
+def test_without_a_declared_start_the_trim_ends_before_the_input_moves():
+    t = np.arange(0, 60, 0.02)
+    m = _record(_sweep(t, 1.0), t)
+    w = trim_window(m, t, np.array([m["de"]]))
+    assert t[w][-1] <= 1.0 + 1e-9 and w.sum() >= 45   # 0-1 s, not the first 5 % (3 s)
+    # a declared start still wins, and without the inputs the rule is the old one
+    assert t[trim_window(m, t)][-1] == pytest.approx(3.0 - 0.02, abs=0.021)
+
+
+def test_tdoe_is_unbiased_on_a_record_whose_input_starts_inside_the_first_five_percent():
+    t = np.arange(0, 60, 0.02)
+    m = _record(_sweep(t, 1.0), t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sid.estimate(m, _model(), method="tdoe")
+    z = (r.params[list(TRUTH)] - np.array(list(TRUTH.values()))) / r.std_errors[list(TRUTH)]
+    assert np.abs(z).max() < 4, z.round(1).to_dict()  # was 26 s.e. on Ma with the 0-3 s trim
+
+
+def test_a_record_that_ends_in_motion_warns_in_the_frequency_domain_methods():
+    t = np.arange(0, 20, 0.02)
+    de = np.where(t > 2, 0.02 * np.sin(2 * np.pi * t), 0.0)        # a 1 Hz sine to the end
+    m = _record(de, t, input={"start_s": 2.0})
+    for method in ("fdoe", "fdee"):
+        with pytest.warns(RecordWarning, match="does not end at rest.*input de still moves"):
+            r = sid.estimate(m, _model(), method=method)
+        assert any("does not end at rest" in w for w in r.info["warnings"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        sid.estimate(m, _model(), method="fdoe", boundary=True)   # its end terms are fitted
+        sid.estimate(m, _model(), method="tdoe")
+
+
+def test_a_record_at_rest_at_both_ends_does_not_warn():
+    t = np.arange(0, 30, 0.02)
+    m = _record(_sweep(t, 2.0), t, input={"start_s": 2.0})
+    assert not_at_rest(t, np.array([m["de"]]), np.array([m["alpha"], m["q"]])) == ([], [])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        sid.estimate(m, _model(), method="fdoe")
+
+
+@pytest.mark.parametrize("name", ["pitch_3211", "yaw_3211", "roll_doublet", "pitch_112"])
+def test_the_rig_records_end_at_rest(name):
+    m = sid.datasets.load_maneuver("hawk_rough", name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        sid.estimate(m, m.meta["axis"], method="fdoe", airspeed_mps=m.airspeed_mps)
+
+
+def test_an_attitude_left_at_a_new_angle_is_not_at_rest():
+    # a 1-1-2 has a net area: the rig's roll angle ends where the input left it
+    m = sid.datasets.load_maneuver("hawk", "roll_112")
+    model = sid.rig.truth_model("roll")
+    t, U, Z = sid.estimation.prepare_maneuver(m, model)
+    assert not_at_rest(t, U, Z) == ([], [model.outputs.index("phi")])
+
+
+def test_fdoe_starts_from_the_models_values_when_equation_error_cannot_see_its_states():
+    src = SP.replace('outputs = ["alpha", "q"]', 'outputs = ["q", "nz"]').replace(
+        "C = [[1, 0], [0, 1]]", 'C = [[0, 1], ["Nza", 0]]') + "Nza = 1.0\n"
+    model = sid.modelfile.model_from_toml(src)
+    t = np.arange(0, 30, 0.02)
+    m = _record(_sweep(t, 2.0), t, nz=True, input={"start_s": 2.0})
+    r = sid.estimate(m, model, method="fdoe")
+    assert r.info["start"].startswith("nominal (") and "enter C" in r.info["start"]
+    for k, v in {**TRUTH, "Nza": 0.8}.items():
+        assert abs(r.params[k] - v) < 4 * r.std_errors[k], k
+    with pytest.raises(StructureError, match="needs a fixed C"):
+        sid.estimate(m, model, method="fdoe", start="fdee")
