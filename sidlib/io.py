@@ -12,8 +12,10 @@ declares ``"inputs": [...]`` and ``"outputs": [...]`` (any column names of the
 CSV) with ``sample_rate_hz`` and ``units``; then no rig column is required,
 ``axis`` and ``airspeed_mps`` are optional and ``description`` may say what
 the record is. Angle units of a generic record (``deg``, ``rad/s``,
-``deg/s^2`` ...) are converted to SI like a rig maneuver's; any other unit
-string (``cm``, ``N``, ``g``, ``m/s²`` ...) is kept as given, with the values
+``deg/s^2`` ..., also spelled ``DEG/SEC``, ``°/s``, ``degrees``: see
+:func:`validate_units`) are converted to SI like a rig maneuver's; one naming
+degrees or radians otherwise (``deg/min``) is refused; any other unit string
+(``cm``, ``N``, ``g``, ``m/s²`` ...) is kept as given, with the values
 untouched, and reported by :attr:`Maneuver.data_units`.
 
 :func:`read_maneuver` validates both files, converts every column to one
@@ -44,6 +46,7 @@ import csv as _csv
 import json
 import math
 import pathlib
+import re
 import warnings
 from dataclasses import dataclass, field
 
@@ -137,6 +140,16 @@ _UNITS = {
     "1": ("none", 1.0),
     "-": ("none", 1.0),
 }
+# Other spellings of the angle and time units above (case-insensitive, spaces ignored):
+# "deg/sec", "DEG/S", "°/s", "degrees", "rad/sec^2", "°/s²", "sec" ... (_unit_of)
+_ANGLE_SPELLINGS = {"deg": "deg", "degs": "deg", "degree": "deg", "degrees": "deg",
+                    "°": "deg", "rad": "rad", "rads": "rad", "radian": "rad",
+                    "radians": "rad"}
+_TIME_SPELLINGS = {"s": "s", "sec": "s", "secs": "s", "second": "s", "seconds": "s",
+                   "ms": "ms", "msec": "ms", "millisecond": "ms", "milliseconds": "ms"}
+_SPELLED = re.compile(r"(?P<angle>[a-z°]+)(?:/(?P<per>s|sec|second)(?P<sq>\^2|2|²)?)?")
+# Units that name degrees without being angles (temperatures): kept as given, not refused.
+_NOT_ANGLE = re.compile(r"(°|deg|degs|degree|degrees)_?(c|f|celsius|fahrenheit)")
 _SI = {"time": "s", "angle": "rad", "rate": "rad/s", "angular_accel": "rad/s^2",
        "accel": "m/s^2", "speed": "m/s", "none": "1"}
 # The kinds a generic record converts to SI; its other units are kept as given.
@@ -166,6 +179,38 @@ REQUIRED_COLUMNS = {
 }
 
 
+def _unit_of(unit):
+    """``(kind, factor to SI)`` of a unit string, or None when sidlib does not know it.
+
+    A key of ``_UNITS`` as written, or a spelling of an angle or time unit:
+    case and spaces aside, ``sec``/``second`` for ``s``, ``°``/``degree(s)``
+    for ``deg``, ``radian(s)`` for ``rad``, ``/s^2``, ``/s2`` or ``/s²`` for
+    an angular acceleration (``DEG/SEC``, ``°/s²``, ``radians/second``).
+    """
+    if not isinstance(unit, str):
+        return None
+    known = _UNITS.get(unit)
+    if known is not None:
+        return known
+    u = "".join(unit.split()).lower()
+    if u in _TIME_SPELLINGS:
+        return _UNITS[_TIME_SPELLINGS[u]]
+    m = _SPELLED.fullmatch(u)
+    if m is None or m["angle"] not in _ANGLE_SPELLINGS:
+        return None
+    key = _ANGLE_SPELLINGS[m["angle"]] + ("" if m["per"] is None else "/s") + (
+        "^2" if m["sq"] else "")
+    return _UNITS[key]
+
+
+def _looks_like_an_angle(unit):
+    """True for a unit string naming degrees or radians (``deg/min``, ``mrad``, ``°/h``),
+    but not a temperature (``°C``, ``degF``)."""
+    u = "".join(unit.split()).lower()
+    return (any(a in u for a in ("deg", "rad", "°"))
+            and _NOT_ANGLE.fullmatch(u) is None)
+
+
 def validate_units(units, *, file=None, generic=False):
     """Check a ``units`` map (column → unit) and return its SI factors.
 
@@ -177,7 +222,9 @@ def validate_units(units, *, file=None, generic=False):
         Named in error messages.
     generic : bool
         Rules of a generic record: angle units (and time) convert to SI,
-        any other non-empty unit string is kept as given (factor 1). For a
+        any other non-empty unit string is kept as given (factor 1), except
+        one that names degrees or radians in a way sidlib cannot read
+        (``deg/min``, ``mrad``): refused, not kept unconverted. For a
         rig maneuver (default) every unit must be one sidlib knows, of the
         right kind for a contract column.
 
@@ -191,12 +238,22 @@ def validate_units(units, *, file=None, generic=False):
     ------
     ManeuverError
         For a unit that is not a non-empty string, a unit sidlib does not
-        know (rig maneuver), or one of the wrong kind (e.g. ``q`` in ``deg``,
-        or ``t`` in anything but ``s``/``ms``).
+        know (rig maneuver; for a generic record, one that looks like an
+        angle unit), or one of the wrong kind (e.g. ``q`` in ``deg``, or
+        ``t`` in anything but ``s``/``ms``).
+
+    Notes
+    -----
+    Angle and time units may be spelled ``deg/sec``, ``DEG/S``, ``°/s``,
+    ``degrees``, ``rad/sec^2``, ``°/s²``, ``sec`` ...: case and spaces aside,
+    ``sec``/``second`` for ``s``, ``°``/``degree(s)`` for ``deg``,
+    ``radian(s)`` for ``rad``, and ``/s^2``, ``/s2`` or ``/s²``.
 
     Examples
     --------
     >>> validate_units({"t": "s", "u": "deg", "y": "cm"}, generic=True)["u"]
+    0.017453292519943295
+    >>> validate_units({"t": "sec", "q": "°/sec"}, generic=True)["q"]
     0.017453292519943295
     """
     if not isinstance(units, dict):
@@ -207,9 +264,15 @@ def validate_units(units, *, file=None, generic=False):
         if not isinstance(unit, str) or not unit.strip():
             raise ManeuverError(f"unit must be a non-empty string, got {unit!r}",
                                 file=file, column=col)
-        known = _UNITS.get(unit)
+        known = _unit_of(unit)
         want = "time" if col == "t" else (None if generic else _KIND.get(col))
         if known is None and generic:
+            if want is None and _looks_like_an_angle(unit):
+                raise ManeuverError(
+                    f"unit {unit!r} looks like an angle unit but is not one sidlib can "
+                    "read (deg, rad, deg/s, rad/s, deg/s^2, rad/s^2, or spellings such as "
+                    "deg/sec, °/s, degrees): give the column in one of them",
+                    file=file, column=col)
             if want is None:
                 factors[col] = 1.0          # kept as given (cm, N, m/s² ...)
                 continue
@@ -230,7 +293,7 @@ def validate_units(units, *, file=None, generic=False):
 
 def _data_unit(unit, generic):
     """Unit of a column's values once read (SI, or as given when kept)."""
-    kind = _UNITS.get(unit, (None,))[0]
+    kind = (_unit_of(unit) or (None,))[0]
     if kind is None or (generic and kind not in _GENERIC_CONVERTED):
         return unit
     return _SI[kind]
@@ -294,10 +357,10 @@ def from_si(values, unit):
 
 
 def _factor(unit):
-    try:
-        return _UNITS[unit][1]
-    except (KeyError, TypeError):
-        raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})") from None
+    known = _unit_of(unit)
+    if known is None:
+        raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})")
+    return known[1]
 
 
 @dataclass(eq=False)
@@ -1166,8 +1229,8 @@ class GyroSaturation:
             return (f"column {self.column}, row {self.runs[0][0]}: {self.count} saturated "
                     f"gyro sample(s) at ±{math.degrees(self.range_rad_s):g} deg/s")
         shown = [f"{a}-{b}" for a, b in self.runs[:3]] + (["…"] if len(self.runs) > 3 else [])
-        unit = self.unit if _UNITS.get(self.unit, ("",))[0] == "rate" else "rad/s"
-        values = "/".join(f"{v / _UNITS[unit][1]:.6g}" for v in self.extremes_rad_s)
+        unit = self.unit if (_unit_of(self.unit) or ("",))[0] == "rate" else "rad/s"
+        values = "/".join(f"{v / _factor(unit):.6g}" for v in self.extremes_rad_s)
         return (f"column {self.column}, rows {', '.join(shown)}: {self.count} samples flat at "
                 f"its extreme value{'s' if len(self.extremes_rad_s) > 1 else ''} {values} "
                 f"{unit} (clipped?); give gyro_range_dps in the sidecar to check against "

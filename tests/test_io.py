@@ -155,6 +155,15 @@ BAD_CASES = {
     "generic time in cm": (None, dict(GENERIC, units={"t": "cm", "eta_cmd": "cm", "q": "deg/s",
                                                       "theta": "deg"}), "t", None,
                            "not a unit of time"),
+    # an angle unit sidlib cannot read is refused, not kept unconverted (57x gains before)
+    "generic angle unit per minute": (None, dict(GENERIC, units={
+        "t": "s", "eta_cmd": "cm", "q": "deg/min", "theta": "deg"}), "q", None,
+        "looks like an angle unit"),
+    "generic milliradians": (None, dict(GENERIC, units={
+        "t": "s", "eta_cmd": "cm", "q": "deg/s", "theta": "mrad"}), "theta", None,
+        "looks like an angle unit"),
+    "rig rate per minute": (None, {"units": {"t": "s", "eta_cmd": "deg", "q": "°/min",
+                                             "theta": "deg"}}, "q", None, "unknown unit"),
 }
 
 
@@ -241,6 +250,52 @@ class TestBand:
     def test_malformed_band(self):
         with pytest.raises(ManeuverError, match="0 <= f0 < f1"):
             check_band(10.0, (3.0, 1.0))
+
+
+#: Spellings of each angle unit a record may use, and the unit they mean.
+ANGLE_SPELLINGS = {
+    "deg": ["DEG", "Deg", "°", "degree", "degrees", " deg "],
+    "rad": ["RAD", "radian", "radians"],
+    "deg/s": ["deg/sec", "DEG/S", "°/s", "°/sec", "degrees/second", "deg / s", "Deg/Sec"],
+    "rad/s": ["rad/sec", "RAD/S", "radians/s", "rad/second"],
+    "deg/s^2": ["deg/sec^2", "°/s²", "deg/s2", "DEG/SEC2", "degrees/s^2"],
+    "rad/s^2": ["rad/sec^2", "rad/sec²", "RAD/S2"],
+}
+
+
+@pytest.mark.parametrize("canonical, spelled", [(c, s) for c, ss in ANGLE_SPELLINGS.items()
+                                                 for s in ss])
+def test_spellings_of_an_angle_unit_convert_as_the_unit(tmp_path, canonical, spelled):
+    """Before: a generic record's 'deg/sec' was kept unconverted (gains 57x too large)."""
+    text = "t,u,y\n" + "".join(f"{i * 0.01:.2f},{i},{2.0 * i}\n" for i in range(10))
+    meta = {"sample_rate_hz": 100.0, "inputs": ["u"], "outputs": ["y"],
+            "units": {"t": "sec", "u": "cm", "y": spelled}}
+    m = read_maneuver(_write_pair(tmp_path, text, meta))
+    assert_allclose(m["y"], to_si(2.0 * np.arange(10), canonical), rtol=1e-15)
+    assert m.data_units["y"] == sid.io._data_unit(canonical, True)   # SI, as the canonical
+    assert m.units["y"] == spelled                                      # the file's word kept
+
+
+def test_a_rig_maneuver_reads_spelled_units_too(tmp_path):
+    meta = {"axis": "pitch", "airspeed_mps": 30.0, "sample_rate_hz": 100.0,
+            "units": {"t": "SEC", "eta_cmd": "degrees", "q": "°/s", "theta": "Deg"}}
+    m = read_maneuver(_write_pair(tmp_path, _good_csv(), meta))
+    assert_allclose(m["q"][2], np.deg2rad(1.0), rtol=1e-15)
+    write_maneuver(m, tmp_path / "copy.csv")                # written back in the same words
+    m2 = read_maneuver(tmp_path / "copy.csv")
+    assert m2.units == m.units
+    assert_allclose(m2.data.to_numpy(), m.data.to_numpy(), rtol=1e-15)
+
+
+@pytest.mark.parametrize("unit", ["°C", "degF", "deg C", "cm", "N", "m/s²"])
+def test_a_generic_records_non_angle_units_are_kept_as_given(tmp_path, unit):
+    """Temperatures name degrees but are no angles: kept, values untouched."""
+    text = "t,u,y,oat\n" + "".join(f"{i * 0.01:.2f},{i},{i},{15.0 + i}\n" for i in range(10))
+    meta = {"sample_rate_hz": 100.0, "inputs": ["u"], "outputs": ["y"],
+            "units": {"t": "s", "u": "cm", "y": "deg/s", "oat": unit}}
+    m = read_maneuver(_write_pair(tmp_path, text, meta))
+    assert_allclose(m["oat"], 15.0 + np.arange(10), rtol=0)
+    assert m.data_units["oat"] == unit
 
 
 def test_unit_helpers_are_inverse():
