@@ -1201,7 +1201,8 @@ class GyroSaturation:
     Attributes
     ----------
     column : str
-        The gyro column (``p``, ``q`` or ``r``).
+        The gyro column (``p``, ``q`` or ``r``; in a generic record also any
+        column in a rate unit).
     count : int
         Number of saturated samples.
     runs : tuple of (int, int)
@@ -1211,9 +1212,12 @@ class GyroSaturation:
         The range the samples were judged against; None when no range was
         known and the samples were seen flat at the column's extreme value.
     extremes_rad_s : tuple of float, rad/s
-        The flat extreme values (data-only check); empty otherwise.
+        The flat extreme values (data-only check); empty otherwise. In the
+        column's own unit for a generic record's ``p``/``q``/``r`` whose
+        unit is no rate (kept as given).
     unit : str
-        The column's unit in its file, for the message.
+        The column's unit in its file (a rate unit), else the unit its
+        values are held in, for the message.
     """
 
     column: str
@@ -1229,11 +1233,12 @@ class GyroSaturation:
             return (f"column {self.column}, row {self.runs[0][0]}: {self.count} saturated "
                     f"gyro sample(s) at ±{math.degrees(self.range_rad_s):g} deg/s")
         shown = [f"{a}-{b}" for a, b in self.runs[:3]] + (["…"] if len(self.runs) > 3 else [])
-        unit = self.unit if (_unit_of(self.unit) or ("",))[0] == "rate" else "rad/s"
-        values = "/".join(f"{v / _factor(unit):.6g}" for v in self.extremes_rad_s)
+        rate = (_unit_of(self.unit) or ("",))[0] == "rate"
+        values = "/".join(f"{v / (_factor(self.unit) if rate else 1.0):.6g}"
+                          for v in self.extremes_rad_s)
         return (f"column {self.column}, rows {', '.join(shown)}: {self.count} samples flat at "
                 f"its extreme value{'s' if len(self.extremes_rad_s) > 1 else ''} {values} "
-                f"{unit} (clipped?); give gyro_range_dps in the sidecar to check against "
+                f"{self.unit} (clipped?); give gyro_range_dps in the sidecar to check against "
                 "the gyro's range")
 
 
@@ -1243,6 +1248,18 @@ def _runs(mask, shortest=1):
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     keep = stops - starts >= shortest
     return starts[keep], stops[keep]
+
+
+def _gyro_columns(maneuver):
+    """The record's gyro columns: ``p q r`` present, and a generic record's columns in a
+    rate unit (``deg/s``, ``rad/sec`` ...), in that order."""
+    cols = maneuver.columns
+    gyros = [c for c in GYRO_COLUMNS if c in cols]
+    if maneuver.is_generic:
+        units = maneuver.units
+        gyros += [c for c in cols if c not in GYRO_COLUMNS
+                  and (_unit_of(units.get(c)) or ("",))[0] == "rate"]
+    return gyros
 
 
 def find_saturation(maneuver, gyro_range_rad_s=None):
@@ -1268,8 +1285,11 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
     Returns
     -------
     dict of str to GyroSaturation
-        Only the gyro columns with saturated samples. Empty for a generic
-        record (its columns are the user's own, gyros or not: not checked).
+        Only the gyro columns with saturated samples: ``p``, ``q``, ``r``
+        and, in a generic record, any column whose unit is a rate
+        (``deg/s``, ``rad/sec`` ...). A generic record's ``p``/``q``/``r``
+        in a unit that is no rate (values kept as given) is judged by its
+        data alone, the range being in rad/s.
 
     Examples
     --------
@@ -1284,20 +1304,21 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
     ...                 airspeed_mps=30.0, gyro_range_dps=2000.0))
     {}
     """
-    if maneuver.is_generic:
-        return {}
     if gyro_range_rad_s is None and maneuver.meta.get("gyro_range_dps") is not None:
         gyro_range_rad_s = math.radians(maneuver.meta["gyro_range_dps"])
     units = maneuver.units
     found = {}
-    for c in GYRO_COLUMNS:
-        if c not in maneuver.columns:
-            continue
+    for c in _gyro_columns(maneuver):
         x = np.asarray(maneuver[c], dtype=float)
+        unit = units.get(c, "rad/s")
+        in_rad_s = (_unit_of(unit) or ("",))[0] == "rate"
+        if not in_rad_s:              # a generic record's p in "1": its values as given
+            unit = _data_unit(unit, True)
+        range_rad_s = gyro_range_rad_s if in_rad_s else None
         # the runs only where a sample is saturated (or an extreme repeats): a clean
         # record costs one comparison per column (sidlib estimate reads one, issue 12)
-        if gyro_range_rad_s is not None:
-            sat = np.abs(x) >= gyro_range_rad_s * (1 - 1e-6)
+        if range_rad_s is not None:
+            sat = np.abs(x) >= range_rad_s * (1 - 1e-6)
             if not sat.any():
                 continue
             starts, stops = _runs(sat)
@@ -1325,8 +1346,7 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
             found[c] = GyroSaturation(
                 c, int((stops - starts).sum()),
                 tuple((int(a) + 1, int(b)) for a, b in zip(starts, stops)),
-                None if gyro_range_rad_s is None else float(gyro_range_rad_s),
-                extremes, units.get(c, "rad/s"))
+                None if range_rad_s is None else float(range_rad_s), extremes, unit)
     return found
 
 
@@ -1344,13 +1364,11 @@ def saturated_samples(maneuver, gyro_range_rad_s=None):
     Returns
     -------
     dict of str to int
-        Every gyro column of the record (none for a generic record).
+        Every gyro column of the record (for a generic record: ``p q r``
+        present and its columns in a rate unit).
     """
-    if maneuver.is_generic:
-        return {}
     found = find_saturation(maneuver, gyro_range_rad_s)
-    return {c: found[c].count if c in found else 0
-            for c in GYRO_COLUMNS if c in maneuver.columns}
+    return {c: found[c].count if c in found else 0 for c in _gyro_columns(maneuver)}
 
 
 __all__.append("saturated_samples")

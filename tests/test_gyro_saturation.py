@@ -175,14 +175,77 @@ def test_compat_warns_of_clipping_seen_in_the_data():
         estimate_compatibility(m.copy(data=data))
 
 
-def test_a_generic_record_is_not_checked():
+# -- a generic record: p q r, and any column in a rate unit, are its gyros -------------
+
+def _generic_record(tmp_path, clip_dps=None, **meta):
+    """A generic record: stick u [cm], p [deg/s], roll rate wx [rad/sec], a stick force
+    [N] and an angle [deg], p and wx (the same motion) clipped at ``clip_dps``."""
+    rate = _pulse()
+    if clip_dps is not None:
+        rate = np.clip(rate, -clip_dps, clip_dps)
+    t = np.arange(rate.size) * 0.01
+    flat = np.full(t.size, 5.0)
+    flat[:3] = 0.0                              # flat at its extreme: but a force, no gyro
+    m = sid.Maneuver.from_arrays(
+        t, {"u": np.zeros(t.size), "p": np.deg2rad(rate), "wx": np.deg2rad(rate),
+            "force": flat, "bank": np.deg2rad(flat)},
+        inputs=["u"], outputs=["p", "wx"], name="generic",
+        units={"t": "s", "u": "cm", "p": "deg/s", "wx": "rad/sec", "force": "N",
+               "bank": "deg"}, **meta)
+    n = 0 if clip_dps is None else int(np.count_nonzero(np.abs(rate) >= clip_dps))
+    return _on_disk(tmp_path, m), n
+
+
+def test_a_generic_records_gyros_are_judged_against_its_declared_range(tmp_path, capsys):
+    """Before: find_saturation returned {} for any generic record; sidlib check said ok."""
+    csv, n = _generic_record(tmp_path, clip_dps=150.0, gyro_range_dps=150.0)
+    assert n > 10
+    with pytest.warns(SaturationWarning) as caught:
+        m = read_maneuver(csv)
+    said = [str(w.message) for w in caught]
+    assert len(said) == 2 and all(f"{n} saturated gyro sample(s) at ±150 deg/s" in w
+                                  for w in said)
+    assert said[0].startswith(f"{csv}: column p,") and "column wx," in said[1]
+    assert saturated_samples(m) == {"p": n, "wx": n}           # not u, force, bank
+    status, out, err = _check(capsys, csv)
+    assert status == 0 and f"saturated gyro samples: p {n}, wx {n}" in out
+
+
+def test_the_callers_range_judges_a_generic_records_gyros(tmp_path):
+    csv, n = _generic_record(tmp_path, clip_dps=150.0)
+    with pytest.warns(SaturationWarning, match="at ±150 deg/s"):
+        m = read_maneuver(csv, gyro_range_rad_s=np.deg2rad(150.0))
+    assert saturated_samples(m, np.deg2rad(150.0)) == {"p": n, "wx": n}
+
+
+def test_a_generic_records_gyro_flat_at_its_extreme_is_warned_from_the_data(tmp_path):
+    csv, n = _generic_record(tmp_path, clip_dps=150.0)
+    with pytest.warns(SaturationWarning) as caught:
+        m = read_maneuver(csv)
+    said = [str(w.message) for w in caught]
+    assert len(said) == 2
+    assert re.search(rf"column p, rows .*: {n} samples flat at its extreme value 150 deg/s "
+                     r"\(clipped\?\)", said[0])
+    assert "column wx, rows" in said[1] and f"{np.deg2rad(150.0):.6g} rad/sec" in said[1]
+    assert saturated_samples(m) == {"p": n, "wx": n}
+
+
+def test_a_generic_record_never_borrows_the_hawks_range(tmp_path):
+    csv, _ = _generic_record(tmp_path)                 # a smooth 200 deg/s peak, no range
+    m = _no_saturation_warning(read_maneuver, csv)
+    assert saturated_samples(m) == {"p": 0, "wx": 0}
+
+
+def test_a_generic_records_p_in_no_rate_unit_is_judged_by_its_data_alone():
     q = _pulse()
-    q[10:20] = q.max()
+    q[10:20] = q.max()                                  # flat at its top for 10 samples
     t = np.arange(q.size) * 0.01
-    m = sid.Maneuver.from_arrays(t, {"u": np.zeros(t.size), "q": np.deg2rad(q)},
-                                 inputs=["u"], outputs=["q"],
-                                 units={"t": "s", "u": "cm", "q": "deg/s"})
-    assert find_saturation(m) == {} and saturated_samples(m) == {}
+    m = sid.Maneuver.from_arrays(t, {"u": np.zeros(t.size), "q": q}, inputs=["u"],
+                                 outputs=["q"], units={"t": "s", "u": "cm", "q": "1"},
+                                 gyro_range_dps=1.0)    # in rad/s: not for a column in "1"
+    found = find_saturation(m)["q"]
+    assert found.count == 10 and found.range_rad_s is None
+    assert f"extreme value {q.max():.6g} 1 " in found.describe()
 
 
 # -- the Hawk rig keeps its IMU, and says so in what it writes -------------------------
