@@ -452,20 +452,27 @@ class Maneuver:
         Raises
         ------
         ManeuverError
-            For the same time and sidecar rules as :func:`read_maneuver` (time
-            not increasing or not uniform, wrong types, an airspeed out of
-            range, inputs naming absent columns ...).
+            For the same time, value and sidecar rules as :func:`read_maneuver`
+            (time not increasing or not uniform, a NaN, Inf or a magnitude
+            above :data:`MAX_ABS_VALUE`, a column that is not 1-D of t's length,
+            wrong types, an airspeed out of range, inputs naming absent
+            columns ...), naming the column and the sample's index.
         """
         t = np.array(t_s, dtype=float)
         if t.ndim != 1 or t.size < 2:
             raise ManeuverError("t must be a 1-D array of at least 2 samples",
                                 column="t")
+        _check_values({"t": t}, None)
         t = _check_time(t, None, None)            # as the reader checks a file's times
         dt = (float(t[-1]) - float(t[0])) / (t.size - 1)
         cols = {k: np.array(v, dtype=float) for k, v in columns.items()}   # our own copies
         for k, v in cols.items():
+            if v.ndim != 1:
+                raise ManeuverError(f"must be a 1-D array of {t.size} samples (as t), got "
+                                    f"shape {v.shape}", column=k)
             if v.shape != t.shape:
                 raise ManeuverError(f"has {v.size} samples, t has {t.size}", column=k)
+        _check_values(cols, None)                  # as the reader checks a file's cells
         generic = inputs is not None or outputs is not None
         if units is None:
             units = {"t": "s"}
@@ -1135,7 +1142,7 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     t = _check_time(values.pop("t") * factors["t"], meta["sample_rate_hz"], csv_path)
 
     data = {c: v * factors.get(c, 1.0) for c, v in values.items()}
-    _check_magnitude(data, csv_path)
+    _check_values(data, csv_path, parsed=True)
     m = Maneuver._of_arrays(t, data, meta, name=csv_path.stem, path=csv_path)
     for found in find_saturation(m, gyro_range_rad_s).values():
         warnings.warn(f"{csv_path}: {found.describe()}", SaturationWarning, stacklevel=2)
@@ -1182,16 +1189,28 @@ def _frozen(values):
     return a
 
 
-def _check_magnitude(data, file):
-    """Refuse a value beyond MAX_ABS_VALUE (``data``: column → SI array), naming its cell."""
-    rows = [int(np.argmax(big)) if big.any() else None
-            for big in (np.abs(v) > MAX_ABS_VALUE for v in data.values())]
+def _check_values(data, file, *, parsed=False):
+    """Refuse a NaN, an Inf or a value beyond MAX_ABS_VALUE, naming its cell.
+
+    ``data``: column → SI array.  The cell is the file's row, or with ``file``
+    None (a record in memory) the sample's index, as the time checks name it.
+    ``parsed``: the values were read finite from the file, so an Inf is a
+    unit conversion's overflow, a magnitude like the others.
+    """
+    rows = [int(np.argmax(bad)) if bad.any() else None      # NaN fails <= too
+            for bad in (~(np.abs(v) <= MAX_ABS_VALUE) for v in data.values())]
     hits = [(i, j) for j, i in enumerate(rows) if i is not None]
-    if hits:
-        i, j = min(hits)              # the first row, then the first column in it
-        raise ManeuverError(f"magnitude above {MAX_ABS_VALUE:g} (in SI units): not a "
-                            "measurement (check the units)", file=file,
-                            column=list(data)[j], row=i + 1)
+    if not hits:
+        return
+    i, j = min(hits)                  # the first row, then the first column in it
+    column = list(data)[j]
+    x = float(data[column][i])
+    what, why = ((f"magnitude above {MAX_ABS_VALUE:g} (in SI units)",
+                  ": not a measurement (check the units)") if math.isfinite(x) or parsed
+                 else ("NaN value" if math.isnan(x) else "Inf value", ""))
+    if file is None:
+        raise ManeuverError(f"{what} at index {i}{why}", column=column)
+    raise ManeuverError(what + why, file=file, column=column, row=i + 1)
 
 
 @dataclass(frozen=True)
@@ -1409,6 +1428,15 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     Returns
     -------
     (csv_path, json_path) : tuple of pathlib.Path
+
+    Raises
+    ------
+    ManeuverError
+        For what :func:`read_maneuver` would reject (a sidecar rule, a NaN,
+        Inf or too large a value, named by the row it would have); nothing
+        is written then.
+    FileExistsError
+        For an existing file (unless ``overwrite``) or the maneuver's own.
     """
     csv_path = pathlib.Path(path)
     if csv_path.suffix.lower() != ".csv":
@@ -1438,6 +1466,12 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     # what the reader would refuse is not written
     _validate_meta(meta, file=json_path)
     _check_columns(meta, ["t", *maneuver.columns], file=json_path, csv_file=csv_path)
+    try:
+        _check_values({"t": maneuver.t, **{c: maneuver[c] for c in maneuver.columns}},
+                      csv_path)
+    except ManeuverError as exc:
+        raise ManeuverError(f"{exc.message}: not written (the reader rejects it)",
+                            file=exc.file, column=exc.column, row=exc.row) from None
 
     held = maneuver.data_units
     frame = pd.DataFrame({"t": from_si(maneuver.t, out_units["t"])})

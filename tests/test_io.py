@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import re
 import warnings
 
 import numpy as np
@@ -372,6 +373,48 @@ class TestGenericRecord:
         m = sid.Maneuver.from_arrays(t, {"eta_cmd": t, "q": t, "theta": t}, axis="pitch")
         with pytest.raises(ManeuverError, match="airspeed_mps: missing required key"):
             write_maneuver(m, tmp_path / "no_speed.csv")
+        assert not any(tmp_path.iterdir())
+
+    @pytest.mark.parametrize("bad, words", [(np.nan, "NaN value"), (np.inf, "Inf value"),
+                                            (-np.inf, "Inf value"),
+                                            (1e120, "magnitude above 1e+100")])
+    @pytest.mark.parametrize("generic", [False, True], ids=["rig", "generic"])
+    def test_from_arrays_refuses_what_the_reader_rejects_naming_column_and_index(
+            self, bad, words, generic):
+        """Before: a NaN was kept, and write_maneuver wrote a file the reader rejects."""
+        t = np.arange(0, 10, 0.01)
+        theta = np.sin(t)
+        theta[500] = bad
+        kind = (dict(inputs=["eta_cmd"], outputs=["q", "theta"],
+                     units={"eta_cmd": "deg", "q": "deg/s", "theta": "deg"}) if generic
+                else dict(axis="pitch", airspeed_mps=30.0))
+        with pytest.raises(ManeuverError, match=f"^column theta: {re.escape(words)}.* at "
+                                                "index 500(: not a measurement.*)?$"):
+            sid.Maneuver.from_arrays(t, {"eta_cmd": 0 * t, "q": 0 * t, "theta": theta}, **kind)
+
+    def test_from_arrays_refuses_a_non_finite_time_naming_its_index(self):
+        t = np.arange(0, 1, 0.01)
+        t[7] = np.nan
+        with pytest.raises(ManeuverError, match="^column t: NaN value at index 7$"):
+            sid.Maneuver.from_arrays(t, {"q": 0 * t}, axis="pitch")
+
+    def test_from_arrays_says_a_column_must_be_1d_and_gives_its_shape(self):
+        t = np.arange(900) * 0.01
+        with pytest.raises(ManeuverError, match=r"^column q: must be a 1-D array of 900 "
+                                                r"samples \(as t\), got shape \(900, 1\)$"):
+            sid.Maneuver.from_arrays(t, {"q": t[:, None]}, axis="pitch")
+
+    @pytest.mark.parametrize("bad, words", [(np.nan, "NaN value"), (np.inf, "Inf value"),
+                                            (-1e200, "magnitude above")])
+    def test_writer_refuses_a_value_the_reader_rejects_and_writes_nothing(self, tmp_path,
+                                                                          bad, words):
+        t = np.arange(0, 1, 0.01)
+        m = sid.Maneuver.from_arrays(t, {"eta_cmd": t, "q": t, "theta": t}, axis="pitch",
+                                     airspeed_mps=30.0)
+        data = m.data.copy()
+        data.iloc[41, data.columns.get_loc("q")] = bad    # edited after it was built
+        with pytest.raises(ManeuverError, match=f"column q, row 42: {words}.*not written"):
+            write_maneuver(m.copy(data=data), tmp_path / "bad.csv")
         assert not any(tmp_path.iterdir())
 
     def test_bench_run_may_declare_still_air(self):

@@ -104,7 +104,7 @@ def test_from_arrays_applies_the_readers_rule():
 @pytest.mark.parametrize("t, words", [
     (np.r_[0.0, 0.01, 0.02, 0.04, 0.05], "non-uniform sampling: step 0.02 s at index 3"),
     (np.r_[0.0, 0.01, 0.02, 0.015, 0.03], "not increasing .* at index 3"),
-    (np.r_[0.0, 0.01, np.nan, 0.03], "non-uniform sampling"),
+    (np.r_[0.0, 0.01, np.nan, 0.03], "NaN value at index 2"),
 ])
 def test_from_arrays_refuses_a_timing_fault_naming_the_sample(t, words):
     """Before: accepted, with a sample rate from the mean step, and refused later by the
