@@ -647,7 +647,7 @@ def _read_meta(json_path):
         raise ManeuverError("metadata sidecar not found (a maneuver is NAME.csv + NAME.json)",
                             file=json_path)
     try:
-        meta = json.loads(json_path.read_bytes().decode("utf-8"))
+        meta = json.loads(json_path.read_bytes().decode("utf-8-sig"))   # a BOM: dropped
     except json.JSONDecodeError as exc:
         raise ManeuverError(f"not valid JSON: {exc.msg} at line {exc.lineno}",
                             file=json_path) from None
@@ -821,9 +821,14 @@ def _check_columns(meta, header, *, file, csv_file, required=None):
 
 
 def _read_header(csv_path):
-    """The raw header row (pandas renames duplicates, so read it ourselves)."""
+    """The raw header row (pandas renames duplicates, so read it ourselves).
+
+    A UTF-8 byte-order mark (what Excel writes) is dropped; a first line that
+    is a ``#`` comment, or has no comma but semicolons or tabs, is refused
+    saying so.
+    """
     try:
-        with open(csv_path, newline="", encoding="utf-8") as f:
+        with open(csv_path, newline="", encoding="utf-8-sig") as f:
             header = next(_csv.reader(f), None)
     except UnicodeDecodeError:
         raise ManeuverError("not a UTF-8 text file", file=csv_path) from None
@@ -831,6 +836,16 @@ def _read_header(csv_path):
         raise ManeuverError(f"not a readable CSV: {exc}", file=csv_path) from None
     if not header:
         raise ManeuverError("empty file (no header row)", file=csv_path)
+    first = ",".join(header)
+    if first.lstrip().startswith("#"):
+        shown = first.strip()[:40] + ("..." if len(first.strip()) > 40 else "")
+        raise ManeuverError(f"line 1 is a comment ({shown!r}): the first line must be the "
+                            "header row (remove the comment lines)", file=csv_path)
+    if len(header) == 1:
+        for sep, name in ((";", "';'"), ("\t", "tabs")):
+            if sep in first:
+                raise ManeuverError(f"the header has no comma; it looks separated by {name}: "
+                                    "write the CSV with commas", file=csv_path)
     header = [c.strip() for c in header]
     for i, c in enumerate(header):
         if not c:

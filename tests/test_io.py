@@ -195,6 +195,48 @@ def test_bad_files_are_rejected_naming_file_column_row(tmp_path, case):
     assert "\n" not in str(err)                    # one line
 
 
+#: CSV text not written with commas, or led by a comment, and what the refusal says.
+NOT_A_COMMA_CSV = {
+    "semicolons": ("t;eta_cmd;q;theta\n0;1;2;3\n0,01;1;2;3\n",
+                   "the header has no comma; it looks separated by ';': write the CSV with "
+                   "commas"),
+    "tabs": ("t\teta_cmd\tq\ttheta\n0\t1\t2\t3\n0.01\t1\t2\t3\n",
+             "the header has no comma; it looks separated by tabs"),
+    "comment line": ("# logged 2026-12-01, rig 2\nt,eta_cmd,q,theta\n0,1,2,3\n",
+                     "line 1 is a comment ('# logged 2026-12-01, rig 2'): the first line must "
+                     "be the header row"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NOT_A_COMMA_CSV))
+def test_a_csv_not_written_with_commas_or_led_by_a_comment_is_refused_saying_so(
+        tmp_path, capsys, case):
+    """Before: 'column t: missing required column', which sent users looking for a t."""
+    text, words = NOT_A_COMMA_CSV[case]
+    p = _write_pair(tmp_path, text)
+    with pytest.raises(ManeuverError) as info:
+        read_maneuver(p)
+    assert str(info.value).startswith(f"{p}: {words}")       # the file, then what it saw
+    assert "\n" not in str(info.value)
+    from sidlib.cli import main
+    before = _digest(p)
+    assert main(["check", str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
+    assert _digest(p) == before
+
+
+def test_a_utf8_byte_order_mark_is_dropped(tmp_path):
+    """What Excel (and Notepad) write; before, the CSV's was "column t: missing"."""
+    plain = read_maneuver(_write_pair(tmp_path, _good_csv(), stem="plain"))
+    p = _write_pair(tmp_path, _good_csv(), stem="bom")
+    for f in (p, p.with_suffix(".json")):
+        f.write_bytes(b"\xef\xbb\xbf" + f.read_bytes())
+    m = read_maneuver(p)
+    assert m.columns == plain.columns and m.meta == plain.meta
+    assert_allclose(m.data.to_numpy(), plain.data.to_numpy(), rtol=0, atol=0)
+
+
 def test_missing_sidecar_and_missing_file(tmp_path):
     (tmp_path / "lonely.csv").write_text(_good_csv())
     with pytest.raises(ManeuverError, match="sidecar not found"):
