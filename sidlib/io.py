@@ -1031,6 +1031,12 @@ def _check_time(t, sample_rate_hz, csv_path):
     same first and last sample, the text's rounding spread evenly.  Times
     uniform to a quarter of that come back as given.  ``csv_path`` None (an
     in-memory record) names the sample's index instead of the file's row.
+
+    The digit is inferred from the values (:func:`_time_resolution`), so times
+    at a step of whole digits (100 Hz: every time a multiple of 0.01 s, written
+    ``0.010000`` or ``0.01``) show the grid's digit, not a rounding: rounding to
+    it keeps each step whole, so such a digit widens nothing and is not called
+    too coarse, and a dropped or doubled sample is named as one.
     """
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
@@ -1044,6 +1050,12 @@ def _check_time(t, sample_rate_hz, csv_path):
     digit = 0.0
     if i is not None:                # only then: the digits' cost is for rounded times alone
         digit = _time_resolution(t)
+        if digit > _COARSEST_TIME_DIGIT * scale and _a_step_of_whole_digits(
+                t, step, digit, declared=sample_rate_hz is not None):
+            # times at a step of whole digits (100 Hz, 0.01 s, however many zeros are
+            # written): rounding to the digit keeps every step whole, so the digit is the
+            # grid's, not a rounding that could hide a timing fault
+            digit = 0.0
         if 0.0 < digit <= _COARSEST_TIME_DIGIT * scale:
             # a rounded step is one of the two multiples of the digit around the true step,
             # so it is within one digit of the declared step and of the median one
@@ -1067,12 +1079,43 @@ def _check_time(t, sample_rate_hz, csv_path):
               f"; the times are written to {digit:g} s, too coarse to tell a step of "
               f"{scale:.6g} s from a timing fault: write them with more digits")
     if back.size:
+        doubled = ("; the same time twice: a doubled row?" if t[i + 1] == t[i] and not coarse
+                   else "")
         raise ManeuverError(
-            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}", **where)
+            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}{doubled}",
+            **where)
     rate = ("" if sample_rate_hz is None else f" (sample_rate_hz {sample_rate_hz:g})")
     raise ManeuverError(
         f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s{at}, expected {dt:.6g} s{rate}"
-        f"{coarse}", **where)
+        f"{coarse or _step_fault(t[i + 1] - t[i], dt)}", **where)
+
+
+def _a_step_of_whole_digits(t, step, digit, *, declared):
+    """True when the times' grid steps a whole number (1, 2 ...) of ``digit``.
+
+    ``step`` is the declared step (``declared``), or the median step, itself a
+    multiple of the digit when the times are: then the grid's step only when
+    all steps but one (or 1 %) are it, as a grid rounded at another step has
+    steps of two values (60 Hz to 1 ms: 16 and 17 ms).
+    """
+    n = step / digit
+    if n < 1.0 - 1e-6 or abs(n - round(n)) > 1e-6 * n:
+        return False
+    if declared:
+        return True
+    off = ~(np.abs(np.diff(t) - step) <= 1e-3 * digit)
+    return np.count_nonzero(off) <= max(1, 0.01 * off.size)
+
+
+def _step_fault(step, expected):
+    """What an off step looks like, for the message: samples missing, or one too many."""
+    n = step / expected
+    if n > 1.5 and abs(n - round(n)) <= 0.1:
+        k = round(n) - 1
+        return "; one sample missing?" if k == 1 else f"; {k} samples missing?"
+    if 0.0 < n < 0.75 and abs(1.0 / n - round(1.0 / n)) <= 0.1 * round(1.0 / n):
+        return "; a sample too many?"
+    return ""
 
 
 def read_maneuver(path, *, required=None, gyro_range_rad_s=None):

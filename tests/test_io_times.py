@@ -140,6 +140,35 @@ def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault):
     assert e.value.row == 101
 
 
+@pytest.mark.parametrize("rate_hz", [10.0, 50.0, 100.0, 1000.0])
+@pytest.mark.parametrize("fault, words", [
+    ("dropped", r"non-uniform sampling: step [\d.]+ s, expected [\d.]+ s \(sample_rate_hz "
+                r"[\d.]+\); one sample missing\?$"),
+    ("doubled", r"time is not increasing \(.*\); the same time twice: a doubled row\?$"),
+], ids=["dropped", "doubled"])
+def test_a_dropped_or_doubled_row_in_times_written_to_6_decimals_says_so(tmp_path, rate_hz,
+                                                                         fault, words):
+    """Before: 100 Hz times written '0.010000' were judged written to 0.01 s (their values
+    are multiples of it) and the dropped row was called 'too coarse ... more digits'."""
+    k = list(range(300))
+    if fault == "dropped":
+        del k[100]                                 # data row 101 follows the gap
+    else:
+        k.insert(100, 99)                          # data row 101 repeats row 100
+    path = _pitch_record(tmp_path, [f"{x / rate_hz:.6f}" for x in k], rate_hz)
+    with pytest.raises(ManeuverError, match=words) as e:
+        read_maneuver(path)
+    assert (e.value.file, e.value.column, e.value.row) == (str(path), "t", 101)
+    assert "coarse" not in str(e.value)
+
+
+def test_a_dropped_sample_of_an_exact_grid_in_memory_says_so_at_its_index():
+    t = np.delete(np.arange(300) * 0.01, 100)
+    with pytest.raises(ManeuverError, match=r"step 0.02 s at index 100, expected 0.01 s; one "
+                                            r"sample missing\?$"):
+        Maneuver.from_arrays(t, {"q": np.zeros(t.size)}, axis="pitch")
+
+
 def test_times_too_coarse_for_the_rate_are_refused_saying_so(tmp_path):
     """30 Hz written to 0.01 s: a digit is 30 % of a step, a timing fault and the text's
     rounding cannot be told apart."""
