@@ -642,6 +642,17 @@ def _sidecar_path(csv_path):
     return csv_path.with_suffix(".json")
 
 
+def _csv_path(path):
+    """The CSV of a maneuver named by ``path``: ``NAME.csv``; ``NAME.json`` (its sidecar)
+    or the stem ``NAME`` name the same pair (``.csv`` appended to any other name)."""
+    csv_path = pathlib.Path(path)
+    if csv_path.suffix.lower() == ".json":
+        return csv_path.with_suffix(".csv")
+    if csv_path.suffix.lower() != ".csv":
+        return csv_path.with_name(csv_path.name + ".csv")
+    return csv_path
+
+
 def _read_meta(json_path):
     if not json_path.is_file():
         raise ManeuverError("metadata sidecar not found (a maneuver is NAME.csv + NAME.json)",
@@ -1124,7 +1135,8 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     Parameters
     ----------
     path : str or path-like
-        The CSV file (or the stem; ``.csv`` is appended when missing).
+        The CSV file, or its sidecar ``NAME.json`` (the CSV beside it is
+        read), or the stem (``.csv`` is appended when missing).
     required : sequence of str, optional
         Columns that must be present; defaults to those of the declared
         axis (:data:`REQUIRED_COLUMNS`), none beyond ``inputs``/``outputs``
@@ -1171,9 +1183,7 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     -----
     The files are only read, never modified.
     """
-    csv_path = pathlib.Path(path)
-    if csv_path.suffix.lower() != ".csv":
-        csv_path = csv_path.with_name(csv_path.name + ".csv")
+    csv_path = _csv_path(path)
     if not csv_path.is_file():
         raise ManeuverError("file not found", file=csv_path)
     json_path = _sidecar_path(csv_path)
@@ -1472,7 +1482,8 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     ----------
     maneuver : Maneuver
     path : str or path-like
-        The CSV path (``.csv`` appended when missing); the sidecar goes beside it.
+        The CSV path (``.csv`` appended when missing; ``NAME.json`` names
+        the same pair); the sidecar goes beside it.
     units : dict, optional
         Units to write each column in; defaults to the maneuver's recorded
         units, then deg for angles, deg/s for rates, s for time.
@@ -1496,9 +1507,7 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     FileExistsError
         For an existing file (unless ``overwrite``) or the maneuver's own.
     """
-    csv_path = pathlib.Path(path)
-    if csv_path.suffix.lower() != ".csv":
-        csv_path = csv_path.with_name(csv_path.name + ".csv")
+    csv_path = _csv_path(path)
     json_path = _sidecar_path(csv_path)
     if maneuver.path is not None and csv_path.resolve() == pathlib.Path(maneuver.path).resolve():
         raise FileExistsError(f"{csv_path}: refusing to overwrite the maneuver's own input file")

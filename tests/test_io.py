@@ -237,6 +237,31 @@ def test_a_utf8_byte_order_mark_is_dropped(tmp_path):
     assert_allclose(m.data.to_numpy(), plain.data.to_numpy(), rtol=0, atol=0)
 
 
+def test_the_sidecars_path_reads_the_csv_beside_it(tmp_path):
+    """Before: ``sidlib check rec/x.json`` said 'rec/x.json.csv: file not found'."""
+    p = _write_pair(tmp_path, _good_csv())
+    m = read_maneuver(p.with_suffix(".json"))
+    assert m.path == p and m.name == "m"
+    assert_allclose(m.data.to_numpy(), read_maneuver(p).data.to_numpy(), rtol=0, atol=0)
+    p.unlink()
+    with pytest.raises(ManeuverError, match="file not found") as e:
+        read_maneuver(p.with_suffix(".json"))
+    assert e.value.file == str(p)                      # the CSV it looked for
+
+
+def test_the_writer_takes_the_sidecars_path_for_the_pair(tmp_path):
+    m = read_maneuver(_write_pair(tmp_path, _good_csv()))
+    assert write_maneuver(m, tmp_path / "copy.json") == (tmp_path / "copy.csv",
+                                                         tmp_path / "copy.json")
+
+
+def test_check_takes_the_sidecars_path(tmp_path, capsys):
+    from sidlib.cli import main
+    p = _write_pair(tmp_path, _good_csv())
+    assert main(["check", str(p.with_suffix(".json"))]) == 0
+    assert capsys.readouterr().out.startswith(f"{p}: ok")
+
+
 def test_missing_sidecar_and_missing_file(tmp_path):
     (tmp_path / "lonely.csv").write_text(_good_csv())
     with pytest.raises(ManeuverError, match="sidecar not found"):
