@@ -127,8 +127,9 @@ def test_times_rounded_to_their_last_digit_are_read(tmp_path, rate_hz, decimals)
     assert _uniform_for_the_estimators(m.t)
 
 
-@pytest.mark.parametrize("fault", ["dropped", "doubled"])
-def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault):
+@pytest.mark.parametrize("fault, words", [("dropped", "one sample missing?"),
+                                          ("doubled", "a sample too many?")])
+def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault, words):
     k = list(range(600))
     if fault == "dropped":
         del k[100]
@@ -137,7 +138,7 @@ def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault):
     t_text = [f"{x / 60.0:.3f}" for x in k]
     with pytest.raises(ManeuverError, match="non-uniform sampling") as e:
         read_maneuver(_pitch_record(tmp_path, t_text, 60.0))
-    assert e.value.row == 101
+    assert e.value.row == 101 and str(e.value).endswith(words)
 
 
 @pytest.mark.parametrize("rate_hz", [10.0, 50.0, 100.0, 1000.0])
