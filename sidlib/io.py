@@ -12,8 +12,10 @@ declares ``"inputs": [...]`` and ``"outputs": [...]`` (any column names of the
 CSV) with ``sample_rate_hz`` and ``units``; then no rig column is required,
 ``axis`` and ``airspeed_mps`` are optional and ``description`` may say what
 the record is. Angle units of a generic record (``deg``, ``rad/s``,
-``deg/s^2`` ...) are converted to SI like a rig maneuver's; any other unit
-string (``cm``, ``N``, ``g``, ``m/s²`` ...) is kept as given, with the values
+``deg/s^2`` ..., also spelled ``DEG/SEC``, ``°/s``, ``degrees``: see
+:func:`validate_units`) are converted to SI like a rig maneuver's; one naming
+degrees or radians otherwise (``deg/min``) is refused; any other unit string
+(``cm``, ``N``, ``g``, ``m/s²`` ...) is kept as given, with the values
 untouched, and reported by :attr:`Maneuver.data_units`.
 
 :func:`read_maneuver` validates both files, converts every column to one
@@ -44,6 +46,7 @@ import csv as _csv
 import json
 import math
 import pathlib
+import re
 import warnings
 from dataclasses import dataclass, field
 
@@ -137,6 +140,16 @@ _UNITS = {
     "1": ("none", 1.0),
     "-": ("none", 1.0),
 }
+# Other spellings of the angle and time units above (case-insensitive, spaces ignored):
+# "deg/sec", "DEG/S", "°/s", "degrees", "rad/sec^2", "°/s²", "sec" ... (_unit_of)
+_ANGLE_SPELLINGS = {"deg": "deg", "degs": "deg", "degree": "deg", "degrees": "deg",
+                    "°": "deg", "rad": "rad", "rads": "rad", "radian": "rad",
+                    "radians": "rad"}
+_TIME_SPELLINGS = {"s": "s", "sec": "s", "secs": "s", "second": "s", "seconds": "s",
+                   "ms": "ms", "msec": "ms", "millisecond": "ms", "milliseconds": "ms"}
+_SPELLED = re.compile(r"(?P<angle>[a-z°]+)(?:/(?P<per>s|sec|second)(?P<sq>\^2|2|²)?)?")
+# Units that name degrees without being angles (temperatures): kept as given, not refused.
+_NOT_ANGLE = re.compile(r"(°|deg|degs|degree|degrees)_?(c|f|celsius|fahrenheit)")
 _SI = {"time": "s", "angle": "rad", "rate": "rad/s", "angular_accel": "rad/s^2",
        "accel": "m/s^2", "speed": "m/s", "none": "1"}
 # The kinds a generic record converts to SI; its other units are kept as given.
@@ -166,6 +179,38 @@ REQUIRED_COLUMNS = {
 }
 
 
+def _unit_of(unit):
+    """``(kind, factor to SI)`` of a unit string, or None when sidlib does not know it.
+
+    A key of ``_UNITS`` as written, or a spelling of an angle or time unit:
+    case and spaces aside, ``sec``/``second`` for ``s``, ``°``/``degree(s)``
+    for ``deg``, ``radian(s)`` for ``rad``, ``/s^2``, ``/s2`` or ``/s²`` for
+    an angular acceleration (``DEG/SEC``, ``°/s²``, ``radians/second``).
+    """
+    if not isinstance(unit, str):
+        return None
+    known = _UNITS.get(unit)
+    if known is not None:
+        return known
+    u = "".join(unit.split()).lower()
+    if u in _TIME_SPELLINGS:
+        return _UNITS[_TIME_SPELLINGS[u]]
+    m = _SPELLED.fullmatch(u)
+    if m is None or m["angle"] not in _ANGLE_SPELLINGS:
+        return None
+    key = _ANGLE_SPELLINGS[m["angle"]] + ("" if m["per"] is None else "/s") + (
+        "^2" if m["sq"] else "")
+    return _UNITS[key]
+
+
+def _looks_like_an_angle(unit):
+    """True for a unit string naming degrees or radians (``deg/min``, ``mrad``, ``°/h``),
+    but not a temperature (``°C``, ``degF``)."""
+    u = "".join(unit.split()).lower()
+    return (any(a in u for a in ("deg", "rad", "°"))
+            and _NOT_ANGLE.fullmatch(u) is None)
+
+
 def validate_units(units, *, file=None, generic=False):
     """Check a ``units`` map (column → unit) and return its SI factors.
 
@@ -177,7 +222,9 @@ def validate_units(units, *, file=None, generic=False):
         Named in error messages.
     generic : bool
         Rules of a generic record: angle units (and time) convert to SI,
-        any other non-empty unit string is kept as given (factor 1). For a
+        any other non-empty unit string is kept as given (factor 1), except
+        one that names degrees or radians in a way sidlib cannot read
+        (``deg/min``, ``mrad``): refused, not kept unconverted. For a
         rig maneuver (default) every unit must be one sidlib knows, of the
         right kind for a contract column.
 
@@ -191,12 +238,22 @@ def validate_units(units, *, file=None, generic=False):
     ------
     ManeuverError
         For a unit that is not a non-empty string, a unit sidlib does not
-        know (rig maneuver), or one of the wrong kind (e.g. ``q`` in ``deg``,
-        or ``t`` in anything but ``s``/``ms``).
+        know (rig maneuver; for a generic record, one that looks like an
+        angle unit), or one of the wrong kind (e.g. ``q`` in ``deg``, or
+        ``t`` in anything but ``s``/``ms``).
+
+    Notes
+    -----
+    Angle and time units may be spelled ``deg/sec``, ``DEG/S``, ``°/s``,
+    ``degrees``, ``rad/sec^2``, ``°/s²``, ``sec`` ...: case and spaces aside,
+    ``sec``/``second`` for ``s``, ``°``/``degree(s)`` for ``deg``,
+    ``radian(s)`` for ``rad``, and ``/s^2``, ``/s2`` or ``/s²``.
 
     Examples
     --------
     >>> validate_units({"t": "s", "u": "deg", "y": "cm"}, generic=True)["u"]
+    0.017453292519943295
+    >>> validate_units({"t": "sec", "q": "°/sec"}, generic=True)["q"]
     0.017453292519943295
     """
     if not isinstance(units, dict):
@@ -207,9 +264,15 @@ def validate_units(units, *, file=None, generic=False):
         if not isinstance(unit, str) or not unit.strip():
             raise ManeuverError(f"unit must be a non-empty string, got {unit!r}",
                                 file=file, column=col)
-        known = _UNITS.get(unit)
+        known = _unit_of(unit)
         want = "time" if col == "t" else (None if generic else _KIND.get(col))
         if known is None and generic:
+            if want is None and _looks_like_an_angle(unit):
+                raise ManeuverError(
+                    f"unit {unit!r} looks like an angle unit but is not one sidlib can "
+                    "read (deg, rad, deg/s, rad/s, deg/s^2, rad/s^2, or spellings such as "
+                    "deg/sec, °/s, degrees): give the column in one of them",
+                    file=file, column=col)
             if want is None:
                 factors[col] = 1.0          # kept as given (cm, N, m/s² ...)
                 continue
@@ -230,7 +293,7 @@ def validate_units(units, *, file=None, generic=False):
 
 def _data_unit(unit, generic):
     """Unit of a column's values once read (SI, or as given when kept)."""
-    kind = _UNITS.get(unit, (None,))[0]
+    kind = (_unit_of(unit) or (None,))[0]
     if kind is None or (generic and kind not in _GENERIC_CONVERTED):
         return unit
     return _SI[kind]
@@ -294,10 +357,10 @@ def from_si(values, unit):
 
 
 def _factor(unit):
-    try:
-        return _UNITS[unit][1]
-    except (KeyError, TypeError):
-        raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})") from None
+    known = _unit_of(unit)
+    if known is None:
+        raise InputError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})")
+    return known[1]
 
 
 @dataclass(eq=False)
@@ -389,20 +452,27 @@ class Maneuver:
         Raises
         ------
         ManeuverError
-            For the same time and sidecar rules as :func:`read_maneuver` (time
-            not increasing or not uniform, wrong types, an airspeed out of
-            range, inputs naming absent columns ...).
+            For the same time, value and sidecar rules as :func:`read_maneuver`
+            (time not increasing or not uniform, a NaN, Inf or a magnitude
+            above :data:`MAX_ABS_VALUE`, a column that is not 1-D of t's length,
+            wrong types, an airspeed out of range, inputs naming absent
+            columns ...), naming the column and the sample's index.
         """
         t = np.array(t_s, dtype=float)
         if t.ndim != 1 or t.size < 2:
             raise ManeuverError("t must be a 1-D array of at least 2 samples",
                                 column="t")
+        _check_values({"t": t}, None)
         t = _check_time(t, None, None)            # as the reader checks a file's times
         dt = (float(t[-1]) - float(t[0])) / (t.size - 1)
         cols = {k: np.array(v, dtype=float) for k, v in columns.items()}   # our own copies
         for k, v in cols.items():
+            if v.ndim != 1:
+                raise ManeuverError(f"must be a 1-D array of {t.size} samples (as t), got "
+                                    f"shape {v.shape}", column=k)
             if v.shape != t.shape:
                 raise ManeuverError(f"has {v.size} samples, t has {t.size}", column=k)
+        _check_values(cols, None)                  # as the reader checks a file's cells
         generic = inputs is not None or outputs is not None
         if units is None:
             units = {"t": "s"}
@@ -572,12 +642,23 @@ def _sidecar_path(csv_path):
     return csv_path.with_suffix(".json")
 
 
+def _csv_path(path):
+    """The CSV of a maneuver named by ``path``: ``NAME.csv``; ``NAME.json`` (its sidecar)
+    or the stem ``NAME`` name the same pair (``.csv`` appended to any other name)."""
+    csv_path = pathlib.Path(path)
+    if csv_path.suffix.lower() == ".json":
+        return csv_path.with_suffix(".csv")
+    if csv_path.suffix.lower() != ".csv":
+        return csv_path.with_name(csv_path.name + ".csv")
+    return csv_path
+
+
 def _read_meta(json_path):
     if not json_path.is_file():
         raise ManeuverError("metadata sidecar not found (a maneuver is NAME.csv + NAME.json)",
                             file=json_path)
     try:
-        meta = json.loads(json_path.read_bytes().decode("utf-8"))
+        meta = json.loads(json_path.read_bytes().decode("utf-8-sig"))   # a BOM: dropped
     except json.JSONDecodeError as exc:
         raise ManeuverError(f"not valid JSON: {exc.msg} at line {exc.lineno}",
                             file=json_path) from None
@@ -751,9 +832,14 @@ def _check_columns(meta, header, *, file, csv_file, required=None):
 
 
 def _read_header(csv_path):
-    """The raw header row (pandas renames duplicates, so read it ourselves)."""
+    """The raw header row (pandas renames duplicates, so read it ourselves).
+
+    A UTF-8 byte-order mark (what Excel writes) is dropped; a first line that
+    is a ``#`` comment, or has no comma but semicolons or tabs, is refused
+    saying so.
+    """
     try:
-        with open(csv_path, newline="", encoding="utf-8") as f:
+        with open(csv_path, newline="", encoding="utf-8-sig") as f:
             header = next(_csv.reader(f), None)
     except UnicodeDecodeError:
         raise ManeuverError("not a UTF-8 text file", file=csv_path) from None
@@ -761,6 +847,16 @@ def _read_header(csv_path):
         raise ManeuverError(f"not a readable CSV: {exc}", file=csv_path) from None
     if not header:
         raise ManeuverError("empty file (no header row)", file=csv_path)
+    first = ",".join(header)
+    if first.lstrip().startswith("#"):
+        shown = first.strip()[:40] + ("..." if len(first.strip()) > 40 else "")
+        raise ManeuverError(f"line 1 is a comment ({shown!r}): the first line must be the "
+                            "header row (remove the comment lines)", file=csv_path)
+    if len(header) == 1:
+        for sep, name in ((";", "';'"), ("\t", "tabs")):
+            if sep in first:
+                raise ManeuverError(f"the header has no comma; it looks separated by {name}: "
+                                    "write the CSV with commas", file=csv_path)
     header = [c.strip() for c in header]
     for i, c in enumerate(header):
         if not c:
@@ -946,6 +1042,12 @@ def _check_time(t, sample_rate_hz, csv_path):
     same first and last sample, the text's rounding spread evenly.  Times
     uniform to a quarter of that come back as given.  ``csv_path`` None (an
     in-memory record) names the sample's index instead of the file's row.
+
+    The digit is inferred from the values (:func:`_time_resolution`), so times
+    at a step of whole digits (100 Hz: every time a multiple of 0.01 s, written
+    ``0.010000`` or ``0.01``) show the grid's digit, not a rounding: rounding to
+    it keeps each step whole, so such a digit widens nothing and is not called
+    too coarse, and a dropped or doubled sample is named as one.
     """
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
@@ -959,6 +1061,12 @@ def _check_time(t, sample_rate_hz, csv_path):
     digit = 0.0
     if i is not None:                # only then: the digits' cost is for rounded times alone
         digit = _time_resolution(t)
+        if digit > _COARSEST_TIME_DIGIT * scale and _a_step_of_whole_digits(
+                t, step, digit, declared=sample_rate_hz is not None):
+            # times at a step of whole digits (100 Hz, 0.01 s, however many zeros are
+            # written): rounding to the digit keeps every step whole, so the digit is the
+            # grid's, not a rounding that could hide a timing fault
+            digit = 0.0
         if 0.0 < digit <= _COARSEST_TIME_DIGIT * scale:
             # a rounded step is one of the two multiples of the digit around the true step,
             # so it is within one digit of the declared step and of the median one
@@ -982,12 +1090,43 @@ def _check_time(t, sample_rate_hz, csv_path):
               f"; the times are written to {digit:g} s, too coarse to tell a step of "
               f"{scale:.6g} s from a timing fault: write them with more digits")
     if back.size:
+        doubled = ("; the same time twice: a doubled row?" if t[i + 1] == t[i] and not coarse
+                   else "")
         raise ManeuverError(
-            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}", **where)
+            f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}{doubled}",
+            **where)
     rate = ("" if sample_rate_hz is None else f" (sample_rate_hz {sample_rate_hz:g})")
     raise ManeuverError(
         f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s{at}, expected {dt:.6g} s{rate}"
-        f"{coarse}", **where)
+        f"{coarse or _step_fault(t[i + 1] - t[i], dt)}", **where)
+
+
+def _a_step_of_whole_digits(t, step, digit, *, declared):
+    """True when the times' grid steps a whole number (1, 2 ...) of ``digit``.
+
+    ``step`` is the declared step (``declared``), or the median step, itself a
+    multiple of the digit when the times are: then the grid's step only when
+    all steps but one (or 1 %) are it, as a grid rounded at another step has
+    steps of two values (60 Hz to 1 ms: 16 and 17 ms).
+    """
+    n = step / digit
+    if n < 1.0 - 1e-6 or abs(n - round(n)) > 1e-6 * n:
+        return False
+    if declared:
+        return True
+    off = ~(np.abs(np.diff(t) - step) <= 1e-3 * digit)
+    return np.count_nonzero(off) <= max(1, 0.01 * off.size)
+
+
+def _step_fault(step, expected):
+    """What an off step looks like, for the message: samples missing, or one too many."""
+    n = step / expected
+    if n > 1.5 and abs(n - round(n)) <= 0.1:
+        k = round(n) - 1
+        return "; one sample missing?" if k == 1 else f"; {k} samples missing?"
+    if 0.0 < n < 0.75 and abs(1.0 / n - round(1.0 / n)) <= 0.1 * round(1.0 / n):
+        return "; a sample too many?"
+    return ""
 
 
 def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
@@ -996,7 +1135,8 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     Parameters
     ----------
     path : str or path-like
-        The CSV file (or the stem; ``.csv`` is appended when missing).
+        The CSV file, or its sidecar ``NAME.json`` (the CSV beside it is
+        read), or the stem (``.csv`` is appended when missing).
     required : sequence of str, optional
         Columns that must be present; defaults to those of the declared
         axis (:data:`REQUIRED_COLUMNS`), none beyond ``inputs``/``outputs``
@@ -1043,9 +1183,7 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     -----
     The files are only read, never modified.
     """
-    csv_path = pathlib.Path(path)
-    if csv_path.suffix.lower() != ".csv":
-        csv_path = csv_path.with_name(csv_path.name + ".csv")
+    csv_path = _csv_path(path)
     if not csv_path.is_file():
         raise ManeuverError("file not found", file=csv_path)
     json_path = _sidecar_path(csv_path)
@@ -1072,7 +1210,7 @@ def read_maneuver(path, *, required=None, gyro_range_rad_s=None):
     t = _check_time(values.pop("t") * factors["t"], meta["sample_rate_hz"], csv_path)
 
     data = {c: v * factors.get(c, 1.0) for c, v in values.items()}
-    _check_magnitude(data, csv_path)
+    _check_values(data, csv_path, parsed=True)
     m = Maneuver._of_arrays(t, data, meta, name=csv_path.stem, path=csv_path)
     for found in find_saturation(m, gyro_range_rad_s).values():
         warnings.warn(f"{csv_path}: {found.describe()}", SaturationWarning, stacklevel=2)
@@ -1119,16 +1257,28 @@ def _frozen(values):
     return a
 
 
-def _check_magnitude(data, file):
-    """Refuse a value beyond MAX_ABS_VALUE (``data``: column → SI array), naming its cell."""
-    rows = [int(np.argmax(big)) if big.any() else None
-            for big in (np.abs(v) > MAX_ABS_VALUE for v in data.values())]
+def _check_values(data, file, *, parsed=False):
+    """Refuse a NaN, an Inf or a value beyond MAX_ABS_VALUE, naming its cell.
+
+    ``data``: column → SI array.  The cell is the file's row, or with ``file``
+    None (a record in memory) the sample's index, as the time checks name it.
+    ``parsed``: the values were read finite from the file, so an Inf is a
+    unit conversion's overflow, a magnitude like the others.
+    """
+    rows = [int(np.argmax(bad)) if bad.any() else None      # NaN fails <= too
+            for bad in (~(np.abs(v) <= MAX_ABS_VALUE) for v in data.values())]
     hits = [(i, j) for j, i in enumerate(rows) if i is not None]
-    if hits:
-        i, j = min(hits)              # the first row, then the first column in it
-        raise ManeuverError(f"magnitude above {MAX_ABS_VALUE:g} (in SI units): not a "
-                            "measurement (check the units)", file=file,
-                            column=list(data)[j], row=i + 1)
+    if not hits:
+        return
+    i, j = min(hits)                  # the first row, then the first column in it
+    column = list(data)[j]
+    x = float(data[column][i])
+    what, why = ((f"magnitude above {MAX_ABS_VALUE:g} (in SI units)",
+                  ": not a measurement (check the units)") if math.isfinite(x) or parsed
+                 else ("NaN value" if math.isnan(x) else "Inf value", ""))
+    if file is None:
+        raise ManeuverError(f"{what} at index {i}{why}", column=column)
+    raise ManeuverError(what + why, file=file, column=column, row=i + 1)
 
 
 @dataclass(frozen=True)
@@ -1138,7 +1288,8 @@ class GyroSaturation:
     Attributes
     ----------
     column : str
-        The gyro column (``p``, ``q`` or ``r``).
+        The gyro column (``p``, ``q`` or ``r``; in a generic record also any
+        column in a rate unit).
     count : int
         Number of saturated samples.
     runs : tuple of (int, int)
@@ -1148,9 +1299,12 @@ class GyroSaturation:
         The range the samples were judged against; None when no range was
         known and the samples were seen flat at the column's extreme value.
     extremes_rad_s : tuple of float, rad/s
-        The flat extreme values (data-only check); empty otherwise.
+        The flat extreme values (data-only check); empty otherwise. In the
+        column's own unit for a generic record's ``p``/``q``/``r`` whose
+        unit is no rate (kept as given).
     unit : str
-        The column's unit in its file, for the message.
+        The column's unit in its file (a rate unit), else the unit its
+        values are held in, for the message.
     """
 
     column: str
@@ -1166,11 +1320,12 @@ class GyroSaturation:
             return (f"column {self.column}, row {self.runs[0][0]}: {self.count} saturated "
                     f"gyro sample(s) at ±{math.degrees(self.range_rad_s):g} deg/s")
         shown = [f"{a}-{b}" for a, b in self.runs[:3]] + (["…"] if len(self.runs) > 3 else [])
-        unit = self.unit if _UNITS.get(self.unit, ("",))[0] == "rate" else "rad/s"
-        values = "/".join(f"{v / _UNITS[unit][1]:.6g}" for v in self.extremes_rad_s)
+        rate = (_unit_of(self.unit) or ("",))[0] == "rate"
+        values = "/".join(f"{v / (_factor(self.unit) if rate else 1.0):.6g}"
+                          for v in self.extremes_rad_s)
         return (f"column {self.column}, rows {', '.join(shown)}: {self.count} samples flat at "
                 f"its extreme value{'s' if len(self.extremes_rad_s) > 1 else ''} {values} "
-                f"{unit} (clipped?); give gyro_range_dps in the sidecar to check against "
+                f"{self.unit} (clipped?); give gyro_range_dps in the sidecar to check against "
                 "the gyro's range")
 
 
@@ -1180,6 +1335,18 @@ def _runs(mask, shortest=1):
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     keep = stops - starts >= shortest
     return starts[keep], stops[keep]
+
+
+def _gyro_columns(maneuver):
+    """The record's gyro columns: ``p q r`` present, and a generic record's columns in a
+    rate unit (``deg/s``, ``rad/sec`` ...), in that order."""
+    cols = maneuver.columns
+    gyros = [c for c in GYRO_COLUMNS if c in cols]
+    if maneuver.is_generic:
+        units = maneuver.units
+        gyros += [c for c in cols if c not in GYRO_COLUMNS
+                  and (_unit_of(units.get(c)) or ("",))[0] == "rate"]
+    return gyros
 
 
 def find_saturation(maneuver, gyro_range_rad_s=None):
@@ -1205,8 +1372,11 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
     Returns
     -------
     dict of str to GyroSaturation
-        Only the gyro columns with saturated samples. Empty for a generic
-        record (its columns are the user's own, gyros or not: not checked).
+        Only the gyro columns with saturated samples: ``p``, ``q``, ``r``
+        and, in a generic record, any column whose unit is a rate
+        (``deg/s``, ``rad/sec`` ...). A generic record's ``p``/``q``/``r``
+        in a unit that is no rate (values kept as given) is judged by its
+        data alone, the range being in rad/s.
 
     Examples
     --------
@@ -1221,20 +1391,21 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
     ...                 airspeed_mps=30.0, gyro_range_dps=2000.0))
     {}
     """
-    if maneuver.is_generic:
-        return {}
     if gyro_range_rad_s is None and maneuver.meta.get("gyro_range_dps") is not None:
         gyro_range_rad_s = math.radians(maneuver.meta["gyro_range_dps"])
     units = maneuver.units
     found = {}
-    for c in GYRO_COLUMNS:
-        if c not in maneuver.columns:
-            continue
+    for c in _gyro_columns(maneuver):
         x = np.asarray(maneuver[c], dtype=float)
+        unit = units.get(c, "rad/s")
+        in_rad_s = (_unit_of(unit) or ("",))[0] == "rate"
+        if not in_rad_s:              # a generic record's p in "1": its values as given
+            unit = _data_unit(unit, True)
+        range_rad_s = gyro_range_rad_s if in_rad_s else None
         # the runs only where a sample is saturated (or an extreme repeats): a clean
         # record costs one comparison per column (sidlib estimate reads one, issue 12)
-        if gyro_range_rad_s is not None:
-            sat = np.abs(x) >= gyro_range_rad_s * (1 - 1e-6)
+        if range_rad_s is not None:
+            sat = np.abs(x) >= range_rad_s * (1 - 1e-6)
             if not sat.any():
                 continue
             starts, stops = _runs(sat)
@@ -1262,8 +1433,7 @@ def find_saturation(maneuver, gyro_range_rad_s=None):
             found[c] = GyroSaturation(
                 c, int((stops - starts).sum()),
                 tuple((int(a) + 1, int(b)) for a, b in zip(starts, stops)),
-                None if gyro_range_rad_s is None else float(gyro_range_rad_s),
-                extremes, units.get(c, "rad/s"))
+                None if range_rad_s is None else float(range_rad_s), extremes, unit)
     return found
 
 
@@ -1281,13 +1451,11 @@ def saturated_samples(maneuver, gyro_range_rad_s=None):
     Returns
     -------
     dict of str to int
-        Every gyro column of the record (none for a generic record).
+        Every gyro column of the record (for a generic record: ``p q r``
+        present and its columns in a rate unit).
     """
-    if maneuver.is_generic:
-        return {}
     found = find_saturation(maneuver, gyro_range_rad_s)
-    return {c: found[c].count if c in found else 0
-            for c in GYRO_COLUMNS if c in maneuver.columns}
+    return {c: found[c].count if c in found else 0 for c in _gyro_columns(maneuver)}
 
 
 __all__.append("saturated_samples")
@@ -1314,7 +1482,8 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     ----------
     maneuver : Maneuver
     path : str or path-like
-        The CSV path (``.csv`` appended when missing); the sidecar goes beside it.
+        The CSV path (``.csv`` appended when missing; ``NAME.json`` names
+        the same pair); the sidecar goes beside it.
     units : dict, optional
         Units to write each column in; defaults to the maneuver's recorded
         units, then deg for angles, deg/s for rates, s for time.
@@ -1328,10 +1497,17 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     Returns
     -------
     (csv_path, json_path) : tuple of pathlib.Path
+
+    Raises
+    ------
+    ManeuverError
+        For what :func:`read_maneuver` would reject (a sidecar rule, a NaN,
+        Inf or too large a value, named by the row it would have); nothing
+        is written then.
+    FileExistsError
+        For an existing file (unless ``overwrite``) or the maneuver's own.
     """
-    csv_path = pathlib.Path(path)
-    if csv_path.suffix.lower() != ".csv":
-        csv_path = csv_path.with_name(csv_path.name + ".csv")
+    csv_path = _csv_path(path)
     json_path = _sidecar_path(csv_path)
     if maneuver.path is not None and csv_path.resolve() == pathlib.Path(maneuver.path).resolve():
         raise FileExistsError(f"{csv_path}: refusing to overwrite the maneuver's own input file")
@@ -1357,6 +1533,12 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
     # what the reader would refuse is not written
     _validate_meta(meta, file=json_path)
     _check_columns(meta, ["t", *maneuver.columns], file=json_path, csv_file=csv_path)
+    try:
+        _check_values({"t": maneuver.t, **{c: maneuver[c] for c in maneuver.columns}},
+                      csv_path)
+    except ManeuverError as exc:
+        raise ManeuverError(f"{exc.message}: not written (the reader rejects it)",
+                            file=exc.file, column=exc.column, row=exc.row) from None
 
     held = maneuver.data_units
     frame = pd.DataFrame({"t": from_si(maneuver.t, out_units["t"])})

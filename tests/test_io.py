@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import re
 import warnings
 
 import numpy as np
@@ -155,6 +156,15 @@ BAD_CASES = {
     "generic time in cm": (None, dict(GENERIC, units={"t": "cm", "eta_cmd": "cm", "q": "deg/s",
                                                       "theta": "deg"}), "t", None,
                            "not a unit of time"),
+    # an angle unit sidlib cannot read is refused, not kept unconverted (57x gains before)
+    "generic angle unit per minute": (None, dict(GENERIC, units={
+        "t": "s", "eta_cmd": "cm", "q": "deg/min", "theta": "deg"}), "q", None,
+        "looks like an angle unit"),
+    "generic milliradians": (None, dict(GENERIC, units={
+        "t": "s", "eta_cmd": "cm", "q": "deg/s", "theta": "mrad"}), "theta", None,
+        "looks like an angle unit"),
+    "rig rate per minute": (None, {"units": {"t": "s", "eta_cmd": "deg", "q": "°/min",
+                                             "theta": "deg"}}, "q", None, "unknown unit"),
 }
 
 
@@ -183,6 +193,73 @@ def test_bad_files_are_rejected_naming_file_column_row(tmp_path, case):
     assert words in str(err)
     assert str(tmp_path / "m.") in str(err)        # the file is named
     assert "\n" not in str(err)                    # one line
+
+
+#: CSV text not written with commas, or led by a comment, and what the refusal says.
+NOT_A_COMMA_CSV = {
+    "semicolons": ("t;eta_cmd;q;theta\n0;1;2;3\n0,01;1;2;3\n",
+                   "the header has no comma; it looks separated by ';': write the CSV with "
+                   "commas"),
+    "tabs": ("t\teta_cmd\tq\ttheta\n0\t1\t2\t3\n0.01\t1\t2\t3\n",
+             "the header has no comma; it looks separated by tabs"),
+    "comment line": ("# logged 2026-12-01, rig 2\nt,eta_cmd,q,theta\n0,1,2,3\n",
+                     "line 1 is a comment ('# logged 2026-12-01, rig 2'): the first line must "
+                     "be the header row"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NOT_A_COMMA_CSV))
+def test_a_csv_not_written_with_commas_or_led_by_a_comment_is_refused_saying_so(
+        tmp_path, capsys, case):
+    """Before: 'column t: missing required column', which sent users looking for a t."""
+    text, words = NOT_A_COMMA_CSV[case]
+    p = _write_pair(tmp_path, text)
+    with pytest.raises(ManeuverError) as info:
+        read_maneuver(p)
+    assert str(info.value).startswith(f"{p}: {words}")       # the file, then what it saw
+    assert "\n" not in str(info.value)
+    from sidlib.cli import main
+    before = _digest(p)
+    assert main(["check", str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
+    assert _digest(p) == before
+
+
+def test_a_utf8_byte_order_mark_is_dropped(tmp_path):
+    """What Excel (and Notepad) write; before, the CSV's was "column t: missing"."""
+    plain = read_maneuver(_write_pair(tmp_path, _good_csv(), stem="plain"))
+    p = _write_pair(tmp_path, _good_csv(), stem="bom")
+    for f in (p, p.with_suffix(".json")):
+        f.write_bytes(b"\xef\xbb\xbf" + f.read_bytes())
+    m = read_maneuver(p)
+    assert m.columns == plain.columns and m.meta == plain.meta
+    assert_allclose(m.data.to_numpy(), plain.data.to_numpy(), rtol=0, atol=0)
+
+
+def test_the_sidecars_path_reads_the_csv_beside_it(tmp_path):
+    """Before: ``sidlib check rec/x.json`` said 'rec/x.json.csv: file not found'."""
+    p = _write_pair(tmp_path, _good_csv())
+    m = read_maneuver(p.with_suffix(".json"))
+    assert m.path == p and m.name == "m"
+    assert_allclose(m.data.to_numpy(), read_maneuver(p).data.to_numpy(), rtol=0, atol=0)
+    p.unlink()
+    with pytest.raises(ManeuverError, match="file not found") as e:
+        read_maneuver(p.with_suffix(".json"))
+    assert e.value.file == str(p)                      # the CSV it looked for
+
+
+def test_the_writer_takes_the_sidecars_path_for_the_pair(tmp_path):
+    m = read_maneuver(_write_pair(tmp_path, _good_csv()))
+    assert write_maneuver(m, tmp_path / "copy.json") == (tmp_path / "copy.csv",
+                                                         tmp_path / "copy.json")
+
+
+def test_check_takes_the_sidecars_path(tmp_path, capsys):
+    from sidlib.cli import main
+    p = _write_pair(tmp_path, _good_csv())
+    assert main(["check", str(p.with_suffix(".json"))]) == 0
+    assert capsys.readouterr().out.startswith(f"{p}: ok")
 
 
 def test_missing_sidecar_and_missing_file(tmp_path):
@@ -241,6 +318,52 @@ class TestBand:
     def test_malformed_band(self):
         with pytest.raises(ManeuverError, match="0 <= f0 < f1"):
             check_band(10.0, (3.0, 1.0))
+
+
+#: Spellings of each angle unit a record may use, and the unit they mean.
+ANGLE_SPELLINGS = {
+    "deg": ["DEG", "Deg", "°", "degree", "degrees", " deg "],
+    "rad": ["RAD", "radian", "radians"],
+    "deg/s": ["deg/sec", "DEG/S", "°/s", "°/sec", "degrees/second", "deg / s", "Deg/Sec"],
+    "rad/s": ["rad/sec", "RAD/S", "radians/s", "rad/second"],
+    "deg/s^2": ["deg/sec^2", "°/s²", "deg/s2", "DEG/SEC2", "degrees/s^2"],
+    "rad/s^2": ["rad/sec^2", "rad/sec²", "RAD/S2"],
+}
+
+
+@pytest.mark.parametrize("canonical, spelled", [(c, s) for c, ss in ANGLE_SPELLINGS.items()
+                                                 for s in ss])
+def test_spellings_of_an_angle_unit_convert_as_the_unit(tmp_path, canonical, spelled):
+    """Before: a generic record's 'deg/sec' was kept unconverted (gains 57x too large)."""
+    text = "t,u,y\n" + "".join(f"{i * 0.01:.2f},{i},{2.0 * i}\n" for i in range(10))
+    meta = {"sample_rate_hz": 100.0, "inputs": ["u"], "outputs": ["y"],
+            "units": {"t": "sec", "u": "cm", "y": spelled}}
+    m = read_maneuver(_write_pair(tmp_path, text, meta))
+    assert_allclose(m["y"], to_si(2.0 * np.arange(10), canonical), rtol=1e-15)
+    assert m.data_units["y"] == sid.io._data_unit(canonical, True)   # SI, as the canonical
+    assert m.units["y"] == spelled                                      # the file's word kept
+
+
+def test_a_rig_maneuver_reads_spelled_units_too(tmp_path):
+    meta = {"axis": "pitch", "airspeed_mps": 30.0, "sample_rate_hz": 100.0,
+            "units": {"t": "SEC", "eta_cmd": "degrees", "q": "°/s", "theta": "Deg"}}
+    m = read_maneuver(_write_pair(tmp_path, _good_csv(), meta))
+    assert_allclose(m["q"][2], np.deg2rad(1.0), rtol=1e-15)
+    write_maneuver(m, tmp_path / "copy.csv")                # written back in the same words
+    m2 = read_maneuver(tmp_path / "copy.csv")
+    assert m2.units == m.units
+    assert_allclose(m2.data.to_numpy(), m.data.to_numpy(), rtol=1e-15)
+
+
+@pytest.mark.parametrize("unit", ["°C", "degF", "deg C", "cm", "N", "m/s²"])
+def test_a_generic_records_non_angle_units_are_kept_as_given(tmp_path, unit):
+    """Temperatures name degrees but are no angles: kept, values untouched."""
+    text = "t,u,y,oat\n" + "".join(f"{i * 0.01:.2f},{i},{i},{15.0 + i}\n" for i in range(10))
+    meta = {"sample_rate_hz": 100.0, "inputs": ["u"], "outputs": ["y"],
+            "units": {"t": "s", "u": "cm", "y": "deg/s", "oat": unit}}
+    m = read_maneuver(_write_pair(tmp_path, text, meta))
+    assert_allclose(m["oat"], 15.0 + np.arange(10), rtol=0)
+    assert m.data_units["oat"] == unit
 
 
 def test_unit_helpers_are_inverse():
@@ -317,6 +440,48 @@ class TestGenericRecord:
         m = sid.Maneuver.from_arrays(t, {"eta_cmd": t, "q": t, "theta": t}, axis="pitch")
         with pytest.raises(ManeuverError, match="airspeed_mps: missing required key"):
             write_maneuver(m, tmp_path / "no_speed.csv")
+        assert not any(tmp_path.iterdir())
+
+    @pytest.mark.parametrize("bad, words", [(np.nan, "NaN value"), (np.inf, "Inf value"),
+                                            (-np.inf, "Inf value"),
+                                            (1e120, "magnitude above 1e+100")])
+    @pytest.mark.parametrize("generic", [False, True], ids=["rig", "generic"])
+    def test_from_arrays_refuses_what_the_reader_rejects_naming_column_and_index(
+            self, bad, words, generic):
+        """Before: a NaN was kept, and write_maneuver wrote a file the reader rejects."""
+        t = np.arange(0, 10, 0.01)
+        theta = np.sin(t)
+        theta[500] = bad
+        kind = (dict(inputs=["eta_cmd"], outputs=["q", "theta"],
+                     units={"eta_cmd": "deg", "q": "deg/s", "theta": "deg"}) if generic
+                else dict(axis="pitch", airspeed_mps=30.0))
+        with pytest.raises(ManeuverError, match=f"^column theta: {re.escape(words)}.* at "
+                                                "index 500(: not a measurement.*)?$"):
+            sid.Maneuver.from_arrays(t, {"eta_cmd": 0 * t, "q": 0 * t, "theta": theta}, **kind)
+
+    def test_from_arrays_refuses_a_non_finite_time_naming_its_index(self):
+        t = np.arange(0, 1, 0.01)
+        t[7] = np.nan
+        with pytest.raises(ManeuverError, match="^column t: NaN value at index 7$"):
+            sid.Maneuver.from_arrays(t, {"q": 0 * t}, axis="pitch")
+
+    def test_from_arrays_says_a_column_must_be_1d_and_gives_its_shape(self):
+        t = np.arange(900) * 0.01
+        with pytest.raises(ManeuverError, match=r"^column q: must be a 1-D array of 900 "
+                                                r"samples \(as t\), got shape \(900, 1\)$"):
+            sid.Maneuver.from_arrays(t, {"q": t[:, None]}, axis="pitch")
+
+    @pytest.mark.parametrize("bad, words", [(np.nan, "NaN value"), (np.inf, "Inf value"),
+                                            (-1e200, "magnitude above")])
+    def test_writer_refuses_a_value_the_reader_rejects_and_writes_nothing(self, tmp_path,
+                                                                          bad, words):
+        t = np.arange(0, 1, 0.01)
+        m = sid.Maneuver.from_arrays(t, {"eta_cmd": t, "q": t, "theta": t}, axis="pitch",
+                                     airspeed_mps=30.0)
+        data = m.data.copy()
+        data.iloc[41, data.columns.get_loc("q")] = bad    # edited after it was built
+        with pytest.raises(ManeuverError, match=f"column q, row 42: {words}.*not written"):
+            write_maneuver(m.copy(data=data), tmp_path / "bad.csv")
         assert not any(tmp_path.iterdir())
 
     def test_bench_run_may_declare_still_air(self):

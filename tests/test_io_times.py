@@ -104,7 +104,7 @@ def test_from_arrays_applies_the_readers_rule():
 @pytest.mark.parametrize("t, words", [
     (np.r_[0.0, 0.01, 0.02, 0.04, 0.05], "non-uniform sampling: step 0.02 s at index 3"),
     (np.r_[0.0, 0.01, 0.02, 0.015, 0.03], "not increasing .* at index 3"),
-    (np.r_[0.0, 0.01, np.nan, 0.03], "non-uniform sampling"),
+    (np.r_[0.0, 0.01, np.nan, 0.03], "NaN value at index 2"),
 ])
 def test_from_arrays_refuses_a_timing_fault_naming_the_sample(t, words):
     """Before: accepted, with a sample rate from the mean step, and refused later by the
@@ -127,8 +127,9 @@ def test_times_rounded_to_their_last_digit_are_read(tmp_path, rate_hz, decimals)
     assert _uniform_for_the_estimators(m.t)
 
 
-@pytest.mark.parametrize("fault", ["dropped", "doubled"])
-def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault):
+@pytest.mark.parametrize("fault, words", [("dropped", "one sample missing?"),
+                                          ("doubled", "a sample too many?")])
+def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault, words):
     k = list(range(600))
     if fault == "dropped":
         del k[100]
@@ -137,7 +138,36 @@ def test_rounded_times_still_show_a_dropped_or_doubled_sample(tmp_path, fault):
     t_text = [f"{x / 60.0:.3f}" for x in k]
     with pytest.raises(ManeuverError, match="non-uniform sampling") as e:
         read_maneuver(_pitch_record(tmp_path, t_text, 60.0))
-    assert e.value.row == 101
+    assert e.value.row == 101 and str(e.value).endswith(words)
+
+
+@pytest.mark.parametrize("rate_hz", [10.0, 50.0, 100.0, 1000.0])
+@pytest.mark.parametrize("fault, words", [
+    ("dropped", r"non-uniform sampling: step [\d.]+ s, expected [\d.]+ s \(sample_rate_hz "
+                r"[\d.]+\); one sample missing\?$"),
+    ("doubled", r"time is not increasing \(.*\); the same time twice: a doubled row\?$"),
+], ids=["dropped", "doubled"])
+def test_a_dropped_or_doubled_row_in_times_written_to_6_decimals_says_so(tmp_path, rate_hz,
+                                                                         fault, words):
+    """Before: 100 Hz times written '0.010000' were judged written to 0.01 s (their values
+    are multiples of it) and the dropped row was called 'too coarse ... more digits'."""
+    k = list(range(300))
+    if fault == "dropped":
+        del k[100]                                 # data row 101 follows the gap
+    else:
+        k.insert(100, 99)                          # data row 101 repeats row 100
+    path = _pitch_record(tmp_path, [f"{x / rate_hz:.6f}" for x in k], rate_hz)
+    with pytest.raises(ManeuverError, match=words) as e:
+        read_maneuver(path)
+    assert (e.value.file, e.value.column, e.value.row) == (str(path), "t", 101)
+    assert "coarse" not in str(e.value)
+
+
+def test_a_dropped_sample_of_an_exact_grid_in_memory_says_so_at_its_index():
+    t = np.delete(np.arange(300) * 0.01, 100)
+    with pytest.raises(ManeuverError, match=r"step 0.02 s at index 100, expected 0.01 s; one "
+                                            r"sample missing\?$"):
+        Maneuver.from_arrays(t, {"q": np.zeros(t.size)}, axis="pitch")
 
 
 def test_times_too_coarse_for_the_rate_are_refused_saying_so(tmp_path):
