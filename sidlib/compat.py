@@ -48,6 +48,40 @@ These standard errors match the Monte Carlo scatter to within about 10 %
 attitudes with independent white noise alike.  All three are reported in
 :attr:`CompatibilityResult.std_errors_by_method`.
 
+Small-angle kinematics
+----------------------
+The linear kinematics (the default, as in the paper) drop the terms of
+Eqs. 6-8 that grow with the attitudes.  When they are used, the record
+itself measures what that costs.  Integrated, the dropped terms are a known
+signal ``E`` (the full minus the linear Euler-angle rates, from the
+corrected gyros and the measured phi, theta).  If the attitudes obey the
+full kinematics, the measured attitudes are the linear model plus ``E``,
+and one Gauss-Newton step says the linear fit is off by ``d = M⁻¹ S' R⁻¹
+E`` (``S`` the output sensitivities, ``M`` the information matrix): to
+first order the difference between the linear and the nonlinear fits (on a
+record at 10 deg of bank and 6 deg of pitch, 0.0107 for lambda_q and
+0.000636 rad/s for b_q, against 0.0110 and 0.000645 by fitting both).  It
+costs one integral and one solve with matrices the fit has (0.3-0.6 ms on
+the committed 30 s records, against 20-40 ms for the whole check); fitting
+the nonlinear kinematics as well would cost more than the check itself.
+
+``d`` alone would also flag records whose attitudes obey the *linear*
+kinematics at large angles -- the virtual rig's, whose axes are integrated
+separately (``data/hawk/roll_112``, at 20 deg of bank, has ``d`` of 4
+standard errors on lambda_q, and the linear fit is the right one there).
+So the record is also asked which kinematics it follows: the amplitude
+``alpha`` of ``E`` in the residuals, fitted jointly with the parameters (0
+if the linear kinematics hold, 1 if the full ones do; the first-order
+likelihood ratio of the two prefers the full kinematics when ``alpha >
+1/2``), with the coloured-residual standard error of the default
+covariance (1.5-2.5 ms more, asked only when ``d`` is large).  A
+:class:`~sidlib.exceptions.CompatibilityWarning` says to use
+``kinematics="nonlinear"`` when some ``|d|`` exceeds one standard error
+(the coloured one of ``covariance="colored"``, whatever ``covariance`` is)
+and the residuals do not reject the full kinematics (``alpha`` less than 2
+standard errors below 1).  Without p, q, r, phi and theta (which the
+nonlinear kinematics need as well) there is no check.
+
 References
 ----------
 .. [1] Klein, V., and Morelli, E. A., *Aircraft System Identification:
@@ -71,8 +105,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import (ConvergenceWarning, IdentifiabilityError, IdentifiabilityWarning,
-                         InputError, ManeuverError, SaturationWarning)
+from .exceptions import (CompatibilityWarning, ConvergenceWarning, IdentifiabilityError,
+                         IdentifiabilityWarning, InputError, ManeuverError, SaturationWarning)
 from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, find_saturation
 from .mle import MLProblem, minimize_ml
 from .transforms import smooth
@@ -506,6 +540,9 @@ class CompatibilityResult(FitResult):
         Whether the gyros were Fourier-smoothed before the estimation.
     maneuvers : tuple of str
         Names of the maneuvers used.
+    warnings : tuple of str
+        The messages of the sidlib warnings raised by the estimation
+        (saturation, convergence, identifiability, small-angle kinematics).
 
     Notes
     -----
@@ -513,7 +550,7 @@ class CompatibilityResult(FitResult):
     --json`` and adds ``corrections`` (the gyro corrections
     :func:`apply_compatibility` reads), ``kinematics``,
     ``covariance_method``, ``std_errors_by_method``, ``nuisance``,
-    ``noise``, ``smooth_gyros`` and ``maneuvers``.
+    ``noise``, ``smooth_gyros``, ``maneuvers`` and ``warnings``.
     """
 
     method: str = METHOD
@@ -527,6 +564,7 @@ class CompatibilityResult(FitResult):
     noise: pd.DataFrame | None = None
     smooth_gyros: bool = False
     maneuvers: tuple = ()
+    warnings: tuple = ()
 
     def _subject(self):
         return f"({self.kinematics} kinematics) of {', '.join(self.maneuvers) or 'data'}"
@@ -539,7 +577,8 @@ class CompatibilityResult(FitResult):
                 "kinematics": self.kinematics, "covariance_method": self.covariance,
                 "std_errors_by_method": table(self.std_errors_by_method),
                 "nuisance": table(self.nuisance), "noise": table(self.noise),
-                "smooth_gyros": bool(self.smooth_gyros), "maneuvers": list(self.maneuvers)}
+                "smooth_gyros": bool(self.smooth_gyros), "maneuvers": list(self.maneuvers),
+                "warnings": [str(w) for w in self.warnings]}
 
     @classmethod
     def _extra_kwargs(cls, d):
@@ -557,7 +596,8 @@ class CompatibilityResult(FitResult):
                 "cr_std_errors": None if by_method is None or "cramer-rao" not in by_method
                 else by_method["cramer-rao"].rename(None),
                 "smooth_gyros": bool(d.get("smooth_gyros", False)),
-                "maneuvers": tuple(str(m) for m in d.get("maneuvers") or ())}
+                "maneuvers": tuple(str(m) for m in d.get("maneuvers") or ()),
+                "warnings": tuple(str(w) for w in d.get("warnings") or ())}
 
     def corrected(self, maneuver):
         """The maneuver with its gyros corrected: (y_m - b)/(1 + lambda).
@@ -627,7 +667,7 @@ def _validate(m, needed):
         warnings.warn(
             f"{m.name}: " + "; ".join(f.describe() for f in sat)
             + ("; if clipped, the" if seen else "; the") + " compatibility estimates will be "
-            "biased", SaturationWarning, stacklevel=3)
+            "biased", SaturationWarning, stacklevel=4)
 
 
 def _check_options(kinematics, covariance, max_iter, tol):
@@ -712,7 +752,100 @@ def _check_attitude_errors(problem, cov_all):
             f"attitudes: {text}; use attitude_errors=False",
             params=sorted({p[0] for p in worst}))
     warnings.warn("attitude error parameters are highly correlated: " + text
-                  + " (the paper dropped them)", IdentifiabilityWarning, stacklevel=3)
+                  + " (the paper dropped them)", IdentifiabilityWarning, stacklevel=4)
+
+
+#: The small-angle check warns when the neglected terms would shift a gyro estimate by
+#: more than this many (coloured) standard errors ...
+_SMALL_ANGLE_SHIFT_SE = 1.0
+#: ... unless the residuals reject the full kinematics by this many standard errors.
+_SMALL_ANGLE_REJECT_SE = 2.0
+#: Columns the neglected terms of Eqs. 6-8 need (psi enters no attitude rate).
+_SMALL_ANGLE_COLUMNS = ("p", "q", "r", "phi", "theta")
+
+
+def _neglected_terms(problem, mans, th):
+    """What the linear kinematics leave out, integrated: (n_att, N_total) rad, or None.
+
+    For each fitted attitude, the integral from the start of each segment of
+    the full Euler-angle rate (Eqs. 6-8) minus the linear one (Eqs. 9-11),
+    both from the corrected rates (the gyros as the fit used them, with the
+    estimated errors removed) and the *measured* phi, theta.  None when a
+    column it needs is missing or not finite.
+    """
+    out = []
+    for s, m in zip(problem.segments, mans):
+        if any(c not in m.columns for c in _SMALL_ANGLE_COLUMNS):
+            return None
+        w = np.vstack([s.g[c] if c in s.g else m[c] for c in _GYROS]).astype(float)
+        for i, c in enumerate(problem.gyros):
+            k = _GYROS.index(c)
+            w[k] = (w[k] - th[2 * i + 1]) / (1.0 + th[2 * i])
+        att = np.vstack([m["phi"], m["theta"], np.zeros(w.shape[1])])
+        with np.errstate(all="ignore"):
+            e = _euler_rates(att.T, w.T).T - w
+        rows = [_ATTITUDES.index(a) for a in s.attitudes]
+        out.append(_cumulative_integral(e[rows], s.dt))
+    E = np.concatenate(out, axis=1)
+    return E if np.all(np.isfinite(E)) else None
+
+
+def _check_small_angles(problem, mans, th, v, S, R, M, cov_colored):
+    """Warn when the linear kinematics bias the gyro estimates beyond their standard errors.
+
+    The test of the module docstring's "Small-angle kinematics": the first-
+    order shift ``d = M^-1 S' R^-1 E`` of the gyro errors by the neglected
+    terms ``E`` (:func:`_neglected_terms`) against the coloured standard
+    errors ``cov_colored``, and the amplitude ``alpha`` of ``E`` in the
+    residuals ``v``, estimated jointly with the parameters, with the
+    coloured-residual standard error of :func:`_increment_information`.
+    ``S`` (n_att, N, P), ``R`` and ``M`` are the linear fit's sensitivities,
+    residual variances and information matrix at ``th``.
+    """
+    E = _neglected_terms(problem, mans, th)
+    if E is None:
+        return
+    n = problem.n_gyro
+    W = 1.0 / R
+    d = np.linalg.solve(M, np.einsum("jnp,jn->p", S, E * W[:, None]))[:n]
+    se = np.sqrt(np.diag(cov_colored))[:n]
+    ratio = np.abs(d) / se
+    if not ratio.max() > _SMALL_ANGLE_SHIFT_SE:
+        return
+    Sa = np.concatenate([S, E[:, :, None]], axis=2)
+    try:
+        row = np.linalg.inv(np.einsum("jpq,j->pq", np.swapaxes(Sa, 1, 2) @ Sa, W))[-1]
+    except np.linalg.LinAlgError:        # E inside the parameters' span: no telling
+        alpha = se_alpha = math.nan
+    else:
+        alpha = float(row @ np.einsum("jnp,jn->p", Sa, v * W[:, None]))
+        Sc = (Sa @ row)[:, :, None]      # the sensitivity whose score is alpha's
+        q = 0.0
+        start = 0
+        for sgm in problem.segments:
+            sl = slice(start, start + sgm.t.size)
+            start += sgm.t.size
+            q += _increment_information(Sc[:, sl], v[:, sl], R,
+                                        _random_walk_intensity(sgm, th, problem), sgm.dt,
+                                        2.0 / (sgm.t.size * sgm.dt))[0, 0]
+        se_alpha = math.sqrt(q)
+        if 1.0 - alpha > _SMALL_ANGLE_REJECT_SE * se_alpha:
+            return
+    names = problem.names
+    units = {k: "" if u == "-" else " " + u for k, u in _param_units(names[:n]).items()}
+    worst = [i for i in np.argsort(-ratio) if ratio[i] > _SMALL_ANGLE_SHIFT_SE][:3]
+    shifts = ", ".join(f"{names[i]} by {d[i]:+.3g}{units[names[i]]}" for i in worst)
+    ses = ", ".join(f"{ratio[i]:.1f}" for i in worst)
+    phi, theta = (max(float(np.rad2deg(np.max(np.abs(m[a])))) for m in mans)
+                  for a in ("phi", "theta"))
+    warnings.warn(
+        f"{', '.join(m.name for m in mans)}: linear (small-angle) kinematics at |phi| up to "
+        f"{phi:.1f} deg, |theta| up to {theta:.1f} deg: the terms they neglect shift {shifts} "
+        f"({ses} standard errors), and the residuals "
+        + (f"do not rule those terms out (they hold {alpha:.2f} +- {se_alpha:.2f} of them; 0 "
+           "if the small-angle kinematics held): " if math.isfinite(alpha) else
+           "cannot tell whether those terms are there: ")
+        + "use kinematics='nonlinear' (--kinematics nonlinear)", CompatibilityWarning, stacklevel=4)
 
 
 def _reconstructions(problem, th, mans, attitudes):
@@ -801,6 +934,15 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
         Attitude error parameters correlated above 0.9 with gyro errors.
     ConvergenceWarning
         ``max_iter`` reached without meeting ``tol``.
+    CompatibilityWarning
+        Linear kinematics on a record whose attitudes are large enough for
+        the neglected terms of Eqs. 6-8 to shift a gyro estimate by more
+        than its standard error, and whose residuals do not rule those
+        terms out: use ``kinematics="nonlinear"`` (the test is in the
+        module docstring, "Small-angle kinematics").
+
+    Every sidlib warning raised is also kept, as text, in the result's
+    ``warnings``.
 
     Notes
     -----
@@ -827,6 +969,28 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     >>> res.params.round(3).to_dict()
     {'lambda_q': 0.05, 'b_q': 0.002}
     """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fields = _estimate_compatibility(maneuver, kinematics=kinematics, gyros=gyros,
+                                         attitude_errors=attitude_errors,
+                                         smooth_gyros=smooth_gyros, covariance=covariance,
+                                         max_iter=max_iter, tol=tol)
+    kept = []
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+        text = str(w.message)
+        if w.category.__module__ == _OWN_WARNINGS_MODULE and text not in kept:
+            kept.append(text)
+    return CompatibilityResult(**fields, warnings=tuple(kept))
+
+
+#: Where sidlib's own warning classes live: those are kept in a result's ``warnings``.
+_OWN_WARNINGS_MODULE = ConvergenceWarning.__module__
+
+
+def _estimate_compatibility(maneuver, *, kinematics, gyros, attitude_errors, smooth_gyros,
+                            covariance, max_iter, tol):
+    """:func:`estimate_compatibility`'s work: the fields of its result (but ``warnings``)."""
     _check_options(kinematics, covariance, max_iter, tol)
     mans = _as_segments(maneuver)
     gyros, attitudes, needed = _channels(mans[0], gyros, kinematics)
@@ -850,7 +1014,7 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
     th, v, S, R, M, converged, iters, cost = _fit(problem, int(max_iter), float(tol))
     if not converged:
         warnings.warn(f"compatibility check stopped after {iters} iterations without meeting "
-                      f"tol={tol:g}", ConvergenceWarning, stacklevel=2)
+                      f"tol={tol:g}", ConvergenceWarning, stacklevel=3)
     covs = _covariances(problem, th, v, S, R, M)
     cov_all = covs[covariance]
     cov_cr = covs["cramer-rao"]
@@ -872,6 +1036,8 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
                         columns=labels(("estimate", "std_error")))
     if attitude_errors:
         _check_attitude_errors(problem, cov_all)
+    if kinematics == "linear":
+        _check_small_angles(problem, mans, th, v, S, R, M, covs["colored"])
 
     att_df, res_df = _reconstructions(problem, th, mans, attitudes)
     gyro_noise = [float(np.sqrt(np.mean([s.gyro_noise[_GYRO_OF[a]] ** 2 for s in segments])))
@@ -890,7 +1056,7 @@ def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
             elif n in nested:
                 truth[n] = float(nested[n])
         break
-    return CompatibilityResult(
+    return dict(
         params=params, std_errors=se, cov=cov, cr_std_errors=cr,
         std_errors_by_method=se_methods, nuisance=nuis,
         converged=bool(converged), iterations=int(iters), cost=float(cost),

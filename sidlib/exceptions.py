@@ -124,4 +124,9 @@ class PaperValueWarning(UserWarning):
 
 
 class CompatibilityWarning(UserWarning):
-    """A gyro correction does not cover a gyro that is being fitted."""
+    """A gyro correction is incomplete or biased.
+
+    It does not cover a gyro that is being fitted, or the compatibility
+    check's linear (small-angle) kinematics bias its estimates
+    (:mod:`sidlib.compat`).
+    """

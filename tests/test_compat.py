@@ -10,8 +10,8 @@ from numpy.testing import assert_allclose
 import sidlib as sid
 from sidlib.compat import (GYRO_PARAMS, apply_compatibility, estimate_compatibility,
                            reconstruct_attitudes)
-from sidlib.exceptions import (IdentifiabilityError, IdentifiabilityWarning, ManeuverError,
-                               SaturationWarning)
+from sidlib.exceptions import (CompatibilityWarning, IdentifiabilityError,
+                               IdentifiabilityWarning, ManeuverError, SaturationWarning)
 
 TABLE1 = sid.hawk.TABLE1_GYRO_ERRORS
 DT = 0.01
@@ -101,7 +101,8 @@ def test_nonlinear_kinematics_are_needed_for_large_angle_records():
     res = estimate_compatibility(m, kinematics="nonlinear")
     assert_allclose(res.params[list(GYRO_PARAMS)], [TABLE1[n] for n in GYRO_PARAMS],
                     rtol=1e-5, atol=1e-7)
-    lin = estimate_compatibility(m, kinematics="linear")
+    with pytest.warns(CompatibilityWarning, match="kinematics='nonlinear'"):
+        lin = estimate_compatibility(m, kinematics="linear")
     assert np.max(np.abs(lin.params - res.params)) > 1e-3
 
 
