@@ -149,3 +149,20 @@ def test_fdoe_starts_from_the_models_values_when_equation_error_cannot_see_its_s
         assert abs(r.params[k] - v) < 4 * r.std_errors[k], k
     with pytest.raises(StructureError, match="needs a fixed C"):
         sid.estimate(m, model, method="fdoe", start="fdee")
+
+
+def test_tdoe_starts_from_the_models_values_when_its_fdoe_start_wanders_off():
+    # alpha is noise alone: the internal fdoe start does not converge and is unstable
+    # (an eigenvalue of ~400 1/s); tdoe used to refuse it as "the starting values"
+    t = np.arange(0, 30, 0.02)
+    m = _record(_sweep(t, 2.0), t, input={"start_s": 2.0})
+    rng = np.random.default_rng(5)
+    m = sid.Maneuver.from_arrays(t, {"de": m["de"], "alpha": rng.normal(0, 1e-3, t.size),
+                                     "q": m["q"]}, inputs=["de"], outputs=["alpha", "q"],
+                                 units={"de": "rad", "alpha": "rad", "q": "rad/s"},
+                                 input={"start_s": 2.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sid.estimate(m, _model(), method="tdoe")
+    assert r.info["start"].startswith("nominal")
+    assert any("explains little of alpha" in w for w in r.info["warnings"])

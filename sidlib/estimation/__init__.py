@@ -56,6 +56,8 @@ import math
 import os
 import warnings
 
+import numpy as np
+
 from .. import exceptions, hawk, modelfile, models, transforms
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
@@ -325,6 +327,23 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     return res
 
 
+def _fair_start(fit, model):
+    """Whether an fdoe fit is a start tdoe can begin from: converged, and stable.
+
+    Output error simulates open loop, so tdoe refuses an unstable start; a
+    start from an fdoe fit that wandered off (an output of noise alone) would
+    be refused as "the starting values" though the model's own are stable.
+    """
+    if not fit.converged:
+        return False
+    try:
+        A = model.matrices(dict(fit.params))[0]
+    except Exception:  # noqa: BLE001 - not a linear model: nothing to judge
+        return True
+    lam = np.linalg.eigvals(A) if np.size(A) else np.zeros(0)
+    return not (lam.size and lam.real.max() > 1e-6 * max(1.0, float(np.abs(lam).max())))
+
+
 def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat, servo, free,
               detrend, airspeed_mps, tol, max_iter, on_singular, reference, **kwargs):
     maneuver = maneuver_or_data if isinstance(maneuver_or_data, Maneuver) else None
@@ -362,12 +381,23 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
                     warnings.simplefilter("ignore")  # only a starting value: tdoe judges
                     # from fdee's plain start: fem's roll optimum sits at a rounding floor
                     # where a 3e-9 change of this start moved its standard errors by 3e-6
-                    common["start"] = fdoe(t, U, Z, model, band_hz=band_hz, df_hz=df_hz,
-                                           free=free, on_singular="warn", time_response=False,
-                                           warn=False, start="fdee").params
+                    first = fdoe(t, U, Z, model, band_hz=band_hz, df_hz=df_hz,
+                                 free=free, on_singular="warn", time_response=False,
+                                 warn=False, start="fdee")
+                common["start"] = first.params
+                if method == "tdoe" and not _fair_start(first, model):
+                    common["start"] = None
+                    start_note = "nominal (the fdoe start did not converge to a stable model)"
+                else:
+                    start_note = None
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
+                start_note = "nominal (no fdoe start)"
+        else:
+            start_note = None
         res = METHODS[method](t, U, Z, model, name=name, **common)
+        if start_note is not None:
+            res.info["start"] = start_note
     else:
         res = METHODS[method](t, U, Z, model, band_hz=band_hz, df_hz=df_hz, name=name, **common)
     res.info["model_definition"] = definition
