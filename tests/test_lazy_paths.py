@@ -48,7 +48,8 @@ def test_a_command_line_estimate_leaves_pandas_and_scipy_unimported(tmp_path, ex
             "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
             f"    status = sidlib.cli.main({argv!r})\n"
             "print(json.dumps([status, sorted(m for m in ('pandas', 'matplotlib', 'control', "
-            "'pyarrow', 'scipy', 'scipy.linalg') if m in sys.modules), out.getvalue()]))")
+            "'pyarrow', 'scipy', 'scipy.linalg', 'numpy.ma') if m in sys.modules), "
+            "out.getvalue()]))")
     status, loaded, printed = _fresh(code)
     assert status == 0
     assert loaded == []

@@ -398,7 +398,8 @@ def _check_fit(res, stats, domain):
 def _rest_levels(t, X):
     """The level, noise and thresholds of each signal at the record's start.
 
-    The reference window is the first 0.1 s (at least 5 samples).  Returns
+    The reference window is the first 0.1 s (at least 5 samples, an odd
+    count).  Returns
     ``(ref, move, quiet)``, each (n,): the median there, and the deviation
     from it that counts as a move (5 % of the signal's peak-to-peak, or
     five times its robust noise in the window, whichever is larger) and as
@@ -406,9 +407,13 @@ def _rest_levels(t, X):
     """
     dt = float(t[1] - t[0])
     n0 = min(X.shape[1], max(5, int(round(0.1 / dt))))
+    n0 -= 1 - n0 % 2 if n0 > 1 else 0        # odd: the median is one sample
     head = X[:, :n0]
-    ref = np.median(head, axis=1)
-    noise = 1.4826 * np.median(np.abs(head - ref[:, None]), axis=1)
+    # np.partition, not np.median: np.median imports numpy.ma (50-60 ms of a fresh
+    # ``sidlib estimate``, issue 12)
+    k = n0 // 2
+    ref = np.partition(head, k, axis=1)[:, k]
+    noise = 1.4826 * np.partition(np.abs(head - ref[:, None]), k, axis=1)[:, k]
     ptp = X.max(axis=1) - X.min(axis=1)
     return ref, np.maximum(0.05 * ptp, 5.0 * noise), np.maximum(0.01 * ptp, 3.0 * noise)
 
