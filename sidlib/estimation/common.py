@@ -395,7 +395,7 @@ def _check_fit(res, stats, domain):
     return res
 
 
-def _rest_levels(t, X):
+def _rest_levels(t, X, *, with_ptp=False):
     """The level, noise and thresholds of each signal at the record's start.
 
     The reference window is the first 0.1 s (at least 5 samples, an odd
@@ -403,7 +403,8 @@ def _rest_levels(t, X):
     ``(ref, move, quiet)``, each (n,): the median there, and the deviation
     from it that counts as a move (5 % of the signal's peak-to-peak, or
     five times its robust noise in the window, whichever is larger) and as
-    still quiet (1 %, or three times the noise).
+    still quiet (1 %, or three times the noise); and with ``with_ptp`` the
+    peak-to-peak itself.
     """
     dt = float(t[1] - t[0])
     n0 = min(X.shape[1], max(5, int(round(0.1 / dt))))
@@ -415,7 +416,8 @@ def _rest_levels(t, X):
     ref = np.partition(head, k, axis=1)[:, k]
     noise = 1.4826 * np.partition(np.abs(head - ref[:, None]), k, axis=1)[:, k]
     ptp = X.max(axis=1) - X.min(axis=1)
-    return ref, np.maximum(0.05 * ptp, 5.0 * noise), np.maximum(0.01 * ptp, 3.0 * noise)
+    out = ref, np.maximum(0.05 * ptp, 5.0 * noise), np.maximum(0.01 * ptp, 3.0 * noise)
+    return (*out, ptp) if with_ptp else out
 
 
 def input_onset(t, U):
@@ -493,11 +495,12 @@ def not_at_rest(t, U, Z):
     seeds, with ``boundary=True`` (or tdoe) unbiased.
     """
     n = min(t.size, max(5, int(round(0.01 * t.size))))
-    ref, move, _ = _rest_levels(t, U)
-    moving = np.abs(U[:, -n:] - ref[:, None]).max(axis=1) > move
-    zref = _rest_levels(t, Z)[0]
-    ptp = Z.max(axis=1) - Z.min(axis=1)
-    drift = np.abs(Z[:, -n:].mean(axis=1) - zref) > 0.25 * ptp
+    m = U.shape[0]
+    X = np.concatenate([U, Z])
+    ref, move, _, ptp = _rest_levels(t, X, with_ptp=True)
+    end = X[:, -n:]
+    moving = np.abs(end[:m] - ref[:m, None]).max(axis=1) > move[:m]
+    drift = np.abs(end[m:].mean(axis=1) - ref[m:]) > 0.25 * ptp[m:]
     return [int(i) for i in np.flatnonzero(moving)], [int(i) for i in np.flatnonzero(drift)]
 
 
