@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import sys
 import warnings
@@ -41,19 +42,41 @@ def _warn_line(message, category, filename, lineno, file=None, line=None):
 _SEEN = set()
 
 
-def _out_path(arg, *inputs, overwrite=False):
-    """Resolve an output path: never an input file, never an existing file unless asked."""
+def _out_path(arg, *records, files=(), overwrite=False):
+    """Resolve an output path: never an input file, never an existing file unless asked.
+
+    Parameters
+    ----------
+    arg : str
+        The output path the user gave.
+    *records : str
+        Maneuver records read: ``X.csv`` and its sidecar ``X.json`` are inputs.
+    files : iterable of str or None
+        Every other file read, as given (a model file, a compat or estimate
+        JSON, a sweep file); None entries are skipped.
+    overwrite : bool
+        Let an existing file that is no input be replaced.
+    """
     out = pathlib.Path(arg)
-    for p in inputs:
-        p = pathlib.Path(p)
-        for q in (p, p.with_suffix(".json"), p.with_suffix(".csv")):
-            if q.exists() and out.resolve() == q.resolve():
-                raise _UserError(f"{out}: refusing to overwrite an input file")
     if out.is_dir():
         raise _UserError(f"{out}: is a folder, not a file name")
-    if out.exists() and not overwrite:
-        raise _UserError(f"{out}: exists (--overwrite replaces it)")
+    if out.exists():
+        read = [q for p in records for q in (pathlib.Path(p), pathlib.Path(p).with_suffix(".json"),
+                                              pathlib.Path(p).with_suffix(".csv"))]
+        read += [pathlib.Path(p) for p in files if p is not None]
+        for q in read:
+            if q.is_file() and os.path.samefile(out, q):   # also through links
+                raise _UserError(f"{out}: refusing to overwrite an input file")
+        if not overwrite:
+            raise _UserError(f"{out}: exists (--overwrite replaces it)")
     return out
+
+
+def _model_file(spec):
+    """The file a ``--model`` spec reads (None for a rig model's name)."""
+    from .modelfile import model_source_path
+
+    return model_source_path(spec)
 
 
 def _write_json(obj, path):
@@ -155,7 +178,7 @@ _CORRECTIONS = {
 
 
 def _cmd_estimate(args):
-    out = (_out_path(args.json, args.maneuver, *([args.compat] if args.compat else []),
+    out = (_out_path(args.json, args.maneuver, files=(args.compat, _model_file(args.model)),
                      overwrite=args.overwrite) if args.json else None)
     from .estimation import estimate_file
 
@@ -178,6 +201,13 @@ def _cmd_estimate(args):
     return EXIT_OK
 
 
+#: The files ``run_campaign`` writes into its folder...
+_CAMPAIGN_FILES = ("spec.json", "results.parquet", "validation.parquet", "results.csv",
+                   "validation.csv")
+#: ... and the folders it writes into (each run's files; a notebook stage's).
+_CAMPAIGN_DIRS = ("runs", "notebooks")
+
+
 def _cmd_campaign(args):
     from .campaign import load_spec, run_campaign
 
@@ -185,6 +215,12 @@ def _cmd_campaign(args):
         raise _UserError(f"{args.spec}: no such sweep file")
     if args.workers is not None and args.workers < 1:
         raise _UserError(f"--workers: expected a positive integer, got {args.workers}")
+    out = pathlib.Path(args.out).resolve()
+    spec = pathlib.Path(args.spec).resolve()
+    if spec in {out / n for n in _CAMPAIGN_FILES} or {out / d for d in _CAMPAIGN_DIRS} & set(
+            spec.parents):
+        raise _UserError(f"{args.spec}: refusing to overwrite an input file (the campaign "
+                         f"writes it into {args.out})")
     res = run_campaign(load_spec(args.spec), args.out, workers=args.workers, dask=args.dask,
                        csv=args.csv)
     print(res.summary_line())
@@ -192,9 +228,9 @@ def _cmd_campaign(args):
 
 
 def _cmd_validate(args):
-    inputs = [args.model_json, args.maneuver, *([args.compat] if args.compat else [])]
-    out = _out_path(args.json, *inputs, overwrite=args.overwrite) if args.json else None
-    plot = _out_path(args.plot, *inputs, overwrite=args.overwrite) if args.plot else None
+    read = dict(files=(args.model_json, args.compat), overwrite=args.overwrite)
+    out = _out_path(args.json, args.maneuver, **read) if args.json else None
+    plot = _out_path(args.plot, args.maneuver, **read) if args.plot else None
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise _UserError(f"{out}: --json and --plot name the same file")
     from .io import read_maneuver
@@ -246,8 +282,13 @@ def _validation_figure(v, path):
 
 
 def _cmd_book(args):
-    from .book import run_book
+    from .book import book_dir, run_book
 
+    out = pathlib.Path(args.out).resolve()
+    nb_dir = pathlib.Path(args.notebooks or book_dir()).resolve()
+    if {out / "notebooks", out / "artefacts"} & {nb_dir, *nb_dir.parents}:
+        raise _UserError(f"{args.notebooks or nb_dir}: refusing to overwrite an input file "
+                         f"(the book writes its notebooks into {args.out})")
     def value(text):  # JSON when it parses (2.5, true, [0.1, 3]), else the string itself
         try:
             return json.loads(text)

@@ -110,6 +110,7 @@ __all__ = [
     "load_model",
     "model_definition",
     "model_from_toml",
+    "model_source_path",
     "parse_entry",
 ]
 
@@ -476,6 +477,35 @@ def model_from_toml(text, *, source="<toml>"):
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(f"{source}: TOML syntax error: {exc}") from None
     return _from_dict(d, source)
+
+
+def model_source_path(spec):
+    """The file a model spec reads, as :func:`load_model` reads it.
+
+    Parameters
+    ----------
+    spec : str or path-like
+        As for :func:`load_model`.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The ``.toml`` file, the ``file.py`` of ``file.py:factory``, or None
+        for a rig model's name (or a spec that names no file).
+
+    Examples
+    --------
+    >>> model_source_path("models/m.py:build").as_posix(), model_source_path("pitch")
+    ('models/m.py', None)
+    """
+    s = os.fspath(spec) if isinstance(spec, os.PathLike) else str(spec)
+    if s in models.RIG_MODELS:
+        return None
+    if s.endswith(".toml"):
+        return pathlib.Path(s)
+    if ".py:" in s:
+        return pathlib.Path(s.rpartition(":")[0])
+    return None
 
 
 def _load_factory(spec):
