@@ -50,6 +50,7 @@ References
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,12 +69,26 @@ __all__ = [
     "SmoothResult",
     "derivative",
     "END_CORRECTIONS",
+    "MIN_BAND_FREQUENCIES",
+    "MAX_BAND_FREQUENCIES",
 ]
 
 #: Quadrature rules understood by ``end_correction``.
 END_CORRECTIONS = ("cubic", "trapezoid", "none")
 
 _MIN_SAMPLES = 8
+
+#: Fewest frequencies a band grid may hold: the smallest block of the
+#: estimators' corrected standard errors (blocks of at least 9 frequencies).
+MIN_BAND_FREQUENCIES = 9
+#: Most frequencies a band grid may hold: the estimators' noise kernel is a
+#: dense F × F complex matrix (two of them: 3.2 GB at 10 000).
+MAX_BAND_FREQUENCIES = 10_000
+#: A grid finer than 1/(OVERSAMPLING·T) adds frequencies that carry nothing
+#: new (neighbours within a tenth of the record's resolution 1/T); it is
+#: refused once it holds more than :data:`OVERSAMPLED_FREQUENCIES`.
+OVERSAMPLING = 10
+OVERSAMPLED_FREQUENCIES = 1000
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)
 _GL_NODES = 0.5 * (_GL_NODES + 1.0)          # on [0, 1]
 _GL_WEIGHTS = 0.5 * _GL_WEIGHTS
@@ -103,8 +118,80 @@ def frequency_grid(band_hz, df_hz=0.02):
     """
     f0, f1 = _check_band(band_hz)
     df = _check_positive(df_hz, "df_hz")
-    m = int(math.floor((f1 - f0) / df + 1e-9)) + 1
-    return f0 + df * np.arange(m)
+    m = _grid_size(f0, f1, df)
+    if m > MAX_BAND_FREQUENCIES:
+        raise InputError(
+            f"df_hz = {df:g} Hz puts {m:.0f} frequencies in the band {f0:g}–{f1:g} Hz, "
+            f"more than {MAX_BAND_FREQUENCIES}: use df_hz >= "
+            f"{_step_for(f0, f1, MAX_BAND_FREQUENCIES):.3g} Hz or a narrower band")
+    return f0 + df * np.arange(int(m))
+
+
+def _grid_size(f0, f1, df):
+    """Frequencies of the grid f0, f0 + df, ... <= f1 (a float: it may be huge)."""
+    return math.floor((f1 - f0) / df + 1e-9) + 1.0
+
+
+def _step_for(f0, f1, count):
+    """The step that puts ``count`` frequencies on f0..f1."""
+    return (f1 - f0) / max(count - 1, 1)
+
+
+def _band_grid(band_hz, df_hz, n, dt):
+    """:func:`frequency_grid` for a record of ``n`` samples at ``dt``: refused when the
+    record cannot support it.
+
+    Parameters
+    ----------
+    band_hz : (float, float), Hz
+        The band asked for.
+    df_hz : float, Hz
+        The step.
+    n : int
+        Samples (the record length is T = n·dt).
+    dt : float, s
+        Sample interval.
+
+    Returns
+    -------
+    f_hz : ndarray, Hz
+
+    Raises
+    ------
+    InputError
+        A band above the Nyquist frequency; fewer than :data:`MIN_BAND_FREQUENCIES` frequencies; or more than
+        :data:`OVERSAMPLED_FREQUENCIES` on a grid finer than 1/(10 T).
+
+    Warns
+    -----
+    UserWarning
+        When the grid's top frequency lies more than 1/T below the band's.
+    """
+    f0, f1 = _check_band(band_hz)
+    df = _check_positive(df_hz, "df_hz")
+    n, dt = _check_sizes(n, dt, [f0, f1])
+    duration_s = n * dt
+    m = _grid_size(f0, f1, df)
+    floor = 1.0 / (OVERSAMPLING * duration_s)
+    if df < floor * (1 - 1e-9) and m > OVERSAMPLED_FREQUENCIES:
+        raise InputError(
+            f"df_hz = {df:g} Hz is finer than a tenth of the record's resolution "
+            f"1/T = {1.0 / duration_s:.3g} Hz (T = {duration_s:.3g} s): {m:.0f} frequencies "
+            f"with no more information than {_grid_size(f0, f1, floor):.0f}; "
+            f"use df_hz >= {floor:.3g} Hz")
+    if m < MIN_BAND_FREQUENCIES:
+        raise InputError(
+            f"df_hz = {df:g} Hz leaves {m:.0f} frequencies in the band {f0:g}–{f1:g} Hz; "
+            f"an estimate needs at least {MIN_BAND_FREQUENCIES}: use df_hz <= "
+            f"{_step_for(f0, f1, MIN_BAND_FREQUENCIES):.3g} Hz or a wider band")
+    f = frequency_grid((f0, f1), df)
+    res = 1.0 / duration_s
+    if f1 - float(f[-1]) > res * (1 + 1e-9):
+        warnings.warn(
+            f"the band's upper edge {f1:g} Hz falls to {float(f[-1]):g} Hz on the "
+            f"df_hz = {df:g} Hz grid from {f0:g} Hz, more than the record's resolution "
+            f"1/T = {res:.3g} Hz below it", UserWarning, stacklevel=3)
+    return f
 
 
 def default_band(duration_s, f_max_hz=3.0, *, df_hz=0.02):
@@ -141,10 +228,21 @@ def default_band(duration_s, f_max_hz=3.0, *, df_hz=0.02):
     df = _check_positive(df_hz, "df_hz")
     f0 = math.ceil(2.0 / T / df - 1e-9) * df
     f0 = round(f0, 12)
-    if f0 >= f1:
+    if 2.0 / T >= f1:
         raise ManeuverError(
             f"record too short for the band: T = {T:g} s gives 2/T = {2.0 / T:g} Hz, "
             f"not below f_max_hz = {f1:g} Hz")
+    if f0 >= f1:
+        raise InputError(
+            f"df_hz = {df:g} Hz is too coarse for the band 2/T = {2.0 / T:.3g} Hz to "
+            f"{f1:g} Hz: 2/T rounded up to the grid is {f0:g} Hz; use df_hz <= "
+            f"{_step_for(2.0 / T, f1, MIN_BAND_FREQUENCIES):.3g} Hz")
+    if f0 - 2.0 / T > 1.0 / T * (1 + 1e-9):
+        warnings.warn(
+            f"default band: 2/T = {2.0 / T:.3g} Hz rounded up to the df_hz = {df:g} Hz grid "
+            f"is {f0:g} Hz, which drops more than the record's resolution 1/T = "
+            f"{1.0 / T:.3g} Hz at the band's low end; df_hz <= {1.0 / T:.3g} Hz keeps it",
+            UserWarning, stacklevel=2)
     return (f0, float(f1))
 
 
@@ -469,7 +567,10 @@ class FourierTransform:
                  end_correction="cubic"):
         if (band_hz is None) == (f_hz is None):
             raise InputError("give exactly one of band_hz or f_hz")
-        f = frequency_grid(band_hz, df_hz) if f_hz is None else np.asarray(f_hz, float).ravel()
+        if f_hz is None:
+            f = _band_grid(band_hz, df_hz, n, dt)
+        else:
+            f = np.asarray(f_hz, float).ravel()
         self.n, self.dt = _check_sizes(n, dt, f)
         if end_correction not in END_CORRECTIONS:
             raise InputError(f"end_correction must be one of {END_CORRECTIONS}, "

@@ -1,13 +1,15 @@
 """Specification of sidlib.transforms: finite Fourier transforms, sine series, smoothing."""
 
+import warnings
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from sidlib.exceptions import ManeuverError
-from sidlib.transforms import (FourierTransform, default_band, derivative,
-                               fourier_sine_coefficients, fourier_transform,
-                               frequency_grid, smooth)
+from sidlib.exceptions import InputError, ManeuverError
+from sidlib.transforms import (MAX_BAND_FREQUENCIES, MIN_BAND_FREQUENCIES, FourierTransform,
+                               default_band, derivative, fourier_sine_coefficients,
+                               fourier_transform, frequency_grid, smooth)
 
 DT = 0.01
 T_END = 20.0
@@ -317,3 +319,64 @@ def test_plot_fourier_coefficients_marks_a_structural_mode():
     marks = sorted(line.get_xdata()[0] for line in ax.lines[1:])
     assert marks == [3.0, 8.0]
     assert [line.get_linestyle() for line in ax.lines[1:]] == ["--", "-."]
+
+
+# -- what a band grid must hold (the record decides) ------------------------------
+
+N12, DT12 = 600, 0.02                               # a 12 s record: 1/T = 0.0833 Hz
+
+
+@pytest.mark.parametrize("df", [0.0, -0.02, np.nan, np.inf, "fine"])
+def test_df_must_be_a_positive_finite_number(df):
+    with pytest.raises(InputError, match="df_hz must be"):
+        FourierTransform(N12, DT12, band_hz=(0.18, 3.0), df_hz=df)
+
+
+def test_a_grid_with_fewer_than_the_minimum_frequencies_is_refused_with_the_df_that_works():
+    with pytest.raises(InputError, match=f"leaves 3 frequencies.*at least "
+                                         f"{MIN_BAND_FREQUENCIES}") as info:
+        FourierTransform(N12, DT12, band_hz=(1.0, 3.0), df_hz=1.0)
+    largest = float(str(info.value).split("df_hz <= ")[1].split()[0])
+    ft = FourierTransform(N12, DT12, band_hz=(1.0, 3.0), df_hz=largest)
+    assert ft.f_hz.size == MIN_BAND_FREQUENCIES
+
+
+def test_a_large_grid_finer_than_a_tenth_of_the_resolution_is_refused_before_it_is_built():
+    # 28 000 frequencies would need a 25 GB noise kernel downstream
+    with pytest.raises(InputError, match=r"finer than a tenth.*1/T = 0\.0833 Hz") as info:
+        FourierTransform(N12, DT12, band_hz=(0.17, 3.0), df_hz=1e-4)
+    assert "df_hz >= 0.00833 Hz" in str(info.value)
+    FourierTransform(N12, DT12, band_hz=(0.17, 3.0), df_hz=1 / 120)   # the floor itself
+
+
+def test_a_small_oversampled_grid_is_allowed():
+    # a 2 s record at the default 0.02 Hz: 25 frequencies a resolution, but only 141
+    ft = FourierTransform(200, 0.01, band_hz=(1.0, 3.8))
+    assert ft.f_hz.size == 141
+
+
+def test_a_grid_of_more_than_the_maximum_frequencies_is_refused():
+    with pytest.raises(InputError, match=f"more than {MAX_BAND_FREQUENCIES}"):
+        frequency_grid((0.0, 100.0), 0.005)
+
+
+def test_default_band_blames_a_coarse_df_not_the_record():
+    with pytest.raises(InputError, match="df_hz = 5 Hz is too coarse"):
+        default_band(12.0, df_hz=5.0)
+
+
+def test_default_band_warns_when_df_drops_more_than_1_over_T_at_the_low_edge():
+    with pytest.warns(UserWarning, match=r"2/T = 0\.167 Hz rounded up .* is 0\.3 Hz"):
+        assert default_band(12.0, df_hz=0.3) == (0.3, 3.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert default_band(12.0, df_hz=0.02) == (0.18, 3.0)      # the paper's rounding
+        assert default_band(120.0, df_hz=0.02) == (0.02, 3.0)     # df above 1/T, edge kept
+
+
+def test_an_upper_edge_off_the_grid_by_more_than_1_over_T_warns():
+    with pytest.warns(UserWarning, match=r"upper edge 3 Hz falls to 2\.9 Hz"):
+        FourierTransform(N12, DT12, band_hz=(0.2, 3.0), df_hz=0.3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FourierTransform(N12, DT12, band_hz=(0.2, 2.99), df_hz=0.02)   # 0.01 Hz below
