@@ -27,7 +27,6 @@ from .. import mle, transforms
 from .._cache import BoundedCache
 from .._grid import SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
 from ..actuator import PAPER_SERVO, Servo, deflection_arrays
-from ..io import SURFACE_COLUMNS
 from ..compat import apply_compatibility
 from ..exceptions import (
     ActuatorLimitWarning,
@@ -609,9 +608,8 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
         if through:
             # the servo simulated once: the deflections and, for a held command,
             # the response without limits that the limit warning checks
-            defl, linear = deflection_arrays(m, through,
-                                             [k for k in SURFACE_COLUMNS if k in through],
-                                             hold=hold)
+            # any input's command column <input>_cmd, not only the rig's surfaces
+            defl, linear = deflection_arrays(m, through, list(through), hold=hold)
         _warn_limits(m, servos, linear)
         defl.update({k: m[f"{k}_cmd"] for k, sv in servos.items() if sv is None})
     for k in model.inputs:
