@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import pathlib
 import sys
@@ -177,14 +178,45 @@ _CORRECTIONS = {
 }
 
 
+def _read_for_airspeed(path, model, airspeed):
+    """The record, with ``--airspeed`` checked against the model and the sidecar.
+
+    ``--airspeed`` gives the airspeed of a model that uses one (pitch, yaw)
+    when the record's sidecar does not; it is an error on a model that uses
+    none and when it differs from the sidecar's ``airspeed_mps``.
+    """
+    from .io import read_maneuver
+    from .modelfile import uses_airspeed
+
+    if airspeed is not None and not uses_airspeed(model):
+        raise _UserError(f"--airspeed {airspeed:g}: model {model} uses no airspeed; "
+                         "leave --airspeed out")
+    try:
+        m = read_maneuver(path)
+    except SidlibError as exc:
+        if airspeed is not None and getattr(exc, "column", None) == "airspeed_mps" and \
+                "missing" in getattr(exc, "message", ""):
+            raise _UserError(f"{exc}; a rig-axis sidecar must state the run's airspeed "
+                             "itself (--airspeed does not stand in for it): add "
+                             f'"airspeed_mps": {airspeed:g} to it') from None
+        raise
+    given = m.airspeed_mps
+    if airspeed is not None and given is not None and not math.isclose(
+            airspeed, given, rel_tol=1e-9):
+        raise _UserError(f"--airspeed {airspeed:g} m/s contradicts {m.path}'s sidecar "
+                         f"(airspeed_mps {given:g} m/s): correct the sidecar, or leave "
+                         "--airspeed out")
+    return m
+
+
 def _cmd_estimate(args):
     out = (_out_path(args.json, args.maneuver, files=(args.compat, _model_file(args.model)),
                      overwrite=args.overwrite) if args.json else None)
-    from .estimation import estimate_file
+    from .estimation import estimate
 
-    res = estimate_file(args.maneuver, args.model, method=args.method,
-                        band_hz=args.band, df_hz=args.df, compat_path=args.compat,
-                        servo=args.servo, airspeed_mps=args.airspeed)
+    m = _read_for_airspeed(args.maneuver, args.model, args.airspeed)
+    res = estimate(m, args.model, method=args.method, band_hz=args.band, df_hz=args.df,
+                   compat=args.compat, servo=args.servo, airspeed_mps=args.airspeed)
     print(res.summary_text(lambda v: f"{v:.4f}"))     # from the arrays: no pandas
     flagged = res.correlated(0.9)
     if len(flagged):
@@ -391,7 +423,9 @@ def build_parser():
                    help="actuator for command columns when the sidecar gives none: "
                         "'paper' (Eq. 13 servo) or 'none' (the command is the deflection)")
     s.add_argument("--airspeed", type=float, metavar="M_S",
-                   help="airspeed [m/s] of the pitch and yaw models (default: the sidecar's)")
+                   help="airspeed [m/s] of the pitch and yaw models when the record's "
+                        "sidecar gives none (a generic record); an error on other models "
+                        "and when it differs from the sidecar's")
     s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe", "fem"],
                    help="frequency-domain output error (default), equation error, "
                         "time-domain output error, or filter error (process noise)")

@@ -94,6 +94,7 @@ import ast
 import copy
 import functools
 import importlib.util
+import inspect
 import math
 import os
 import pathlib
@@ -111,6 +112,7 @@ __all__ = [
     "model_definition",
     "model_from_toml",
     "model_source_path",
+    "uses_airspeed",
     "parse_entry",
 ]
 
@@ -560,11 +562,15 @@ def load_model(spec, *, airspeed_mps=None):
     ------
     ModelError
         For an unknown name, an unreadable or inconsistent file, a rig model
-        without its airspeed, or an error in the user's factory.
+        without its airspeed, an airspeed for a model that uses none
+        (:func:`uses_airspeed`), or an error in the user's factory.
     """
     s = os.fspath(spec) if isinstance(spec, os.PathLike) else spec
     if not isinstance(s, str):
         raise ModelError(f"model spec must be a name or a path, got {spec!r}")
+    if airspeed_mps is not None and not uses_airspeed(s):
+        raise ModelError(f"model {s} uses no airspeed: airspeed_mps (--airspeed) "
+                         f"{airspeed_mps!r} is not used; leave it out")
     if s in models.RIG_MODELS:
         return _rig(s, airspeed_mps)
     if s.endswith(".toml"):
@@ -584,6 +590,33 @@ def load_model(spec, *, airspeed_mps=None):
         return _load_factory(s)
     raise ModelError(f"unknown model {s!r}: give a rig model ({', '.join(sorted(models.RIG_MODELS))}"
                      "), a MODEL.toml file or path/to/file.py:function")
+
+
+def uses_airspeed(spec):
+    """Whether a model spec takes the run's airspeed (``airspeed_mps``).
+
+    Only the rig models with an output equation in the airspeed do (those
+    whose builder in :data:`sidlib.models.RIG_MODELS` takes ``airspeed_mps``:
+    pitch, yaw, heave_pitch); a TOML model or a factory states its own
+    constants.
+
+    Parameters
+    ----------
+    spec : str or path-like
+        As for :func:`load_model`.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> uses_airspeed("pitch"), uses_airspeed("roll"), uses_airspeed("my.toml")
+    (True, False, False)
+    """
+    s = os.fspath(spec) if isinstance(spec, os.PathLike) else spec
+    build = models.RIG_MODELS.get(s) if isinstance(s, str) else None
+    return build is not None and "airspeed_mps" in inspect.signature(build).parameters
 
 
 def _rig(name, airspeed_mps):

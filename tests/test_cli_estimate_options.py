@@ -1,12 +1,17 @@
 """sidlib estimate's options on a user's generic record: --df, --servo, --airspeed."""
 
+import json
+
 import numpy as np
 import pytest
 import scipy.signal as ss
 
 from sidlib.actuator import PAPER_SERVO
 from sidlib.cli import main
+from sidlib.exceptions import ModelError
 from sidlib.io import Maneuver, write_maneuver
+from sidlib.modelfile import load_model
+from sidlib.rig import simulate_maneuver
 
 TRUTH = dict(Za=-1.2, Ma=-9.0, Mq=-2.5, Mde=-12.0, Zde=-0.15)
 
@@ -103,3 +108,72 @@ def test_servo_paper_passes_a_generic_command_column_through_the_servo(tmp_path,
             assert paper[k] == pytest.approx(v, rel=0.05), (k, paper[k])
     # the servo's lag is what --servo none gets wrong
     assert abs(none["Mde"] - TRUTH["Mde"]) > 5 * abs(paper["Mde"] - TRUTH["Mde"])
+
+
+# -- --airspeed ------------------------------------------------------------------------
+
+def _pitch_record(folder, name, *, drop_airspeed=False, generic=False):
+    """A simulated rig pitch run (its sidecar at the run's airspeed), optionally without the
+    airspeed, or rewritten as a generic record (inputs/outputs, no axis or airspeed)."""
+    m = simulate_maneuver("pitch", "3-2-1-1", seed=3, duration_s=12.0)
+    csv, js = write_maneuver(m, folder / f"{name}.csv", float_format="%.6f")
+    meta = json.loads(js.read_text())
+    if drop_airspeed or generic:
+        meta.pop("airspeed_mps")
+    if generic:
+        meta.pop("axis")
+        meta.update(inputs=["eta_cmd"], outputs=["q", "theta"])
+    js.write_text(json.dumps(meta))
+    return csv
+
+
+def _one_line(capsys, words):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
+    return err[0]
+
+
+def test_airspeed_on_a_model_that_uses_none_is_an_error(tmp_path, capsys, sp_model):
+    rec = _short_period_record(tmp_path, "r", command=False)
+    for v in ("0", "45"):
+        assert main(["estimate", str(rec), "--model", str(sp_model), "--airspeed", v]) == 2
+        _one_line(capsys, "uses no airspeed")
+    rig = _pitch_record(tmp_path, "p")
+    assert main(["estimate", str(rig), "--model", "roll", "--airspeed", "30"]) == 2
+    _one_line(capsys, "model roll uses no airspeed")
+
+
+def test_load_model_refuses_an_airspeed_it_would_not_use(sp_model):
+    with pytest.raises(ModelError, match="uses no airspeed"):
+        load_model(sp_model, airspeed_mps=30.0)
+    with pytest.raises(ModelError, match="uses no airspeed"):
+        load_model("roll", airspeed_mps=30.0)
+
+
+def test_airspeed_that_contradicts_the_sidecar_is_an_error_and_an_equal_one_is_not(
+        tmp_path, capsys):
+    rec = _pitch_record(tmp_path, "p")
+    v = json.loads(rec.with_suffix(".json").read_text())["airspeed_mps"]
+    assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", f"{v + 15}"]) == 2
+    _one_line(capsys, "contradicts")
+    assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", f"{v}",
+                 "--json", str(tmp_path / "e.json")]) == 0
+    d = json.loads((tmp_path / "e.json").read_text())
+    assert d["model"]["definition"]["airspeed_mps"] == v
+
+
+def test_airspeed_supplies_a_generic_records_missing_airspeed(tmp_path, capsys):
+    rec = _pitch_record(tmp_path, "g", generic=True)
+    assert main(["estimate", str(rec), "--model", "pitch"]) == 2
+    _one_line(capsys, "needs the airspeed")
+    assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", "45",
+                 "--json", str(tmp_path / "e.json")]) == 0
+    d = json.loads((tmp_path / "e.json").read_text())
+    assert d["model"]["definition"]["airspeed_mps"] == 45.0
+
+
+def test_a_rig_sidecar_without_airspeed_says_to_add_it_even_with_airspeed(tmp_path, capsys):
+    rec = _pitch_record(tmp_path, "b", drop_airspeed=True)
+    assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", "45"]) == 2
+    line = _one_line(capsys, "column airspeed_mps: missing required key")
+    assert '"airspeed_mps": 45' in line
