@@ -442,6 +442,12 @@ def _from_dict(d, src):
         mats = tuple(_matrix(d, k, src, shape, set(start))
                      for k, shape in (("A", (n, n)), ("B", (n, m_in)), ("C", (n_out, n)),
                                       ("D", (n_out, m_in))))
+        used = {n for M in mats for row in M for _, names in row for n in names}
+        unused = [k for k in params if k not in used and k not in delays.values()]
+        if unused:
+            raise ModelError(f"{src}: [start] {unused[0]}: declared but used in no matrix "
+                             "(A, B, C, D) or delay, so no data can determine it; remove it "
+                             "or correct the misspelt entry")
         plist = [models.Parameter(k, 0.0, bounds=(0.0, 5.0) if k in delays.values() else
                                   (-math.inf, math.inf), unit="s" if k in delays.values()
                                   else "") for k in params] + extra_params

@@ -209,3 +209,11 @@ def test_the_committed_loes_record_regenerates(tmp_path):
                    env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     for f in ("loes_record.csv", "loes_record.json"):
         assert (tmp_path / f).read_bytes() == (EXAMPLES / f).read_bytes(), f
+
+
+def test_a_start_parameter_no_matrix_uses_is_an_error_naming_it(tmp_path):
+    # the data cannot determine it: it ended as a singular information matrix
+    text = SS.replace("[start]\n", "[start]\nfoo = 1.0\n")
+    with pytest.raises(ModelError, match=r"m\.toml: \[start\] foo: declared but used in no "
+                                         r"matrix"):
+        sid.modelfile.load_model(_write(tmp_path, text))
