@@ -122,10 +122,21 @@ def _cmd_check(args):
             print(f"{what}: " + ", ".join(cols)
                   + ("; give gyro_range_dps in the sidecar to check against the gyro's range"
                      if clipped else ""))
+    from .io import check_band
     if args.band is not None:
-        from .io import check_band
         check_band(m, args.band)
         print(f"band {args.band[0]:g}–{args.band[1]:g} Hz: ok (2/T = {2 / m.duration_s:.3f} Hz)")
+        return EXIT_OK
+    from .transforms import default_band
+    try:                                   # what sidlib estimate's fdoe and fdee would use
+        band = default_band(m.duration_s)
+        check_band(m, band)
+    except SidlibError as exc:
+        warnings.warn(f"default band: {exc}; the frequency-domain methods (fdoe, fdee) "
+                      "refuse this record", UserWarning, stacklevel=1)
+        print("default band: none (see the warning)")
+    else:
+        print(f"default band {band[0]:g}–{band[1]:g} Hz: ok (2/T rounded up to 0.02 Hz)")
     return EXIT_OK
 
 
@@ -284,7 +295,9 @@ def _cmd_validate(args):
                          f"{', '.join(model.inputs)}; outputs {', '.join(model.outputs)})")
     v = validate(res, m, compat=args.compat)
     with _pandas_display():
-        print(v.summary().to_string(float_format=lambda x: f"{x:.4g}"))
+        table = v.summary()
+        print(table.to_string(float_format=lambda x: f"{x:.4g}", formatters={
+            c: _r2_text for c in table.columns if str(c).startswith("r2")}))
     print(f"model {v.model or 'model'} identified from {v.identification_record or '?'}, "
           f"predicting {v.record}; re-estimated on the record: "
           f"{', '.join(v.estimated) or 'nothing'}")
@@ -299,6 +312,15 @@ def _cmd_validate(args):
         _validation_figure(v, plot)
         print(f"wrote {plot}")
     return EXIT_OK
+
+
+#: R² below this prints as "< -1000": a prediction that bad has no digits worth reading.
+_R2_FLOOR = -1e3
+
+
+def _r2_text(v):
+    """R² for a table: four digits, or ``< -1000`` for a prediction far off the data."""
+    return f"< {_R2_FLOOR:g}" if v < _R2_FLOOR else f"{v:.4g}"
 
 
 def _validation_figure(v, path):
@@ -363,9 +385,21 @@ def _model_spec(text):
                                      "or path/to/file.py:function")
 
 
+class _BandAction(argparse.Action):
+    """``--band F0 F1``: the estimators' rule, the same for check and estimate."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        f0, f1 = values
+        if not (math.isfinite(f0) and math.isfinite(f1) and 0 < f0 < f1):
+            parser.error(f"--band {f0:g} {f1:g}: the band must satisfy 0 < F0 < F1 [Hz] "
+                         "(the estimators fit no zero frequency)")
+        setattr(namespace, self.dest, values)
+
+
 def _band(parser):
     parser.add_argument("--band", nargs=2, type=float, metavar=("F0", "F1"),
-                        help="frequency band [Hz] (default 2/T to 3 Hz)")
+                        action=_BandAction, help="frequency band [Hz], 0 < F0 < F1 "
+                        "(default 2/T to 3 Hz)")
 
 
 def _json_out(parser):
