@@ -212,8 +212,8 @@ def _read_for_airspeed(path, model, airspeed):
                              f'"airspeed_mps": {airspeed:g} to it') from None
         raise
     given = m.airspeed_mps
-    if airspeed is not None and given is not None and not math.isclose(
-            airspeed, given, rel_tol=1e-9):
+    if (airspeed is not None and given is not None and math.isfinite(airspeed) and airspeed > 0
+            and not math.isclose(airspeed, given, rel_tol=1e-9)):   # (a bad one: the model says)
         raise _UserError(f"--airspeed {airspeed:g} m/s contradicts {m.path}'s sidecar "
                          f"(airspeed_mps {given:g} m/s): correct the sidecar, or leave "
                          "--airspeed out")
@@ -343,6 +343,7 @@ def _cmd_book(args):
     if {out / "notebooks", out / "artefacts"} & {nb_dir, *nb_dir.parents}:
         raise _UserError(f"{args.notebooks or nb_dir}: refusing to overwrite an input file "
                          f"(the book writes its notebooks into {args.out})")
+
     def value(text):  # JSON when it parses (2.5, true, [0.1, 3]), else the string itself
         try:
             return json.loads(text)

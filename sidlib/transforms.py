@@ -159,7 +159,8 @@ def _band_grid(band_hz, df_hz, n, dt):
     Raises
     ------
     InputError
-        A band above the Nyquist frequency; fewer than :data:`MIN_BAND_FREQUENCIES` frequencies; or more than
+        A band above the Nyquist frequency; fewer than
+        :data:`MIN_BAND_FREQUENCIES` frequencies; or more than
         :data:`OVERSAMPLED_FREQUENCIES` on a grid finer than 1/(10 T).
 
     Warns
@@ -520,7 +521,11 @@ class FourierTransform:
     band_hz : (float, float), Hz
         Lowest and highest frequency (see :func:`default_band`).
     df_hz : float, Hz
-        Frequency resolution (0.02 Hz in the paper).
+        Frequency resolution (0.02 Hz in the paper).  The band must hold at
+        least :data:`MIN_BAND_FREQUENCIES` and at most
+        :data:`MAX_BAND_FREQUENCIES` frequencies, and at most 1000 on a grid
+        finer than 1/(10 T), T = n·dt (:class:`~sidlib.exceptions.InputError`
+        otherwise, saying the df that works).
     end_correction : {"cubic", "trapezoid", "none"}
         ``"cubic"``: exact integral of the piecewise-cubic interpolant
         (error O(dt^4) for smooth records); ``"trapezoid"``: trapezoid rule;

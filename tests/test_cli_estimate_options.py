@@ -156,6 +156,8 @@ def test_airspeed_that_contradicts_the_sidecar_is_an_error_and_an_equal_one_is_n
     v = json.loads(rec.with_suffix(".json").read_text())["airspeed_mps"]
     assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", f"{v + 15}"]) == 2
     _one_line(capsys, "contradicts")
+    assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", "0"]) == 2
+    _one_line(capsys, "must be a finite positive number")           # 0 is an error
     assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", f"{v}",
                  "--json", str(tmp_path / "e.json")]) == 0
     d = json.loads((tmp_path / "e.json").read_text())
