@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import pathlib
 import sys
 import warnings
@@ -41,19 +43,41 @@ def _warn_line(message, category, filename, lineno, file=None, line=None):
 _SEEN = set()
 
 
-def _out_path(arg, *inputs, overwrite=False):
-    """Resolve an output path: never an input file, never an existing file unless asked."""
+def _out_path(arg, *records, files=(), overwrite=False):
+    """Resolve an output path: never an input file, never an existing file unless asked.
+
+    Parameters
+    ----------
+    arg : str
+        The output path the user gave.
+    *records : str
+        Maneuver records read: ``X.csv`` and its sidecar ``X.json`` are inputs.
+    files : iterable of str or None
+        Every other file read, as given (a model file, a compat or estimate
+        JSON, a sweep file); None entries are skipped.
+    overwrite : bool
+        Let an existing file that is no input be replaced.
+    """
     out = pathlib.Path(arg)
-    for p in inputs:
-        p = pathlib.Path(p)
-        for q in (p, p.with_suffix(".json"), p.with_suffix(".csv")):
-            if q.exists() and out.resolve() == q.resolve():
-                raise _UserError(f"{out}: refusing to overwrite an input file")
     if out.is_dir():
         raise _UserError(f"{out}: is a folder, not a file name")
-    if out.exists() and not overwrite:
-        raise _UserError(f"{out}: exists (--overwrite replaces it)")
+    if out.exists():
+        read = [q for p in records for q in (pathlib.Path(p), pathlib.Path(p).with_suffix(".json"),
+                                              pathlib.Path(p).with_suffix(".csv"))]
+        read += [pathlib.Path(p) for p in files if p is not None]
+        for q in read:
+            if q.is_file() and os.path.samefile(out, q):   # also through links
+                raise _UserError(f"{out}: refusing to overwrite an input file")
+        if not overwrite:
+            raise _UserError(f"{out}: exists (--overwrite replaces it)")
     return out
+
+
+def _model_file(spec):
+    """The file a ``--model`` spec reads (None for a rig model's name)."""
+    from .modelfile import model_source_path
+
+    return model_source_path(spec)
 
 
 def _write_json(obj, path):
@@ -98,10 +122,21 @@ def _cmd_check(args):
             print(f"{what}: " + ", ".join(cols)
                   + ("; give gyro_range_dps in the sidecar to check against the gyro's range"
                      if clipped else ""))
+    from .io import check_band
     if args.band is not None:
-        from .io import check_band
         check_band(m, args.band)
         print(f"band {args.band[0]:g}–{args.band[1]:g} Hz: ok (2/T = {2 / m.duration_s:.3f} Hz)")
+        return EXIT_OK
+    from .transforms import default_band
+    try:                                   # what sidlib estimate's fdoe and fdee would use
+        band = default_band(m.duration_s)
+        check_band(m, band)
+    except SidlibError as exc:
+        warnings.warn(f"default band: {exc}; the frequency-domain methods (fdoe, fdee) "
+                      "refuse this record", UserWarning, stacklevel=1)
+        print("default band: none (see the warning)")
+    else:
+        print(f"default band {band[0]:g}–{band[1]:g} Hz: ok (2/T rounded up to 0.02 Hz)")
     return EXIT_OK
 
 
@@ -154,14 +189,45 @@ _CORRECTIONS = {
 }
 
 
-def _cmd_estimate(args):
-    out = (_out_path(args.json, args.maneuver, *([args.compat] if args.compat else []),
-                     overwrite=args.overwrite) if args.json else None)
-    from .estimation import estimate_file
+def _read_for_airspeed(path, model, airspeed):
+    """The record, with ``--airspeed`` checked against the model and the sidecar.
 
-    res = estimate_file(args.maneuver, args.model, method=args.method,
-                        band_hz=args.band, df_hz=args.df, compat_path=args.compat,
-                        servo=args.servo, airspeed_mps=args.airspeed)
+    ``--airspeed`` gives the airspeed of a model that uses one (pitch, yaw)
+    when the record's sidecar does not; it is an error on a model that uses
+    none and when it differs from the sidecar's ``airspeed_mps``.
+    """
+    from .io import read_maneuver
+    from .modelfile import uses_airspeed
+
+    if airspeed is not None and not uses_airspeed(model):
+        raise _UserError(f"--airspeed {airspeed:g}: model {model} uses no airspeed; "
+                         "leave --airspeed out")
+    try:
+        m = read_maneuver(path)
+    except SidlibError as exc:
+        if airspeed is not None and getattr(exc, "column", None) == "airspeed_mps" and \
+                "missing" in getattr(exc, "message", ""):
+            raise _UserError(f"{exc}; a rig-axis sidecar must state the run's airspeed "
+                             "itself (--airspeed does not stand in for it): add "
+                             f'"airspeed_mps": {airspeed:g} to it') from None
+        raise
+    given = m.airspeed_mps
+    if (airspeed is not None and given is not None and math.isfinite(airspeed) and airspeed > 0
+            and not math.isclose(airspeed, given, rel_tol=1e-9)):   # (a bad one: the model says)
+        raise _UserError(f"--airspeed {airspeed:g} m/s contradicts {m.path}'s sidecar "
+                         f"(airspeed_mps {given:g} m/s): correct the sidecar, or leave "
+                         "--airspeed out")
+    return m
+
+
+def _cmd_estimate(args):
+    out = (_out_path(args.json, args.maneuver, files=(args.compat, _model_file(args.model)),
+                     overwrite=args.overwrite) if args.json else None)
+    from .estimation import estimate
+
+    m = _read_for_airspeed(args.maneuver, args.model, args.airspeed)
+    res = estimate(m, args.model, method=args.method, band_hz=args.band, df_hz=args.df,
+                   compat=args.compat, servo=args.servo, airspeed_mps=args.airspeed)
     print(res.summary_text(lambda v: f"{v:.4f}"))     # from the arrays: no pandas
     flagged = res.correlated(0.9)
     if len(flagged):
@@ -178,6 +244,13 @@ def _cmd_estimate(args):
     return EXIT_OK
 
 
+#: The files ``run_campaign`` writes into its folder...
+_CAMPAIGN_FILES = ("spec.json", "results.parquet", "validation.parquet", "results.csv",
+                   "validation.csv")
+#: ... and the folders it writes into (each run's files; a notebook stage's).
+_CAMPAIGN_DIRS = ("runs", "notebooks")
+
+
 def _cmd_campaign(args):
     from .campaign import load_spec, run_campaign
 
@@ -185,6 +258,12 @@ def _cmd_campaign(args):
         raise _UserError(f"{args.spec}: no such sweep file")
     if args.workers is not None and args.workers < 1:
         raise _UserError(f"--workers: expected a positive integer, got {args.workers}")
+    out = pathlib.Path(args.out).resolve()
+    spec = pathlib.Path(args.spec).resolve()
+    if spec in {out / n for n in _CAMPAIGN_FILES} or {out / d for d in _CAMPAIGN_DIRS} & set(
+            spec.parents):
+        raise _UserError(f"{args.spec}: refusing to overwrite an input file (the campaign "
+                         f"writes it into {args.out})")
     res = run_campaign(load_spec(args.spec), args.out, workers=args.workers, dask=args.dask,
                        csv=args.csv)
     print(res.summary_line())
@@ -192,9 +271,9 @@ def _cmd_campaign(args):
 
 
 def _cmd_validate(args):
-    inputs = [args.model_json, args.maneuver, *([args.compat] if args.compat else [])]
-    out = _out_path(args.json, *inputs, overwrite=args.overwrite) if args.json else None
-    plot = _out_path(args.plot, *inputs, overwrite=args.overwrite) if args.plot else None
+    read = dict(files=(args.model_json, args.compat), overwrite=args.overwrite)
+    out = _out_path(args.json, args.maneuver, **read) if args.json else None
+    plot = _out_path(args.plot, args.maneuver, **read) if args.plot else None
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise _UserError(f"{out}: --json and --plot name the same file")
     from .io import read_maneuver
@@ -216,7 +295,9 @@ def _cmd_validate(args):
                          f"{', '.join(model.inputs)}; outputs {', '.join(model.outputs)})")
     v = validate(res, m, compat=args.compat)
     with _pandas_display():
-        print(v.summary().to_string(float_format=lambda x: f"{x:.4g}"))
+        table = v.summary()
+        print(table.to_string(float_format=lambda x: f"{x:.4g}", formatters={
+            c: _r2_text for c in table.columns if str(c).startswith("r2")}))
     print(f"model {v.model or 'model'} identified from {v.identification_record or '?'}, "
           f"predicting {v.record}; re-estimated on the record: "
           f"{', '.join(v.estimated) or 'nothing'}")
@@ -233,6 +314,15 @@ def _cmd_validate(args):
     return EXIT_OK
 
 
+#: R² below this prints as "< -1000": a prediction that bad has no digits worth reading.
+_R2_FLOOR = -1e3
+
+
+def _r2_text(v):
+    """R² for a table: four digits, or ``< -1000`` for a prediction far off the data."""
+    return f"< {_R2_FLOOR:g}" if v < _R2_FLOOR else f"{v:.4g}"
+
+
 def _validation_figure(v, path):
     import matplotlib  # the command line loads matplotlib only to write a figure
     matplotlib.use("Agg")
@@ -246,7 +336,13 @@ def _validation_figure(v, path):
 
 
 def _cmd_book(args):
-    from .book import run_book
+    from .book import book_dir, run_book
+
+    out = pathlib.Path(args.out).resolve()
+    nb_dir = pathlib.Path(args.notebooks or book_dir()).resolve()
+    if {out / "notebooks", out / "artefacts"} & {nb_dir, *nb_dir.parents}:
+        raise _UserError(f"{args.notebooks or nb_dir}: refusing to overwrite an input file "
+                         f"(the book writes its notebooks into {args.out})")
 
     def value(text):  # JSON when it parses (2.5, true, [0.1, 3]), else the string itself
         try:
@@ -290,9 +386,21 @@ def _model_spec(text):
                                      "or path/to/file.py:function")
 
 
+class _BandAction(argparse.Action):
+    """``--band F0 F1``: the estimators' rule, the same for check and estimate."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        f0, f1 = values
+        if not (math.isfinite(f0) and math.isfinite(f1) and 0 < f0 < f1):
+            parser.error(f"--band {f0:g} {f1:g}: the band must satisfy 0 < F0 < F1 [Hz] "
+                         "(the estimators fit no zero frequency)")
+        setattr(namespace, self.dest, values)
+
+
 def _band(parser):
     parser.add_argument("--band", nargs=2, type=float, metavar=("F0", "F1"),
-                        help="frequency band [Hz] (default 2/T to 3 Hz)")
+                        action=_BandAction, help="frequency band [Hz], 0 < F0 < F1 "
+                        "(default 2/T to 3 Hz)")
 
 
 def _json_out(parser):
@@ -350,7 +458,9 @@ def build_parser():
                    help="actuator for command columns when the sidecar gives none: "
                         "'paper' (Eq. 13 servo) or 'none' (the command is the deflection)")
     s.add_argument("--airspeed", type=float, metavar="M_S",
-                   help="airspeed [m/s] of the pitch and yaw models (default: the sidecar's)")
+                   help="airspeed [m/s] of the pitch and yaw models when the record's "
+                        "sidecar gives none (a generic record); an error on other models "
+                        "and when it differs from the sidecar's")
     s.add_argument("--method", default="fdoe", choices=["fdoe", "fdee", "tdoe", "fem"],
                    help="frequency-domain output error (default), equation error, "
                         "time-domain output error, or filter error (process noise)")

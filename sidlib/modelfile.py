@@ -94,6 +94,7 @@ import ast
 import copy
 import functools
 import importlib.util
+import inspect
 import math
 import os
 import pathlib
@@ -110,6 +111,8 @@ __all__ = [
     "load_model",
     "model_definition",
     "model_from_toml",
+    "model_source_path",
+    "uses_airspeed",
     "parse_entry",
 ]
 
@@ -439,6 +442,12 @@ def _from_dict(d, src):
         mats = tuple(_matrix(d, k, src, shape, set(start))
                      for k, shape in (("A", (n, n)), ("B", (n, m_in)), ("C", (n_out, n)),
                                       ("D", (n_out, m_in))))
+        used = {n for M in mats for row in M for _, names in row for n in names}
+        unused = [k for k in params if k not in used and k not in delays.values()]
+        if unused:
+            raise ModelError(f"{src}: [start] {unused[0]}: declared but used in no matrix "
+                             "(A, B, C, D) or delay, so no data can determine it; remove it "
+                             "or correct the misspelt entry")
         plist = [models.Parameter(k, 0.0, bounds=(0.0, 5.0) if k in delays.values() else
                                   (-math.inf, math.inf), unit="s" if k in delays.values()
                                   else "") for k in params] + extra_params
@@ -476,6 +485,35 @@ def model_from_toml(text, *, source="<toml>"):
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(f"{source}: TOML syntax error: {exc}") from None
     return _from_dict(d, source)
+
+
+def model_source_path(spec):
+    """The file a model spec reads, as :func:`load_model` reads it.
+
+    Parameters
+    ----------
+    spec : str or path-like
+        As for :func:`load_model`.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The ``.toml`` file, the ``file.py`` of ``file.py:factory``, or None
+        for a rig model's name (or a spec that names no file).
+
+    Examples
+    --------
+    >>> model_source_path("models/m.py:build").as_posix(), model_source_path("pitch")
+    ('models/m.py', None)
+    """
+    s = os.fspath(spec) if isinstance(spec, os.PathLike) else str(spec)
+    if s in models.RIG_MODELS:
+        return None
+    if s.endswith(".toml"):
+        return pathlib.Path(s)
+    if ".py:" in s:
+        return pathlib.Path(s.rpartition(":")[0])
+    return None
 
 
 def _load_factory(spec):
@@ -530,11 +568,15 @@ def load_model(spec, *, airspeed_mps=None):
     ------
     ModelError
         For an unknown name, an unreadable or inconsistent file, a rig model
-        without its airspeed, or an error in the user's factory.
+        without its airspeed, an airspeed for a model that uses none
+        (:func:`uses_airspeed`), or an error in the user's factory.
     """
     s = os.fspath(spec) if isinstance(spec, os.PathLike) else spec
     if not isinstance(s, str):
         raise ModelError(f"model spec must be a name or a path, got {spec!r}")
+    if airspeed_mps is not None and not uses_airspeed(s):
+        raise ModelError(f"model {s} uses no airspeed: airspeed_mps (--airspeed) "
+                         f"{airspeed_mps!r} is not used; leave it out")
     if s in models.RIG_MODELS:
         return _rig(s, airspeed_mps)
     if s.endswith(".toml"):
@@ -554,6 +596,33 @@ def load_model(spec, *, airspeed_mps=None):
         return _load_factory(s)
     raise ModelError(f"unknown model {s!r}: give a rig model ({', '.join(sorted(models.RIG_MODELS))}"
                      "), a MODEL.toml file or path/to/file.py:function")
+
+
+def uses_airspeed(spec):
+    """Whether a model spec takes the run's airspeed (``airspeed_mps``).
+
+    Only the rig models with an output equation in the airspeed do (those
+    whose builder in :data:`sidlib.models.RIG_MODELS` takes ``airspeed_mps``:
+    pitch, yaw, heave_pitch); a TOML model or a factory states its own
+    constants.
+
+    Parameters
+    ----------
+    spec : str or path-like
+        As for :func:`load_model`.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> uses_airspeed("pitch"), uses_airspeed("roll"), uses_airspeed("my.toml")
+    (True, False, False)
+    """
+    s = os.fspath(spec) if isinstance(spec, os.PathLike) else spec
+    build = models.RIG_MODELS.get(s) if isinstance(s, str) else None
+    return build is not None and "airspeed_mps" in inspect.signature(build).parameters
 
 
 def _rig(name, airspeed_mps):
