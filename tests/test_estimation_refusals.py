@@ -141,6 +141,17 @@ def test_airspeed_must_be_finite_and_positive(hawk, v):
     assert r.converged
 
 
+def test_an_airspeed_a_model_does_not_use_is_an_error_not_ignored(tmp_path):
+    roll = sid.datasets.load_maneuver("hawk", "roll_doublet")
+    with pytest.raises(EstimationError, match="model roll uses no airspeed"):
+        estimate(roll, "roll", method="fdee", airspeed_mps=45.0)
+    toml = tmp_path / "loes.toml"
+    shutil.copy(sid.datasets.data_root() / "examples" / "loes.toml", toml)
+    loes = sid.read_maneuver(sid.datasets.data_root() / "examples" / "loes_record.csv")
+    with pytest.raises(EstimationError, match="uses no airspeed"):
+        estimate(loes, str(toml), method="fdee", airspeed_mps=45.0)
+
+
 def test_empirical_column_only_for_the_hawk_campaign(hawk):
     assert "empirical" in estimate(hawk, "pitch", method="fdee").summary().columns
     mine = hawk.copy()

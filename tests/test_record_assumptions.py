@@ -126,7 +126,7 @@ def test_the_rig_records_end_at_rest(name):
     m = sid.datasets.load_maneuver("hawk_rough", name)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RecordWarning)
-        sid.estimate(m, m.meta["axis"], method="fdoe", airspeed_mps=m.airspeed_mps)
+        sid.estimate(m, m.meta["axis"], method="fdoe")          # the sidecar's airspeed
 
 
 def test_an_attitude_left_at_a_new_angle_is_not_at_rest():

@@ -108,7 +108,8 @@ _TIME_DOMAIN = ("tdoe", "fem")
 
 
 #: Rig models whose output equation needs the airspeed.
-_NEEDS_AIRSPEED = ("pitch", "yaw", "dutch_roll", "heave_pitch")
+#: The rig models that take the run's airspeed (:func:`sidlib.modelfile.uses_airspeed`).
+_NEEDS_AIRSPEED = tuple(n for n in models.RIG_MODELS if modelfile.uses_airspeed(n))
 
 
 def _record_name(maneuver):
@@ -141,6 +142,12 @@ def _resolve_model(model, maneuver=None, airspeed_mps=None):
     """A model object from a rig name, a model file or factory spec, or a model."""
     if isinstance(model, (str, os.PathLike)):
         spec = os.fspath(model)
+        if airspeed_mps is not None and spec not in _NEEDS_AIRSPEED:
+            # a TOML model, a factory or the roll model states its own constants: an
+            # airspeed given for it would be silently ignored
+            raise EstimationError(f"model {spec} uses no airspeed: airspeed_mps="
+                                  f"{airspeed_mps!r} would not be used (give it only for "
+                                  f"{', '.join(_NEEDS_AIRSPEED)})")
         v = (_airspeed(spec, maneuver, airspeed_mps) if spec in _NEEDS_AIRSPEED else None)
         return modelfile.load_model(spec, airspeed_mps=v)
     if model is None or not hasattr(model, "outputs"):
