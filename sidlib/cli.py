@@ -238,6 +238,10 @@ def _cmd_estimate(args):
     if res.info.get("corrected_bounds"):
         print(f"std_error_corrected: {_CORRECTIONS.get(res.info['corrected_bounds'], '')}"
               f" ({res.info['corrected_bounds']})")
+    if res.info.get("corrected_bounds_withheld"):
+        print(f"std_error_corrected: {res.info['corrected_bounds_withheld']}")
+    if res.info.get("start"):
+        print(f"started from: {res.info['start']}")
     if out:
         _write_json(res.to_dict(), out)
         print(f"wrote {out}")

@@ -166,3 +166,22 @@ def test_tdoe_starts_from_the_models_values_when_its_fdoe_start_wanders_off():
         r = sid.estimate(m, _model(), method="tdoe")
     assert r.info["start"].startswith("nominal")
     assert any("explains little of alpha" in w for w in r.info["warnings"])
+
+
+def test_the_corrected_bound_needs_two_frequency_blocks_a_parameter():
+    # Monte Carlo (BLOCKS_PER_PARAMETER): with fewer the block bound is 1.3-13 times the
+    # scatter; it is withheld, saying what grid or record would give it
+    t = np.arange(0, 12, 0.02)
+    de = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.4, amplitude=2.0,
+                                         start_s=1.0))
+    m = _record(de, t, input={"start_s": 1.0})
+    fine = sid.estimate(m, _model(), band_hz=(0.2, 3.0))
+    assert np.isfinite(fine.std_errors_corrected).all()
+    assert "corrected_bounds_withheld" not in fine.info
+    coarse = sid.estimate(m, _model(), band_hz=(0.2, 3.0), df_hz=0.05)
+    assert coarse.std_errors_corrected is None and np.isfinite(coarse.std_errors).all()
+    assert "6 blocks of 9 frequencies for 5 parameters" in coarse.info["corrected_bounds_withheld"]
+    assert "df <= 0.03" in coarse.info["corrected_bounds_withheld"]
+    short = _record(de[:200], t[:200], input={"start_s": 1.0})          # 4 s
+    r = sid.estimate(short, _model(), band_hz=(0.5, 3.0))
+    assert "a longer record or a wider band" in r.info["corrected_bounds_withheld"]

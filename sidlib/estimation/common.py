@@ -1115,7 +1115,7 @@ def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
     return FrequencyData(ft.f_hz, XY[:m], XY[m:], T, float(df_hz), t, U, Z, ft)
 
 
-def frequency_covariances(fit, data):
+def frequency_covariances(fit, data, n_model=None):
     """Covariances of a frequency-domain fit: exact for white noise, and corrected.
 
     Parameters
@@ -1126,6 +1126,9 @@ def frequency_covariances(fit, data):
         ``info_scale``).
     data : FrequencyData
         The transformed record (its :attr:`~FrequencyData.kernel`).
+    n_model : int, optional
+        Model parameters among ``fit.theta`` (default all): the corrected
+        bound needs :data:`BLOCKS_PER_PARAMETER` blocks each.
 
     Returns
     -------
@@ -1139,7 +1142,8 @@ def frequency_covariances(fit, data):
         blocks of two natural resolutions 1/T (at least 9 frequencies), each block's residuals
         divided by ``I − H_bb`` for the power the fit absorbed there
         (:func:`sidlib.mle.block_residual_covariance`); None when some
-        parameter is unidentifiable.
+        parameter is unidentifiable, or when the band holds too few blocks
+        (:func:`corrected_blocks_missing`).
     """
     K, L = data.kernel
     keep = [i for i in range(fit.theta.size) if np.all(np.isfinite(fit.cov[i]))]
@@ -1155,12 +1159,61 @@ def frequency_covariances(fit, data):
     cov[ix] = dof * mle.kernel_residual_covariance(dv, fit.s, fit.cov[ix], K, complementary=L)
     if fit.unidentifiable or len(keep) < fit.theta.size:
         return cov, None
-    per_resolution = 1.0 / max(data.duration_s * data.df_hz, 1e-3)
-    # blocks of two natural resolutions 1/T and at least 9 frequencies (Monte Carlo:
-    # with 5 frequencies, 30 s white-noise records come out 10 % optimistic)
-    block = max(int(2 * round(per_resolution)) + 1, 9)
-    cov_c = mle.block_residual_covariance(fit.v, dv, fit.s, fit.cov, block=block)
+    if corrected_blocks_missing(data, fit.theta.size if n_model is None else n_model):
+        return cov, None
+    cov_c = mle.block_residual_covariance(fit.v, dv, fit.s, fit.cov, block=jackknife_block(data))
     return cov, cov_c
+
+
+#: The corrected bound's blocks per fitted model parameter, at least.  Monte Carlo
+#: (the short-period model, 5 parameters, AR(0.8) residuals, 150 seeds, 12 s records,
+#: blocks of 9 frequencies): mean corrected s.e. / scatter 0.95-0.99 with 16 blocks,
+#: 1.01-1.07 with 13, 1.03-1.11 with 11, 1.12-1.33 with 9, 1.3-2.2 with 6.5, 2.4-13
+#: with 3 (the leverage correction of a block that holds much of the information
+#: blows up).  fdoe's boundary terms do not count: with them, 16 blocks give 0.95-0.99.
+BLOCKS_PER_PARAMETER = 2
+
+
+def jackknife_block(data):
+    """Frequencies per block of the corrected bound: two natural resolutions 1/T, at least 9.
+
+    (Monte Carlo: with 5 frequencies, 30 s white-noise records come out 10 %
+    optimistic.)
+    """
+    per_resolution = 1.0 / max(data.duration_s * data.df_hz, 1e-3)
+    return max(int(2 * round(per_resolution)) + 1, 9)
+
+
+def corrected_blocks_missing(data, n_model):
+    """Why a frequency-domain fit gets no corrected bound, or None when it does.
+
+    The block bound needs :data:`BLOCKS_PER_PARAMETER` blocks
+    (:func:`jackknife_block`) per model parameter; fewer, and it is several
+    times too large (no answer rather than a useless one).
+
+    Parameters
+    ----------
+    data : FrequencyData
+    n_model : int
+        Model parameters fitted (not fdoe's boundary terms).
+
+    Returns
+    -------
+    str or None
+    """
+    block = jackknife_block(data)
+    n_blocks = data.f_hz.size // block
+    need = BLOCKS_PER_PARAMETER * int(n_model)
+    if n_blocks >= need:
+        return None
+    band = float(data.f_hz[-1] - data.f_hz[0])
+    most = int(band * data.duration_s / 2.0)      # blocks of two resolutions 1/T fill the band
+    how = (f"a grid of df <= {band / (9 * need):.3g} Hz gives enough" if most >= need else
+           f"on a {data.duration_s:.3g} s record a {band:.3g} Hz band holds at most {most}: "
+           "a longer record or a wider band")
+    return (f"not given: {n_blocks} block{'s' * (n_blocks != 1)} of {block} frequencies for "
+            f"{n_model} parameters, "
+            f"the block bound needs {need} ({how})")
 
 
 def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
@@ -1207,7 +1260,8 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         (:func:`frequency_covariances`).
     """
     t = Y = Z = None
-    cov, cov_c = frequency_covariances(fit, data)
+    cov, cov_c = frequency_covariances(fit, data, n_model)
+    withheld = corrected_blocks_missing(data, n_model) if cov_c is None else None
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z
@@ -1225,4 +1279,5 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         param_map=pm, n_model=n_model, freq_names=freq_names, cov_corrected=cov_c,
         info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
               "n_freq_independent": data.n_independent,
-              "duration_s": data.duration_s, "df_hz": data.df_hz})
+              "duration_s": data.duration_s, "df_hz": data.df_hz,
+              **({"corrected_bounds_withheld": withheld} if withheld else {})})
