@@ -226,8 +226,12 @@ def _cmd_estimate(args):
     from .estimation import estimate
 
     m = _read_for_airspeed(args.maneuver, args.model, args.airspeed)
+    if args.boundary and args.method != "fdoe":
+        raise _UserError(f"--boundary is an option of fdoe, not of {args.method} "
+                         "(tdoe and fem simulate from the record's start and need none)")
+    extra = {"boundary": True} if args.boundary else {}
     res = estimate(m, args.model, method=args.method, band_hz=args.band, df_hz=args.df,
-                   compat=args.compat, servo=args.servo, airspeed_mps=args.airspeed)
+                   compat=args.compat, servo=args.servo, airspeed_mps=args.airspeed, **extra)
     print(res.summary_text(lambda v: f"{v:.4f}"))     # from the arrays: no pandas
     flagged = res.correlated(0.9)
     if len(flagged):
@@ -471,6 +475,9 @@ def build_parser():
     _band(s)
     s.add_argument("--df", type=float, default=0.02, help="frequency resolution [Hz] (default 0.02)")
     s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")
+    s.add_argument("--boundary", action="store_true",
+                   help="fdoe: also estimate the initial and final states, for a record that "
+                        "does not start and end at rest")
     _json_out(s)
     s.set_defaults(func=_cmd_estimate)
 

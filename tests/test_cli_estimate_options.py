@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-import scipy.signal as ss
 
 from sidlib.actuator import PAPER_SERVO
 from sidlib.cli import main
@@ -13,23 +12,7 @@ from sidlib.io import Maneuver, write_maneuver
 from sidlib.modelfile import load_model
 from sidlib.rig import simulate_maneuver
 
-TRUTH = dict(Za=-1.2, Ma=-9.0, Mq=-2.5, Mde=-12.0, Zde=-0.15)
-
-SP_TOML = """name = "short_period"
-kind = "state_space"
-inputs = ["de"]
-outputs = ["alpha", "q"]
-states = ["alpha", "q"]
-A = [["Za", 1.0], ["Ma", "Mq"]]
-B = [["Zde"], ["Mde"]]
-C = [[1, 0], [0, 1]]
-[start]
-Za = -1.0
-Ma = -5.0
-Mq = -1.0
-Mde = -5.0
-Zde = 0.0
-"""
+from short_period import SP_TOML, TRUTH, response
 
 
 def _3211(t, start=1.0, width=0.4, amp=np.deg2rad(2.0)):
@@ -49,10 +32,7 @@ def _short_period_record(folder, name, *, command, servo=None, seed=0):
     cmd = _3211(t)
     tf = np.arange(t.size * k) * 0.02 / k
     de = np.repeat(cmd, k) if servo is None else servo.simulate(tf, np.repeat(cmd, k))
-    sp = ss.StateSpace([[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]],
-                       [[TRUTH["Zde"]], [TRUTH["Mde"]]], np.eye(2), np.zeros((2, 1)))
-    _, y, _ = ss.lsim(sp, de, tf)
-    y = y[::k]
+    y = response(tf, de)[::k]
     rng = np.random.default_rng(seed)
     z = y + rng.normal(0, np.deg2rad([0.05, 0.1]), y.shape)
     u = "de_cmd" if command else "de"
@@ -179,3 +159,27 @@ def test_a_rig_sidecar_without_airspeed_says_to_add_it_even_with_airspeed(tmp_pa
     assert main(["estimate", str(rec), "--model", "pitch", "--airspeed", "45"]) == 2
     line = _one_line(capsys, "column airspeed_mps: missing required key")
     assert '"airspeed_mps": 45' in line
+
+
+# -- --boundary ------------------------------------------------------------------------
+
+def test_boundary_fits_a_record_that_ends_in_motion_without_the_warning(tmp_path, capsys,
+                                                                       sp_model):
+    t = np.arange(0, 20, 0.02)
+    de = np.where(t > 2, np.deg2rad(1.0) * np.sin(2 * np.pi * t), 0.0)    # a sine to the end
+    z = response(t, de) + np.random.default_rng(1).normal(0, np.deg2rad([0.03, 0.06]),
+                                                           (t.size, 2))
+    m = Maneuver.from_arrays(t, {"de": de, "alpha": z[:, 0], "q": z[:, 1]}, name="end",
+                             inputs=["de"], outputs=["alpha", "q"], input={"start_s": 2.0},
+                             units={"t": "s", "de": "rad", "alpha": "rad", "q": "rad/s"})
+    rec = write_maneuver(m, tmp_path / "end.csv", float_format="%.9f")[0]
+    assert main(["estimate", str(rec), "--model", str(sp_model)]) == 0
+    assert "does not end at rest" in capsys.readouterr().err
+    assert main(["estimate", str(rec), "--model", str(sp_model), "--boundary"]) == 0
+    out, err = capsys.readouterr()
+    assert "does not end at rest" not in err and "xT_q" in out
+    est = _estimates(out)
+    assert est["Za"] == pytest.approx(TRUTH["Za"], rel=0.1)
+    assert main(["estimate", str(rec), "--model", str(sp_model), "--boundary",
+                 "--method", "tdoe"]) == 2
+    _one_line(capsys, "--boundary is an option of fdoe")

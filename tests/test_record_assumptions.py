@@ -8,45 +8,23 @@
 * fdoe starts from the model's own values, and says so, when equation error
   cannot see the model's states (a parameter in C); ``start="fdee"`` refuses.
 
-A generic short-period aircraft (no Hawk value anywhere): alpha [rad], q [rad/s],
-elevator de [rad]; records simulated with the truth below.
+A generic short-period aircraft (``short_period.py``, no Hawk value anywhere),
+records simulated with its truth.
 """
 
 import warnings
 
 import numpy as np
 import pytest
-from scipy import signal
 
 import sidlib as sid
 from sidlib.estimation.common import input_onset, not_at_rest, trim_window
 from sidlib.estimation.equation_error import StructureError
 from sidlib.exceptions import RecordWarning
-
-TRUTH = {"Za": -1.2, "Ma": -9.0, "Mq": -2.5, "Mde": -12.0, "Zde": -0.15}
-
-SP = """
-name = "short_period"
-kind = "state_space"
-inputs = ["de"]
-outputs = ["alpha", "q"]
-states = ["alpha", "q"]
-A = [["Za", 1.0], ["Ma", "Mq"]]
-B = [["Zde"], ["Mde"]]
-C = [[1, 0], [0, 1]]
-[start]
-Za = -1.0
-Ma = -5.0
-Mq = -1.0
-Mde = -5.0
-Zde = 0.0
-"""
-
+from short_period import SP_TOML, TRUTH, response
 
 def _record(de, t, *, seed=0, nz=False, **meta):
-    A = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
-    B = [[TRUTH["Zde"]], [TRUTH["Mde"]]]
-    _, y, x = signal.lsim((A, B, np.eye(2), np.zeros((2, 1))), de, t)
+    y = x = response(t, de)
     rng = np.random.default_rng(seed)
     cols = {"de": de, "alpha": y[:, 0] + rng.normal(0, 5e-4, t.size),
             "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
@@ -68,7 +46,7 @@ def _sweep(t, start_s, f0=0.1, f1=2.0, end_s=None):
 
 
 def _model():
-    return sid.modelfile.model_from_toml(SP)
+    return sid.modelfile.model_from_toml(SP_TOML)
 
 
 def test_the_onset_is_the_last_quiet_sample_before_the_input_moves():
@@ -138,7 +116,7 @@ def test_an_attitude_left_at_a_new_angle_is_not_at_rest():
 
 
 def test_fdoe_starts_from_the_models_values_when_equation_error_cannot_see_its_states():
-    src = SP.replace('outputs = ["alpha", "q"]', 'outputs = ["q", "nz"]').replace(
+    src = SP_TOML.replace('outputs = ["alpha", "q"]', 'outputs = ["q", "nz"]').replace(
         "C = [[1, 0], [0, 1]]", 'C = [[0, 1], ["Nza", 0]]') + "Nza = 1.0\n"
     model = sid.modelfile.model_from_toml(src)
     t = np.arange(0, 30, 0.02)

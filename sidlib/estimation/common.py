@@ -522,7 +522,8 @@ def warn_unless_at_rest(data, model, method):
         return
     what = ([f"input {model.inputs[i]} still moves" for i in moving]
             + [f"output {model.outputs[i]} ends away from its start" for i in drift])
-    fix = "pass boundary=True (--boundary)" if method == "fdoe" else "use fdoe with boundary=True"
+    fix = ("pass boundary=True (--boundary)" if method == "fdoe" else
+           "use fdoe with boundary=True (--method fdoe --boundary)")
     warnings.warn(f"the record does not end at rest ({'; '.join(what)} over its last 1 %): "
                   f"{method} assumes it starts and ends at rest, and its end terms bias the "
                   f"estimates; {fix}, or tdoe", RecordWarning, stacklevel=3)
