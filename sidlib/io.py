@@ -1602,8 +1602,8 @@ def check_band(maneuver_or_duration_s, band_hz, *, file=None):
     except (TypeError, ValueError):
         raise ManeuverError(f"band must be two numbers in Hz, got {band_hz!r}",
                             file=file) from None
-    if not (0 <= f0 < f1):
-        raise ManeuverError(f"band [{f0:g}, {f1:g}] Hz must satisfy 0 <= f0 < f1", file=file)
+    if not (0 < f0 < f1 < math.inf):        # the estimators' rule (frequency_data)
+        raise ManeuverError(f"band [{f0:g}, {f1:g}] Hz must satisfy 0 < f0 < f1", file=file)
     if f1 > nyq:
         raise ManeuverError(f"band upper edge {f1:g} Hz is above the Nyquist "
                             f"frequency {nyq:g} Hz", file=file)

@@ -247,10 +247,10 @@ class ValidationResult(FitResult):
         for o, row in self.metrics.iterrows():
             why = []
             if np.isfinite(row["rms_ratio"]) and row["rms_ratio"] > RMS_RATIO_LIMIT:
-                why.append(f"prediction RMS {row['rms_ratio']:.2f} times the identification RMS "
+                why.append(f"prediction RMS {row['rms_ratio']:.3g} times the identification RMS "
                            f"(limit {RMS_RATIO_LIMIT:g})")
             if np.isfinite(row["r2"]) and row["r2"] < R2_LIMIT:
-                why.append(f"R² {row['r2']:.2f} below {R2_LIMIT:g}")
+                why.append(f"R² {row['r2']:.3g} below {R2_LIMIT:g}")
             if why:
                 out[o] = "; ".join(why)
         return out

@@ -316,8 +316,10 @@ class TestBand:
             check_band(pitch_record, (1.0, 60.0))
 
     def test_malformed_band(self):
-        with pytest.raises(ManeuverError, match="0 <= f0 < f1"):
-            check_band(10.0, (3.0, 1.0))
+        # the estimators' rule: a band from 0 Hz is refused here too, not later
+        for band in ((3.0, 1.0), (0.0, 3.0), (-1.0, 3.0), (0.2, float("inf"))):
+            with pytest.raises(ManeuverError, match=r"0 < f0 < f1"):
+                check_band(10.0, band)
 
 
 #: Spellings of each angle unit a record may use, and the unit they mean.
