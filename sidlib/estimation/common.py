@@ -500,6 +500,8 @@ def not_at_rest(t, U, Z):
     end = X[:, -n:]
     moving = np.abs(end[:m] - ref[:m, None]).max(axis=1) > move[:m]
     drift = np.abs(end[m:].mean(axis=1) - ref[m:]) > 0.25 * ptp[m:]
+    if not (moving.any() or drift.any()):
+        return [], []                    # the usual case, without the index lists
     return [int(i) for i in np.flatnonzero(moving)], [int(i) for i in np.flatnonzero(drift)]
 
 
