@@ -195,7 +195,8 @@ def test_a_jobs_count_below_one_or_not_whole_is_refused(tmp_path, jobs):
 
 def test_unknown_or_mistyped_parameter_is_refused_before_anything_is_written(tmp_path):
     out = tmp_path / "build"
-    with pytest.raises(SidlibError, match="'f_max' is declared by no notebook"):
+    with pytest.raises(SidlibError, match="'f_max' is declared by no notebook.*they declare: "
+                                          ".*f_max_hz"):
         sid.book.run_book(out, parameters={"f_max": 2.5})
     with pytest.raises(SidlibError, match="'f_max_hz' of 04_estimation.ipynb is float"):
         sid.book.run_book(out, parameters={"f_max_hz": "fast"})
@@ -240,3 +241,14 @@ def test_out_folder_keeps_files_the_book_did_not_write(tmp_path):
         sid.book.run_book(out, notebook_dir=nb, progress=False)
     assert (out / "artefacts" / "my_plot.png").read_bytes() == b"mine"
     assert (out / "artefacts" / "table_9_renamed.csv").is_file(), "a refused run removes nothing"
+
+
+def test_the_parameters_a_run_set_are_shown_in_its_index_and_recorded(tmp_path):
+    nb, out = write_tiny_book(tmp_path / "nb"), tmp_path / "build"
+    sid.book.run_book(out, notebook_dir=nb, parameters={"scale": 2.5}, progress=False)
+    assert "<code>scale = 2.5</code>" in (out / "index.html").read_text()
+    run = json.loads((out / sid.book.RUN_MANIFEST).read_text())
+    assert run["parameters"] == {"scale": 2.5}
+    sid.book.run_book(out, notebook_dir=nb, progress=False)           # the defaults again
+    assert "Run with parameters set" not in (out / "index.html").read_text()
+    assert "parameters" not in json.loads((out / sid.book.RUN_MANIFEST).read_text())
