@@ -21,19 +21,27 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
                   **kwargs):
     """Plot a maneuver: commands, deflections, rates, attitudes (stacked).
 
+    A generic record (``maneuver.is_generic``) is drawn as its own signals
+    instead: one panel of its inputs, then its outputs, the signals of one
+    unit sharing a panel (inputs and outputs apart), each labelled with its
+    unit (rad and rad/s shown in deg and deg/s).
+
     Parameters
     ----------
     maneuver : sidlib.io.Maneuver
-        Any maneuver with ``*_cmd``, gyro and attitude columns (SI inside,
-        plotted in deg and deg/s).
-    ax : sequence of 3 or 4 matplotlib Axes, optional
-        Axes to draw into (4 with ``deflections``, else 3).
+        A rig maneuver with ``*_cmd``, gyro and attitude columns (SI inside,
+        plotted in deg and deg/s), or a generic record.
+    ax : sequence of matplotlib Axes, optional
+        Axes to draw into: for a rig maneuver 4 with ``deflections``, else 3;
+        for a generic record one per panel (the distinct units of its inputs
+        plus those of its outputs).
     deflections : bool, default True
         Add a panel of the surface deflections inferred from the commands
         through the servo model (:func:`sidlib.actuator.surface_deflection`,
-        before the transmission delay).
+        before the transmission delay).  Rig maneuvers only.
     servo : sidlib.actuator.Servo, optional
-        Servo for the deflections; default the sidecar's ``actuator``.
+        Servo for the deflections; default the sidecar's ``actuator``.  Rig
+        maneuvers only.
     title : str, optional
         Figure title; default the maneuver name and input.
     **kwargs
@@ -53,6 +61,8 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
     """
 
     check_kwargs(kwargs, ("figsize",), "plot_maneuver")
+    if maneuver.is_generic:
+        return _plot_record(maneuver, ax=ax, title=title, figsize=kwargs.get("figsize"))
     cols = list(maneuver.data.columns)
     cmds = [c for c in cols if c.endswith("_cmd")]
     gyros = [c for c in ("p", "q", "r") if c in cols]
@@ -89,11 +99,45 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
             a.legend(loc="upper right", ncol=3, fontsize="small", frameon=True, framealpha=0.85)
         axes[-1].set_xlabel("time [s]")
         if title is None:
-            inp = maneuver.meta.get("input") or {}
-            shape = inp.get("shape")
-            title = maneuver.name + (f": {shape}" if shape else "")
-            if inp.get("pulse_width_s"):
-                title += f", Δt = {inp['pulse_width_s']:g} s"
+            title = _default_title(maneuver)
+        if title:
+            fig.suptitle(title)
+        fig.align_ylabels(list(axes))
+    return fig
+
+
+def _default_title(maneuver):
+    """The maneuver's name, its input shape and pulse width when the sidecar gives them."""
+    inp = maneuver.meta.get("input") or {}
+    shape = inp.get("shape") if isinstance(inp, dict) else None
+    title = maneuver.name + (f": {shape}" if shape else "")
+    if isinstance(inp, dict) and inp.get("pulse_width_s"):
+        title += f", Δt = {inp['pulse_width_s']:g} s"
+    return title
+
+
+def _plot_record(record, *, ax, title, figsize):
+    """:func:`plot_maneuver` of a generic record: its inputs, then its outputs, by unit."""
+    units = record.data_units
+    panels = []                 # (display unit, scale, [columns]): inputs, then outputs
+    for names in (record.inputs, record.outputs):
+        groups = {}
+        for c in names:
+            groups.setdefault(display_unit(units.get(c, "")), []).append(c)
+        panels += [(u, k, cs) for (u, k), cs in groups.items()]
+    t = record.t
+    with style():
+        fig, axes = subplots(len(panels), 1, ax=ax, sharex=True,
+                             figsize=figsize or (7.0, 1.9 * len(panels)))
+        axes = np.atleast_1d(axes)
+        for a, (u, k, cs) in zip(axes, panels):
+            for c in cs:
+                a.plot(t, k * record[c], lw=0.8, label=c)
+            a.set_ylabel(f"{', '.join(cs)} [{u}]" if u else ", ".join(cs))
+            a.legend(loc="upper right", ncol=3, fontsize="small", frameon=True, framealpha=0.85)
+        axes[-1].set_xlabel("time [s]")
+        if title is None:
+            title = _default_title(record)
         if title:
             fig.suptitle(title)
         fig.align_ylabels(list(axes))

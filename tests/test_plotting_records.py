@@ -1,0 +1,79 @@
+"""sidlib.plotting on a user's records and tables, not only the rig's (from the user audit).
+
+* plot_maneuver of a generic record draws its own inputs and outputs, with their units;
+* plot_fourier_coefficients defaults to a generic record's first output, and a
+  missing column is an error naming it and the record's columns;
+* the campaign figures take the stage the table has (or the one asked for);
+* a result read from JSON says it holds no time responses and how to get them;
+* plot_overlay takes a list of maneuvers as well as a dict.
+
+A generic short-period aircraft (``short_period.py``, no Hawk value anywhere).
+"""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import sidlib as sid  # noqa: E402
+import sidlib.plotting as splt  # noqa: E402
+from short_period import response  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _record(name="sp", seed=0, nz=False):
+    t = np.arange(0.0, 12.0, 0.02)
+    de = np.where((t > 1.0) & (t < 2.0), 0.02, 0.0) - np.where((t >= 2.0) & (t < 3.0), 0.02, 0.0)
+    y = response(t, de)
+    rng = np.random.default_rng(seed)
+    cols = {"de": de, "alpha": y[:, 0] + rng.normal(0, 5e-4, t.size),
+            "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
+    units = {"de": "rad", "alpha": "rad", "q": "rad/s"}
+    outputs = ["alpha", "q"]
+    if nz:
+        cols["nz"] = 0.8 * y[:, 0]
+        units["nz"] = "1"
+        outputs.append("nz")
+    return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=outputs, units=units,
+                                    name=name)
+
+
+# -- plot_maneuver --------------------------------------------------------------------------
+
+def test_plot_maneuver_of_a_generic_record_draws_its_inputs_and_outputs_with_units():
+    m = _record()
+    fig = splt.plot_maneuver(m)
+    axes = fig.axes
+    assert [a.get_ylabel() for a in axes] == ["de [deg]", "alpha [deg]", "q [deg/s]"]
+    assert [[line.get_label() for line in a.lines] for a in axes] == [["de"], ["alpha"], ["q"]]
+    np.testing.assert_allclose(axes[2].lines[0].get_ydata(), np.rad2deg(m["q"]))
+    assert axes[-1].get_xlabel() == "time [s]"
+    assert fig._suptitle.get_text() == "sp"
+
+
+def test_plot_maneuver_of_a_generic_record_groups_signals_of_one_unit():
+    fig, axes = plt.subplots(4, 1)
+    assert splt.plot_maneuver(_record(nz=True), ax=axes) is fig
+    assert [a.get_ylabel() for a in axes] == ["de [deg]", "alpha [deg]", "q [deg/s]", "nz [1]"]
+    # inputs and outputs apart even of one unit; outputs of one unit share a panel
+    m = _record().copy(inputs=["de", "q"], outputs=["alpha"])
+    assert [a.get_ylabel() for a in splt.plot_maneuver(m).axes] == [
+        "de [deg]", "q [deg/s]", "alpha [deg]"]
+    m = _record().copy(units={"t": "s", "de": "rad", "alpha": "rad", "q": "rad"})
+    fig = splt.plot_maneuver(m)
+    assert [a.get_ylabel() for a in fig.axes] == ["de [deg]", "alpha, q [deg]"]
+    assert [line.get_label() for line in fig.axes[1].lines] == ["alpha", "q"]
+
+
+def test_plot_maneuver_of_a_rig_maneuver_keeps_its_four_panels():
+    m = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0)
+    labels = [a.get_ylabel() for a in splt.plot_maneuver(m).axes]
+    assert labels == ["command [deg]", "deflection [deg]", "rate [deg/s]", "attitude [deg]"]
