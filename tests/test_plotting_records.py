@@ -77,3 +77,29 @@ def test_plot_maneuver_of_a_rig_maneuver_keeps_its_four_panels():
     m = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0)
     labels = [a.get_ylabel() for a in splt.plot_maneuver(m).axes]
     assert labels == ["command [deg]", "deflection [deg]", "rate [deg/s]", "attitude [deg]"]
+
+
+# -- plot_fourier_coefficients --------------------------------------------------------------
+
+def test_fourier_coefficients_of_a_generic_record_default_to_its_first_output():
+    m = _record()
+    ax = splt.plot_fourier_coefficients(m).axes[0]
+    assert ax.get_ylabel() == "|b_k| of alpha [deg]"
+    f, b = sid.transforms.fourier_sine_coefficients(m["alpha"], m.t)
+    keep = f <= 15.0
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), np.rad2deg(np.abs(b[keep])))
+    assert splt.plot_fourier_coefficients(m, column="q").axes[0].get_ylabel() == \
+        "|b_k| of q [deg/s]"
+    m = _record(nz=True)                       # a column in its own unit is not scaled
+    ax = splt.plot_fourier_coefficients(m, column="nz").axes[0]
+    assert ax.get_ylabel() == "|b_k| of nz [1]"
+    _, b = sid.transforms.fourier_sine_coefficients(m["nz"], m.t)
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), np.abs(b[keep]))
+
+
+def test_fourier_coefficients_of_a_missing_column_name_it_and_the_record_columns():
+    with pytest.raises(sid.ManeuverError, match=r"column theta: .*'sp' has no column "
+                       r"'theta'; its columns: de, alpha, q"):
+        splt.plot_fourier_coefficients(_record(), column="theta")
+    rig = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0)
+    assert splt.plot_fourier_coefficients(rig).axes[0].get_ylabel() == "|b_k| of theta [deg]"
