@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
 import sidlib as sid  # noqa: E402
@@ -103,3 +104,49 @@ def test_fourier_coefficients_of_a_missing_column_name_it_and_the_record_columns
         splt.plot_fourier_coefficients(_record(), column="theta")
     rig = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0, duration_s=6.0)
     assert splt.plot_fourier_coefficients(rig).axes[0].get_ylabel() == "|b_k| of theta [deg]"
+
+
+# -- campaign figures ----------------------------------------------------------------------
+
+def _campaign_table(stages=("compat",), seeds=40):
+    """A campaign table with known scatter per stage: b_q 2e-4 about 0.01 rad/s, reported 1e-4."""
+    rng = np.random.default_rng(1)
+    rows = []
+    for stage in stages:
+        for record in ("c0.csv", "c1.csv"):
+            for seed in range(seeds):
+                for name, truth, sd, se in (("b_q", 0.01, 2e-4, 1e-4),
+                                            ("lambda_q", 0.04, 4e-4, 4e-4)):
+                    rows.append({"run_id": f"{record}-{seed}", "seed": seed, "record": record,
+                                 "parameter": f"{name}_{stage}" if stage != "compat" else name,
+                                 "stage": stage, "estimate": truth + sd * rng.standard_normal(),
+                                 "std_error": se, "std_error_corrected": se, "truth": truth,
+                                 "converged": True, "error": None, "wall_s": 1.0})
+    return pd.DataFrame(rows)
+
+
+def test_campaign_figures_of_a_compat_campaign_summarise_its_compat_stage():
+    t = _campaign_table()
+    ax = splt.plot_standard_errors(t[t.record == "c0.csv"]).axes[0]
+    assert [tl.get_text() for tl in ax.get_xticklabels()] == ["b_q", "lambda_q"]
+    heights = [p.get_height() for p in ax.patches]
+    assert heights[0] == pytest.approx(100 * 2e-4 / 0.01, rel=0.3)     # b_q scatter, % of truth
+    assert heights[2] == pytest.approx(100 * 1e-4 / 0.01)              # b_q reported
+    ax = splt.plot_accuracy(t, "record").axes[0]
+    assert [line.get_label() for line in ax.lines[::2]] == ["b_q RMS error", "lambda_q RMS error"]
+    assert [tl.get_text() for tl in ax.get_xticklabels()] == ["c0.csv", "c1.csv"]
+
+
+def test_campaign_figures_take_the_estimate_stage_first_or_the_stage_asked_for():
+    t = _campaign_table(("compat", "estimate"), seeds=10)
+    names = [tl.get_text() for tl in splt.plot_standard_errors(t).axes[0].get_xticklabels()]
+    assert names == ["b_q_estimate", "lambda_q_estimate"]
+    ax = splt.plot_accuracy(t, "record", stage="compat").axes[0]
+    assert [line.get_label() for line in ax.lines[::2]] == ["b_q RMS error", "lambda_q RMS error"]
+    with pytest.raises(sid.InputError, match=r"stage 'notebook' is not in the table "
+                       r"\(its stages: compat, estimate\)"):
+        splt.plot_standard_errors(t, stage="notebook")
+    t2 = _campaign_table(("compat", "notebook"), seeds=10)
+    with pytest.raises(sid.InputError, match="stages compat, notebook and no 'estimate'; "
+                       "give stage="):
+        splt.plot_accuracy(t2, "record")

@@ -13,10 +13,35 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..exceptions import InputError
 from ..montecarlo import monte_carlo_summary
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_accuracy", "plot_standard_errors"]
+
+
+def _stage(results, stage, func):
+    """The stage whose rows a figure summarises: ``stage``, else the table's own.
+
+    Default: ``estimate`` when the table has it, else its only stage (a
+    compatibility campaign's ``compat``).  Several stages and no
+    ``estimate``, or a ``stage`` the table lacks, is an error naming the
+    table's stages.
+    """
+    if "stage" not in results:
+        return "estimate" if stage is None else stage    # no stage column: every row
+    have = list(dict.fromkeys(results["stage"].dropna()))
+    if stage is None:
+        if "estimate" in have or not have:
+            return "estimate"
+        if len(have) == 1:
+            return have[0]
+        raise InputError(f"{func}: the table has the stages {', '.join(have)} and no "
+                         f"'estimate'; give stage= one of them")
+    if stage not in have:
+        raise InputError(f"{func}: stage {stage!r} is not in the table (its stages: "
+                         f"{', '.join(have) or 'none'})")
+    return stage
 
 
 def _parameters(summary, parameters):
@@ -29,7 +54,7 @@ def _parameters(summary, parameters):
     return list(parameters)
 
 
-def plot_standard_errors(results, *, parameters=None, ax=None, **kwargs):
+def plot_standard_errors(results, *, parameters=None, stage=None, ax=None, **kwargs):
     """Reported standard errors against the Monte Carlo scatter, per parameter.
 
     Parameters
@@ -37,7 +62,10 @@ def plot_standard_errors(results, *, parameters=None, ax=None, **kwargs):
     results : pandas.DataFrame
         Campaign table of one sweep point repeated over seeds.
     parameters : list of str, optional
-        Parameters to show (default all of the estimate stage).
+        Parameters to show (default all of the stage).
+    stage : str, optional
+        The rows of this stage (``"estimate"``, ``"compat"`` ...).  Default:
+        ``"estimate"`` when the table has it, else the table's only stage.
     ax : matplotlib.axes.Axes, optional
         Axes to draw into.
     **kwargs
@@ -51,7 +79,7 @@ def plot_standard_errors(results, *, parameters=None, ax=None, **kwargs):
         error and the corrected one; the ratio scatter / reported above.
     """
     check_kwargs(kwargs, {"title"}, "plot_standard_errors")
-    s = monte_carlo_summary(results)
+    s = monte_carlo_summary(results, stage=_stage(results, stage, "plot_standard_errors"))
     names = _parameters(s, parameters)
     s = s.loc[names]
     scale = 100.0 / np.abs(s["truth"].to_numpy())
@@ -71,7 +99,8 @@ def plot_standard_errors(results, *, parameters=None, ax=None, **kwargs):
     return fig
 
 
-def plot_accuracy(results, key, *, parameters=None, mark=None, ax=None, **kwargs):
+def plot_accuracy(results, key, *, parameters=None, stage=None, mark=None, ax=None,
+                  **kwargs):
     """RMS error and reported standard error of each parameter against a swept key.
 
     Parameters
@@ -82,7 +111,10 @@ def plot_accuracy(results, key, *, parameters=None, mark=None, ax=None, **kwargs
         The swept column, numeric (a line, e.g. ``pulse_width_s`` [s],
         ``f_max_hz`` [Hz]) or not (categories, e.g. ``shape``).
     parameters : list of str, optional
-        Parameters to show (default all of the estimate stage).
+        Parameters to show (default all of the stage).
+    stage : str, optional
+        The rows of this stage (``"estimate"``, ``"compat"`` ...).  Default:
+        ``"estimate"`` when the table has it, else the table's only stage.
     mark : (float, str), optional
         A value of ``key`` to mark with a vertical line and its label (e.g.
         the pulse width of the Δt = 0.35/f_n rule [s]).
@@ -100,7 +132,7 @@ def plot_accuracy(results, key, *, parameters=None, mark=None, ax=None, **kwargs
     check_kwargs(kwargs, {"title", "xlabel"}, "plot_accuracy")
     if key not in results:
         raise ValueError(f"key: the table has no column {key!r}")
-    s = monte_carlo_summary(results, by=key)
+    s = monte_carlo_summary(results, by=key, stage=_stage(results, stage, "plot_accuracy"))
     names = _parameters(s, parameters)
     values = list(dict.fromkeys(s.index.get_level_values(key)))
     numeric = all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
