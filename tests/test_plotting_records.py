@@ -150,3 +150,43 @@ def test_campaign_figures_take_the_estimate_stage_first_or_the_stage_asked_for()
     with pytest.raises(sid.InputError, match="stages compat, notebook and no 'estimate'; "
                        "give stage="):
         splt.plot_accuracy(t2, "record")
+
+
+# -- results read from JSON ----------------------------------------------------------------
+
+def _fit(method="fdoe"):
+    import warnings
+    from short_period import SP_TOML
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return sid.estimate(_record(), sid.modelfile.model_from_toml(SP_TOML), method=method)
+
+
+def test_a_result_read_from_json_says_it_holds_no_time_responses_and_how_to_get_them():
+    r = _fit()
+    assert len(splt.plot_fit(r).axes) == 2                 # the fit itself has them
+    rj = sid.results.EstimationResult.from_json(r.to_json())
+    for plot in (splt.plot_fit, splt.plot_residuals):
+        with pytest.raises(sid.InputError) as e:
+            plot(rj)
+        msg = str(e.value)
+        assert "holds no time responses" in msg and "read from JSON" in msg
+        assert "sidlib.estimate" in msg and "sidlib.validation.validate" in msg
+        assert "time_response" not in msg
+    # the way out it names works: the model the JSON records predicts the record
+    v = sid.validation.validate(rj, _record(seed=1))
+    assert len(splt.plot_validation(v).axes) == 2
+    # without a model to predict with, only the re-fit is offered
+    bare = sid.results.EstimationResult.from_covariance(pd.Series({"a": 1.0}), [[0.01]])
+    with pytest.raises(sid.InputError, match="sidlib.estimate for them$"):
+        splt.plot_fit(bare)
+
+
+def test_frequency_fit_of_a_time_domain_or_json_result_says_why_it_has_no_transforms():
+    r = _fit()
+    assert len(splt.plot_frequency_fit(r).axes) == 2
+    for res in (_fit("tdoe"), sid.results.EstimationResult.from_json(r.to_json())):
+        with pytest.raises(sid.InputError, match="no Fourier transforms .*time-domain fit "
+                           ".*read from JSON .*method='fdoe' or 'fdee'"):
+            splt.plot_frequency_fit(res)
+    assert _fit("fdee").measured_f is not None             # the methods it names have them

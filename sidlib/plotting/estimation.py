@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
+from ..exceptions import InputError
 from ._base import check_kwargs, display_unit, measured_vs_model, style, subplots
 
 __all__ = ["plot_fit", "plot_frequency_fit", "plot_residuals"]
@@ -38,8 +39,20 @@ def _unit(result, name):
 
 
 def _need(result, attr, what):
-    if getattr(result, attr) is None:
-        raise ValueError(f"{what}: the result has no {attr} (fit with time_response=True)")
+    """Refuse a result without its time responses, saying why it has none and where to get them.
+
+    A result read from JSON (``EstimationResult.from_json``) keeps the
+    estimates and their errors, not the time series of the fit.
+    """
+    if getattr(result, attr) is not None:
+        return
+    predict = ("; or predict the record with the result's model: "
+               "sidlib.validation.validate(result, maneuver), drawn by plot_validation"
+               if getattr(result, "model_object", None) is not None else "")
+    raise InputError(
+        f"{what}: the result holds no time responses ({attr}); a result read from JSON "
+        f"(EstimationResult.from_json) keeps only the estimates. Re-fit the record with "
+        f"sidlib.estimate for them{predict}")
 
 
 def plot_fit(results, *, ax=None, **kwargs):
@@ -59,6 +72,12 @@ def plot_fit(results, *, ax=None, **kwargs):
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    InputError
+        For a result without time responses (one read from JSON), saying
+        how to get them.
     """
 
     check_kwargs(kwargs, {"title", "labels"}, "plot_fit")
@@ -94,6 +113,12 @@ def plot_residuals(results, *, ax=None, **kwargs):
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    InputError
+        For a result without time responses (one read from JSON), saying
+        how to get them.
     """
 
     check_kwargs(kwargs, {"nperseg", "title"}, "plot_residuals")
@@ -148,7 +173,11 @@ def plot_frequency_fit(result, *, ax=None, **kwargs):
 
     check_kwargs(kwargs, {"title"}, "plot_frequency_fit")
     if result.measured_f is None:
-        raise ValueError("plot_frequency_fit: the result has no frequency-domain data")
+        raise InputError(
+            "plot_frequency_fit: the result holds no Fourier transforms (measured_f): a "
+            "time-domain fit (tdoe, fem) has none, and a result read from JSON "
+            "(EstimationResult.from_json) keeps only the estimates; fit the record with "
+            "method='fdoe' or 'fdee' for them")
     cols = list(result.measured_f.columns)
     with style():
         fig, axes = subplots(len(cols), 1, ax=ax, figsize=(6.0, 1.9 * len(cols) + 0.5))
