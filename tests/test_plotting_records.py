@@ -190,3 +190,21 @@ def test_frequency_fit_of_a_time_domain_or_json_result_says_why_it_has_no_transf
                            ".*read from JSON .*method='fdoe' or 'fdee'"):
             splt.plot_frequency_fit(res)
     assert _fit("fdee").measured_f is not None             # the methods it names have them
+
+
+# -- plot_overlay ---------------------------------------------------------------------------
+
+def test_plot_overlay_takes_a_list_of_maneuvers_labelled_by_their_names():
+    a, b = _record("flight 1", seed=0), _record("flight 2", seed=1)
+    ax = splt.plot_overlay([a, b], "q").axes[0]
+    assert [line.get_label() for line in ax.lines] == ["flight 1", "flight 2"]
+    assert ax.get_ylabel() == "q [deg/s]"
+    np.testing.assert_allclose(ax.lines[1].get_ydata(), np.rad2deg(b["q"]))
+    ax = splt.plot_overlay((a, _record("flight 1", seed=2)), "alpha").axes[0]
+    assert [line.get_label() for line in ax.lines] == ["flight 1 #1", "flight 1 #2"]
+    assert [line.get_label() for line in splt.plot_overlay(a, "q").axes[0].lines] == ["flight 1"]
+    with pytest.raises(sid.ManeuverError, match="'flight 1' has no column 'theta'; "
+                       "its columns: de, alpha, q"):
+        splt.plot_overlay([a, b], "theta")
+    with pytest.raises(sid.InputError, match="no maneuvers"):
+        splt.plot_overlay([], "q")

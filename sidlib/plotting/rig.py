@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..actuator import surface_deflection
+from ..exceptions import InputError, ManeuverError
 from ._base import check_kwargs, display_unit, style, subplots
 
 __all__ = ["plot_maneuver", "plot_overlay", "plot_sensor_errors"]
@@ -191,9 +192,10 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
 
     Parameters
     ----------
-    maneuvers : mapping of str to sidlib.io.Maneuver
+    maneuvers : mapping of str to sidlib.io.Maneuver, or sequence of Maneuver
         Legend label -> maneuver (e.g. the same input without and with
-        turbulence).
+        turbulence), or the maneuvers, labelled by their names (a name that
+        two share gets its position, ``#1``, ``#2`` ...).
     column : str
         The column to plot (SI inside: rad and rad/s are shown in deg and
         deg/s, other units as they are).
@@ -210,8 +212,10 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
 
     Raises
     ------
-    ValueError
-        When ``maneuvers`` is empty or a maneuver has no column ``column``.
+    InputError
+        When ``maneuvers`` is empty.
+    ManeuverError
+        When a maneuver has no column ``column`` (naming its columns).
 
     Examples
     --------
@@ -225,11 +229,14 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
     """
 
     check_kwargs(kwargs, ("figsize",), "plot_overlay")
+    maneuvers = _labelled(maneuvers)
     if not maneuvers:
-        raise ValueError("plot_overlay: no maneuvers given")
+        raise InputError("plot_overlay: no maneuvers given")
     for label, m in maneuvers.items():
-        if column not in m.data.columns:
-            raise ValueError(f"plot_overlay: maneuver {label!r} has no column {column!r}")
+        if column not in m.columns:
+            raise ManeuverError(f"plot_overlay: maneuver {label!r} has no column {column!r}; "
+                                f"its columns: {', '.join(m.columns)}",
+                                file=m.path, column=column)
     units = {m.data_units.get(column) for m in maneuvers.values()}
     shown, scale = display_unit(units.pop()) if len(units) == 1 else (None, 1.0)
     with style():
@@ -243,3 +250,15 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
             a.set_title(title)
         a.legend()
     return fig
+
+
+def _labelled(maneuvers):
+    """``{label: maneuver}`` of a mapping, a sequence or one maneuver (labels: the names)."""
+    if hasattr(maneuvers, "items"):
+        return dict(maneuvers)
+    if hasattr(maneuvers, "data") and hasattr(maneuvers, "t"):
+        maneuvers = [maneuvers]
+    maneuvers = list(maneuvers)
+    names = [m.name for m in maneuvers]
+    return {(n if names.count(n) == 1 else f"{n} #{i + 1}"): m
+            for i, (n, m) in enumerate(zip(names, maneuvers))}
