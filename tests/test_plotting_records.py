@@ -1,6 +1,7 @@
 """sidlib.plotting on a user's records and tables, not only the rig's (from the user audit).
 
-* plot_maneuver of a generic record draws its own inputs and outputs, with their units;
+* plot_maneuver of a generic record draws its own inputs, outputs and other columns,
+  with their units;
 * plot_fourier_coefficients defaults to a generic record's first output, and a
   missing column is an error naming it and the record's columns;
 * the campaign figures take the stage the table has (or the one asked for);
@@ -72,6 +73,10 @@ def test_plot_maneuver_of_a_generic_record_groups_signals_of_one_unit():
     fig = splt.plot_maneuver(m)
     assert [a.get_ylabel() for a in fig.axes] == ["de [deg]", "alpha, q [deg]"]
     assert [line.get_label() for line in fig.axes[1].lines] == ["alpha", "q"]
+    # a column neither input nor output is drawn too, last
+    m = _record(nz=True).copy(outputs=["alpha", "q"])
+    assert [a.get_ylabel() for a in splt.plot_maneuver(m).axes] == [
+        "de [deg]", "alpha [deg]", "q [deg/s]", "nz [1]"]
 
 
 def test_plot_maneuver_of_a_rig_maneuver_keeps_its_four_panels():

@@ -23,9 +23,10 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
     """Plot a maneuver: commands, deflections, rates, attitudes (stacked).
 
     A generic record (``maneuver.is_generic``) is drawn as its own signals
-    instead: one panel of its inputs, then its outputs, the signals of one
-    unit sharing a panel (inputs and outputs apart), each labelled with its
-    unit (rad and rad/s shown in deg and deg/s).
+    instead: its inputs, then its outputs, then its other columns (e.g. the
+    attitudes of a compatibility run), the signals of one unit sharing a
+    panel (the three groups apart), each labelled with its unit (rad and
+    rad/s shown in deg and deg/s).
 
     Parameters
     ----------
@@ -34,8 +35,8 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
         plotted in deg and deg/s), or a generic record.
     ax : sequence of matplotlib Axes, optional
         Axes to draw into: for a rig maneuver 4 with ``deflections``, else 3;
-        for a generic record one per panel (the distinct units of its inputs
-        plus those of its outputs).
+        for a generic record one per panel (the distinct units of its inputs,
+        plus those of its outputs, plus those of its other columns).
     deflections : bool, default True
         Add a panel of the surface deflections inferred from the commands
         through the servo model (:func:`sidlib.actuator.surface_deflection`,
@@ -118,10 +119,11 @@ def _default_title(maneuver):
 
 
 def _plot_record(record, *, ax, title, figsize):
-    """:func:`plot_maneuver` of a generic record: its inputs, then its outputs, by unit."""
+    """:func:`plot_maneuver` of a generic record: inputs, outputs, other columns, by unit."""
     units = record.data_units
-    panels = []                 # (display unit, scale, [columns]): inputs, then outputs
-    for names in (record.inputs, record.outputs):
+    others = [c for c in record.columns if c not in record.inputs + record.outputs]
+    panels = []                 # (display unit, scale, [columns]): inputs, outputs, others
+    for names in (record.inputs, record.outputs, others):
         groups = {}
         for c in names:
             groups.setdefault(display_unit(units.get(c, "")), []).append(c)
