@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..actuator import surface_deflection
+from ..exceptions import InputError, ManeuverError
 from ._base import check_kwargs, display_unit, style, subplots
 
 __all__ = ["plot_maneuver", "plot_overlay", "plot_sensor_errors"]
@@ -21,19 +22,28 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
                   **kwargs):
     """Plot a maneuver: commands, deflections, rates, attitudes (stacked).
 
+    A generic record (``maneuver.is_generic``) is drawn as its own signals
+    instead: its inputs, then its outputs, then its other columns (e.g. the
+    attitudes of a compatibility run), the signals of one unit sharing a
+    panel (the three groups apart), each labelled with its unit (rad and
+    rad/s shown in deg and deg/s).
+
     Parameters
     ----------
     maneuver : sidlib.io.Maneuver
-        Any maneuver with ``*_cmd``, gyro and attitude columns (SI inside,
-        plotted in deg and deg/s).
-    ax : sequence of 3 or 4 matplotlib Axes, optional
-        Axes to draw into (4 with ``deflections``, else 3).
+        A rig maneuver with ``*_cmd``, gyro and attitude columns (SI inside,
+        plotted in deg and deg/s), or a generic record.
+    ax : sequence of matplotlib Axes, optional
+        Axes to draw into: for a rig maneuver 4 with ``deflections``, else 3;
+        for a generic record one per panel (the distinct units of its inputs,
+        plus those of its outputs, plus those of its other columns).
     deflections : bool, default True
         Add a panel of the surface deflections inferred from the commands
         through the servo model (:func:`sidlib.actuator.surface_deflection`,
-        before the transmission delay).
+        before the transmission delay).  Rig maneuvers only.
     servo : sidlib.actuator.Servo, optional
-        Servo for the deflections; default the sidecar's ``actuator``.
+        Servo for the deflections; default the sidecar's ``actuator``.  Rig
+        maneuvers only.
     title : str, optional
         Figure title; default the maneuver name and input.
     **kwargs
@@ -53,6 +63,8 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
     """
 
     check_kwargs(kwargs, ("figsize",), "plot_maneuver")
+    if maneuver.is_generic:
+        return _plot_record(maneuver, ax=ax, title=title, figsize=kwargs.get("figsize"))
     cols = list(maneuver.data.columns)
     cmds = [c for c in cols if c.endswith("_cmd")]
     gyros = [c for c in ("p", "q", "r") if c in cols]
@@ -89,11 +101,46 @@ def plot_maneuver(maneuver, *, ax=None, deflections=True, servo=None, title=None
             a.legend(loc="upper right", ncol=3, fontsize="small", frameon=True, framealpha=0.85)
         axes[-1].set_xlabel("time [s]")
         if title is None:
-            inp = maneuver.meta.get("input") or {}
-            shape = inp.get("shape")
-            title = maneuver.name + (f": {shape}" if shape else "")
-            if inp.get("pulse_width_s"):
-                title += f", Δt = {inp['pulse_width_s']:g} s"
+            title = _default_title(maneuver)
+        if title:
+            fig.suptitle(title)
+        fig.align_ylabels(list(axes))
+    return fig
+
+
+def _default_title(maneuver):
+    """The maneuver's name, its input shape and pulse width when the sidecar gives them."""
+    inp = maneuver.meta.get("input") or {}
+    shape = inp.get("shape") if isinstance(inp, dict) else None
+    title = maneuver.name + (f": {shape}" if shape else "")
+    if isinstance(inp, dict) and inp.get("pulse_width_s"):
+        title += f", Δt = {inp['pulse_width_s']:g} s"
+    return title
+
+
+def _plot_record(record, *, ax, title, figsize):
+    """:func:`plot_maneuver` of a generic record: inputs, outputs, other columns, by unit."""
+    units = record.data_units
+    others = [c for c in record.columns if c not in record.inputs + record.outputs]
+    panels = []                 # (display unit, scale, [columns]): inputs, outputs, others
+    for names in (record.inputs, record.outputs, others):
+        groups = {}
+        for c in names:
+            groups.setdefault(display_unit(units.get(c, "")), []).append(c)
+        panels += [(u, k, cs) for (u, k), cs in groups.items()]
+    t = record.t
+    with style():
+        fig, axes = subplots(len(panels), 1, ax=ax, sharex=True,
+                             figsize=figsize or (7.0, 1.9 * len(panels)))
+        axes = np.atleast_1d(axes)
+        for a, (u, k, cs) in zip(axes, panels):
+            for c in cs:
+                a.plot(t, k * record[c], lw=0.8, label=c)
+            a.set_ylabel(f"{', '.join(cs)} [{u}]" if u else ", ".join(cs))
+            a.legend(loc="upper right", ncol=3, fontsize="small", frameon=True, framealpha=0.85)
+        axes[-1].set_xlabel("time [s]")
+        if title is None:
+            title = _default_title(record)
         if title:
             fig.suptitle(title)
         fig.align_ylabels(list(axes))
@@ -147,9 +194,10 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
 
     Parameters
     ----------
-    maneuvers : mapping of str to sidlib.io.Maneuver
+    maneuvers : mapping of str to sidlib.io.Maneuver, or sequence of Maneuver
         Legend label -> maneuver (e.g. the same input without and with
-        turbulence).
+        turbulence), or the maneuvers, labelled by their names (a name that
+        two share gets its position, ``#1``, ``#2`` ...).
     column : str
         The column to plot (SI inside: rad and rad/s are shown in deg and
         deg/s, other units as they are).
@@ -166,8 +214,10 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
 
     Raises
     ------
-    ValueError
-        When ``maneuvers`` is empty or a maneuver has no column ``column``.
+    InputError
+        When ``maneuvers`` is empty.
+    ManeuverError
+        When a maneuver has no column ``column`` (naming its columns).
 
     Examples
     --------
@@ -181,11 +231,14 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
     """
 
     check_kwargs(kwargs, ("figsize",), "plot_overlay")
+    maneuvers = _labelled(maneuvers)
     if not maneuvers:
-        raise ValueError("plot_overlay: no maneuvers given")
+        raise InputError("plot_overlay: no maneuvers given")
     for label, m in maneuvers.items():
-        if column not in m.data.columns:
-            raise ValueError(f"plot_overlay: maneuver {label!r} has no column {column!r}")
+        if column not in m.columns:
+            raise ManeuverError(f"plot_overlay: maneuver {label!r} has no column {column!r}; "
+                                f"its columns: {', '.join(m.columns)}",
+                                file=m.path, column=column)
     units = {m.data_units.get(column) for m in maneuvers.values()}
     shown, scale = display_unit(units.pop()) if len(units) == 1 else (None, 1.0)
     with style():
@@ -199,3 +252,15 @@ def plot_overlay(maneuvers, column, *, ax=None, title=None, **kwargs):
             a.set_title(title)
         a.legend()
     return fig
+
+
+def _labelled(maneuvers):
+    """``{label: maneuver}`` of a mapping, a sequence or one maneuver (labels: the names)."""
+    if hasattr(maneuvers, "items"):
+        return dict(maneuvers)
+    if hasattr(maneuvers, "data") and hasattr(maneuvers, "t"):
+        maneuvers = [maneuvers]
+    maneuvers = list(maneuvers)
+    names = [m.name for m in maneuvers]
+    return {(n if names.count(n) == 1 else f"{n} #{i + 1}"): m
+            for i, (n, m) in enumerate(zip(names, maneuvers))}
