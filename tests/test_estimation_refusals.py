@@ -240,3 +240,12 @@ def test_no_warning_when_the_values_are_the_users_or_the_papers_own_record(at_45
     with warnings.catch_warnings():
         warnings.simplefilter("error", sid.exceptions.PaperValueWarning)
         estimate(record, model, method="fdee", free=free)
+
+
+def test_a_misspelt_start_name_is_an_error_not_ignored(hawk):
+    with pytest.raises(EstimationError, match="'m_qq' is not a parameter of model pitch"):
+        estimate(hawk, "pitch", start={"m_qq": -3.0})
+    # the estimators' own parameters and another fit's estimates are starts too
+    tdoe = estimate(hawk, "pitch", method="tdoe", start={"m_q": -3.0, "bias_q": 0.0})
+    assert tdoe.converged
+    assert estimate(hawk, "pitch", method="tdoe", start=estimate(hawk, "pitch")).converged

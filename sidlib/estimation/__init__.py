@@ -249,7 +249,8 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     start : mapping or EstimationResult, optional
         Starting values (fdoe: the fdee estimates by default; fdee: zeros;
         tdoe and fem: the fdoe estimates for a linear model, else nominal
-        values).
+        values).  A mapping's names must be the model's parameters (or the
+        estimator's own: ``x0_*``, ``bias_*`` ...); a misspelt one is an error.
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections applied to ``p, q, r`` first (Eq. 12).
     servo : {"paper", "none"}, sidlib.actuator.Servo or dict, optional
@@ -351,12 +352,37 @@ def _fair_start(fit, model):
     return not (lam.size and lam.real.max() > 1e-6 * max(1.0, float(np.abs(lam).max())))
 
 
+#: Name prefixes of the estimators' own parameters beside the model's (initial and final
+#: states, output biases; fem's gust and vibration terms and noise intensities).
+_NUISANCE_PREFIXES = ("x0_", "xT_", "bias_", "tau_", "f_", "freq_", "zeta_")
+
+
+def _check_start_names(start, model):
+    """A start given as a mapping names parameters the fit has, or is an error.
+
+    A misspelt name was ignored, and the fit started elsewhere than asked.
+    A result or a Series (another fit's estimates) may hold more names.
+    """
+    if not isinstance(start, dict):
+        return
+    names = set(getattr(model, "param_names", ()) or getattr(model, "params", {}) or ())
+    if not names:
+        return                        # a model that does not list its parameters
+    unknown = [k for k in start if k not in names and not str(k).startswith(_NUISANCE_PREFIXES)]
+    if unknown:
+        raise EstimationError(f"start: {', '.join(map(repr, unknown))} "
+                              f"{'is not a parameter' if len(unknown) == 1 else 'are not parameters'}"
+                              f" of model {getattr(model, 'name', '')} "
+                              f"({', '.join(sorted(names))})")
+
+
 def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat, servo, free,
               detrend, airspeed_mps, tol, max_iter, on_singular, reference, **kwargs):
     maneuver = maneuver_or_data if isinstance(maneuver_or_data, Maneuver) else None
     name = kwargs.pop("name", "")
     spec = model
     model = _resolve_model(model, maneuver, airspeed_mps)
+    _check_start_names(start, model)
     _warn_fixed_paper_values(model, free, maneuver)
     definition = _definition(spec, model, airspeed_mps)
     refs = _references(model, maneuver, reference)
