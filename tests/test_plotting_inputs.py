@@ -89,3 +89,12 @@ def test_plot_input_spectrum_per_shape_pulse_widths():
                                    pulse_width_s={"elevator 3-2-1-1": 0.3,
                                                   "aileron doublet": 0.15})
     assert_allclose(fig.axes[0].get_xlim()[1], 1 / 0.15)
+
+
+def test_a_recorded_maneuver_is_pointed_to_the_record_figures():
+    import sidlib as sid
+    from sidlib.exceptions import InputError
+    m = sid.datasets.load_maneuver("hawk", "pitch_3211")
+    for plot in (splt.plot_inputs, splt.plot_input_spectrum):
+        with pytest.raises(InputError, match="plot_maneuver"):
+            plot(m)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..inputs import (Multisine, energy_spectrum, multistep, multistep_duration_s,
                       signal_energy_spectrum)
+from ..exceptions import InputError
 from ._base import check_kwargs, style, subplots
 
 __all__ = ["plot_inputs", "plot_input_spectrum"]
@@ -26,6 +27,11 @@ def _is_pattern(value):
 def _as_items(inputs):
     """Normalise ``inputs`` to a list of (label, shape-or-signal)."""
 
+    if hasattr(inputs, "columns") and hasattr(inputs, "meta"):   # a Maneuver: a record
+        raise InputError("plot_inputs and plot_input_spectrum draw input designs (shape "
+                         "names, patterns, signals); a recorded maneuver is drawn by "
+                         "sidlib.plotting.plot_maneuver, its spectrum by "
+                         "plot_fourier_coefficients")
     if isinstance(inputs, Mapping):
         return list(inputs.items())
     if isinstance(inputs, (str, np.ndarray, Multisine)) or _is_pattern(inputs):
