@@ -43,7 +43,7 @@ def _warn_line(message, category, filename, lineno, file=None, line=None):
 _SEEN = set()
 
 
-def _out_path(arg, *records, files=(), overwrite=False):
+def _out_path(arg, *records, files=(), overwrite=False, figure=False):
     """Resolve an output path: never an input file, never an existing file unless asked.
 
     Parameters
@@ -57,8 +57,14 @@ def _out_path(arg, *records, files=(), overwrite=False):
         JSON, a sweep file); None entries are skipped.
     overwrite : bool
         Let an existing file that is no input be replaced.
+    figure : bool
+        The path is a figure: its suffix must name a format matplotlib
+        writes (checked before anything is written; a name without one
+        would be saved under another name, ``x`` as ``x.png``).
     """
     out = pathlib.Path(arg)
+    if figure:
+        _figure_format(out)
     if out.is_dir():
         raise _UserError(f"{out}: is a folder, not a file name")
     if out.exists():
@@ -71,6 +77,19 @@ def _out_path(arg, *records, files=(), overwrite=False):
         if not overwrite:
             raise _UserError(f"{out}: exists (--overwrite replaces it)")
     return out
+
+
+def _figure_format(path):
+    """The format of a figure file, from its suffix; a :class:`_UserError` if none is written."""
+    from matplotlib.backend_bases import FigureCanvasBase  # matplotlib: only for a --plot
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    kind = path.suffix[1:].lower()
+    if kind not in kinds:
+        what = f"suffix {path.suffix!r}" if path.suffix else "no suffix"
+        raise _UserError(f"{path}: {what} is not a figure format; end the name in one of "
+                         + ", ".join(f".{k}" for k in sorted(kinds)))
+    return kind
 
 
 def _model_file(spec):
@@ -281,7 +300,7 @@ def _cmd_campaign(args):
 def _cmd_validate(args):
     read = dict(files=(args.model_json, args.compat), overwrite=args.overwrite)
     out = _out_path(args.json, args.maneuver, **read) if args.json else None
-    plot = _out_path(args.plot, args.maneuver, **read) if args.plot else None
+    plot = _out_path(args.plot, args.maneuver, figure=True, **read) if args.plot else None
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise _UserError(f"{out}: --json and --plot name the same file")
     from .io import read_maneuver
@@ -339,7 +358,7 @@ def _validation_figure(v, path):
 
     fig = plot_validation([v], kind="both")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=150, format=_figure_format(path))
     plt.close(fig)
 
 

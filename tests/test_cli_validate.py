@@ -81,6 +81,27 @@ def test_validate_plot_writes_a_png_and_never_clobbers(work, capsys, tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.parametrize("name", ["x.noext", "x.txt", "x"])
+def test_validate_plot_refuses_a_name_matplotlib_cannot_write_before_writing_anything(
+        work, capsys, tmp_path, name):
+    out, plot = tmp_path / "v.json", tmp_path / name
+    capsys.readouterr()
+    assert main(["validate", str(work / "est.json"), str(work / "pitch_112.csv"),
+                 "--json", str(out), "--plot", str(plot)]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "not a figure format" in err and ".png" in err and ".pdf" in err
+    assert captured.out == "" and list(tmp_path.iterdir()) == []   # nothing printed or written
+
+
+def test_validate_plot_writes_the_format_its_suffix_names_in_any_case(work, tmp_path):
+    plot = tmp_path / "v.PDF"
+    assert main(["validate", str(work / "est.json"), str(work / "pitch_112.csv"),
+                 "--plot", str(plot)]) == 0
+    assert plot.read_bytes()[:5] == b"%PDF-"
+
+
 def test_validate_json_refuses_an_existing_file_and_an_input(work, capsys, tmp_path):
     out = tmp_path / "v.json"
     out.write_text("keep")
