@@ -1056,6 +1056,8 @@ class EstimationResult(FitResult):
     ``fit`` (per output: residual RMS in the named SI ``unit``, normalised
     RMS, R², Theil's inequality coefficient, and the same with the mean
     residual removed under ``bias_removed``), ``output_units``,
+    ``input_units`` (of each model input's column, its command column for a
+    command; absent in files of older versions),
     ``warnings`` and ``sidlib_version``, and, for a time-domain fit with
     corrected bounds, ``corrected_bounds`` (which correction:
     ``"larger"``, ``"process-noise"``, ``"autoregressive"`` or
@@ -1180,6 +1182,8 @@ class EstimationResult(FitResult):
                 "fit": self._fit_document(),
                 "output_units": {str(k): str(v) for k, v in
                                  (self.info.get("output_units") or {}).items()},
+                **({"input_units": {str(k): str(v) for k, v in self.info["input_units"].items()}}
+                   if self.info.get("input_units") is not None else {}),
                 "warnings": [str(w) for w in self.info.get("warnings") or ()],
                 "sidlib_version": str(self.info.get("sidlib_version") or __version__),
                 **({"corrected_bounds": str(self.info["corrected_bounds"])}
@@ -1197,8 +1201,11 @@ class EstimationResult(FitResult):
         ounits = d.get("output_units") or {}
         if not (isinstance(fit, dict) and all(isinstance(e, dict) for e in fit.values())):
             raise InputError("result JSON: 'fit' must be a map output -> {rms, r2, tic, unit}")
-        if not isinstance(warns, list) or not isinstance(ounits, dict):
-            raise InputError("result JSON: 'warnings' must be a list and 'output_units' an object")
+        iunits = d.get("input_units")      # absent in files written before sidlib wrote it
+        if not isinstance(warns, list) or not isinstance(ounits, dict) or not isinstance(
+                iunits, (dict, type(None))):
+            raise InputError("result JSON: 'warnings' must be a list, 'output_units' and "
+                             "'input_units' objects")
         if definition is not None and not isinstance(definition, dict):
             raise InputError("result JSON: 'model.definition' must be an object")
         record = str(d.get("record", ""))
@@ -1207,6 +1214,8 @@ class EstimationResult(FitResult):
                 "output_units": {str(k): str(v) for k, v in ounits.items()},
                 "warnings": [str(w) for w in warns],
                 "sidlib_version": str(d.get("sidlib_version", ""))}
+        if iunits is not None:
+            info["input_units"] = {str(k): str(v) for k, v in iunits.items()}
         if d.get("corrected_bounds"):       # which coloured-residual correction (tdoe)
             info["corrected_bounds"] = str(d["corrected_bounds"])
         fixed = _series_from_dict(d.get("fixed") or {}, "fixed")

@@ -42,8 +42,8 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import trapezoid
 
-from .estimation import prepare_maneuver
-from .exceptions import EstimationError
+from .estimation import input_units, prepare_maneuver
+from .exceptions import EstimationError, ManeuverError
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
@@ -388,7 +388,8 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     Raises
     ------
     ManeuverError
-        The record lacks a column the model needs.
+        The record lacks a column the model needs, or an input or output is
+        in another unit than on the identification record (naming both).
     EstimationError
         The result carries no model.
 
@@ -406,6 +407,7 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     (True, {})
     """
     model = _model_of(result)
+    _check_units(result, model, maneuver)
     t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
                             estimate_x0=estimate_x0, detrend=detrend)
     outputs = list(model.outputs)
@@ -460,6 +462,30 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         record=getattr(maneuver, "name", ""),
         identification_record=getattr(result, "maneuver", ""), output_units=units,
         estimated=estimated)
+
+
+def _check_units(result, model, maneuver):
+    """Refuse a record whose inputs or outputs are in other units than the identification's.
+
+    The units compared are those the reader converted to (a record in deg
+    and one in rad agree, one in cm does not).  A result that records no
+    input units (an estimate JSON of an older version) has its outputs
+    compared only; a unit either side does not know (``""``) is not compared.
+    """
+    info = getattr(result, "info", None) or {}
+    ident = getattr(result, "maneuver", "") or info.get("record") or "the identification record"
+    have = {"input": input_units(maneuver, model),
+            "output": {o: _si_unit(o, maneuver) for o in model.outputs}}
+    for kind in ("input", "output"):
+        for name, was in (info.get(f"{kind}_units") or {}).items():
+            now = have[kind].get(name, "")
+            if was and now and now != was:
+                column = name if name in maneuver.columns else f"{name}_cmd"
+                raise ManeuverError(
+                    f"model {kind} {name} is in {now}, but in {was} on the record the model was "
+                    f"identified from ({ident}): its derivatives do not apply; convert the "
+                    "column or correct the sidecar's units", file=maneuver.path or maneuver.name,
+                    column=column)
 
 
 def _si_unit(column, maneuver):

@@ -174,3 +174,68 @@ def test_a_result_without_a_model_cannot_be_validated():
     m = _record(sid.models.pitch_model(30.0))
     with pytest.raises(sid.EstimationError, match="no model"):
         validate(r, m)
+
+
+# -- a user's generic record: its units, and its own record ---------------------------
+
+def _sp_record(name, shape, *, units=None, scale=None, seed=0):
+    """A 12 s, 50 Hz generic short-period record (``units`` as the sidecar's, angles in
+    deg by default; ``scale`` multiplies a column as stored, e.g. a unit kept as given)."""
+    from short_period import response
+
+    t = np.arange(0, 12.0, 0.02)
+    de = np.deg2rad(sid.inputs.multistep(shape, t, pulse_width_s=0.4, amplitude=2.0,
+                                         start_s=1.0))
+    y = response(t, de) + np.random.default_rng(seed).normal(0, np.deg2rad([0.05, 0.1]),
+                                                             (t.size, 2))
+    cols = {"de": de, "alpha": y[:, 0], "q": y[:, 1]}
+    for c, k in (scale or {}).items():
+        cols[c] = cols[c] * k
+    return sid.Maneuver.from_arrays(
+        t, cols, name=name, inputs=["de"], outputs=["alpha", "q"],
+        units={"t": "s", "de": "deg", "alpha": "deg", "q": "deg/s", **(units or {})})
+
+
+@pytest.fixture(scope="module")
+def sp_estimate(tmp_path_factory):
+    from short_period import SP_TOML
+
+    path = tmp_path_factory.mktemp("sp") / "sp.toml"
+    path.write_text(SP_TOML)
+    return sid.estimate(_sp_record("ident", "3-2-1-1"), str(path), method="fdoe")
+
+
+def test_the_estimate_records_the_units_of_the_model_inputs(sp_estimate):
+    d = sp_estimate.to_dict()
+    assert d["input_units"] == {"de": "rad"} and d["output_units"] == {"alpha": "rad",
+                                                                       "q": "rad/s"}
+    back = sid.results.EstimationResult.from_dict(d)
+    assert back.info["input_units"] == {"de": "rad"}
+
+
+@pytest.mark.parametrize("kind, column, unit", [("input", "de", "cm"),
+                                                ("output", "q", "m/s")])
+def test_a_record_in_other_units_than_the_identification_is_refused_naming_both(
+        sp_estimate, kind, column, unit):
+    other = _sp_record("other", "1-1-2", units={column: unit}, scale={column: 57.3})
+    with pytest.raises(sid.ManeuverError) as e:
+        validate(sp_estimate, other)
+    msg = str(e.value)
+    assert f"column {column}" in msg and f"model {kind} {column}" in msg
+    assert unit in msg and ("rad" if kind == "input" else "rad/s") in msg, msg
+
+
+def test_a_record_in_deg_predicts_a_model_identified_from_one_in_rad(sp_estimate):
+    other = _sp_record("other", "1-1-2", units={"de": "rad", "alpha": "rad", "q": "rad/s"})
+    assert validate(sp_estimate, other).flagged == {}
+
+
+def test_an_estimate_json_without_input_units_compares_the_outputs_only(sp_estimate):
+    d = sp_estimate.to_dict()
+    del d["input_units"]
+    old = sid.results.EstimationResult.from_dict(d)
+    other = _sp_record("other", "1-1-2", units={"de": "cm"}, scale={"de": 57.3})
+    v = validate(old, other)                       # not refused: nothing to compare with
+    assert v.flagged                               # (and the prediction is wrong)
+    with pytest.raises(sid.ManeuverError, match="model output q"):
+        validate(old, _sp_record("other", "1-1-2", units={"q": "m/s"}))

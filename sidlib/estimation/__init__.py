@@ -62,7 +62,7 @@ from .. import exceptions, hawk, modelfile, models, transforms
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
-from .common import FrequencyData, frequency_data, prepare_maneuver
+from .common import FrequencyData, frequency_data, input_units, prepare_maneuver
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -88,6 +88,7 @@ __all__ = [
     "fdoe",
     "fem",
     "frequency_data",
+    "input_units",
     "longitudinal_model",
     "minimize_ml",
     "prepare_maneuver",
@@ -411,6 +412,7 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
     if maneuver is not None:
         res.info["record"] = _record_name(maneuver)
         res.info["output_units"] = {o: maneuver.data_units.get(o, "") for o in model.outputs}
+        res.info["input_units"] = input_units(maneuver, model)
     return res
 
 

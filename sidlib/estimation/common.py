@@ -56,6 +56,7 @@ __all__ = [
     "frequency_covariances",
     "frequency_result",
     "input_onset",
+    "input_units",
     "noise_kernel",
     "not_at_rest",
     "prepare_maneuver",
@@ -679,6 +680,27 @@ def _warn_limits(m, servos, linear=None):
                           f"{' and '.join(msgs)}; the deflections are limited there "
                           "(nonlinear) and a linear fit is biased", ActuatorLimitWarning,
                           stacklevel=4)
+
+
+def input_units(maneuver, model):
+    """Unit of each model input in a record, as the reader converted it.
+
+    Parameters
+    ----------
+    maneuver : sidlib.io.Maneuver
+        The record.
+    model : LinearModel or NonlinearModel
+        Its ``inputs`` are looked up as :func:`prepare_maneuver` does: the
+        column itself, else its command column ``<input>_cmd``.
+
+    Returns
+    -------
+    dict of str to str
+        ``{input: unit}`` (SI, or the unit the reader kept; ``""`` when the
+        record has neither column).
+    """
+    columns, units = maneuver.columns, maneuver.data_units
+    return {k: units.get(k if k in columns else f"{k}_cmd", "") for k in model.inputs}
 
 
 def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, hold="zoh"):
