@@ -331,7 +331,7 @@ def _cmd_validate(args):
     for o, why in v.flagged.items():
         print(f"flagged: {o}: {why}")
     if not v.flagged:
-        print("flagged: none")
+        print("flagged: none" + (" (but no prediction: see the warning)" if v.warnings else ""))
     if out:
         _write_json(v.to_dict(), out)
         print(f"wrote {out}")

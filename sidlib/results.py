@@ -1057,7 +1057,9 @@ class EstimationResult(FitResult):
     RMS, R², Theil's inequality coefficient, and the same with the mean
     residual removed under ``bias_removed``), ``output_units``,
     ``input_units`` (of each model input's column, its command column for a
-    command; absent in files of older versions),
+    command; absent in files of older versions), ``record_digest``
+    (:func:`sidlib.estimation.common.record_digest` of the record: a
+    validation recognises a copy of it; absent in older files),
     ``warnings`` and ``sidlib_version``, and, for a time-domain fit with
     corrected bounds, ``corrected_bounds`` (which correction:
     ``"larger"``, ``"process-noise"``, ``"autoregressive"`` or
@@ -1184,6 +1186,8 @@ class EstimationResult(FitResult):
                                  (self.info.get("output_units") or {}).items()},
                 **({"input_units": {str(k): str(v) for k, v in self.info["input_units"].items()}}
                    if self.info.get("input_units") is not None else {}),
+                **({"record_digest": str(self.info["record_digest"])}
+                   if self.info.get("record_digest") else {}),
                 "warnings": [str(w) for w in self.info.get("warnings") or ()],
                 "sidlib_version": str(self.info.get("sidlib_version") or __version__),
                 **({"corrected_bounds": str(self.info["corrected_bounds"])}
@@ -1216,6 +1220,8 @@ class EstimationResult(FitResult):
                 "sidlib_version": str(d.get("sidlib_version", ""))}
         if iunits is not None:
             info["input_units"] = {str(k): str(v) for k, v in iunits.items()}
+        if d.get("record_digest"):
+            info["record_digest"] = str(d["record_digest"])
         if d.get("corrected_bounds"):       # which coloured-residual correction (tdoe)
             info["corrected_bounds"] = str(d["corrected_bounds"])
         fixed = _series_from_dict(d.get("fixed") or {}, "fixed")

@@ -36,14 +36,17 @@ validation, Theil's inequality coefficient).
 
 from __future__ import annotations
 
+import os
+import pathlib
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy.integrate import trapezoid
 
-from .estimation import input_units, prepare_maneuver
-from .exceptions import EstimationError, ManeuverError
+from .estimation import input_units, prepare_maneuver, record_digest
+from .exceptions import EstimationError, ManeuverError, RecordWarning
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
@@ -214,6 +217,9 @@ class ValidationResult(FitResult):
     estimated : tuple of str
         What was re-estimated on the new record (``"output biases"``,
         ``"initial states"``); the model parameters never are.
+    warnings : tuple of str
+        What makes the metrics no prediction (the record is the one the
+        model was identified from).
     """
 
     metrics: pd.DataFrame = None
@@ -227,6 +233,7 @@ class ValidationResult(FitResult):
     identification_record: str = ""
     output_units: dict = field(default_factory=dict)
     estimated: tuple = ()
+    warnings: tuple = ()
 
     @property
     def biases(self):
@@ -297,6 +304,7 @@ class ValidationResult(FitResult):
                        for k, v in self.params.items()},
             "estimated": list(self.estimated),
             "flagged": self.flagged,
+            "warnings": list(self.warnings),
         }
 
     @classmethod
@@ -312,7 +320,8 @@ class ValidationResult(FitResult):
                     record=str(d.get("record", "")),
                     identification_record=str(d.get("identification_record", "")),
                     output_units={o: str(v.get("unit", "")) for o, v in outs.items()},
-                    estimated=tuple(d.get("estimated", ())))
+                    estimated=tuple(d.get("estimated", ())),
+                    warnings=tuple(str(w) for w in d.get("warnings") or ()))
 
     def plot(self, **kwargs):
         """Measured vs predicted responses and the residual spectra (Figs. 12–13).
@@ -385,6 +394,13 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     -------
     ValidationResult
 
+    Warns
+    -----
+    RecordWarning
+        The record is the one the model was identified from (the same file
+        or the same samples): the metrics are no prediction (also in the
+        result's ``warnings``).
+
     Raises
     ------
     ManeuverError
@@ -408,6 +424,9 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     """
     model = _model_of(result)
     _check_units(result, model, maneuver)
+    own = _own_record(result, model, maneuver)
+    if own:
+        warnings.warn(own, RecordWarning, stacklevel=2)
     t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
                             estimate_x0=estimate_x0, detrend=detrend)
     outputs = list(model.outputs)
@@ -461,7 +480,7 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         model=getattr(result, "model", "") or getattr(model, "name", ""),
         record=getattr(maneuver, "name", ""),
         identification_record=getattr(result, "maneuver", ""), output_units=units,
-        estimated=estimated)
+        estimated=estimated, warnings=(own,) if own else ())
 
 
 def _check_units(result, model, maneuver):
@@ -486,6 +505,32 @@ def _check_units(result, model, maneuver):
                     f"identified from ({ident}): its derivatives do not apply; convert the "
                     "column or correct the sidecar's units", file=maneuver.path or maneuver.name,
                     column=column)
+
+
+def _own_record(result, model, maneuver):
+    """Why ``maneuver`` is the identification record itself, or None.
+
+    The same file (the result's ``record_file`` resolved from the working
+    folder, through links), or the same samples: the record's
+    :func:`~sidlib.estimation.common.record_digest` equals the one the
+    estimate stored, so a copy under another name is caught too.  A result
+    that stores neither (an older JSON, a result built by hand) is not
+    checked.
+    """
+    info = getattr(result, "info", None) or {}
+    where = maneuver.path or maneuver.name
+    ident = getattr(result, "maneuver", "") or info.get("record") or "?"
+    fitted, path = info.get("record"), maneuver.path
+    same = (fitted and path is not None and pathlib.Path(fitted).is_file()
+            and pathlib.Path(path).is_file() and os.path.samefile(fitted, path))
+    if not same and info.get("record_digest"):
+        same = record_digest(maneuver, model) == info["record_digest"]
+        if same:
+            ident += ", the same samples"
+    if not same:
+        return None
+    return (f"{where}: the record the model was identified from ({ident}): its metrics are "
+            "the fit's, not a prediction; validate on another record")
 
 
 def _si_unit(column, maneuver):

@@ -186,3 +186,27 @@ def test_no_traceback_in_a_subprocess(work, tmp_path):
                         str(work / "roll_112.csv")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_validate_on_the_identification_record_or_a_copy_warns_in_one_line(work, tmp_path,
+                                                                           capsys):
+    for ext in (".csv", ".json"):
+        shutil.copy(work / f"pitch_3211{ext}", tmp_path / f"copy{ext}")
+    for rec in (work / "pitch_3211.csv", tmp_path / "copy.csv"):
+        out = tmp_path / f"v_{rec.stem}.json"
+        capsys.readouterr()
+        assert main(["validate", str(work / "est.json"), str(rec), "--compat",
+                     str(work / "compat.json"), "--json", str(out)]) == 0
+        captured = capsys.readouterr()
+        lines = [x for x in captured.err.splitlines() if "identified from" in x]
+        assert len(lines) == 1 and lines[0].startswith("sidlib: warning:"), captured.err
+        assert "not a prediction" in lines[0]
+        assert "no prediction" in captured.out
+        assert json.loads(out.read_text())["warnings"] == [lines[0][len("sidlib: warning: "):]]
+
+
+def test_validate_on_another_record_warns_of_nothing(work, capsys):
+    capsys.readouterr()
+    assert main(["validate", str(work / "est.json"), str(work / "pitch_112.csv"),
+                 "--compat", str(work / "compat.json")]) == 0
+    assert "identified from" not in capsys.readouterr().err

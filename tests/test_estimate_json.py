@@ -120,6 +120,7 @@ def test_validating_the_saved_result_gives_the_in_memory_metrics(case):
     assert_allclose(v_json.params, v_mem.params, rtol=1e-12, atol=1e-15)
     assert v_json.identification_record == v_mem.identification_record == r.maneuver
     assert v_json.flagged == v_mem.flagged
+    assert v_json.warnings == v_mem.warnings       # (the toml case predicts its own record)
 
 
 def test_a_definition_that_cannot_be_rebuilt_is_a_model_error(case):

@@ -239,3 +239,34 @@ def test_an_estimate_json_without_input_units_compares_the_outputs_only(sp_estim
     assert v.flagged                               # (and the prediction is wrong)
     with pytest.raises(sid.ManeuverError, match="model output q"):
         validate(old, _sp_record("other", "1-1-2", units={"q": "m/s"}))
+
+
+def test_validating_on_the_identification_record_warns_that_it_is_no_prediction(sp_estimate):
+    again = _sp_record("ident", "3-2-1-1")             # the same samples, rebuilt
+    with pytest.warns(sid.exceptions.RecordWarning, match="identified from"):
+        v = validate(sp_estimate, again)
+    assert len(v.warnings) == 1 and "not a prediction" in v.warnings[0]
+    back = type(v).from_dict(json.loads(v.to_json()))
+    assert back.warnings == v.warnings
+
+
+def test_a_copy_of_the_identification_record_under_another_name_is_caught(sp_estimate):
+    copy = _sp_record("renamed", "3-2-1-1")
+    with pytest.warns(sid.exceptions.RecordWarning, match="the same samples"):
+        validate(sp_estimate, copy)
+
+
+def test_another_record_or_one_sample_changed_is_a_prediction(sp_estimate):
+    import warnings
+
+    ident = _sp_record("ident", "3-2-1-1")
+    q = ident["q"].copy()
+    q[300] += 1e-6
+    changed = sid.Maneuver.from_arrays(
+        ident.t, {"de": ident["de"], "alpha": ident["alpha"], "q": q}, name="ident",
+        inputs=["de"], outputs=["alpha", "q"],
+        units={"t": "s", "de": "deg", "alpha": "deg", "q": "deg/s"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sid.exceptions.RecordWarning)
+        for other in (changed, _sp_record("other", "1-1-2")):
+            assert validate(sp_estimate, other).warnings == ()

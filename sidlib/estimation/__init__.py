@@ -62,7 +62,8 @@ from .. import exceptions, hawk, modelfile, models, transforms
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
-from .common import FrequencyData, frequency_data, input_units, prepare_maneuver
+from .common import (FrequencyData, frequency_data, input_units, prepare_maneuver,
+                     record_digest)
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -92,6 +93,7 @@ __all__ = [
     "longitudinal_model",
     "minimize_ml",
     "prepare_maneuver",
+    "record_digest",
     "rk4_simulate",
     "simulate_linear_batch",
     "tdoe",
@@ -413,6 +415,7 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
         res.info["record"] = _record_name(maneuver)
         res.info["output_units"] = {o: maneuver.data_units.get(o, "") for o in model.outputs}
         res.info["input_units"] = input_units(maneuver, model)
+        res.info["record_digest"] = record_digest(maneuver, model)
     return res
 
 

@@ -18,6 +18,7 @@ frequency and the time domain) imports; it imports none of them.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import warnings
 from dataclasses import dataclass
 
@@ -60,6 +61,7 @@ __all__ = [
     "noise_kernel",
     "not_at_rest",
     "prepare_maneuver",
+    "record_digest",
     "start_mapping",
     "trim_window",
     "warn_unless_at_rest",
@@ -699,8 +701,40 @@ def input_units(maneuver, model):
         ``{input: unit}`` (SI, or the unit the reader kept; ``""`` when the
         record has neither column).
     """
-    columns, units = maneuver.columns, maneuver.data_units
-    return {k: units.get(k if k in columns else f"{k}_cmd", "") for k in model.inputs}
+    units = maneuver.data_units
+    return {k: units.get(_input_column(maneuver, k), "") for k in model.inputs}
+
+
+def _input_column(maneuver, name):
+    """The record's column of a model input: itself, else its command ``<name>_cmd``."""
+    return name if name in maneuver.columns else f"{name}_cmd"
+
+
+def record_digest(maneuver, model):
+    """A fingerprint of the samples a model reads from a record.
+
+    Parameters
+    ----------
+    maneuver : sidlib.io.Maneuver
+        The record.
+    model : LinearModel or NonlinearModel
+        Whose inputs (their column or command column) and outputs are read.
+
+    Returns
+    -------
+    str
+        SHA-256 (hex) of the column names, the times and those columns'
+        values as read (SI): equal for a record and a copy of it under
+        another name, different when one sample differs.  A column the
+        record lacks is left out.
+    """
+    h = hashlib.sha256()
+    names = [_input_column(maneuver, k) for k in model.inputs] + list(model.outputs)
+    for name, values in (("t", maneuver.t), *((c, maneuver[c]) for c in names
+                                              if c in maneuver.columns)):
+        h.update(name.encode() + b"\0")
+        h.update(np.ascontiguousarray(values, dtype="<f8").tobytes())
+    return h.hexdigest()
 
 
 def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, hold="zoh"):
