@@ -1195,6 +1195,10 @@ class EstimationResult(FitResult):
 
     @classmethod
     def _extra_kwargs(cls, d):
+        if "corrections" in d and "kinematics" in d:   # what CompatibilityResult writes
+            raise InputError("a compatibility result (gyro corrections, as 'sidlib compat "
+                             "--json' writes), not an estimate (as 'sidlib estimate --json' "
+                             "writes); gyro corrections go to --compat (compat=)")
         model = d.get("model", "")
         if isinstance(model, dict):  # {"name", "definition"}; a bare name in older files
             name, definition = str(model.get("name", "")), model.get("definition")

@@ -34,6 +34,8 @@ def work(tmp_path_factory):
     compat.write_text(json.dumps({"lambda_q": 0.0273, "b_q": -0.0030}))
     assert main(["estimate", str(d / "pitch_3211.csv"), "--model", "pitch",
                  "--compat", str(compat), "--json", str(d / "est.json")]) == 0
+    assert main(["compat", str(d / "pitch_3211.csv"), "--gyros", "q",
+                 "--json", str(d / "compat_cli.json")]) == 0
     return d
 
 
@@ -126,7 +128,10 @@ def _bad_cases(work, tmp):
     sid.compat.CompatibilityResult.from_covariance(
         {"lambda_q": 0.02}, [[1e-6]], method="tdoe-compat").to_json(compat)
     cases["a compat result, not an estimate"] = (compat, work / "pitch_112.csv",
-                                                 "model definition")
+                                                 "a compatibility result")
+    cases["sidlib compat's JSON, not an estimate"] = (work / "compat_cli.json",
+                                                      work / "pitch_112.csv",
+                                                      "a compatibility result")
     broken = dict(est, model={"name": "pitch", "definition": {"rig": "glider"}})
     (tmp / "broken.json").write_text(json.dumps(broken))
     cases["a definition that cannot be rebuilt"] = (tmp / "broken.json", work / "pitch_112.csv",
@@ -145,7 +150,8 @@ def _bad_cases(work, tmp):
 
 
 CASE_NAMES = ["record lacks the model's inputs", "a maneuver sidecar, not an estimate",
-              "a compat result, not an estimate", "a definition that cannot be rebuilt",
+              "a compat result, not an estimate", "sidlib compat's JSON, not an estimate",
+              "a definition that cannot be rebuilt",
               "a file-model definition of an unknown kind", "a JSON list", "not UTF-8",
               "missing estimate file", "missing record"]
 

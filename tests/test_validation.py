@@ -270,3 +270,10 @@ def test_another_record_or_one_sample_changed_is_a_prediction(sp_estimate):
         warnings.simplefilter("error", sid.exceptions.RecordWarning)
         for other in (changed, _sp_record("other", "1-1-2")):
             assert validate(sp_estimate, other).warnings == ()
+
+
+def test_a_compatibility_result_read_as_an_estimate_is_refused_as_what_it_is():
+    c = sid.compat.CompatibilityResult.from_covariance({"lambda_q": 0.02, "b_q": 0.001},
+                                                       np.diag([1e-6, 1e-8]), method="tdoe-compat")
+    with pytest.raises(sid.InputError, match="a compatibility result .* not an estimate"):
+        sid.results.EstimationResult.from_json(c.to_json())
