@@ -170,6 +170,8 @@ def _cmd_simulate(args):
         return EXIT_OK
     if not (args.axis and args.shape):
         raise _UserError("give --campaign NAME, or --axis and --shape")
+    if args.name is not None:
+        _file_stem(args.name)
     from .io import write_maneuver
     m = rig.simulate_maneuver(args.axis, args.shape, pulse_width_s=args.pulse_width,
                               amplitude_deg=args.amplitude, duration_s=args.duration,
@@ -180,6 +182,17 @@ def _cmd_simulate(args):
                              float_format="%.6f")
     print(f"wrote {csv} and {js}")
     return EXIT_OK
+
+
+def _file_stem(name):
+    """``--name``: a file stem written inside ``--out``, never a path out of it."""
+    if name in ("", ".", "..") or "/" in name or "\\" in name:
+        raise _UserError(f"--name {name!r}: give a file stem (no folder, no '/', not '..'); "
+                         "--out names the folder")
+    if name.lower().endswith((".csv", ".json")):
+        raise _UserError(f"--name {name!r}: give the file stem without its suffix "
+                         f"(it writes {pathlib.Path(name).stem}.csv and .json)")
+    return name
 
 
 def _cmd_compat(args):

@@ -190,3 +190,14 @@ def test_simulate_one_maneuver_then_check_it(tmp_path, capsys):
     assert main(["simulate", "--axis", "roll", "--shape", "doublet", "--seed", "3",
                  "--out", str(tmp_path), "--name", "r"]) == 2      # never overwrites
     assert main(["simulate", "--axis", "roll", "--shape", "7-x", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize("name", ["../escape", "sub/r", "..", ".", "", "a\\b", "r.csv"])
+def test_simulate_name_must_be_a_file_stem_inside_out(tmp_path, capsys, name):
+    out = tmp_path / "out"
+    capsys.readouterr()
+    assert main(["simulate", "--axis", "roll", "--shape", "doublet", "--out", str(out),
+                 "--name", name]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--name" in err and "stem" in err, err
+    assert list(tmp_path.iterdir()) == []          # nothing written, inside --out or out of it
