@@ -63,8 +63,6 @@ def _out_path(arg, *records, files=(), overwrite=False, figure=False):
         would be saved under another name, ``x`` as ``x.png``).
     """
     out = pathlib.Path(arg)
-    if figure:
-        _figure_format(out)
     if out.is_dir():
         raise _UserError(f"{out}: is a folder, not a file name")
     if out.exists():
@@ -76,6 +74,8 @@ def _out_path(arg, *records, files=(), overwrite=False, figure=False):
                 raise _UserError(f"{out}: refusing to overwrite an input file")
         if not overwrite:
             raise _UserError(f"{out}: exists (--overwrite replaces it)")
+    if figure:
+        _figure_format(out)
     return out
 
 
