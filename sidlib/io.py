@@ -1047,7 +1047,9 @@ def _check_time(t, sample_rate_hz, csv_path):
     at a step of whole digits (100 Hz: every time a multiple of 0.01 s, written
     ``0.010000`` or ``0.01``) show the grid's digit, not a rounding: rounding to
     it keeps each step whole, so such a digit widens nothing and is not called
-    too coarse, and a dropped or doubled sample is named as one.
+    too coarse, and a dropped or doubled sample is named as one.  Times whose
+    every step is alike but not the declared one are named as a rate that is
+    not the declared one (both rates), not as a fault of their first row.
     """
     if t.size < 2:
         raise ManeuverError("record has fewer than 2 samples", file=csv_path, column="t")
@@ -1095,6 +1097,15 @@ def _check_time(t, sample_rate_hz, csv_path):
         raise ManeuverError(
             f"time is not increasing ({t[i]:g} s then {t[i + 1]:g} s{at}){coarse}{doubled}",
             **where)
+    if sample_rate_hz is not None:
+        # every step alike, but not the declared one: the rate is wrong, not a sample
+        # (the mean step: the median of rounded steps is itself rounded)
+        tol = digit * (1.0 + 1e-6) if digit <= _COARSEST_TIME_DIGIT * scale else 0.0
+        if mean > 0 and first_off_step(t, mean, rtol=CSV_RTOL, atol=tol)[1] is None:
+            raise ManeuverError(
+                f"the times step {mean:.4g} s ({1.0 / mean:.4g} Hz) against sample_rate_hz "
+                f"{sample_rate_hz:g} ({step:.6g} s): correct the sidecar's sample_rate_hz "
+                "or the times", file=csv_path, column="t")
     rate = ("" if sample_rate_hz is None else f" (sample_rate_hz {sample_rate_hz:g})")
     raise ManeuverError(
         f"non-uniform sampling: step {t[i + 1] - t[i]:.6g} s{at}, expected {dt:.6g} s{rate}"

@@ -86,7 +86,7 @@ def test_a_timing_fault_is_refused_naming_file_column_and_row(tmp_path, fault, b
 def test_a_step_off_the_declared_rate_is_refused(tmp_path):
     """Uniform times at 30 Hz under a sidecar that says 32 Hz."""
     path = _pitch_record(tmp_path, [repr(float(x)) for x in np.arange(40) / 30.0], 32.0)
-    with pytest.raises(ManeuverError, match=r"expected 0.03125 s \(sample_rate_hz 32\)"):
+    with pytest.raises(ManeuverError, match=r"\(30 Hz\) against sample_rate_hz 32 \(0.03125 s\)"):
         read_maneuver(path)
 
 
@@ -225,3 +225,17 @@ def test_a_dropped_sample_in_any_such_grid_is_refused_at_its_index(grid, data):
     k = data.draw(st.integers(1, t.size - 2))
     with pytest.raises(ManeuverError, match=f"non-uniform sampling: .* at index {k}"):
         Maneuver.from_arrays(np.delete(t, k), {"q": np.zeros(t.size - 1)}, axis="pitch")
+
+
+@pytest.mark.parametrize("true_hz, declared_hz, decimals", [(100.0, 50.0, 2), (25.0, 50.0, 6),
+                                                             (60.0, 30.0, 3)])
+def test_times_all_at_another_rate_than_declared_name_both_rates(tmp_path, true_hz,
+                                                                 declared_hz, decimals):
+    """Before: every step 0.01 s against 50 Hz was 'row 2 ... a sample too many?'."""
+    t_text = [f"{x / true_hz:.{decimals}f}" for x in range(300)]
+    with pytest.raises(ManeuverError) as e:
+        read_maneuver(_pitch_record(tmp_path, t_text, declared_hz))
+    msg = str(e.value)
+    assert e.value.column == "t" and e.value.row is None
+    assert f"({true_hz:g} Hz) against sample_rate_hz {declared_hz:g}" in msg, msg
+    assert "missing" not in msg and "too many" not in msg
