@@ -43,7 +43,7 @@ def _warn_line(message, category, filename, lineno, file=None, line=None):
 _SEEN = set()
 
 
-def _out_path(arg, *records, files=(), overwrite=False):
+def _out_path(arg, *records, files=(), overwrite=False, figure=False):
     """Resolve an output path: never an input file, never an existing file unless asked.
 
     Parameters
@@ -57,6 +57,10 @@ def _out_path(arg, *records, files=(), overwrite=False):
         JSON, a sweep file); None entries are skipped.
     overwrite : bool
         Let an existing file that is no input be replaced.
+    figure : bool
+        The path is a figure: its suffix must name a format matplotlib
+        writes (checked before anything is written; a name without one
+        would be saved under another name, ``x`` as ``x.png``).
     """
     out = pathlib.Path(arg)
     if out.is_dir():
@@ -70,7 +74,22 @@ def _out_path(arg, *records, files=(), overwrite=False):
                 raise _UserError(f"{out}: refusing to overwrite an input file")
         if not overwrite:
             raise _UserError(f"{out}: exists (--overwrite replaces it)")
+    if figure:
+        _figure_format(out)
     return out
+
+
+def _figure_format(path):
+    """The format of a figure file, from its suffix; a :class:`_UserError` if none is written."""
+    from matplotlib.backend_bases import FigureCanvasBase  # matplotlib: only for a --plot
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    kind = path.suffix[1:].lower()
+    if kind not in kinds:
+        what = f"suffix {path.suffix!r}" if path.suffix else "no suffix"
+        raise _UserError(f"{path}: {what} is not a figure format; end the name in one of "
+                         + ", ".join(f".{k}" for k in sorted(kinds)))
+    return kind
 
 
 def _model_file(spec):
@@ -151,6 +170,8 @@ def _cmd_simulate(args):
         return EXIT_OK
     if not (args.axis and args.shape):
         raise _UserError("give --campaign NAME, or --axis and --shape")
+    if args.name is not None:
+        _file_stem(args.name)
     from .io import write_maneuver
     m = rig.simulate_maneuver(args.axis, args.shape, pulse_width_s=args.pulse_width,
                               amplitude_deg=args.amplitude, duration_s=args.duration,
@@ -161,6 +182,17 @@ def _cmd_simulate(args):
                              float_format="%.6f")
     print(f"wrote {csv} and {js}")
     return EXIT_OK
+
+
+def _file_stem(name):
+    """``--name``: a file stem written inside ``--out``, never a path out of it."""
+    if name in ("", ".", "..") or "/" in name or "\\" in name:
+        raise _UserError(f"--name {name!r}: give a file stem (no folder, no '/', not '..'); "
+                         "--out names the folder")
+    if name.lower().endswith((".csv", ".json")):
+        raise _UserError(f"--name {name!r}: give the file stem without its suffix "
+                         f"(it writes {pathlib.Path(name).stem}.csv and .json)")
+    return name
 
 
 def _cmd_compat(args):
@@ -281,7 +313,7 @@ def _cmd_campaign(args):
 def _cmd_validate(args):
     read = dict(files=(args.model_json, args.compat), overwrite=args.overwrite)
     out = _out_path(args.json, args.maneuver, **read) if args.json else None
-    plot = _out_path(args.plot, args.maneuver, **read) if args.plot else None
+    plot = _out_path(args.plot, args.maneuver, figure=True, **read) if args.plot else None
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise _UserError(f"{out}: --json and --plot name the same file")
     from .io import read_maneuver
@@ -312,7 +344,7 @@ def _cmd_validate(args):
     for o, why in v.flagged.items():
         print(f"flagged: {o}: {why}")
     if not v.flagged:
-        print("flagged: none")
+        print("flagged: none" + (" (but no prediction: see the warning)" if v.warnings else ""))
     if out:
         _write_json(v.to_dict(), out)
         print(f"wrote {out}")
@@ -339,7 +371,7 @@ def _validation_figure(v, path):
 
     fig = plot_validation([v], kind="both")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=150, format=_figure_format(path))
     plt.close(fig)
 
 

@@ -34,6 +34,8 @@ def work(tmp_path_factory):
     compat.write_text(json.dumps({"lambda_q": 0.0273, "b_q": -0.0030}))
     assert main(["estimate", str(d / "pitch_3211.csv"), "--model", "pitch",
                  "--compat", str(compat), "--json", str(d / "est.json")]) == 0
+    assert main(["compat", str(d / "pitch_3211.csv"), "--gyros", "q",
+                 "--json", str(d / "compat_cli.json")]) == 0
     return d
 
 
@@ -81,6 +83,27 @@ def test_validate_plot_writes_a_png_and_never_clobbers(work, capsys, tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.parametrize("name", ["x.noext", "x.txt", "x"])
+def test_validate_plot_refuses_a_name_matplotlib_cannot_write_before_writing_anything(
+        work, capsys, tmp_path, name):
+    out, plot = tmp_path / "v.json", tmp_path / name
+    capsys.readouterr()
+    assert main(["validate", str(work / "est.json"), str(work / "pitch_112.csv"),
+                 "--json", str(out), "--plot", str(plot)]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "not a figure format" in err and ".png" in err and ".pdf" in err
+    assert captured.out == "" and list(tmp_path.iterdir()) == []   # nothing printed or written
+
+
+def test_validate_plot_writes_the_format_its_suffix_names_in_any_case(work, tmp_path):
+    plot = tmp_path / "v.PDF"
+    assert main(["validate", str(work / "est.json"), str(work / "pitch_112.csv"),
+                 "--plot", str(plot)]) == 0
+    assert plot.read_bytes()[:5] == b"%PDF-"
+
+
 def test_validate_json_refuses_an_existing_file_and_an_input(work, capsys, tmp_path):
     out = tmp_path / "v.json"
     out.write_text("keep")
@@ -105,7 +128,10 @@ def _bad_cases(work, tmp):
     sid.compat.CompatibilityResult.from_covariance(
         {"lambda_q": 0.02}, [[1e-6]], method="tdoe-compat").to_json(compat)
     cases["a compat result, not an estimate"] = (compat, work / "pitch_112.csv",
-                                                 "model definition")
+                                                 "a compatibility result")
+    cases["sidlib compat's JSON, not an estimate"] = (work / "compat_cli.json",
+                                                      work / "pitch_112.csv",
+                                                      "a compatibility result")
     broken = dict(est, model={"name": "pitch", "definition": {"rig": "glider"}})
     (tmp / "broken.json").write_text(json.dumps(broken))
     cases["a definition that cannot be rebuilt"] = (tmp / "broken.json", work / "pitch_112.csv",
@@ -124,7 +150,8 @@ def _bad_cases(work, tmp):
 
 
 CASE_NAMES = ["record lacks the model's inputs", "a maneuver sidecar, not an estimate",
-              "a compat result, not an estimate", "a definition that cannot be rebuilt",
+              "a compat result, not an estimate", "sidlib compat's JSON, not an estimate",
+              "a definition that cannot be rebuilt",
               "a file-model definition of an unknown kind", "a JSON list", "not UTF-8",
               "missing estimate file", "missing record"]
 
@@ -165,3 +192,27 @@ def test_no_traceback_in_a_subprocess(work, tmp_path):
                         str(work / "roll_112.csv")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_validate_on_the_identification_record_or_a_copy_warns_in_one_line(work, tmp_path,
+                                                                           capsys):
+    for ext in (".csv", ".json"):
+        shutil.copy(work / f"pitch_3211{ext}", tmp_path / f"copy{ext}")
+    for rec in (work / "pitch_3211.csv", tmp_path / "copy.csv"):
+        out = tmp_path / f"v_{rec.stem}.json"
+        capsys.readouterr()
+        assert main(["validate", str(work / "est.json"), str(rec), "--compat",
+                     str(work / "compat.json"), "--json", str(out)]) == 0
+        captured = capsys.readouterr()
+        lines = [x for x in captured.err.splitlines() if "identified from" in x]
+        assert len(lines) == 1 and lines[0].startswith("sidlib: warning:"), captured.err
+        assert "not a prediction" in lines[0]
+        assert "no prediction" in captured.out
+        assert json.loads(out.read_text())["warnings"] == [lines[0][len("sidlib: warning: "):]]
+
+
+def test_validate_on_another_record_warns_of_nothing(work, capsys):
+    capsys.readouterr()
+    assert main(["validate", str(work / "est.json"), str(work / "pitch_112.csv"),
+                 "--compat", str(work / "compat.json")]) == 0
+    assert "identified from" not in capsys.readouterr().err
