@@ -38,7 +38,7 @@ spec = camp.load_spec({"campaign": {"name": "overhead", "stages": ["simulate", "
                                  "method": "fdoe"}})
 rid0, seed0, keys0 = spec.run_table()[0]
 _, rows0, vrows0 = camp._execute(rid0, seed0, keys0, spec.stages, str(spec.base_dir), None, "")
-def canned(run_id, seed, keys, stages, base_dir, notebook, out_dir):
+def canned(run_id, seed, keys, stages, base_dir, notebook, out_dir, models=None):
     return run_id, [dict(r) for r in rows0], []
 camp._execute = canned          # the pool forks: its workers see the canned run too
 with tempfile.TemporaryDirectory() as d:

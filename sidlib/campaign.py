@@ -21,7 +21,16 @@ Sweep file
     ``glob = "data/hawk/pitch_*.csv"`` or ``manifest = "records.csv"`` (a
     CSV with a ``path`` column; any other column is a per-record key)
     replaces ``simulate``: each record is one more sweep dimension, the
-    ``record`` key.  Relative paths are relative to the sweep file.
+    ``record`` key.  Relative paths (records, ``model`` files) are relative
+    to the sweep file's folder.  Its stages use no seed: ``seeds`` other
+    than one is refused.
+
+``model`` (the estimate stage) is a rig model's name, a ``MODEL.toml`` path
+or ``"file.py:factory"``, as for :func:`sidlib.estimation.estimate`; each
+is loaded once when the spec is (a bad file is a spec error) and sent to
+the workers as its definition.  Without one a run takes the rig model of its
+axis (the simulated ``axis``, a record sidecar's ``axis``); a record that
+declares no rig axis is refused.
 
 Keys are the keyword arguments of the stage functions, read from their
 signatures (so a new keyword works without editing a list):
@@ -82,7 +91,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import compat as compat_stage
-from . import estimation, inputs, models, rig, transforms, validation
+from . import estimation, inputs, modelfile, models, rig, transforms, validation
 from .exceptions import SidlibError
 from .io import read_maneuver
 from .montecarlo import monte_carlo_summary
@@ -116,6 +125,9 @@ EXTRA_KEYS = {
     "f_max_hz": "estimate",
     "validation_shape": "validate",
 }
+
+#: The stages that use a run's seed (a [records] campaign runs none of them).
+_SEEDED_STAGES = ("simulate", "validate")
 
 #: Environment variable naming the JSON file :func:`record` writes to.
 RECORD_ENV = "SIDLIB_CAMPAIGN_RECORD"
@@ -191,11 +203,10 @@ def _check_shape(key, value):
 
 
 def _check_model(key, value):
-    if not isinstance(value, str):
-        raise CampaignError(f"{key}: expected a model name, got {value!r}")
-    if value not in models.RIG_MODELS:
-        raise CampaignError(f"{key}: unknown model {value!r}; choose from "
-                            f"{sorted(models.RIG_MODELS)}")
+    # only its type here: the model itself is loaded once by _load_models
+    if not isinstance(value, str) or not value:
+        raise CampaignError(f"{key}: expected a rig model name, a MODEL.toml path or "
+                            f"'file.py:factory', got {value!r}")
 
 
 def _check_value(key, kw, default, value):
@@ -272,6 +283,11 @@ class CampaignSpec:
         Notebook of a notebook sweep (absolute path).
     base_dir : pathlib.Path
         Folder relative paths are resolved against.
+    models : dict
+        Each ``model`` value of the runs, loaded when the spec was: the
+        value as written -> a rig model's name or the model's definition
+        (:func:`sidlib.modelfile.model_definition`, plain data a worker
+        process rebuilds the model from).
     """
 
     name: str
@@ -282,6 +298,7 @@ class CampaignSpec:
     raw: dict
     notebook: str | None = None
     base_dir: pathlib.Path = dataclasses.field(default_factory=pathlib.Path.cwd)
+    models: dict = dataclasses.field(default_factory=dict)
 
     @property
     def hash(self):
@@ -400,7 +417,9 @@ def _records(spec, base):
         full = pattern if os.path.isabs(pattern) else str(base / pattern)
         paths = sorted(globmod.glob(full))
         if not paths:
-            raise CampaignError(f"records.glob: {pattern!r} matches no file")
+            where = ("" if os.path.isabs(pattern) else
+                     f" (a relative pattern is relative to the sweep file's folder, {base})")
+            raise CampaignError(f"records.glob: {pattern!r} matches no file{where}")
         return [{"record": _rel(p, base)} for p in paths], []
     man = rec["manifest"]
     mpath = pathlib.Path(man) if os.path.isabs(man) else base / man
@@ -521,6 +540,10 @@ def load_spec(path_or_dict, *, base_dir=None):
     else:
         stages = _check_stages(camp.get("stages"), records)
         _check_stage_keys(stages, fixed, points, records, record_keys)
+    if records is not None and len(seeds) > 1 and not set(stages) & set(_SEEDED_STAGES):
+        raise CampaignError(f"campaign.seeds: {len(seeds)} seeds, but a [records] "
+                            f"campaign's stages ({', '.join(stages)}) use no seed: each record "
+                            "would run that many times with the same result; leave seeds out")
 
     keys = list(fixed) + [k for k in swept if k not in fixed] + record_keys
     runs = []
@@ -533,8 +556,9 @@ def load_spec(path_or_dict, *, base_dir=None):
             runs.append(run)
     if records is not None:
         keys = ["record"] + keys
+    loaded = {} if notebook else _load_models(stages, runs, fixed, record_keys, base)
     return CampaignSpec(name=name, stages=stages, seeds=seeds, runs=runs, keys=keys, raw=raw,
-                        notebook=notebook, base_dir=base)
+                        notebook=notebook, base_dir=base, models=loaded)
 
 
 def _check_stages(stages, records):
@@ -584,6 +608,70 @@ def _check_stage_keys(stages, fixed, points, records, record_keys):
                             "the validation maneuver")
     if "f_max_hz" in values and "band_hz" in values:
         raise CampaignError("fixed.f_max_hz: give band_hz or f_max_hz, not both")
+
+
+def _model_key(run):
+    """The key of a run that names its model (``model`` or ``estimate.model``), or None."""
+    return next((k for k in ("estimate.model", "model") if k in run), None)
+
+
+def _model_at(value, base):
+    """A model spec with its file (``.toml``, a factory's ``file.py``) taken relative to ``base``."""
+    src = modelfile.model_source_path(value)
+    if src is None or src.is_absolute():
+        return value
+    full = str(pathlib.Path(base) / src)
+    return full if value.endswith(".toml") else f"{full}:{value.rpartition(':')[2]}"
+
+
+def _sidecar(path):
+    """A record's sidecar as a dict; None when it cannot be read (the run then reports the
+    record's own error)."""
+    try:
+        text = pathlib.Path(path).with_suffix(".json").read_bytes().decode("utf-8-sig")
+        meta = json.loads(text)
+    except (OSError, ValueError):
+        return None
+    return meta if isinstance(meta, dict) else None
+
+
+def _load_models(stages, runs, fixed, record_keys, base):
+    """Load each model the runs name once, and make sure every estimate run has one.
+
+    Returns the value as written -> a rig model's name or the model's definition.  A
+    run without a model takes the rig model of its record's axis (a simulated run's
+    ``axis``, a record sidecar's ``axis``), as the estimate stage always did; a record
+    that declares no rig axis (a generic record) needs ``model``."""
+    if "estimate" not in stages:
+        return {}
+    loaded = {}
+    for run in runs:
+        key = _model_key(run)
+        if key is None:
+            meta = _sidecar(pathlib.Path(base) / run["record"]) if "record" in run else None
+            if meta is not None and meta.get("axis") not in models.RIG_MODELS:
+                why = ("its sidecar declares no axis" if meta.get("axis") is None
+                       else f"no rig model is named after its axis {meta['axis']!r}")
+                raise CampaignError(
+                    f"fixed.model: the estimate stage needs a model for {run['record']} ({why}):"
+                    " give model = a MODEL.toml path, 'file.py:factory' or one of "
+                    f"{', '.join(sorted(models.RIG_MODELS))} in [fixed]")
+            continue
+        where = ("fixed" if key in fixed else "records" if key in record_keys else "sweep")
+        value = run[key]
+        if value not in loaded:
+            if value in models.RIG_MODELS:
+                loaded[value] = value
+            else:
+                try:
+                    loaded[value] = modelfile.model_definition(_model_at(value, base))
+                except SidlibError as exc:
+                    raise CampaignError(f"{where}.{key}: {str(exc).splitlines()[0]}") from None
+        if "airspeed_mps" in run and not modelfile.uses_airspeed(loaded[value]):
+            raise CampaignError(f"{where}.{key}: model {value} uses no airspeed: "
+                                f"airspeed_mps = {run['airspeed_mps']!r} would not be used; "
+                                "leave it out")
+    return loaded
 
 
 def _check_notebook_keys(nb, fixed, points, records):
@@ -644,8 +732,19 @@ def _default_gyros(maneuver):
     return [axis["rate"]] if axis and axis["rate"] in maneuver.columns else None
 
 
-def _run_stages(keys, seed, stages, base_dir):
-    """Run the stages of one run; return (result rows, validation rows)."""
+def _run_model(name, maneuver, loaded):
+    """The model of an estimate run: its rig name, or rebuilt from the definition loaded
+    with the spec; without one the rig model of the maneuver's axis (checked at load)."""
+    if name is None:
+        return maneuver.axis
+    got = (loaded or {}).get(name, name)
+    return modelfile.build_model(got) if isinstance(got, dict) else got
+
+
+def _run_stages(keys, seed, stages, base_dir, models=None):
+    """Run the stages of one run; return (result rows, validation rows).
+
+    ``models``: :attr:`CampaignSpec.models`."""
     rows, vrows = [], []
     if "simulate" in stages:
         kw = _stage_kwargs("simulate", keys, stages)
@@ -661,7 +760,7 @@ def _run_stages(keys, seed, stages, base_dir):
         rows += _result_rows(compat, "compat", compat.converged)
     if "estimate" in stages:
         kw = _stage_kwargs("estimate", keys, stages)
-        model = kw.pop("model", maneuver.axis)
+        model = _run_model(kw.pop("model", None), maneuver, models)
         f_max = kw.pop("f_max_hz", None)
         if f_max is not None:
             kw["band_hz"] = transforms.default_band(maneuver.duration_s, float(f_max),
@@ -712,8 +811,10 @@ def _run_notebook(keys, seed, notebook, out_dir):
     return rows, []
 
 
-def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir):
-    """One run, in a worker: every exception becomes a recorded error."""
+def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir, models=None):
+    """One run, in a worker: every exception becomes a recorded error.
+
+    ``models``: :attr:`CampaignSpec.models` (plain data: it travels to a worker)."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
@@ -721,7 +822,7 @@ def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir):
             if notebook:
                 rows, vrows = _run_notebook(keys, seed, notebook, out_dir)
             else:
-                rows, vrows = _run_stages(keys, seed, stages, base_dir)
+                rows, vrows = _run_stages(keys, seed, stages, base_dir, models)
         error = None
     except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the rest go on
         rows, vrows = [], []
@@ -822,6 +923,8 @@ class CampaignResult:
         The campaign folder.
     wall_s : float, s
         Wall time of this call.
+    keys : list of str
+        The spec's key columns (:attr:`CampaignSpec.keys`).
     """
 
     results: pd.DataFrame
@@ -831,11 +934,48 @@ class CampaignResult:
     skipped: int
     out_dir: pathlib.Path
     wall_s: float
+    keys: list = dataclasses.field(default_factory=list)
+
+    def failures(self):
+        """The failed runs of the table, this call's and earlier ones, in run order.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per failed run: ``run_id``, ``seed``, the keys, ``error``.
+        """
+        t = self.results
+        if "error" not in t:
+            return t.iloc[:0]
+        bad = t[t["error"].notna()].drop_duplicates("run_id")
+        return bad[["run_id", "seed", *[k for k in self.keys if k in bad], "error"]]
+
+    @property
+    def all_failed(self):
+        """Whether every run of the table failed (nothing to analyse)."""
+        t = self.results
+        return bool(len(t)) and len(self.failures()) == t["run_id"].nunique()
 
     def summary_line(self):
-        """One line: counts and where the table is."""
-        return (f"{self.finished} finished, {self.failed} failed, {self.skipped} skipped "
+        """One line: counts, where the table is, and the first failed run with its error."""
+        line = (f"{self.finished} finished, {self.failed} failed, {self.skipped} skipped "
                 f"(done before) in {self.wall_s:.1f} s -> {self.out_dir / 'results.parquet'}")
+        bad = self.failures()
+        if len(bad):
+            first = bad.iloc[0]
+            n = self.results["run_id"].nunique()
+            t = self.results
+            varying = [k for k in self.keys if t[k].astype(str).nunique() > 1]
+            line += (f"; {'all ' if self.all_failed else ''}{len(bad)} of {n} runs failed, "
+                     f"the first ({_run_label(first, varying)}): {first['error']}")
+        return line
+
+
+def _run_label(row, varying):
+    """A run named for a person: its record, else its seed and the keys that vary."""
+    if "record" in row:
+        return f"record {row['record']}"
+    return ", ".join([f"seed {row['seed']}"] + [f"{k} = {row[k]}" for k in varying])
 
 
 @dataclasses.dataclass
@@ -932,7 +1072,7 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
         ex, close = _executor(workers, dask)
         try:
             futs = [ex.submit(_execute, rid, seed, keys, spec.stages, str(spec.base_dir),
-                              spec.notebook, str(out))
+                              spec.notebook, str(out), spec.models)
                     for rid, seed, keys in todo]
             index = {rid: (seed, keys) for rid, seed, keys in todo}
             for fut in cf.as_completed(futs):
@@ -962,7 +1102,8 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
             validation.to_csv(out / "validation.csv", index=False)
     return CampaignResult(results=results, validation=validation,
                           finished=prog.done - prog.failed, failed=prog.failed,
-                          skipped=skipped, out_dir=out, wall_s=time.perf_counter() - t0)
+                          skipped=skipped, out_dir=out, wall_s=time.perf_counter() - t0,
+                          keys=list(spec.keys))
 
 
 def _read_run(path):

@@ -252,6 +252,9 @@ def _cmd_estimate(args):
     return EXIT_OK
 
 
+#: Exit status of a campaign none of whose runs succeeded.
+_EXIT_ALL_FAILED = 1
+
 #: The files ``run_campaign`` writes into its folder...
 _CAMPAIGN_FILES = ("spec.json", "results.parquet", "validation.parquet", "results.csv",
                    "validation.csv")
@@ -274,6 +277,9 @@ def _cmd_campaign(args):
                          f"writes it into {args.out})")
     res = run_campaign(load_spec(args.spec), args.out, workers=args.workers, dask=args.dask,
                        csv=args.csv)
+    if res.all_failed:   # nothing to analyse: the line, with the first run's error, on stderr
+        print(f"sidlib campaign: error: {res.summary_line()}", file=sys.stderr)
+        return _EXIT_ALL_FAILED
     print(res.summary_line())
     return EXIT_OK
 

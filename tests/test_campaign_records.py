@@ -1,0 +1,184 @@
+"""Campaigns over a user's own records and model: the model as `sidlib estimate` takes it,
+failures that say what failed, Ctrl-C, and the columns meaning what the commands print."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import sidlib as sid
+from sidlib import cli
+from sidlib.campaign import CampaignError, load_spec, run_campaign
+from sidlib.io import Maneuver, write_maneuver
+
+from short_period import SP_TOML, TRUTH, response
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _sweep_record(path, seed, *, fs_hz=50.0, duration_s=20.0):
+    """A generic short-period record (no axis, no airspeed): a 0.1-3 Hz elevator sweep."""
+    t = np.arange(0, duration_s, 1 / fs_hz)
+    f = 0.1 + (3.0 - 0.1) * t / duration_s
+    de = np.deg2rad(2.0) * np.sin(2 * np.pi * np.cumsum(f) / fs_hz) * (t > 1.0)
+    z = response(t, de) + np.random.default_rng(seed).normal(0, np.deg2rad([0.05, 0.1]),
+                                                             (t.size, 2))
+    m = Maneuver.from_arrays(t, {"de": de, "alpha": z[:, 0], "q": z[:, 1]}, name=path.stem,
+                             inputs=["de"], outputs=["alpha", "q"],
+                             units={"t": "s", "de": "deg", "alpha": "deg", "q": "deg/s"})
+    return write_maneuver(m, path, float_format="%.8f")[0]
+
+
+@pytest.fixture(scope="module")
+def user(tmp_path_factory):
+    """A user's folder: recs/ (three generic records), model/sp.toml, specs/ for sweep files."""
+    d = tmp_path_factory.mktemp("user")
+    (d / "recs").mkdir()
+    for seed in range(3):
+        _sweep_record(d / "recs" / f"sweep_{seed}.csv", seed)
+    (d / "model").mkdir()
+    (d / "model" / "sp.toml").write_text(SP_TOML)
+    (d / "model" / "factory.py").write_text(
+        "import pathlib\nfrom sidlib.modelfile import model_from_toml\n\n\ndef build():\n"
+        "    return model_from_toml((pathlib.Path(__file__).parent / 'sp.toml').read_text())\n")
+    (d / "specs").mkdir()
+    return d
+
+
+def _spec(folder, fixed, *, stages=("estimate",), extra="", name="spec.toml",
+          glob="../recs/*.csv"):
+    lines = "\n".join(f"{k} = {v}" for k, v in fixed.items())
+    p = folder / "specs" / name
+    p.write_text(f'[campaign]\nname = "user"\nstages = {list(stages)!r}\n{extra}\n'
+                 f'[records]\nglob = "{glob}"\n[fixed]\n{lines}\n'.replace("'", '"'))
+    return p
+
+
+def _one_line_error(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_a_records_campaign_estimates_a_toml_model_given_relative_to_the_sweep_file(
+        user, tmp_path):
+    path = _spec(user, {"model": '"../model/sp.toml"'}, name="toml.toml")
+    path.write_text(path.read_text() + '[sweep]\nmethod = ["fdoe", "tdoe"]\n')
+    res = run_campaign(path, tmp_path / "out", workers=2, progress=False)
+    t = res.results
+    assert (res.finished, res.failed) == (6, 0) and t.error.isna().all()
+    truth = t.parameter.map(TRUTH)
+    z = (t.estimate - truth) / t.std_error
+    assert set(t.parameter) == set(TRUTH) and np.all(np.abs(z) < 4), z.round(1).tolist()
+    # the same numbers as sid.estimate on the record with the model file
+    rec = user / "recs" / "sweep_1.csv"
+    direct = sid.estimate(sid.read_maneuver(rec), str(user / "model" / "sp.toml"),
+                          method="tdoe")
+    got = t[(t.method == "tdoe") & t.record.str.endswith("sweep_1.csv")].set_index("parameter")
+    np.testing.assert_allclose(got.estimate[direct.params.index], direct.params, rtol=1e-9)
+    np.testing.assert_allclose(got.std_error[direct.params.index], direct.std_errors, rtol=1e-9)
+
+
+def test_a_factory_model_is_loaded_in_each_worker(user, tmp_path):
+    path = _spec(user, {"model": '"../model/factory.py:build"', "method": '"fdoe"'},
+                 name="factory.toml")
+    s = load_spec(path)
+    assert s.models["../model/factory.py:build"] == {
+        "factory": f"{(user / 'model' / 'factory.py').resolve()}:build"}
+    res = run_campaign(s, tmp_path / "out", workers=2, progress=False)
+    t = res.results
+    assert res.finished == 3 and t.error.isna().all() and set(t.parameter) == set(TRUTH)
+
+
+@pytest.mark.slow
+def test_a_toml_model_reaches_dask_workers_as_its_definition(user, tmp_path):
+    pytest.importorskip("distributed")
+    path = _spec(user, {"model": '"../model/sp.toml"', "method": '"fdoe"'}, name="dask.toml")
+    pool = run_campaign(path, tmp_path / "pool", workers=2, progress=False)
+    dask = run_campaign(path, tmp_path / "dask", workers=1, dask="local", progress=False)
+    assert dask.finished == 3
+    pd.testing.assert_frame_equal(dask.results.drop(columns="wall_s"),
+                                  pool.results.drop(columns="wall_s"))
+
+
+@pytest.mark.parametrize("model, says", [
+    ('"../model/nope.toml"', "no such file"),
+    ('"../model/broken.toml"', "TOML syntax error"),
+    ('"../model/factory.py:nope"', "no function 'nope'"),
+    ('"short_period"', "unknown model 'short_period'"),
+])
+def test_a_model_that_cannot_be_loaded_is_a_spec_error_naming_the_key(user, tmp_path, capsys,
+                                                                      model, says):
+    (user / "model" / "broken.toml").write_text("name = [\n")
+    path = _spec(user, {"model": model}, name="bad_model.toml")
+    assert cli.main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 2
+    line = _one_line_error(capsys)
+    assert "fixed.model:" in line and says in line, line
+    assert not (tmp_path / "out").exists()                 # refused before anything ran
+
+
+def test_an_airspeed_for_a_model_file_is_refused_not_ignored(user):
+    path = _spec(user, {"model": '"../model/sp.toml"', "airspeed_mps": 40.0},
+                 name="airspeed.toml")
+    with pytest.raises(CampaignError, match=r"^fixed\.model: model \.\./model/sp\.toml uses "
+                                            "no airspeed"):
+        load_spec(path)
+
+
+def test_generic_records_without_a_model_are_refused_at_load(user, tmp_path, capsys):
+    path = _spec(user, {"method": '"fdoe"'}, name="no_model.toml")
+    assert cli.main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 2
+    line = _one_line_error(capsys)
+    assert "fixed.model: the estimate stage needs a model" in line
+    assert "sweep_0.csv" in line and "declares no axis" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_rig_records_without_a_model_take_their_axis_rig_model():
+    s = load_spec({"campaign": {"name": "hawk", "stages": ["estimate"]},
+                   "records": {"glob": str(ROOT / "data" / "hawk" / "pitch_*.csv")}})
+    assert s.models == {} and all("model" not in r for r in s.runs)
+
+
+def test_a_campaign_whose_runs_all_fail_exits_1_naming_the_first_record_and_error(
+        user, tmp_path, capsys):
+    # 40 Hz is above the records' Nyquist frequency (25 Hz): every run fails
+    path = _spec(user, {"model": '"../model/sp.toml"', "band_hz": "[1.0, 40.0]"},
+                 name="all_fail.toml")
+    assert cli.main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 1
+    line = _one_line_error(capsys)
+    assert "all 3 of 3 runs failed" in line and "sweep_0.csv" in line
+    assert "ManeuverError" in line and "Nyquist" in line
+    # resumed, nothing to run: still every run failed
+    assert cli.main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 1
+    assert "all 3 of 3 runs failed" in _one_line_error(capsys)
+
+
+def test_a_campaign_with_some_failed_runs_exits_0_and_names_the_first(user, tmp_path, capsys):
+    path = _spec(user, {"model": '"../model/sp.toml"'}, name="some_fail.toml")
+    path.write_text(path.read_text() + '[sweep]\nband_hz = [[0.2, 3.0], [1.0, 40.0]]\n')
+    assert cli.main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and "3 of 6 runs failed, the first (record " in out[0]
+    assert "all 3" not in out[0]
+
+
+def test_seeds_on_a_records_campaign_are_refused(user):
+    path = _spec(user, {"model": '"../model/sp.toml"'}, extra="seeds = 6", name="seeds.toml")
+    with pytest.raises(CampaignError, match=r"^campaign\.seeds: 6 seeds, but a \[records\] "
+                                            r"campaign's stages \(estimate\) use no seed"):
+        load_spec(path)
+    one = _spec(user, {"model": '"../model/sp.toml"'}, extra="seeds = [7]", name="seed1.toml")
+    assert [seed for _, seed, _ in load_spec(one).run_table()] == [7, 7, 7]
+
+
+def test_a_glob_matching_nothing_says_it_is_relative_to_the_sweep_file(user):
+    path = _spec(user, {"model": '"../model/sp.toml"'}, glob="../recs/*.CSV", name="glob.toml")
+    with pytest.raises(CampaignError) as info:
+        load_spec(path)
+    msg = str(info.value)
+    assert msg.startswith("records.glob: '../recs/*.CSV' matches no file")
+    assert "relative to the sweep file's folder" in msg and str(user / "specs") in msg
