@@ -59,6 +59,13 @@ same spec on the same folder again resumes: finished runs (and runs that
 failed, whose error is recorded) are not run again.  Delete a run's file to
 run it again.
 
+``std_error`` is the standard error the stage's command prints: for
+``estimate`` the Cramér-Rao bound, for ``compat`` the result's
+``std_errors`` (by its ``covariance``, the coloured-residual bound by
+default: its plain Cramér-Rao bounds were 5-40x below the scatter).
+``std_error_corrected`` is its bound corrected for coloured residuals (NaN
+where the stage gives none).
+
 Notebook sweeps
 ---------------
 With ``notebook = PATH`` in ``[campaign]`` each parameter set runs that
@@ -711,9 +718,13 @@ def _stage_kwargs(stage, keys, stages):
 
 def _result_rows(res, stage, converged):
     if stage == "compat":
-        # compat's std_errors are already the coloured-residual ones; its plain
-        # Cramér-Rao bounds are kept apart
-        est, se, sec = res.params, res.cr_std_errors, res.std_errors
+        # std_error is what `sidlib compat` reports (its `covariance`, the coloured-residual
+        # bound by default); std_error_corrected the coloured bound whatever `covariance`
+        # says, as for an estimate.  Its plain Cramér-Rao bound, 5-40x below the scatter,
+        # is not in the table (24x on a user's records: z-scores of RMS 30 against 1.3-1.5)
+        by = res.std_errors_by_method
+        colored = by["colored"] if by is not None and "colored" in by else None
+        est, se, sec = res.params, res.std_errors, colored
     else:
         est, se, sec = res.params, res.std_errors, res.std_errors_corrected
     truth = pd.Series(res.reference.get("truth", {}), dtype=float)

@@ -166,6 +166,32 @@ def test_a_campaign_with_some_failed_runs_exits_0_and_names_the_first(user, tmp_
     assert "all 3" not in out[0]
 
 
+def _pitch_record(folder, seed):
+    m = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=seed, duration_s=12.0)
+    return write_maneuver(m, folder / f"pitch_{seed}.csv")[0]
+
+
+@pytest.mark.parametrize("covariance", [None, "cramer-rao"])
+def test_compat_std_error_is_what_sidlib_compat_reports(tmp_path, covariance):
+    (tmp_path / "recs").mkdir()
+    rec = _pitch_record(tmp_path / "recs", 4)
+    fixed = {"kinematics": "nonlinear"}
+    if covariance:
+        fixed["covariance"] = covariance
+    res = run_campaign(load_spec({"campaign": {"name": "c", "stages": ["compat"]},
+                                  "fixed": fixed, "records": {"glob": "recs/*.csv"}},
+                                 base_dir=tmp_path), tmp_path / "out", workers=1,
+                       progress=False)
+    t = res.results.set_index("parameter")
+    c = sid.compat.estimate_compatibility(sid.read_maneuver(rec), gyros=["q"], **fixed)
+    np.testing.assert_allclose(t.estimate[c.params.index], c.params, rtol=1e-9)
+    np.testing.assert_allclose(t.std_error[c.params.index], c.std_errors, rtol=1e-9)
+    colored = c.std_errors_by_method["colored"]
+    np.testing.assert_allclose(t.std_error_corrected[c.params.index], colored, rtol=1e-9)
+    # the plain Cramér-Rao bound is several times smaller: it is in neither column
+    assert np.all(c.cr_std_errors < 0.7 * colored)
+
+
 def test_seeds_on_a_records_campaign_are_refused(user):
     path = _spec(user, {"model": '"../model/sp.toml"'}, extra="seeds = 6", name="seeds.toml")
     with pytest.raises(CampaignError, match=r"^campaign\.seeds: 6 seeds, but a \[records\] "
