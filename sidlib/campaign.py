@@ -57,7 +57,8 @@ atomically when it finishes), ``DIR/results.parquet`` (and
 request) assembled from the run files in the spec's run order.  Running the
 same spec on the same folder again resumes: finished runs (and runs that
 failed, whose error is recorded) are not run again.  Delete a run's file to
-run it again.
+run it again.  Ctrl-C stops the runs under way (:class:`CampaignInterrupted`);
+the runs saved are kept.
 
 ``std_error`` is the standard error the stage's command prints: for
 ``estimate`` the Cramér-Rao bound, for ``compat`` the result's
@@ -84,9 +85,11 @@ import hashlib
 import inspect
 import itertools
 import json
+import logging
 import math
 import os
 import pathlib
+import signal
 import time
 import tomllib
 import traceback
@@ -109,6 +112,7 @@ __all__ = [
     "RECORD_ENV",
     "STAGES",
     "CampaignError",
+    "CampaignInterrupted",
     "CampaignResult",
     "CampaignSpec",
     "load_spec",
@@ -153,6 +157,24 @@ _RESULT_COLUMNS = list(_RESULT_TYPES)
 
 class CampaignError(SidlibError, ValueError):
     """A sweep file or campaign folder that cannot be run (names the key at fault)."""
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a campaign: the runs saved so far are kept, and running the same
+    campaign on the folder again resumes.
+
+    Attributes
+    ----------
+    saved, total : int
+        Runs whose file is in the folder, and runs of the campaign.
+    out_dir : pathlib.Path
+        The campaign folder.
+    """
+
+    def __init__(self, saved, total, out_dir):
+        super().__init__(f"interrupted: {saved} of {total} runs saved in {out_dir}; running "
+                         "the same campaign on it again resumes")
+        self.saved, self.total, self.out_dir = saved, total, out_dir
 
 
 # -- the stage functions and their keywords --------------------------------------
@@ -1004,28 +1026,54 @@ class _Progress:
             self.bar.update(1)
 
 
+def _ignore_sigint():
+    """A pool worker's initializer: Ctrl-C reaches the whole process group, and it is the
+    parent's to handle (it ends the workers); a worker would print a traceback of its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _executor(workers, dask):
-    """A concurrent.futures executor (a process pool or a Dask client's) and a closer."""
+    """A concurrent.futures executor (a process pool or a Dask client's) and a closer.
+
+    ``close(abort=True)`` also stops the runs under way (after Ctrl-C)."""
     if dask is None:
-        ex = cf.ProcessPoolExecutor(max_workers=workers)
-        return ex, lambda: ex.shutdown(wait=True, cancel_futures=True)
+        ex = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+
+        def close_pool(abort=False):
+            if abort:
+                # a pool has no public way to stop its running tasks before Python 3.14
+                # (terminate_workers): end its processes; their runs are redone on resume
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.terminate()
+            ex.shutdown(wait=True, cancel_futures=True)
+        return ex, close_pool
     # dask is a heavy optional dependency: imported only for a Dask campaign
     from distributed import Client, LocalCluster
 
     if dask == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        # its worker processes start with Ctrl-C ignored (inherited), as a pool's: it is
+        # ours to handle, and each of them would print a traceback of its own
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        finally:
+            signal.signal(signal.SIGINT, old)
         client = Client(cluster)
     else:
         cluster = None
         client = Client(dask)
 
-    def close():
+    # the Client's executor implements concurrent.futures.Executor: one code path
+    ex = client.get_executor(pure=False)
+
+    def close(abort=False):
+        if abort:   # the cluster stops its runs: its warnings about them are noise here
+            logging.getLogger("distributed").setLevel(logging.ERROR)
         client.close()
         if cluster is not None:
             cluster.close()
-    # the Client's executor implements concurrent.futures.Executor: one code path
-    return client.get_executor(pure=False), close
+    return ex, close
 
 
 def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=True, csv=False):
@@ -1081,6 +1129,7 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
             prog.bar = tqdm(total=len(todo_all), initial=skipped, unit="run",
                             desc=spec.name, disable=None, smoothing=0.1)
         ex, close = _executor(workers, dask)
+        interrupted = False
         try:
             futs = [ex.submit(_execute, rid, seed, keys, spec.stages, str(spec.base_dir),
                               spec.notebook, str(out), spec.models)
@@ -1098,10 +1147,13 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
                 _write_atomic(tab, runs_dir / f"{rid}.parquet", small=True)
                 fresh[rid] = tab
                 prog.update(rows[0]["error"] is not None)
+        except KeyboardInterrupt:
+            interrupted = True
+            raise CampaignInterrupted(skipped + len(fresh), len(todo_all), out) from None
         finally:
-            close()
             if prog.bar is not None:
                 prog.bar.close()
+            close(abort=interrupted)
     results, validation = _assemble(out, todo_all, fresh, vfresh)
     _write_atomic(results, out / "results.parquet")
     if len(validation):

@@ -252,8 +252,9 @@ def _cmd_estimate(args):
     return EXIT_OK
 
 
-#: Exit status of a campaign none of whose runs succeeded.
+#: Exit status of a campaign none of whose runs succeeded, and of one stopped by Ctrl-C.
 _EXIT_ALL_FAILED = 1
+_EXIT_INTERRUPTED = 130
 
 #: The files ``run_campaign`` writes into its folder...
 _CAMPAIGN_FILES = ("spec.json", "results.parquet", "validation.parquet", "results.csv",
@@ -263,7 +264,7 @@ _CAMPAIGN_DIRS = ("runs", "notebooks")
 
 
 def _cmd_campaign(args):
-    from .campaign import load_spec, run_campaign
+    from .campaign import CampaignInterrupted, load_spec, run_campaign
 
     if not pathlib.Path(args.spec).is_file():
         raise _UserError(f"{args.spec}: no such sweep file")
@@ -275,8 +276,17 @@ def _cmd_campaign(args):
             spec.parents):
         raise _UserError(f"{args.spec}: refusing to overwrite an input file (the campaign "
                          f"writes it into {args.out})")
-    res = run_campaign(load_spec(args.spec), args.out, workers=args.workers, dask=args.dask,
-                       csv=args.csv)
+    try:
+        res = run_campaign(load_spec(args.spec), args.out, workers=args.workers,
+                           dask=args.dask, csv=args.csv)
+    except CampaignInterrupted as stop:    # Ctrl-C: what is saved, and how to go on
+        print(f"interrupted: {stop.saved} of {stop.total} runs saved in {stop.out_dir}; "
+              "the same command resumes", file=sys.stderr)
+        return _EXIT_INTERRUPTED
+    except KeyboardInterrupt:              # before the runs started, or after they ended
+        print(f"interrupted: the runs saved in {args.out} are kept; the same command resumes",
+              file=sys.stderr)
+        return _EXIT_INTERRUPTED
     if res.all_failed:   # nothing to analyse: the line, with the first run's error, on stderr
         print(f"sidlib campaign: error: {res.summary_line()}", file=sys.stderr)
         return _EXIT_ALL_FAILED

@@ -73,6 +73,16 @@ def test_uninterrupted_run_recovers_the_truth(reference):
     assert spec["hash"] == load_spec(reference[0]).hash
 
 
+def _wait_for_runs(proc, out, n=2, timeout_s=120):
+    """Wait until ``n`` runs are saved in ``out``; fail if the campaign ended before."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if len(list((out / "runs").glob("*.parquet"))) >= n or proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the campaign finished before it could be stopped"
+
+
 def test_sigkill_then_resume_equals_uninterrupted(reference, tmp_path):
     spec, ref = reference
     out = tmp_path / "out"
@@ -81,12 +91,7 @@ def test_sigkill_then_resume_equals_uninterrupted(reference, tmp_path):
                              str(out), "--workers", "1"], env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            if len(list((out / "runs").glob("*.parquet"))) >= 2 or proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the campaign finished before it could be killed"
+        _wait_for_runs(proc, out)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
     finally:
@@ -103,6 +108,37 @@ def test_sigkill_then_resume_equals_uninterrupted(reference, tmp_path):
     for name, df in done.items():                          # not recomputed: same rows, wall_s
         pd.testing.assert_frame_equal(pd.read_parquet(out / "runs" / name), df)
     _same(res.results, ref.results)
+
+
+def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes(reference,
+                                                                                  tmp_path):
+    spec, ref = reference
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "sidlib", "campaign", str(spec), "--out", str(out),
+           "--workers", "2"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_runs(proc, out)
+        # a terminal's Ctrl-C: SIGINT to the whole process group, the pool's workers too
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130
+    assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr, stderr
+    saved = len(list((out / "runs").glob("*.parquet")))
+    assert 2 <= saved < 8
+    assert stderr.strip() == (f"interrupted: {saved} of 8 runs saved in {out}; the same "
+                              "command resumes")
+    time.sleep(0.5)
+    with pytest.raises(ProcessLookupError):     # no worker of the pool is left running
+        os.killpg(proc.pid, 0)
+    assert cli.main(cmd[3:]) == 0
+    _same(pd.read_parquet(out / "results.parquet"), ref.results)
 
 
 @pytest.mark.slow
