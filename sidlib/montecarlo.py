@@ -34,8 +34,10 @@ def monte_carlo_summary(results, by=(), *, stage="estimate"):
         without error), ``truth``, ``mean``, ``bias``, ``scatter`` (sample
         standard deviation of the estimates), ``rms_error`` (about the
         truth), ``std_error`` and ``std_error_corrected`` (root mean square
-        of the reported ones), ``ratio`` (= ``scatter / std_error``: 1 when
-        the Cramér-Rao bounds are honest) and ``pct_rms_error``
+        of the reported ones: an estimate's Cramér-Rao bound, a compat
+        stage's coloured-residual one, see :mod:`sidlib.campaign`),
+        ``ratio`` (= ``scatter / std_error``: 1 when the reported bounds are
+        honest) and ``pct_rms_error``
         (= 100 rms_error / |truth|), in the parameters' own units.
 
     Examples
