@@ -21,7 +21,16 @@ Sweep file
     ``glob = "data/hawk/pitch_*.csv"`` or ``manifest = "records.csv"`` (a
     CSV with a ``path`` column; any other column is a per-record key)
     replaces ``simulate``: each record is one more sweep dimension, the
-    ``record`` key.  Relative paths are relative to the sweep file.
+    ``record`` key.  Relative paths (records, ``model`` files) are relative
+    to the sweep file's folder.  Its stages use no seed: ``seeds`` other
+    than one is refused.
+
+``model`` (the estimate stage) is a rig model's name, a ``MODEL.toml`` path
+or ``"file.py:factory"``, as for :func:`sidlib.estimation.estimate`; each
+is loaded once when the spec is (a bad file is a spec error) and sent to
+the workers as its definition.  Without one a run takes the rig model of its
+axis (the simulated ``axis``, a record sidecar's ``axis``); a record that
+declares no rig axis is refused.
 
 Keys are the keyword arguments of the stage functions, read from their
 signatures (so a new keyword works without editing a list):
@@ -48,7 +57,15 @@ atomically when it finishes), ``DIR/results.parquet`` (and
 request) assembled from the run files in the spec's run order.  Running the
 same spec on the same folder again resumes: finished runs (and runs that
 failed, whose error is recorded) are not run again.  Delete a run's file to
-run it again.
+run it again.  Ctrl-C stops the runs under way (:class:`CampaignInterrupted`);
+the runs saved are kept.
+
+``std_error`` is the standard error the stage's command prints: for
+``estimate`` the Cramér-Rao bound, for ``compat`` the result's
+``std_errors`` (by its ``covariance``, the coloured-residual bound by
+default: its plain Cramér-Rao bounds were 5-40x below the scatter).
+``std_error_corrected`` is its bound corrected for coloured residuals (NaN
+where the stage gives none).
 
 Notebook sweeps
 ---------------
@@ -68,9 +85,11 @@ import hashlib
 import inspect
 import itertools
 import json
+import logging
 import math
 import os
 import pathlib
+import signal
 import time
 import tomllib
 import traceback
@@ -82,7 +101,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import compat as compat_stage
-from . import estimation, inputs, models, rig, transforms, validation
+from . import estimation, inputs, modelfile, models, rig, transforms, validation
 from .exceptions import SidlibError
 from .io import read_maneuver
 from .montecarlo import monte_carlo_summary
@@ -93,6 +112,7 @@ __all__ = [
     "RECORD_ENV",
     "STAGES",
     "CampaignError",
+    "CampaignInterrupted",
     "CampaignResult",
     "CampaignSpec",
     "load_spec",
@@ -117,6 +137,9 @@ EXTRA_KEYS = {
     "validation_shape": "validate",
 }
 
+#: The stages that use a run's seed (a [records] campaign runs none of them).
+_SEEDED_STAGES = ("simulate", "validate")
+
 #: Environment variable naming the JSON file :func:`record` writes to.
 RECORD_ENV = "SIDLIB_CAMPAIGN_RECORD"
 
@@ -134,6 +157,24 @@ _RESULT_COLUMNS = list(_RESULT_TYPES)
 
 class CampaignError(SidlibError, ValueError):
     """A sweep file or campaign folder that cannot be run (names the key at fault)."""
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a campaign: the runs saved so far are kept, and running the same
+    campaign on the folder again resumes.
+
+    Attributes
+    ----------
+    saved, total : int
+        Runs whose file is in the folder, and runs of the campaign.
+    out_dir : pathlib.Path
+        The campaign folder.
+    """
+
+    def __init__(self, saved, total, out_dir):
+        super().__init__(f"interrupted: {saved} of {total} runs saved in {out_dir}; running "
+                         "the same campaign on it again resumes")
+        self.saved, self.total, self.out_dir = saved, total, out_dir
 
 
 # -- the stage functions and their keywords --------------------------------------
@@ -191,11 +232,10 @@ def _check_shape(key, value):
 
 
 def _check_model(key, value):
-    if not isinstance(value, str):
-        raise CampaignError(f"{key}: expected a model name, got {value!r}")
-    if value not in models.RIG_MODELS:
-        raise CampaignError(f"{key}: unknown model {value!r}; choose from "
-                            f"{sorted(models.RIG_MODELS)}")
+    # only its type here: the model itself is loaded once by _load_models
+    if not isinstance(value, str) or not value:
+        raise CampaignError(f"{key}: expected a rig model name, a MODEL.toml path or "
+                            f"'file.py:factory', got {value!r}")
 
 
 def _check_value(key, kw, default, value):
@@ -272,6 +312,11 @@ class CampaignSpec:
         Notebook of a notebook sweep (absolute path).
     base_dir : pathlib.Path
         Folder relative paths are resolved against.
+    models : dict
+        Each ``model`` value of the runs, loaded when the spec was: the
+        value as written -> a rig model's name or the model's definition
+        (:func:`sidlib.modelfile.model_definition`, plain data a worker
+        process rebuilds the model from).
     """
 
     name: str
@@ -282,6 +327,7 @@ class CampaignSpec:
     raw: dict
     notebook: str | None = None
     base_dir: pathlib.Path = dataclasses.field(default_factory=pathlib.Path.cwd)
+    models: dict = dataclasses.field(default_factory=dict)
 
     @property
     def hash(self):
@@ -400,7 +446,9 @@ def _records(spec, base):
         full = pattern if os.path.isabs(pattern) else str(base / pattern)
         paths = sorted(globmod.glob(full))
         if not paths:
-            raise CampaignError(f"records.glob: {pattern!r} matches no file")
+            where = ("" if os.path.isabs(pattern) else
+                     f" (a relative pattern is relative to the sweep file's folder, {base})")
+            raise CampaignError(f"records.glob: {pattern!r} matches no file{where}")
         return [{"record": _rel(p, base)} for p in paths], []
     man = rec["manifest"]
     mpath = pathlib.Path(man) if os.path.isabs(man) else base / man
@@ -521,6 +569,10 @@ def load_spec(path_or_dict, *, base_dir=None):
     else:
         stages = _check_stages(camp.get("stages"), records)
         _check_stage_keys(stages, fixed, points, records, record_keys)
+    if records is not None and len(seeds) > 1 and not set(stages) & set(_SEEDED_STAGES):
+        raise CampaignError(f"campaign.seeds: {len(seeds)} seeds, but a [records] "
+                            f"campaign's stages ({', '.join(stages)}) use no seed: each record "
+                            "would run that many times with the same result; leave seeds out")
 
     keys = list(fixed) + [k for k in swept if k not in fixed] + record_keys
     runs = []
@@ -533,8 +585,9 @@ def load_spec(path_or_dict, *, base_dir=None):
             runs.append(run)
     if records is not None:
         keys = ["record"] + keys
+    loaded = {} if notebook else _load_models(stages, runs, fixed, record_keys, base)
     return CampaignSpec(name=name, stages=stages, seeds=seeds, runs=runs, keys=keys, raw=raw,
-                        notebook=notebook, base_dir=base)
+                        notebook=notebook, base_dir=base, models=loaded)
 
 
 def _check_stages(stages, records):
@@ -586,6 +639,70 @@ def _check_stage_keys(stages, fixed, points, records, record_keys):
         raise CampaignError("fixed.f_max_hz: give band_hz or f_max_hz, not both")
 
 
+def _model_key(run):
+    """The key of a run that names its model (``model`` or ``estimate.model``), or None."""
+    return next((k for k in ("estimate.model", "model") if k in run), None)
+
+
+def _model_at(value, base):
+    """A model spec with its file (``.toml``, a factory's ``file.py``) taken relative to ``base``."""
+    src = modelfile.model_source_path(value)
+    if src is None or src.is_absolute():
+        return value
+    full = str(pathlib.Path(base) / src)
+    return full if value.endswith(".toml") else f"{full}:{value.rpartition(':')[2]}"
+
+
+def _sidecar(path):
+    """A record's sidecar as a dict; None when it cannot be read (the run then reports the
+    record's own error)."""
+    try:
+        text = pathlib.Path(path).with_suffix(".json").read_bytes().decode("utf-8-sig")
+        meta = json.loads(text)
+    except (OSError, ValueError):
+        return None
+    return meta if isinstance(meta, dict) else None
+
+
+def _load_models(stages, runs, fixed, record_keys, base):
+    """Load each model the runs name once, and make sure every estimate run has one.
+
+    Returns the value as written -> a rig model's name or the model's definition.  A
+    run without a model takes the rig model of its record's axis (a simulated run's
+    ``axis``, a record sidecar's ``axis``), as the estimate stage always did; a record
+    that declares no rig axis (a generic record) needs ``model``."""
+    if "estimate" not in stages:
+        return {}
+    loaded = {}
+    for run in runs:
+        key = _model_key(run)
+        if key is None:
+            meta = _sidecar(pathlib.Path(base) / run["record"]) if "record" in run else None
+            if meta is not None and meta.get("axis") not in models.RIG_MODELS:
+                why = ("its sidecar declares no axis" if meta.get("axis") is None
+                       else f"no rig model is named after its axis {meta['axis']!r}")
+                raise CampaignError(
+                    f"fixed.model: the estimate stage needs a model for {run['record']} ({why}):"
+                    " give model = a MODEL.toml path, 'file.py:factory' or one of "
+                    f"{', '.join(sorted(models.RIG_MODELS))} in [fixed]")
+            continue
+        where = ("fixed" if key in fixed else "records" if key in record_keys else "sweep")
+        value = run[key]
+        if value not in loaded:
+            if value in models.RIG_MODELS:
+                loaded[value] = value
+            else:
+                try:
+                    loaded[value] = modelfile.model_definition(_model_at(value, base))
+                except SidlibError as exc:
+                    raise CampaignError(f"{where}.{key}: {str(exc).splitlines()[0]}") from None
+        if "airspeed_mps" in run and not modelfile.uses_airspeed(loaded[value]):
+            raise CampaignError(f"{where}.{key}: model {value} uses no airspeed: "
+                                f"airspeed_mps = {run['airspeed_mps']!r} would not be used; "
+                                "leave it out")
+    return loaded
+
+
 def _check_notebook_keys(nb, fixed, points, records):
     # papermill is a heavy optional import: only notebook sweeps need it
     import papermill
@@ -623,9 +740,13 @@ def _stage_kwargs(stage, keys, stages):
 
 def _result_rows(res, stage, converged):
     if stage == "compat":
-        # compat's std_errors are already the coloured-residual ones; its plain
-        # Cramér-Rao bounds are kept apart
-        est, se, sec = res.params, res.cr_std_errors, res.std_errors
+        # std_error is what `sidlib compat` reports (its `covariance`, the coloured-residual
+        # bound by default); std_error_corrected the coloured bound whatever `covariance`
+        # says, as for an estimate.  Its plain Cramér-Rao bound, 5-40x below the scatter,
+        # is not in the table (24x on a user's records: z-scores of RMS 30 against 1.3-1.5)
+        by = res.std_errors_by_method
+        colored = by["colored"] if by is not None and "colored" in by else None
+        est, se, sec = res.params, res.std_errors, colored
     else:
         est, se, sec = res.params, res.std_errors, res.std_errors_corrected
     truth = pd.Series(res.reference.get("truth", {}), dtype=float)
@@ -644,8 +765,19 @@ def _default_gyros(maneuver):
     return [axis["rate"]] if axis and axis["rate"] in maneuver.columns else None
 
 
-def _run_stages(keys, seed, stages, base_dir):
-    """Run the stages of one run; return (result rows, validation rows)."""
+def _run_model(name, maneuver, loaded):
+    """The model of an estimate run: its rig name, or rebuilt from the definition loaded
+    with the spec; without one the rig model of the maneuver's axis (checked at load)."""
+    if name is None:
+        return maneuver.axis
+    got = (loaded or {}).get(name, name)
+    return modelfile.build_model(got) if isinstance(got, dict) else got
+
+
+def _run_stages(keys, seed, stages, base_dir, models=None):
+    """Run the stages of one run; return (result rows, validation rows).
+
+    ``models``: :attr:`CampaignSpec.models`."""
     rows, vrows = [], []
     if "simulate" in stages:
         kw = _stage_kwargs("simulate", keys, stages)
@@ -661,7 +793,7 @@ def _run_stages(keys, seed, stages, base_dir):
         rows += _result_rows(compat, "compat", compat.converged)
     if "estimate" in stages:
         kw = _stage_kwargs("estimate", keys, stages)
-        model = kw.pop("model", maneuver.axis)
+        model = _run_model(kw.pop("model", None), maneuver, models)
         f_max = kw.pop("f_max_hz", None)
         if f_max is not None:
             kw["band_hz"] = transforms.default_band(maneuver.duration_s, float(f_max),
@@ -712,8 +844,10 @@ def _run_notebook(keys, seed, notebook, out_dir):
     return rows, []
 
 
-def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir):
-    """One run, in a worker: every exception becomes a recorded error."""
+def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir, models=None):
+    """One run, in a worker: every exception becomes a recorded error.
+
+    ``models``: :attr:`CampaignSpec.models` (plain data: it travels to a worker)."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
@@ -721,7 +855,7 @@ def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir):
             if notebook:
                 rows, vrows = _run_notebook(keys, seed, notebook, out_dir)
             else:
-                rows, vrows = _run_stages(keys, seed, stages, base_dir)
+                rows, vrows = _run_stages(keys, seed, stages, base_dir, models)
         error = None
     except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the rest go on
         rows, vrows = [], []
@@ -822,6 +956,8 @@ class CampaignResult:
         The campaign folder.
     wall_s : float, s
         Wall time of this call.
+    keys : list of str
+        The spec's key columns (:attr:`CampaignSpec.keys`).
     """
 
     results: pd.DataFrame
@@ -831,11 +967,48 @@ class CampaignResult:
     skipped: int
     out_dir: pathlib.Path
     wall_s: float
+    keys: list = dataclasses.field(default_factory=list)
+
+    def failures(self):
+        """The failed runs of the table, this call's and earlier ones, in run order.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per failed run: ``run_id``, ``seed``, the keys, ``error``.
+        """
+        t = self.results
+        if "error" not in t:
+            return t.iloc[:0]
+        bad = t[t["error"].notna()].drop_duplicates("run_id")
+        return bad[["run_id", "seed", *[k for k in self.keys if k in bad], "error"]]
+
+    @property
+    def all_failed(self):
+        """Whether every run of the table failed (nothing to analyse)."""
+        t = self.results
+        return bool(len(t)) and len(self.failures()) == t["run_id"].nunique()
 
     def summary_line(self):
-        """One line: counts and where the table is."""
-        return (f"{self.finished} finished, {self.failed} failed, {self.skipped} skipped "
+        """One line: counts, where the table is, and the first failed run with its error."""
+        line = (f"{self.finished} finished, {self.failed} failed, {self.skipped} skipped "
                 f"(done before) in {self.wall_s:.1f} s -> {self.out_dir / 'results.parquet'}")
+        bad = self.failures()
+        if len(bad):
+            first = bad.iloc[0]
+            n = self.results["run_id"].nunique()
+            t = self.results
+            varying = [k for k in self.keys if t[k].astype(str).nunique() > 1]
+            line += (f"; {'all ' if self.all_failed else ''}{len(bad)} of {n} runs failed, "
+                     f"the first ({_run_label(first, varying)}): {first['error']}")
+        return line
+
+
+def _run_label(row, varying):
+    """A run named for a person: its record, else its seed and the keys that vary."""
+    if "record" in row:
+        return f"record {row['record']}"
+    return ", ".join([f"seed {row['seed']}"] + [f"{k} = {row[k]}" for k in varying])
 
 
 @dataclasses.dataclass
@@ -853,28 +1026,54 @@ class _Progress:
             self.bar.update(1)
 
 
+def _ignore_sigint():
+    """A pool worker's initializer: Ctrl-C reaches the whole process group, and it is the
+    parent's to handle (it ends the workers); a worker would print a traceback of its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _executor(workers, dask):
-    """A concurrent.futures executor (a process pool or a Dask client's) and a closer."""
+    """A concurrent.futures executor (a process pool or a Dask client's) and a closer.
+
+    ``close(abort=True)`` also stops the runs under way (after Ctrl-C)."""
     if dask is None:
-        ex = cf.ProcessPoolExecutor(max_workers=workers)
-        return ex, lambda: ex.shutdown(wait=True, cancel_futures=True)
+        ex = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+
+        def close_pool(abort=False):
+            if abort:
+                # a pool has no public way to stop its running tasks before Python 3.14
+                # (terminate_workers): end its processes; their runs are redone on resume
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.terminate()
+            ex.shutdown(wait=True, cancel_futures=True)
+        return ex, close_pool
     # dask is a heavy optional dependency: imported only for a Dask campaign
     from distributed import Client, LocalCluster
 
     if dask == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        # its worker processes start with Ctrl-C ignored (inherited), as a pool's: it is
+        # ours to handle, and each of them would print a traceback of its own
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        finally:
+            signal.signal(signal.SIGINT, old)
         client = Client(cluster)
     else:
         cluster = None
         client = Client(dask)
 
-    def close():
+    # the Client's executor implements concurrent.futures.Executor: one code path
+    ex = client.get_executor(pure=False)
+
+    def close(abort=False):
+        if abort:   # the cluster stops its runs: its warnings about them are noise here
+            logging.getLogger("distributed").setLevel(logging.ERROR)
         client.close()
         if cluster is not None:
             cluster.close()
-    # the Client's executor implements concurrent.futures.Executor: one code path
-    return client.get_executor(pure=False), close
+    return ex, close
 
 
 def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=True, csv=False):
@@ -930,9 +1129,10 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
             prog.bar = tqdm(total=len(todo_all), initial=skipped, unit="run",
                             desc=spec.name, disable=None, smoothing=0.1)
         ex, close = _executor(workers, dask)
+        interrupted = False
         try:
             futs = [ex.submit(_execute, rid, seed, keys, spec.stages, str(spec.base_dir),
-                              spec.notebook, str(out))
+                              spec.notebook, str(out), spec.models)
                     for rid, seed, keys in todo]
             index = {rid: (seed, keys) for rid, seed, keys in todo}
             for fut in cf.as_completed(futs):
@@ -947,10 +1147,13 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
                 _write_atomic(tab, runs_dir / f"{rid}.parquet", small=True)
                 fresh[rid] = tab
                 prog.update(rows[0]["error"] is not None)
+        except KeyboardInterrupt:
+            interrupted = True
+            raise CampaignInterrupted(skipped + len(fresh), len(todo_all), out) from None
         finally:
-            close()
             if prog.bar is not None:
                 prog.bar.close()
+            close(abort=interrupted)
     results, validation = _assemble(out, todo_all, fresh, vfresh)
     _write_atomic(results, out / "results.parquet")
     if len(validation):
@@ -962,7 +1165,8 @@ def run_campaign(spec_or_path, out_dir, *, workers=None, dask=None, progress=Tru
             validation.to_csv(out / "validation.csv", index=False)
     return CampaignResult(results=results, validation=validation,
                           finished=prog.done - prog.failed, failed=prog.failed,
-                          skipped=skipped, out_dir=out, wall_s=time.perf_counter() - t0)
+                          skipped=skipped, out_dir=out, wall_s=time.perf_counter() - t0,
+                          keys=list(spec.keys))
 
 
 def _read_run(path):
