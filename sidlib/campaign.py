@@ -331,8 +331,15 @@ class CampaignSpec:
 
     @property
     def hash(self):
-        """Canonical hash (sha256 hex) of the sweep file's content."""
-        return _hash(self.raw)
+        """Canonical hash (sha256 hex) of the sweep file's content and its model files'.
+
+        A model given as a file (TOML, factory) enters by its loaded definition:
+        an edited model file is another campaign, not a resumed one (its runs so
+        far were fitted with the old model).  With rig models only, the sweep
+        file's content alone.
+        """
+        files = {k: v for k, v in self.models.items() if not isinstance(v, str)}
+        return _hash({"spec": self.raw, "models": files} if files else self.raw)
 
     def run_table(self):
         """Every run to do, in order: list of (run_id, seed, keys)."""

@@ -1,6 +1,8 @@
 """The ``sidlib`` command line (``python -m sidlib`` does the same).
 
-Exit status: 0 on success, 2 on bad input with a one-line reason on stderr.
+Exit status: 0 on success, 2 on bad input with a one-line reason on stderr;
+1 when a book chapter or every run of a campaign failed, 130 when a campaign
+is interrupted (its runs so far are kept: the same command resumes).
 A user error never ends in a traceback; only sidlib's own errors (and the
 operating system's file errors) are caught, so real bugs still show one.
 """

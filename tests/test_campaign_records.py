@@ -208,3 +208,20 @@ def test_a_glob_matching_nothing_says_it_is_relative_to_the_sweep_file(user):
     msg = str(info.value)
     assert msg.startswith("records.glob: '../recs/*.CSV' matches no file")
     assert "relative to the sweep file's folder" in msg and str(user / "specs") in msg
+
+
+def test_an_edited_model_file_is_another_campaign_not_a_resume(tmp_path):
+    # the runs done so far were fitted with the old model: resuming would mix the two
+    d = tmp_path / "user"
+    (d / "specs").mkdir(parents=True)
+    (d / "recs").mkdir()
+    _sweep_record(d / "recs" / "sweep_0.csv", 0)
+    (d / "sp.toml").write_text(SP_TOML)
+    path = _spec(d, {"model": '"../sp.toml"', "method": '"fdoe"'})
+    before = load_spec(path).hash
+    run_campaign(path, tmp_path / "out", workers=1, progress=False)
+    assert load_spec(path).hash == before                  # the same files: a resume
+    (d / "sp.toml").write_text(SP_TOML.replace("Mq = -1.0", "Mq = -2.0"))
+    assert load_spec(path).hash != before
+    with pytest.raises(CampaignError, match="used by a different campaign"):
+        run_campaign(path, tmp_path / "out", workers=1, progress=False)

@@ -137,6 +137,8 @@ def test_campaign_figures_of_a_compat_campaign_summarise_its_compat_stage():
     heights = [p.get_height() for p in ax.patches]
     assert heights[0] == pytest.approx(100 * 2e-4 / 0.01, rel=0.3)     # b_q scatter, % of truth
     assert heights[2] == pytest.approx(100 * 1e-4 / 0.01)              # b_q reported
+    labels = ax.get_legend_handles_labels()[1]
+    assert "reported by compat" in labels and "reported (Cramér–Rao)" not in labels
     ax = splt.plot_accuracy(t, "record").axes[0]
     assert [line.get_label() for line in ax.lines[::2]] == ["b_q RMS error", "lambda_q RMS error"]
     assert [tl.get_text() for tl in ax.get_xticklabels()] == ["c0.csv", "c1.csv"]

@@ -79,7 +79,8 @@ def plot_standard_errors(results, *, parameters=None, stage=None, ax=None, **kwa
         error and the corrected one; the ratio scatter / reported above.
     """
     check_kwargs(kwargs, {"title"}, "plot_standard_errors")
-    s = monte_carlo_summary(results, stage=_stage(results, stage, "plot_standard_errors"))
+    stage = _stage(results, stage, "plot_standard_errors")
+    s = monte_carlo_summary(results, stage=stage)
     names = _parameters(s, parameters)
     s = s.loc[names]
     scale = 100.0 / np.abs(s["truth"].to_numpy())
@@ -88,7 +89,10 @@ def plot_standard_errors(results, *, parameters=None, stage=None, ax=None, **kwa
         fig, a = subplots(ax=ax)
         w = 0.27
         a.bar(x - w, s["scatter"] * scale, w, label="scatter of the estimates")
-        a.bar(x, s["std_error"] * scale, w, label="reported (Cramér–Rao)")
+        # an estimate's std_error is its Cramér–Rao bound; a compat stage's is the
+        # coloured-residual bound sidlib compat reports
+        a.bar(x, s["std_error"] * scale, w, label="reported (Cramér–Rao)" if stage == "estimate"
+              else f"reported by {stage}")
         a.bar(x + w, s["std_error_corrected"] * scale, w, label="reported, corrected")
         for xi, r, h in zip(x, s["ratio"], s["scatter"] * scale):
             a.annotate(f"×{r:.2f}", (xi - w, h), ha="center", va="bottom", fontsize=7)
