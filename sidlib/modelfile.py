@@ -621,8 +621,13 @@ def uses_airspeed(spec):
     (True, False, False)
     """
     s = os.fspath(spec) if isinstance(spec, os.PathLike) else spec
-    build = models.RIG_MODELS.get(s) if isinstance(s, str) else None
-    return build is not None and "airspeed_mps" in inspect.signature(build).parameters
+    return isinstance(s, str) and s in models.RIG_MODELS and _rig_takes_airspeed(s)
+
+
+@functools.lru_cache(maxsize=None)
+def _rig_takes_airspeed(name):
+    # inspect.signature is ~15 us, on every sid.estimate of a rig model (issue 12)
+    return "airspeed_mps" in inspect.signature(models.RIG_MODELS[name]).parameters
 
 
 def _rig(name, airspeed_mps):
