@@ -276,6 +276,8 @@ def _cmd_estimate(args):
     if res.info.get("corrected_bounds"):
         print(f"std_error_corrected: {_CORRECTIONS.get(res.info['corrected_bounds'], '')}"
               f" ({res.info['corrected_bounds']})")
+    if res.info.get("coloured_residuals"):
+        print(f"note: {res.info['coloured_residuals']}")
     if res.info.get("corrected_bounds_withheld"):
         print(f"std_error_corrected: {res.info['corrected_bounds_withheld']}")
     if res.info.get("start"):

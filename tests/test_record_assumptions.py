@@ -163,3 +163,74 @@ def test_the_corrected_bound_needs_two_frequency_blocks_a_parameter():
     short = _record(de[:200], t[:200], input={"start_s": 1.0})          # 4 s
     r = sid.estimate(short, _model(), band_hz=(0.5, 3.0))
     assert "a longer record or a wider band" in r.info["corrected_bounds_withheld"]
+
+
+def _in_motion_record(x0):
+    from scipy import signal
+    A = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
+    B = [[TRUTH["Zde"]], [TRUTH["Mde"]]]
+    t = np.arange(0, 12, 0.02)
+    de = np.deg2rad(sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.4, amplitude=2.0,
+                                         start_s=1.0))
+    y = signal.lsim((A, B, np.eye(2), np.zeros((2, 1))), de, t, X0=x0)[1]
+    z = y + np.random.default_rng(0).normal(0, [5e-4, 1e-3], y.shape)
+    return sid.Maneuver.from_arrays(t, {"de": de, "alpha": z[:, 0], "q": z[:, 1]},
+                                    inputs=["de"], outputs=["alpha", "q"],
+                                    units={"de": "rad", "alpha": "rad", "q": "rad/s"})
+
+
+def test_a_record_that_starts_in_motion_warns_in_every_method():
+    moving = _in_motion_record([0.02, 0.1])          # released, not trimmed
+    for method in ("fdoe", "tdoe"):
+        with pytest.warns(RecordWarning, match="may not start at rest: output q drifts"):
+            sid.estimate(moving, sid.modelfile.model_from_toml(SP_TOML), method=method)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        sid.estimate(_in_motion_record(None), sid.modelfile.model_from_toml(SP_TOML),
+                     method="tdoe")
+
+
+def test_the_rough_rigs_turbulence_in_its_trim_is_not_called_motion():
+    for name in ("roll_doublet", "roll_112", "pitch_3211"):
+        m = sid.datasets.load_maneuver("hawk_rough", name)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sid.estimation.prepare_maneuver(m, sid.rig.truth_model(m.meta["axis"]))
+        assert not [w for w in caught if "start at rest" in str(w.message)], name
+
+
+def test_coloured_residuals_are_noted_with_the_column_to_read():
+    r = sid.estimate(sid.datasets.load_maneuver("hawk_rough", "yaw_3211"), "yaw",
+                     method="tdoe")
+    note = r.info["coloured_residuals"]
+    assert "read std_error_corrected" in note and "n_r" in note
+    white = _record(_sweep(np.arange(0, 30, 0.02), 2.0), np.arange(0, 30, 0.02),
+                    input={"start_s": 2.0})
+    assert "coloured_residuals" not in sid.estimate(white, _model()).info
+
+
+def test_no_energy_on_a_coarse_grid_says_the_grid_may_miss_a_periodic_input():
+    # a 3 s square wave over 70 periods: its lines (1/3, 1, 5/3 ... Hz) fall between a
+    # 0.2 Hz grid's frequencies, though the input has plenty of energy in the band
+    t = np.arange(0, 210, 0.02)
+    de = 0.02 * np.sign(np.sin(2 * np.pi * t / 3.0 + 1e-9))
+    with pytest.raises(sid.exceptions.IdentifiabilityError,
+                       match="42 times coarser than the record's resolution.*try df_hz"):
+        sid.estimate((t, de[None], response(t, de).T), _model(), df_hz=0.2,
+                     band_hz=(0.3, 2.9))
+
+
+def test_fdee_on_noisy_outputs_says_equation_error_is_biased_there():
+    t = np.arange(0, 30, 0.02)
+    de = _sweep(t, 2.0)
+    y = response(t, de)
+    z = y + np.random.default_rng(3).normal(0, 3 * y.std(axis=0), y.shape)   # SNR 1/3
+    m = sid.Maneuver.from_arrays(t, {"de": de, "alpha": z[:, 0], "q": z[:, 1]},
+                                 inputs=["de"], outputs=["alpha", "q"], input={"start_s": 2.0},
+                                 units={"de": "rad", "alpha": "rad", "q": "rad/s"})
+    with pytest.warns(sid.exceptions.FitWarning, match="equation error is biased toward zero"):
+        sid.estimate(m, _model(), method="fdee")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sid.estimate(m, _model(), method="fdoe")
+    assert not [w for w in caught if "equation error is biased" in str(w.message)]

@@ -336,8 +336,13 @@ def check_band_energy(f_hz, U, Z, u, z, dt_s, model):
         for k, total, inband in zip(names, totals, inbands):
             floor = _NO_BAND_INPUT if kind == "input" else _NO_VARIANCE
             if not inband > floor * total or total == 0.0:
+                T = x.shape[-1] * dt_s
+                coarse = ("" if df * T < 2.0 else
+                          f" on the df_hz = {df:g} Hz grid, {df * T:.0f} times coarser than the "
+                          f"record's resolution 1/T = {1.0 / T:.3g} Hz: a periodic input's lines "
+                          f"can fall between its frequencies; try df_hz = {1.0 / T:.3g}")
                 raise IdentifiabilityError(
-                    f"model {model.name}: {kind} {k} has no energy on the band {band}; "
+                    f"model {model.name}: {kind} {k} has no energy on the band {band}{coarse}; "
                     "the record cannot identify the model there",
                     params=list(model.free_names))
 
@@ -391,7 +396,10 @@ def _check_fit(res, stats, domain):
         if np.isfinite(r2) and r2 < MIN_R_SQUARED:
             msg = (f"{res.method} fit of {res.model or 'the model'} to {res.maneuver or 'the record'}"
                    f": the model explains little of {k} (R² = {r2:.2f} < {MIN_R_SQUARED}); "
-                   "the estimates and standard errors are not to be trusted")
+                   "the estimates and standard errors are not to be trusted"
+                   + ("; equation error is biased toward zero when the outputs are this "
+                      "noisy (it takes the measured states as exact); fdoe and tdoe are not"
+                      if res.method == "fdee" else ""))
             msgs.append(msg)
             warnings.warn(msg, FitWarning, stacklevel=4)
     return res
@@ -532,6 +540,40 @@ def warn_unless_at_rest(data, model, method):
     warnings.warn(f"the record does not end at rest ({'; '.join(what)} over its last 1 %): "
                   f"{method} assumes it starts and ends at rest, and its end terms bias the "
                   f"estimates; {fix}, or tdoe", RecordWarning, stacklevel=3)
+
+
+def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
+    """Warn (:class:`RecordWarning`) when the trim taken as the rest level is not at rest.
+
+    An output that drifts over the trim window by more than a fifth of its
+    range (the mean of the window's last third against its first), or no
+    trim at all before the input moves (under 0.1 s), means the record
+    starts in motion: every signal is then taken about a level that is not
+    a steady state, and every method is biased (30 seeds, a short period
+    started at alpha 0.02 rad, q 0.1 rad/s: tens of scatters; tdoe with
+    ``estimate_x0`` and ``detrend=False`` unbiased).
+    """
+    idx = np.flatnonzero(trim)
+    dt = float(t[1] - t[0])
+    what = []
+    if idx.size >= 6:
+        third = idx.size // 3
+        seg = Z[:, idx]
+        drift = np.abs(seg[:, -third:].mean(axis=1) - seg[:, :third].mean(axis=1))
+        ptp = Z.max(axis=1) - Z.min(axis=1)
+        # a fifth: the rough rig's turbulence moves p by up to 13 % over its trim; a
+        # short period released at alpha 0.02 rad, q 0.1 rad/s drifts by 34 %
+        what = [f"output {model.outputs[i]} drifts by {100 * drift[i] / ptp[i]:.0f} % of its "
+                "range over it" for i in np.flatnonzero(drift > 0.2 * ptp)]
+    elif idx.size * dt < 0.1 and np.any(np.ptp(U, axis=1) > 0):
+        what = ["the input moves from its first samples"]
+    if what:
+        warnings.warn(
+            f"{src}: the record may not start at rest: {'; '.join(what)} (the trim "
+            f"{t[idx[0]]:g}-{t[idx[-1]]:g} s is taken as the rest level): every method is "
+            "then biased; give the sidecar's input.start_s after a steady trim, or fit the "
+            "initial state with method='tdoe', estimate_x0=[...], detrend=False",
+            RecordWarning, stacklevel=4)
 
 
 def trim_window(maneuver, t, U=None):
@@ -833,6 +875,7 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
     U, Z = np.array(inputs), np.array(outs)
     if detrend:
         w = trim_window(m, t, U)
+        _warn_unless_starts_at_rest(src, model, t, U, Z, w)
         U = U - U[:, w].mean(axis=1, keepdims=True)
         Z = Z - Z[:, w].mean(axis=1, keepdims=True)
     return t, U, Z

@@ -265,7 +265,7 @@ import warnings
 import numpy as np
 
 from .. import mle
-from ..exceptions import ConvergenceWarning, EstimationError, IdentifiabilityWarning
+from ..exceptions import ConvergenceWarning, EstimationError, FitWarning, IdentifiabilityWarning
 from ..models import (LinearModel, Parameter, delay_inputs, discretise, discretise_noise,
                       propagate, scipy_expm)
 from .common import ParamMap, as_record, build_result, start_mapping
@@ -1059,7 +1059,7 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         warnings.warn(f"fem: the process noise explains all of the innovations of {floored}; "
                       "their measurement noise sits at its floor, 1e-3 of the innovation "
                       "variance (F-R compensation): the noise model does not fit these "
-                      "channels (e.g. filtered, non-white measurements)", UserWarning,
+                      "channels (e.g. filtered, non-white measurements)", FitWarning,
                       stacklevel=2)
     Bhat = nu[0] @ nu[0].T / N
     prob.Linv = np.linalg.inv(np.linalg.cholesky(Bhat))
