@@ -360,39 +360,6 @@ def _fair_start(fit, model):
 _NUISANCE_PREFIXES = ("x0_", "xT_", "bias_", "tau_", "f_", "freq_", "zeta_")
 
 
-#: Corrected over plain standard error beyond which the plain bound is called optimistic.
-COLOURED_RATIO = 1.5
-
-
-def _note_if_coloured(res):
-    """``info["coloured_residuals"]`` when the plain standard errors are the optimistic ones.
-
-    The plain bound takes the residuals for white measurement noise; the
-    corrected one measures their colour (gusts, filtered sensors, model
-    error).  On white-noise records the two agree to ~15 %; where the
-    corrected is more than :data:`COLOURED_RATIO` times the plain, the plain
-    is optimistic (a Monte Carlo of AR(0.9) noise and a slow gust: plain
-    s.e./scatter 0.15-0.44 in tdoe, 0.37 in fdoe; corrected 0.74-1.37).
-    A note, not a warning: the rig's own tdoe fits are all in this case (its
-    IMU's filtered attitudes), and ``sidlib estimate`` prints it beside the
-    two columns.
-    """
-    from ..results import _raw
-    plain, corr = _raw(res, "std_errors"), _raw(res, "std_errors_corrected")
-    if corr is None or plain is None:
-        return
-    (p, names), (c, _) = plain, corr
-    with np.errstate(all="ignore"):
-        ratio = np.where((p > 0) & np.isfinite(c), c / p, np.nan)
-    if not np.nanmax(ratio, initial=0.0) > COLOURED_RATIO:
-        return
-    worst = [i for i in np.argsort(-np.nan_to_num(ratio)) if ratio[i] > COLOURED_RATIO][:3]
-    res.info["coloured_residuals"] = (
-        "the residuals are not white: std_error_corrected is "
-        + ", ".join(f"{ratio[i]:.1f}x std_error for {names[i]}" for i in worst)
-        + "; read std_error_corrected (std_error assumes white measurement noise)")
-
-
 def _check_start_names(start, model):
     """A start given as a mapping names parameters the fit has, or is an error.
 
@@ -470,7 +437,6 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
     else:
         res = METHODS[method](t, U, Z, model, band_hz=band_hz, df_hz=df_hz, name=name, **common)
     res.info["model_definition"] = definition
-    _note_if_coloured(res)
     if maneuver is not None:
         res.info["record"] = _record_name(maneuver)
         res.info["output_units"] = {o: maneuver.data_units.get(o, "") for o in model.outputs}

@@ -52,6 +52,7 @@ __all__ = [
     "build_result",
     "check_band_energy",
     "check_excitation",
+    "coloured_residuals_note",
     "fit_statistics",
     "frequency_data",
     "frequency_covariances",
@@ -974,6 +975,9 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         stats, domain = _statistics(freq_names or output_names, Zf, Yf, True), "band"
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
+    note = coloured_residuals_note(fit.cov, cov_corrected, names)
+    if note:
+        inf["coloured_residuals"] = note
     def frame(X, index, names, index_name):
         return None if X is None else deferred_frame(X, index, names, index_name)
 
@@ -1177,6 +1181,48 @@ class FrequencyData:
         Descriptive only: the covariances use the exact :attr:`kernel`.
         """
         return float(min(1.0, self.duration_s * self.df_hz))
+
+
+#: Corrected over plain standard error beyond which the plain bound is called optimistic.
+COLOURED_RATIO = 1.5
+
+
+def coloured_residuals_note(cov, cov_corrected, names):
+    """What to say when the plain standard errors are the optimistic ones, or None.
+
+    The plain bound takes the residuals for white measurement noise; the
+    corrected one measures their colour (gusts, filtered sensors, model
+    error).  On white-noise records the two agree to ~15 %; where the
+    corrected is more than :data:`COLOURED_RATIO` times the plain, the plain
+    is optimistic (a Monte Carlo of AR(0.9) noise and a slow gust: plain
+    s.e./scatter 0.15-0.44 in tdoe, 0.37 in fdoe; corrected 0.74-1.37).  A
+    note (``result.info["coloured_residuals"]``, printed by ``sidlib
+    estimate``), not a warning: the rig's own tdoe fits are all in this case
+    (its IMU's filtered attitudes).
+
+    Parameters
+    ----------
+    cov, cov_corrected : ndarray (n_p, n_p) or None
+        The plain and the corrected covariance.
+    names : sequence of str
+        Parameter names.
+
+    Returns
+    -------
+    str or None
+    """
+    if cov is None or cov_corrected is None:
+        return None
+    with np.errstate(all="ignore"):
+        p = np.sqrt(np.diagonal(np.asarray(cov, float)))
+        c = np.sqrt(np.diagonal(np.asarray(cov_corrected, float)))
+        ratio = np.where((p > 0) & np.isfinite(c), c / p, np.nan)
+    if not np.nanmax(ratio, initial=0.0) > COLOURED_RATIO:
+        return None
+    worst = [i for i in np.argsort(-np.nan_to_num(ratio)) if ratio[i] > COLOURED_RATIO][:3]
+    return ("the residuals are not white: std_error_corrected is "
+            + ", ".join(f"{ratio[i]:.1f}x std_error for {names[i]}" for i in worst)
+            + "; read std_error_corrected (std_error assumes white measurement noise)")
 
 
 def frequency_data(t_s, u, z, model, *, band_hz=None, df_hz=0.02):
