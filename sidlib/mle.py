@@ -1679,6 +1679,8 @@ class MLFit:
     converged : bool
     reason : str
     unidentifiable : list of str
+    at_bounds : list of str
+        Parameters that end on a bound of the problem.
     """
 
     theta: np.ndarray
@@ -1693,6 +1695,7 @@ class MLFit:
     converged: bool = False
     reason: str = ""
     unidentifiable: list = field(default_factory=list)
+    at_bounds: list = field(default_factory=list)
 
 
 def _project(theta, lo, hi):
@@ -1816,9 +1819,11 @@ def _finish(problem, theta, v, dv, s, history, it, converged, reason, *, on_sing
         M = information_matrix(dv, s, complex_residuals=problem.complex_residuals,
                                info_scale=problem.info_scale)
         cov, bad = covariance(M, list(problem.names), on_singular=on_singular)
+    pinned = [problem.names[i] for i in
+              np.flatnonzero((theta <= problem.lower) | (theta >= problem.upper))]
     return MLFit(theta=theta, cov=cov, info=M, v=v, dv=dv, s=s, cost=history[-1],
                  cost_history=history, iterations=it, converged=converged, reason=reason,
-                 unidentifiable=bad)
+                 unidentifiable=bad, at_bounds=pinned)
 
 
 def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singular="raise",
@@ -1875,7 +1880,9 @@ def minimize_ml(problem, theta0, *, tol=1e-6, max_iter=50, s_vv=None, on_singula
     (:func:`_damped_step`).  Parameters whose sensitivity is zero at the
     current point are held for that step (:func:`_active_parameters`).
     """
-    theta = np.asarray(theta0, dtype=float).copy()
+    # a start outside the bounds (fdee's estimate of a bounded model, say) is moved onto
+    # them: a fit in which no step lowers the cost would otherwise return it as the answer
+    theta = _project(np.asarray(theta0, dtype=float), problem.lower, problem.upper)
     fixed_s = None if s_vv is None else np.asarray(s_vv, dtype=float)
 
     def noise(pw):

@@ -234,3 +234,17 @@ def test_fdee_on_noisy_outputs_says_equation_error_is_biased_there():
         warnings.simplefilter("always")
         sid.estimate(m, _model(), method="fdoe")
     assert not [w for w in caught if "equation error is biased" in str(w.message)]
+
+
+def test_a_parameter_that_ends_on_its_bound_is_warned_of_not_reported_as_measured():
+    # bounds that exclude the truth (Mde = -12): the fit stops on -10
+    src = SP_TOML + "[bounds]\nMde = [-10.0, 0.0]\n"
+    t = np.arange(0, 30, 0.02)
+    m = _record(_sweep(t, 2.0), t, input={"start_s": 2.0})
+    for method in ("fdoe", "tdoe"):
+        with pytest.warns(sid.exceptions.IdentifiabilityWarning, match="Mde ended on its bound"):
+            r = sid.estimate(m, sid.modelfile.model_from_toml(src), method=method)
+        assert r.info["at_bounds"] == ["Mde"] and r.params["Mde"] == -10.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sid.exceptions.IdentifiabilityWarning)
+        sid.estimate(m, _model(), method="fdoe")

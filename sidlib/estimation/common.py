@@ -35,6 +35,7 @@ from ..exceptions import (
     EstimationError,
     FitWarning,
     IdentifiabilityError,
+    IdentifiabilityWarning,
     ManeuverError,
     RecordWarning,
 )
@@ -978,6 +979,16 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     note = coloured_residuals_note(fit.cov, cov_corrected, names)
     if note:
         inf["coloured_residuals"] = note
+    pinned = list(getattr(fit, "at_bounds", ()) or ())
+    if pinned:
+        # the estimate is the bound, and the standard error an unconstrained one's
+        inf["at_bounds"] = pinned
+        warnings.warn(f"{method} fit of {model_name or getattr(model, 'name', 'the model')}: "
+                      f"{', '.join(pinned)} ended on {'its bound' if len(pinned) == 1 else 'their bounds'}"
+                      " (a delay at 0, say): the estimate is the bound, not a measured value, "
+                      "and its standard error is not a confidence in it; fix it there (leave it "
+                      "out of free=) and fit again if the bound is physical",
+                      IdentifiabilityWarning, stacklevel=4)
     def frame(X, index, names, index_name):
         return None if X is None else deferred_frame(X, index, names, index_name)
 
