@@ -979,7 +979,9 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     note = coloured_residuals_note(fit.cov, cov_corrected, names)
     if note:
         inf["coloured_residuals"] = note
-    pinned = list(getattr(fit, "at_bounds", ()) or ())
+    # the model's parameters only: fem's noise intensities at 0 say "no process noise there"
+    model_names = set(names[:n_model] if n_model is not None else names)
+    pinned = [n for n in getattr(fit, "at_bounds", ()) or () if n in model_names]
     if pinned:
         # the estimate is the bound, and the standard error an unconstrained one's
         inf["at_bounds"] = pinned
