@@ -555,24 +555,23 @@ def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
     started at alpha 0.02 rad, q 0.1 rad/s: tens of scatters; tdoe with
     ``estimate_x0`` and ``detrend=False`` unbiased).
     """
-    idx = np.flatnonzero(trim)
+    n = int(np.count_nonzero(trim))       # the trim is the record's first n samples
     dt = float(t[1] - t[0])
     what = []
-    if idx.size >= 6:
-        third = idx.size // 3
-        seg = Z[:, idx]
-        drift = np.abs(seg[:, -third:].mean(axis=1) - seg[:, :third].mean(axis=1))
+    if n >= 6:
+        third = n // 3
+        drift = np.abs(Z[:, n - third:n].mean(axis=1) - Z[:, :third].mean(axis=1))
         ptp = Z.max(axis=1) - Z.min(axis=1)
         # a fifth: the rough rig's turbulence moves p by up to 13 % over its trim; a
         # short period released at alpha 0.02 rad, q 0.1 rad/s drifts by 34 %
         what = [f"output {model.outputs[i]} drifts by {100 * drift[i] / ptp[i]:.0f} % of its "
                 "range over it" for i in np.flatnonzero(drift > 0.2 * ptp)]
-    elif idx.size * dt < 0.1 and np.any(np.ptp(U, axis=1) > 0):
+    elif n * dt < 0.1 and np.any(U.max(axis=1) > U.min(axis=1)):
         what = ["the input moves from its first samples"]
     if what:
         warnings.warn(
             f"{src}: the record may not start at rest: {'; '.join(what)} (the trim "
-            f"{t[idx[0]]:g}-{t[idx[-1]]:g} s is taken as the rest level): every method is "
+            f"{t[0]:g}-{t[max(n, 1) - 1]:g} s is taken as the rest level): every method is "
             "then biased; give the sidecar's input.start_s after a steady trim, or fit the "
             "initial state with method='tdoe', estimate_x0=[...], detrend=False",
             RecordWarning, stacklevel=4)
