@@ -103,7 +103,7 @@ import pyarrow.parquet as pq
 from . import compat as compat_stage
 from . import estimation, inputs, modelfile, models, rig, transforms, validation
 from .exceptions import SidlibError
-from .io import read_maneuver
+from .io import read_maneuver, read_metadata
 from .montecarlo import monte_carlo_summary
 
 __all__ = [
@@ -664,11 +664,9 @@ def _sidecar(path):
     """A record's sidecar as a dict; None when it cannot be read (the run then reports the
     record's own error)."""
     try:
-        text = pathlib.Path(path).with_suffix(".json").read_bytes().decode("utf-8-sig")
-        meta = json.loads(text)
-    except (OSError, ValueError):
+        return read_metadata(path)
+    except (SidlibError, OSError):
         return None
-    return meta if isinstance(meta, dict) else None
 
 
 def _load_models(stages, runs, fixed, record_keys, base):

@@ -63,6 +63,7 @@ pd = lazy_module("pandas")
 __all__ = [
     "Maneuver",
     "read_maneuver",
+    "read_metadata",
     "write_maneuver",
     "check_band",
     "validate_units",
@@ -651,6 +652,26 @@ def _csv_path(path):
     if csv_path.suffix.lower() != ".csv":
         return csv_path.with_name(csv_path.name + ".csv")
     return csv_path
+
+
+def read_metadata(path):
+    """A maneuver's sidecar, read and checked as :func:`read_maneuver` reads it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        ``NAME.csv``, ``NAME.json`` or ``NAME`` (the pair's name).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ManeuverError
+        A missing or unreadable sidecar, or a value of the wrong type, naming the file.
+    """
+    return _read_meta(_sidecar_path(_csv_path(path)))
 
 
 def _read_meta(json_path):

@@ -56,14 +56,12 @@ import math
 import os
 import warnings
 
-import numpy as np
-
 from .. import exceptions, hawk, modelfile, models, transforms
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
 from .common import (FrequencyData, frequency_data, input_units, prepare_maneuver,
-                     record_digest)
+                     record_digest, unstable_eigenvalue)
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -351,8 +349,7 @@ def _fair_start(fit, model):
         A = model.matrices(dict(fit.params))[0]
     except Exception:  # noqa: BLE001 - not a linear model: nothing to judge
         return True
-    lam = np.linalg.eigvals(A) if np.size(A) else np.zeros(0)
-    return not (lam.size and lam.real.max() > 1e-6 * max(1.0, float(np.abs(lam).max())))
+    return unstable_eigenvalue(A) is None          # tdoe's own test of its start
 
 
 #: Name prefixes of the estimators' own parameters beside the model's (initial and final
@@ -373,8 +370,8 @@ def _check_start_names(start, model):
         return                        # a model that does not list its parameters
     unknown = [k for k in start if k not in names and not str(k).startswith(_NUISANCE_PREFIXES)]
     if unknown:
-        raise EstimationError(f"start: {', '.join(map(repr, unknown))} "
-                              f"{'is not a parameter' if len(unknown) == 1 else 'are not parameters'}"
+        verb = "is not a parameter" if len(unknown) == 1 else "are not parameters"
+        raise EstimationError(f"start: {', '.join(map(repr, unknown))} {verb}"
                               f" of model {getattr(model, 'name', '')} "
                               f"({', '.join(sorted(names))})")
 
@@ -411,6 +408,7 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
             raise EstimationError("maneuver_or_data must be a Maneuver, a (t_s, u, z) tuple "
                                   "or FrequencyData") from None
     if method in _TIME_DOMAIN:
+        start_note = None                  # which start tdoe/fem took, when not the usual
         if start is None and hasattr(model, "frequency_response"):
             try:
                 with warnings.catch_warnings():
@@ -424,13 +422,9 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
                 if method == "tdoe" and not _fair_start(first, model):
                     common["start"] = None
                     start_note = "nominal (the fdoe start did not converge to a stable model)"
-                else:
-                    start_note = None
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
                 start_note = "nominal (no fdoe start)"
-        else:
-            start_note = None
         res = METHODS[method](t, U, Z, model, name=name, **common)
         if start_note is not None:
             res.info["start"] = start_note

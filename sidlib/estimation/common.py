@@ -66,6 +66,7 @@ __all__ = [
     "record_digest",
     "start_mapping",
     "trim_window",
+    "unstable_eigenvalue",
     "warn_unless_at_rest",
 ]
 
@@ -405,6 +406,27 @@ def _check_fit(res, stats, domain):
             msgs.append(msg)
             warnings.warn(msg, FitWarning, stacklevel=4)
     return res
+
+
+def unstable_eigenvalue(A):
+    """The eigenvalue of ``A`` that makes it unstable (largest real part), or None.
+
+    Unstable: a real part above 1e-6 of the largest eigenvalue's modulus
+    (at least 1e-6 1/s), so a pole on the axis within rounding is not.
+
+    Parameters
+    ----------
+    A : ndarray (n, n), 1/s
+
+    Returns
+    -------
+    complex or None
+    """
+    lam = np.linalg.eigvals(A) if np.size(A) else np.zeros(0)
+    if not lam.size:
+        return None
+    worst = lam[np.argmax(lam.real)]
+    return complex(worst) if worst.real > 1e-6 * max(1.0, float(np.max(np.abs(lam)))) else None
 
 
 def _rest_levels(t, X, *, with_ptp=False):
@@ -980,15 +1002,16 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         inf["coloured_residuals"] = note
     # the model's parameters only: fem's noise intensities at 0 say "no process noise there"
     model_names = set(names[:n_model] if n_model is not None else names)
-    pinned = [n for n in getattr(fit, "at_bounds", ()) or () if n in model_names]
+    pinned = [n for n in fit.at_bounds if n in model_names]
     if pinned:
         # the estimate is the bound, and the standard error an unconstrained one's
         inf["at_bounds"] = pinned
+        which = "its bound" if len(pinned) == 1 else "their bounds"
         warnings.warn(f"{method} fit of {model_name or getattr(model, 'name', 'the model')}: "
-                      f"{', '.join(pinned)} ended on {'its bound' if len(pinned) == 1 else 'their bounds'}"
-                      " (a delay at 0, say): the estimate is the bound, not a measured value, "
-                      "and its standard error is not a confidence in it; fix it there (leave it "
-                      "out of free=) and fit again if the bound is physical",
+                      f"{', '.join(pinned)} ended on {which} (a delay at 0, say): the "
+                      "estimate is the bound, not a measured value, and its standard error "
+                      "is not a confidence in it; fix it there (leave it out of free=) and "
+                      "fit again if the bound is physical",
                       IdentifiabilityWarning, stacklevel=4)
     def frame(X, index, names, index_name):
         return None if X is None else deferred_frame(X, index, names, index_name)

@@ -175,7 +175,7 @@ from .. import mle
 from ..exceptions import EstimationError, FitWarning
 from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_simulate,
                       simulate_linear_batch)
-from .common import ParamMap, as_record, build_result, start_mapping
+from .common import ParamMap, as_record, build_result, start_mapping, unstable_eigenvalue
 
 __all__ = ["tdoe"]
 
@@ -529,16 +529,15 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
     def refuse_unstable(th, where, y=None):
         # output error simulates open loop: an unstable model's response diverges and the
         # fit drifts to a stable, confidently wrong answer (issue 13), so refuse it
-        if prob.linear:
-            lam = np.linalg.eigvals(prob.pm.matrices(th[:prob.n_model])[0])
-            worst = lam[np.argmax(lam.real)] if lam.size else 0.0
-            if lam.size and worst.real > 1e-6 * max(1.0, float(np.max(np.abs(lam)))):
-                raise EstimationError(
-                    f"tdoe: the model is unstable at the {where} (eigenvalue "
-                    f"{complex(worst):.3g} 1/s); output error cannot identify an unstable "
-                    "system because its simulated response diverges: use method='fem' (the "
-                    "filter-error method), or start from stable values if the aircraft is "
-                    "stable")
+        worst = (unstable_eigenvalue(prob.pm.matrices(th[:prob.n_model])[0])
+                 if prob.linear else None)
+        if worst is not None:
+            raise EstimationError(
+                f"tdoe: the model is unstable at the {where} (eigenvalue "
+                f"{worst:.3g} 1/s); output error cannot identify an unstable "
+                "system because its simulated response diverges: use method='fem' (the "
+                "filter-error method), or start from stable values if the aircraft is "
+                "stable")
         if y is None:
             with np.errstate(all="ignore"):
                 y = prob.outputs(th[None])[0]
