@@ -1052,7 +1052,7 @@ def _measurement_spectrum(v, WG, c, r, F, b, Cz, nfft, *, smooth=8, min_bins=20)
     taper = np.hanning(N)
     taper /= np.sqrt(np.mean(taper * taper))
     Pv = np.abs(np.fft.rfft(v * taper, nfft, axis=1)) ** 2 / N
-    width = 2 * smooth * nfft // N + 1
+    width = 2 * (smooth * nfft // N) + 1           # odd: the smoothed spectrum keeps its size
     kernel = np.ones(width) / width
     Ps = np.array([np.convolve(np.pad(p_, width // 2, mode="reflect"), kernel, "valid")
                    for p_ in Pv])

@@ -304,3 +304,27 @@ def test_no_gust_in_the_residuals_gives_the_autoregressive_bound():
     ar = sid.estimation.tdoe(t, eta[None], z, m, colored="autoregressive")
     assert r.info["corrected_bounds"] == "autoregressive"
     assert_allclose(r.std_errors_corrected, ar.std_errors_corrected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1200, 1250, 1500, 1999, 3001])
+def test_the_measurement_spectrum_has_its_grids_size_for_every_record_length(n):
+    # the smoothing window's width was even for some lengths (2 * 8 * 4096 // 1500 + 1 = 44),
+    # and tdoe on a 15 s record at 100 Hz ended in an IndexError
+    A, C = A2, C2
+    rng = np.random.default_rng(n)
+    v = rng.normal(size=(2, n)) * 1e-3
+    t = np.arange(n) * DT
+    dv = np.stack([np.sin(2 * np.pi * 0.5 * t), np.cos(2 * np.pi * 0.3 * t)], axis=-1)
+    dv = np.broadcast_to(dv, (2, n, 2)).copy()
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    s = np.full(2, 1e-6)
+    S, r_in = mle._measurement_spectrum(v, dv / s[:, None, None], np.zeros(2), s,
+                                        *mle._gm_noise_system(A, C, DT, 0.5), nfft)
+    assert S.shape == (2, nfft // 2 + 1)
+    assert np.all(np.isfinite(r_in))
+
+
+def test_tdoe_fits_a_rig_record_of_fifteen_seconds():
+    m = sid.rig.simulate_maneuver("roll", "doublet", seed=1000, start_s=4.0, duration_s=15.0)
+    r = sid.estimate(m, "roll", method="tdoe")
+    assert r.converged and r.info["corrected_bounds"] in ("larger", "autoregressive")
