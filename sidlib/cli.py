@@ -274,10 +274,13 @@ def _cmd_estimate(args):
     print(f"method: {res.method}  band: {res.band_hz[0]:.3f}–{res.band_hz[1]:.3f} Hz  "
           f"converged: {res.converged}  iterations: {res.iterations}  cost: {res.cost:.6g}")
     if res.info.get("corrected_bounds"):
+        trim = (f", plus the error of the trim's mean ({res.info['trim_samples']} samples)"
+                if res.info.get("trim_samples") else "")
         print(f"std_error_corrected: {_CORRECTIONS.get(res.info['corrected_bounds'], '')}"
-              f" ({res.info['corrected_bounds']})")
-    if res.info.get("coloured_residuals"):
-        print(f"note: {res.info['coloured_residuals']}")
+              f" ({res.info['corrected_bounds']}){trim}")
+    for key in ("coloured_residuals", "trim"):
+        if res.info.get(key):
+            print(f"note: {res.info[key]}")
     if res.info.get("corrected_bounds_withheld"):
         print(f"std_error_corrected: {res.info['corrected_bounds_withheld']}")
     if res.info.get("start"):

@@ -71,6 +71,7 @@ __all__ = [
     "ml_cost",
     "process_noise_residual_covariance",
     "spectral_residual_covariance",
+    "trim_offset_covariance",
 ]
 
 _COND_LIMIT = 1e12       # reciprocal condition of the scaled information matrix
@@ -1335,6 +1336,89 @@ def larger_covariance(cov, other):
     d = np.sqrt(np.divide(b, a, out=np.ones_like(a), where=a > 0))
     d = np.where(a > 0, np.maximum(d, 1.0), 1.0)
     return cov * d[:, None] * d[None, :]
+
+
+def trim_offset_covariance(v, dv, s, M_inv, trim):
+    """Covariance the error of a subtracted trim mean adds to a time-domain estimate.
+
+    A record detrended by its trim (the mean of ``trim``'s samples, before
+    the input starts) carries that mean's noise ``n̄_T`` as the same offset
+    on every sample of each output.  The fit takes part of it for a
+    parameter change: with ``a_k = M⁻¹ G_kᵀ S⁻¹`` the estimate's error is
+    ``Σ_k a_k (n_k − n̄_T)``, which adds to the sandwich ``Σ a_k Σ_kl a_lᵀ``
+
+        ``K Σ_T Kᵀ − D Kᵀ − K Dᵀ``,  ``K = Σ_k a_k``,  ``D = Σ_k a_k Cov(n_k, n̄_T)``.
+
+    The first term is the offset, the same on every sample, which no
+    stationary model of the residuals' colour holds; the second and third
+    take back the part of it that a slowly varying error shares with the
+    record (an attitude filter's error: the record is measured against the
+    trim, and a corrected bound that models the residuals' colour has that
+    part already).  Both are measured on the residuals: ``Σ_T``, the
+    covariance of the means of ``L`` consecutive samples,
+    ``(1/L) Σ_{|j|<L} (1 − |j|/L) Γ(j)`` with the biased sample
+    cross-covariances ``Γ`` (the mean outer product of the zero-padded
+    moving sums of length ``L``, positive semi-definite), and
+    ``Cov(n_k, n̄_T)`` from ``Γ`` under a Bartlett window as long as the
+    residuals' memory (the lag of :func:`colored_residual_covariance`'s
+    ``max_lag="auto"``).  Hand-written: no library has it.
+
+    Small where the inputs separate the parameters well; where they do not
+    (two surfaces moved together, correlation 0.95) the trim's error was
+    about half the variance of the control derivatives, and bounds without
+    it 0.61-0.74 of the scatter (see :mod:`sidlib.estimation.time_domain`).
+
+    Parameters
+    ----------
+    v : ndarray, shape (n_out, N)
+        Residuals at the estimate (output units).
+    dv : ndarray, shape (n_out, N, n_p)
+        Residual sensitivities at the estimate.
+    s : ndarray, shape (n_out,)
+        Noise variances used in the fit (output units squared).
+    M_inv : ndarray, shape (n_p, n_p)
+        Conventional Cramér–Rao covariance, the inverse of Σ Gᵀ S⁻¹ G.
+    trim : ndarray of bool, shape (N,)
+        The samples whose mean was subtracted from the outputs.
+
+    Returns
+    -------
+    ndarray, shape (n_p, n_p)
+        The covariance to add (parameter units squared); symmetric, and
+        negative in part where a slow error's share outweighs the offset.
+    """
+    v = np.asarray(v, float)
+    m = np.asarray(trim, bool).astype(float)
+    L = int(m.sum())
+    n_out, N = v.shape
+    if L == 0:
+        return np.zeros(M_inv.shape)
+    x = v - v.mean(axis=1, keepdims=True)
+    c = np.concatenate([np.zeros((n_out, 1)), np.cumsum(x, axis=1)], axis=1)
+    # moving sums of L samples over the record padded by L - 1 zeros on each side
+    cp = np.concatenate([np.zeros((n_out, L - 1)), c, np.repeat(c[:, -1:], L - 1, axis=1)],
+                        axis=1)
+    S = cp[:, L:] - cp[:, :-L]                                  # (n_out, N + L - 1)
+    cov_t = (S @ S.T) / (N * L * L)                             # Σ_T, the L-means' covariance
+    a = np.asarray(dv, float) / np.asarray(s, float)[:, None, None]      # S⁻¹ G, (n_out, N, p)
+    K = M_inv @ a.sum(axis=1).T                                 # (p, n_out)
+    # Cov(n_i(k), n̄_T,j) = (1/L) Σ_l m_l Γ_ij(l − k), Γ windowed by the residuals' memory
+    W = _auto_lag(v)
+    nfft = 1 << int(3 * N).bit_length()
+    X = np.fft.rfft(x, nfft)
+    lags = np.arange(-(N - 1), N)
+    taper = np.clip(1.0 - np.abs(lags) / (W + 1.0), 0.0, None)
+    Mf = np.fft.rfft(m, nfft)
+    D = np.zeros(K.shape)
+    for i in range(n_out):
+        for j in range(n_out):
+            r = np.fft.irfft(np.conj(X[i]) * X[j], nfft)        # Σ_k x_i(k) x_j(k + l) at l
+            g = np.concatenate([r[nfft - (N - 1):], r[:N]]) * taper / N      # lags -(N-1)..N-1
+            # Σ_l m_l g(l − k) = (m * g reversed)(N − 1 + k)
+            cij = np.fft.irfft(Mf * np.fft.rfft(g[::-1], nfft), nfft)[N - 1:2 * N - 1] / L
+            D[:, j] += M_inv @ (a[i].T @ cij)
+    out = K @ cov_t @ K.T - D @ K.T - K @ D.T
+    return 0.5 * (out + out.T)
 
 
 def kernel_residual_covariance(dv, s, M_inv, kernel, *, complementary=None, power=None):

@@ -61,7 +61,7 @@ from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
 from .common import (FrequencyData, frequency_data, input_units, prepare_maneuver,
-                     record_digest, unstable_eigenvalue)
+                     record_digest, trim_window, unstable_eigenvalue)
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -425,6 +425,9 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
                 start_note = "nominal (no fdoe start)"
+        if method == "tdoe" and maneuver is not None and detrend:
+            # the trim's mean was subtracted: its error goes into the corrected bounds
+            common["trim"] = trim_window(maneuver, t, U)
         res = METHODS[method](t, U, Z, model, name=name, **common)
         if start_note is not None:
             res.info["start"] = start_note

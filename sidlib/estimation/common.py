@@ -997,7 +997,9 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         stats, domain = _statistics(freq_names or output_names, Zf, Yf, True), "band"
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
-    note = coloured_residuals_note(fit.cov, cov_corrected, names)
+    # an estimator whose corrected bound holds more than the residuals' colour says itself
+    note = (inf.pop("coloured_residuals") if "coloured_residuals" in inf
+            else coloured_residuals_note(fit.cov, cov_corrected, names))
     if note:
         inf["coloured_residuals"] = note
     # the model's parameters only: fem's noise intensities at 0 say "no process noise there"

@@ -154,6 +154,24 @@ rates as the filter does.  Nor did a vector autoregression of the
 residuals less the gust's best linear prediction (12 quiet roll records:
 l_xi 0.62 against 0.60).
 
+The trim.  :func:`sidlib.estimate` takes every signal about its trim (the
+mean before the input starts), and that mean's noise is an offset on every
+sample, the same on all of them, which no model of the residuals' colour
+sees.  The corrected bounds add its covariance
+(:func:`sidlib.mle.trim_offset_covariance`, ``info["trim_samples"]``).  A
+generic short period with two surfaces moved together (correlation 0.95, 50
+trim samples, white noise, 30 seeds) had corrected s.e. / scatter 0.62-0.74
+for the four control derivatives without it and 0.90-1.02 with it;
+``info["trim"]`` notes such a case.  Estimated output biases (``bias=``)
+remove the offset and give smaller errors (s.e. / scatter 0.99-1.07 there,
+scatter 0.65 times).  On the rig's records (the table above, 100 seeds)
+it raises the larger bound by at most 3 % on pitch and yaw, quiet or
+turbulent, and on the roll doublet by 1-14 % (l_p 1.22 to 1.39 quiet,
+tau_xi 0.94 to 1.15): the roll angle's slow attitude-filter error sets the
+offset there, and the part of it that the residuals' colour already holds
+is taken back only in part.  A doublet's response integrates to nothing, so
+a generic doublet is blind to the trim.
+
 References
 ----------
 Klein, V. and Morelli, E. A., *Aircraft System Identification*, AIAA 2006,
@@ -175,7 +193,8 @@ from .. import mle
 from ..exceptions import EstimationError, FitWarning
 from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_simulate,
                       simulate_linear_batch)
-from .common import ParamMap, as_record, build_result, start_mapping, unstable_eigenvalue
+from .common import (ParamMap, as_record, build_result, coloured_residuals_note, start_mapping,
+                     unstable_eigenvalue)
 
 __all__ = ["tdoe"]
 
@@ -387,10 +406,36 @@ class _TimeProblem:
         return dY
 
 
+#: Share of a parameter's corrected variance from the trim's error beyond which it is noted.
+TRIM_SHARE = 0.5
+
+
+def _trim_mask(trim, t):
+    trim = np.asarray(trim)
+    if trim.shape != t.shape or trim.dtype != bool:
+        raise EstimationError(f"trim must be a boolean mask of the {t.size} samples, got "
+                              f"{trim.dtype} of shape {trim.shape}")
+    return trim
+
+
+def _trim_note(cov_t, cov_c, names, n_trim, n_model):
+    """What to say when the trim's error is most of a model parameter's corrected variance."""
+    with np.errstate(all="ignore"):
+        share = np.diagonal(cov_t)[:n_model] / np.diagonal(cov_c)[:n_model]
+    worst = [i for i in np.argsort(-np.nan_to_num(share)) if share[i] > TRIM_SHARE][:3]
+    if not worst:
+        return None
+    return ("the trim's mean (" + f"{n_trim} samples before the input) is uncertain: its error is "
+            + ", ".join(f"{100 * share[i]:.0f} % of the corrected variance of {names[i]}"
+                        for i in worst)
+            + " (included in std_error_corrected); a longer trim, or estimated output "
+            "biases (bias=[...]), would give smaller errors")
+
+
 def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bias=(),
          tol=1e-6, max_iter=50, colored=True, max_lag="auto", on_singular="raise",
          name="", model_name=None, units=None, reference=None, fd_step=1e-5, warn=True,
-         sensitivities="linearised", noise_var=None):
+         sensitivities="linearised", noise_var=None, trim=None):
     """Time-domain output-error estimation (linear or nonlinear model).
 
     Parameters
@@ -480,6 +525,14 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         fixed: the fit is then weighted least squares with those weights.
         By default they are re-estimated from the residuals at every
         iteration (Eq. 21), the maximum-likelihood estimator.
+    trim : array_like of bool, shape (N,), optional
+        The samples whose mean was subtracted from the outputs (the trim
+        before the input; :func:`sidlib.estimate` passes it when it
+        detrends).  That mean's error is a constant offset on every sample,
+        which the corrected bounds then include
+        (:func:`sidlib.mle.trim_offset_covariance`; ``info["trim_samples"]``
+        says how many); ``info["trim"]`` notes when it is most of a model
+        parameter's corrected variance.
 
     Returns
     -------
@@ -579,6 +632,15 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
             cov_c = mle.larger_covariance(
                 cov_c, mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov))
     info = None if cov_c is None else {"corrected_bounds": colored}
+    if trim is not None and cov_c is not None:
+        cov_t = mle.trim_offset_covariance(fit.v, fit.dv, fit.s, fit.cov, _trim_mask(trim, t))
+        # the colour note is about the residuals, not the trim
+        info["coloured_residuals"] = coloured_residuals_note(fit.cov, cov_c, prob.names)
+        cov_c = cov_c + cov_t
+        info["trim_samples"] = int(np.sum(trim))
+        note = _trim_note(cov_t, cov_c, prob.names, int(np.sum(trim)), prob.n_model)
+        if note:
+            info["trim"] = note
     Y = Z - fit.v
     return build_result(
         fit, prob.names, method="tdoe", model=model, model_name=model_name, maneuver=name,
