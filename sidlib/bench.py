@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -33,7 +34,8 @@ import scipy.optimize
 import scipy.signal
 
 from .actuator import PAPER_SERVO, Servo
-from .exceptions import EstimationError, ManeuverError, ModelError
+from .exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, ManeuverError,
+                         ModelError)
 from .io import SURFACE_COLUMNS, Maneuver
 from .results import FitResult, json_number, with_fit_fields_doc
 
@@ -392,6 +394,13 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
                                      float(sample_rate_hz), nperseg, Gxx, Gyy, Gxy)
 
 
+#: Weighted residual variance above which :func:`fit_servo` warns that its model does not fit
+#: (:class:`~sidlib.exceptions.FitWarning`).  With weights from the coherence, an adequate
+#: model gives about 1 (0.6-1.2 over 2-5 repeat runs; up to 3.2 with 5 s Hann segments, whose
+#: window bias the docstring of :func:`frequency_response_estimate` describes); a gain of 0.99
+#: fixed at 1 gives about 5, a 2 ms delay left out about 9.
+MAX_RESIDUAL_VARIANCE = 4.0
+
 #: Units of the servo fit's parameters and of the Eq. 13 coefficients.
 _SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
                 "wn2": "rad^2/s^2", "two_zeta_wn": "rad/s"}
@@ -430,6 +439,16 @@ class ServoFit(FitResult):
         """The fitted servo (no limits; see :func:`measured_rate_limit`)."""
         return Servo(float(self.params["wn_rad_s"]), float(self.params["zeta"]),
                      gain=float(self.params.get("gain", 1.0)))
+
+    @property
+    def residual_variance(self) -> float:
+        """Weighted residual variance ``cost / (2 n_freq - n_params)`` [-].
+
+        About 1 when the model fits the data within the noise the coherence
+        shows; much larger (see :data:`MAX_RESIDUAL_VARIANCE`) when it does
+        not, and then the estimates and standard errors mean little.
+        """
+        return float(self.cost) / max(2 * int(self.n_freq) - len(self.params), 1)
 
     @property
     def delay_s(self) -> float:
@@ -559,6 +578,13 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     EstimationError
         If fewer usable frequencies than parameters remain in the band.
 
+    Warns
+    -----
+    FitWarning
+        If the weighted residual variance exceeds :data:`MAX_RESIDUAL_VARIANCE`.
+    IdentifiabilityWarning
+        If a parameter ends on its bound.
+
     Notes
     -----
     Weighted nonlinear least squares (:func:`scipy.optimize.least_squares`)
@@ -571,6 +597,14 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     variance.  With Hann-windowed segments neighbouring bins are correlated,
     which makes them somewhat optimistic.  Start values: ``wn`` from the
     -90 deg phase crossing, ``zeta`` from the gain there, ``1/(2|H|)``.
+
+    ``s²`` (:attr:`ServoFit.residual_variance`) is about 1 when the model
+    fits within the noise; above :data:`MAX_RESIDUAL_VARIANCE` the fit warns
+    (:class:`~sidlib.exceptions.FitWarning`): a gain not 1 left at 1, a delay
+    left out, a rate limit binding in the sweep or mixed units bias ``wn`` and
+    ``zeta`` by many standard errors (a 0.8 gain fixed at 1: ``zeta`` 40 %
+    high).  A parameter that ends on its bound warns too
+    (:class:`~sidlib.exceptions.IdentifiabilityWarning`).
 
     Examples
     --------
@@ -622,6 +656,7 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     J = res.jac
     dof = max(2 * f.size - len(names), 1)
     s2 = float(res.fun @ res.fun) / dof
+    _warn_if_servo_model_misfits(s2, res.x, names, lo, hi, fit_gain, fit_delay)
     try:
         cov = np.linalg.inv(J.T @ J) * s2
     except np.linalg.LinAlgError:
@@ -634,6 +669,26 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
         band_hz=(float(band_hz[0]), float(band_hz[1])),
         cost=float(res.fun @ res.fun), n_freq=int(f.size), units={n: _SERVO_UNITS[n] for n in names},
         converged=bool(res.success), freq_response=freq_response)
+
+
+def _warn_if_servo_model_misfits(s2, theta, names, lo, hi, fit_gain, fit_delay):
+    """Warn of a fit whose model does not describe the data, or that ends on a bound."""
+    # within 1e-9 (s, rad/s or -) of a bound: least_squares stops a hair inside it
+    pinned = [n for n, v, a, b in zip(names, theta, lo, hi) if v <= a + 1e-9 or v >= b - 1e-9]
+    if pinned:
+        warnings.warn(f"fit_servo: {', '.join(pinned)} ended on "
+                      f"{'its bound' if len(pinned) == 1 else 'their bounds'}: the estimate is the bound, not a measured value, and its standard "
+                      "error is not a confidence in it", IdentifiabilityWarning, stacklevel=3)
+    if s2 > MAX_RESIDUAL_VARIANCE:
+        causes = ([] if fit_gain else ["a gain other than 1 (fit_gain=True)"]) + \
+            ([] if fit_delay else ["a pure delay (fit_delay=True)"]) + \
+            ["a rate or position limit binding in the sweep (a smaller amplitude)",
+             "command and output in different units"]
+        warnings.warn(
+            f"fit_servo: the second-order model does not fit these data: the weighted residual "
+            f"variance is {s2:.3g}, about 1 for a model that fits within the noise the "
+            f"coherence shows, so wn, zeta and their standard errors are not to be trusted; "
+            f"look for {', '.join(causes)}", FitWarning, stacklevel=3)
 
 
 def _smooth(x, n):

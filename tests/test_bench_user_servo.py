@@ -1,0 +1,77 @@
+"""Specification of sidlib.bench on a user's own servo: what the bench data cannot support is
+refused or warned of, never printed as a confident number.
+
+The servos here are not the paper's (wn 30-120 rad/s, gains not 1, delays, limits).
+"""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from sidlib.actuator import Servo
+from sidlib.bench import (MAX_RESIDUAL_VARIANCE, bench_sweep, fit_servo,
+                          frequency_response_estimate)
+from sidlib.exceptions import FitWarning, IdentifiabilityWarning
+
+OWN = Servo(40.0, 0.6)
+
+
+def _fit(truth, fit_kw=None, **sweep_kw):
+    sweep_kw = {"duration_s": 30.0, "seed": 0} | sweep_kw
+    return fit_servo(frequency_response_estimate(bench_sweep(truth, **sweep_kw)),
+                     **(fit_kw or {}))
+
+
+def test_an_adequate_fit_of_a_users_servo_is_silent_and_its_residual_variance_is_near_one():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = _fit(OWN)
+    assert_allclose(fit.params, [40.0, 0.6], rtol=2e-3)
+    assert 0.3 < fit.residual_variance < 2.0
+    assert fit.residual_variance == fit.cost / (2 * fit.n_freq - 2)
+
+
+@pytest.mark.parametrize("case", ["gain 0.8 left at 1", "20 ms delay left out",
+                                  "rate limit binding", "command in deg, output in rad"])
+def test_a_model_that_does_not_fit_the_bench_data_warns(case):
+    truth, sweep_kw, fit_kw = OWN, {}, {}
+    if case == "gain 0.8 left at 1":
+        truth = dataclasses.replace(OWN, gain=0.8)
+    elif case == "20 ms delay left out":
+        sweep_kw = {"delay_s": 0.02}
+    elif case == "rate limit binding":
+        truth, sweep_kw = dataclasses.replace(OWN, rate_limit_dps=300.0), {"amplitude_deg": 20.0}
+    runs = bench_sweep(truth, duration_s=30.0, seed=0, **sweep_kw)
+    fr = frequency_response_estimate(runs)
+    if case == "command in deg, output in rad":
+        cmd = np.stack([np.rad2deg(r.data["eta_cmd"].to_numpy()) for r in runs])
+        out = np.stack([r.data["eta"].to_numpy() for r in runs])
+        fr = frequency_response_estimate(cmd, out, 100.0)
+    with pytest.warns(FitWarning, match="does not fit these data") as rec:
+        fit = fit_servo(fr, **fit_kw)
+    assert fit.residual_variance > MAX_RESIDUAL_VARIANCE
+    msg = " ".join(str(w.message) for w in rec if w.category is FitWarning)
+    assert f"{fit.residual_variance:.3g}" in msg
+    if case == "gain 0.8 left at 1":
+        assert "fit_gain=True" in msg
+        # and the remedy it names gives the truth back, silently
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert_allclose(fit_servo(fr, fit_gain=True).params, [40.0, 0.6, 0.8], rtol=2e-3)
+    if case == "20 ms delay left out":
+        assert "fit_delay=True" in msg
+
+
+def test_a_parameter_on_its_bound_warns():
+    # no delay on the bench: the fitted delay ends on its bound 0
+    with pytest.warns(IdentifiabilityWarning, match="delay_s ended on its bound"):
+        fit = _fit(OWN, fit_kw={"fit_delay": True})
+    assert fit.delay_s < 1e-9
+    # a real delay is measured, not pinned
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = _fit(OWN, fit_kw={"fit_delay": True}, delay_s=0.005)
+    assert_allclose(fit.delay_s, 0.005, atol=2e-4)
