@@ -35,7 +35,7 @@ import scipy.signal
 
 from .actuator import PAPER_SERVO, Servo
 from .exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, ManeuverError,
-                         ModelError)
+                         ModelError, RecordWarning)
 from .io import SURFACE_COLUMNS, Maneuver
 from .results import FitResult, json_number, with_fit_fields_doc
 
@@ -401,6 +401,20 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
 #: fixed at 1 gives about 5, a 2 ms delay left out about 9.
 MAX_RESIDUAL_VARIANCE = 4.0
 
+#: Command power per log frequency, ``G_xx f``, as a fraction of its peak, below which
+#: :func:`fit_servo` takes a frequency as not excited (beyond a sweep's end, the leakage of
+#: its finite length): a 0.1-3 Hz sweep of a 120 rad/s servo fitted to 8 Hz gave wn 5 standard
+#: errors high.  A logarithmic sweep has a flat ``G_xx f`` over its band, a linear one a
+#: rising one.
+EXCITATION_FLOOR = 1e-2
+#: Factor by which the excited band is widened on either side (a third of an octave) before
+#: :func:`fit_servo` leaves frequencies out, so that a band edge near a sweep's end is kept.
+EXCITATION_MARGIN = 1.25
+#: Phase lag [deg] the data must reach, below the fitted natural frequency, before
+#: :func:`fit_servo` takes wn and zeta as measured rather than extrapolated (warns otherwise):
+#: a 0.1-3 Hz sweep of a 120 rad/s servo reaches 13 deg, a 0.1-8 Hz one 36 deg.
+MIN_PHASE_LAG_DEG = 30.0
+
 #: Units of the servo fit's parameters and of the Eq. 13 coefficients.
 _SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
                 "wn2": "rad^2/s^2", "two_zeta_wn": "rad/s"}
@@ -583,7 +597,10 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     FitWarning
         If the weighted residual variance exceeds :data:`MAX_RESIDUAL_VARIANCE`.
     IdentifiabilityWarning
-        If a parameter ends on its bound.
+        If a parameter ends on its bound, or ``wn`` lies beyond the data.
+    RecordWarning
+        If the band reaches beyond what the command excites, or the estimate
+        is a single average.
 
     Notes
     -----
@@ -606,6 +623,16 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     high).  A parameter that ends on its bound warns too
     (:class:`~sidlib.exceptions.IdentifiabilityWarning`).
 
+    Frequencies the command does not excite (``G_xx f`` below
+    :data:`EXCITATION_FLOOR` of its peak, the band so found widened by
+    :data:`EXCITATION_MARGIN`: beyond a sweep's end, say) are left out, with a
+    :class:`~sidlib.exceptions.RecordWarning`: their coherence stays high on
+    the sweep's leakage, and a 0.1-3 Hz sweep of a 120 rad/s servo fitted to
+    8 Hz gave ``wn`` 5 standard errors high.  Data whose phase lag stays
+    below :data:`MIN_PHASE_LAG_DEG` under the fitted natural frequency warn
+    that ``wn`` and ``zeta`` are extrapolated.  A single average (one whole
+    record) warns too: its coherence is 1 by construction.
+
     Examples
     --------
     >>> import sidlib as sid
@@ -616,15 +643,31 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     >>> bool(rel["wn_rad_s"] < 0.01), bool(rel["zeta"] < 0.02)
     (True, True)
     """
+    if freq_response.n_averages < 2:
+        warnings.warn(
+            "fit_servo: the frequency response is one average (one whole record): its "
+            "coherence is 1 by construction, so it can neither leave out the frequencies "
+            "the command does not excite nor weight the others by their noise; bench two or "
+            "more repeat runs, or give frequency_response_estimate an nperseg",
+            RecordWarning, stacklevel=2)
+    lo_x, hi_x = _excited_band_hz(freq_response)
     fr = freq_response.band(band_hz)
     g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
-    keep = (g2 >= min_coherence) & np.isfinite(fr.H)
+    excited = (fr.f_hz >= lo_x) & (fr.f_hz <= hi_x)
+    keep = (g2 >= min_coherence) & np.isfinite(fr.H) & excited
     names = ["wn_rad_s", "zeta"] + (["gain"] if fit_gain else []) + \
         (["delay_s"] if fit_delay else [])
     if keep.sum() < len(names) + 1:
         raise EstimationError(
             f"only {int(keep.sum())} frequencies with coherence >= {min_coherence} "
-            f"in band {band_hz} Hz; need more than {len(names)}")
+            f"in band {band_hz} Hz within the {lo_x:.3g}-{hi_x:.3g} Hz the command excites; "
+            f"need more than {len(names)}")
+    if not excited.all():
+        warnings.warn(
+            f"fit_servo: band_hz {tuple(band_hz)} Hz reaches beyond the {lo_x:.3g}-{hi_x:.3g} Hz "
+            f"the command excites (its power per log frequency, G_xx f, above "
+            f"{EXCITATION_FLOOR:g} of its peak, widened by {EXCITATION_MARGIN:g}); fitting "
+            f"only that part: set band_hz within the sweep", RecordWarning, stacklevel=2)
     # random error of H1: var(H_k) = G_nn,k / (n_d G_xx,k), with the noise
     # spectrum G_nn = (1 - γ²) G_yy smoothed across neighbouring frequencies
     # (a few averages give a noisy coherence, and noisy weights a poor fit)
@@ -656,7 +699,16 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     J = res.jac
     dof = max(2 * f.size - len(names), 1)
     s2 = float(res.fun @ res.fun) / dof
-    _warn_if_servo_model_misfits(s2, res.x, names, lo, hi, fit_gain, fit_delay)
+    _warn_if_servo_model_misfits(s2 if freq_response.n_averages > 1 else 0.0, res.x, names,
+                                 lo, hi, fit_gain, fit_delay)
+    fn_hz = res.x[0] / (2 * np.pi)
+    if -np.rad2deg(ph[-1]) < MIN_PHASE_LAG_DEG and fn_hz > f.max():
+        warnings.warn(
+            f"fit_servo: the data stop at {f.max():.3g} Hz, below the fitted natural frequency "
+            f"{fn_hz:.3g} Hz (wn {res.x[0]:.4g} rad/s; the phase lag reached only "
+            f"{-np.rad2deg(ph[-1]):.0f} deg of the 90 at wn): wn and zeta are extrapolated "
+            f"beyond the data; sweep past the servo's bandwidth and fit a band that reaches it",
+            IdentifiabilityWarning, stacklevel=2)
     try:
         cov = np.linalg.inv(J.T @ J) * s2
     except np.linalg.LinAlgError:
@@ -669,6 +721,13 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
         band_hz=(float(band_hz[0]), float(band_hz[1])),
         cost=float(res.fun @ res.fun), n_freq=int(f.size), units={n: _SERVO_UNITS[n] for n in names},
         converged=bool(res.success), freq_response=freq_response)
+
+
+def _excited_band_hz(fr):
+    """Lowest and highest frequency [Hz] where ``G_xx f`` is above EXCITATION_FLOOR of its peak."""
+    p = np.nan_to_num(fr.G_xx.real * fr.f_hz)
+    k = np.flatnonzero(p >= EXCITATION_FLOOR * p.max())
+    return float(fr.f_hz[k[0]]) / EXCITATION_MARGIN, float(fr.f_hz[k[-1]]) * EXCITATION_MARGIN
 
 
 def _warn_if_servo_model_misfits(s2, theta, names, lo, hi, fit_gain, fit_delay):

@@ -12,9 +12,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from sidlib.actuator import Servo
-from sidlib.bench import (MAX_RESIDUAL_VARIANCE, bench_sweep, fit_servo,
-                          frequency_response_estimate)
-from sidlib.exceptions import FitWarning, IdentifiabilityWarning
+from sidlib.bench import (EXCITATION_MARGIN, MAX_RESIDUAL_VARIANCE, MIN_PHASE_LAG_DEG,
+                          bench_sweep, fit_servo, frequency_response_estimate)
+from sidlib.exceptions import FitWarning, IdentifiabilityWarning, RecordWarning
 
 OWN = Servo(40.0, 0.6)
 
@@ -75,3 +75,58 @@ def test_a_parameter_on_its_bound_warns():
         warnings.simplefilter("error")
         fit = _fit(OWN, fit_kw={"fit_delay": True}, delay_s=0.005)
     assert_allclose(fit.delay_s, 0.005, atol=2e-4)
+
+
+def test_the_committed_bench_runs_are_fitted_without_a_warning():
+    import sidlib as sid
+
+    runs = list(sid.datasets.load_campaign("hawk", axis="bench").values())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = fit_servo(frequency_response_estimate(runs), band_hz=(0.2, 8.0))
+    assert fit.n_freq == 484                     # every frequency of the band is fitted
+
+
+def test_a_single_record_warns_that_its_coherence_says_nothing():
+    fr = frequency_response_estimate(bench_sweep(OWN, repeats=1, seed=0, duration_s=30.0))
+    assert fr.n_averages == 1
+    assert_allclose(fr.band((0.2, 8.0)).coherence, 1.0, atol=1e-9)
+    with pytest.warns(RecordWarning, match="coherence is 1 by construction") as rec:
+        fit_servo(fr)
+    # its weights are arbitrary, so no misfit is judged from them
+    assert not [w for w in rec if w.category is FitWarning]
+    # Welch segments of the one record average, and say nothing of the kind
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit_servo(frequency_response_estimate(bench_sweep(OWN, repeats=1, seed=0),
+                                              nperseg=1024))
+
+
+def test_frequencies_beyond_what_the_sweep_excites_are_not_fitted_and_that_is_said():
+    # a 120 rad/s (19 Hz) servo swept 0.1-3 Hz, fitted on the default 0.2-8 Hz
+    fr = frequency_response_estimate(bench_sweep(Servo(120.0, 0.7), f1_hz=3.0, seed=0))
+    with pytest.warns(RecordWarning, match="reaches beyond"):
+        fit = fit_servo(fr)
+    band = fr.band((0.2, 8.0)).f_hz
+    top = EXCITATION_MARGIN * 1.3 * 3.0          # the sweep's end, its leakage and the margin
+    assert 0.9 * np.count_nonzero(band <= 3.0) < fit.n_freq <= np.count_nonzero(band <= top)
+    # a linear sweep's thin lowest bins are within the margin: no warning, nothing left out
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = fit_servo(frequency_response_estimate(
+            bench_sweep(OWN, method="linear", seed=0, duration_s=30.0)))
+    assert fit.n_freq == frequency_response_estimate(
+        bench_sweep(OWN, method="linear", seed=0, duration_s=30.0)).band((0.2, 8.0)).f_hz.size
+
+
+def test_a_sweep_that_stops_well_below_the_servos_bandwidth_warns_of_extrapolation():
+    fr = frequency_response_estimate(bench_sweep(Servo(120.0, 0.7), f1_hz=3.0, seed=0))
+    with pytest.warns(IdentifiabilityWarning, match="extrapolated"):
+        fit_servo(fr, band_hz=(0.2, 3.0))
+    # data reaching a phase lag of MIN_PHASE_LAG_DEG (0.1-10 Hz sweep fitted to 8 Hz: 36 deg)
+    # measure wn, though the servo's 19 Hz lies beyond them
+    fr = frequency_response_estimate(bench_sweep(Servo(120.0, 0.7), seed=0))
+    assert -fr.band((7.9, 8.0)).phase_deg[-1] > MIN_PHASE_LAG_DEG
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert_allclose(fit_servo(fr).params["wn_rad_s"], 120.0, rtol=5e-3)
