@@ -415,6 +415,10 @@ EXCITATION_MARGIN = 1.25
 #: a 0.1-3 Hz sweep of a 120 rad/s servo reaches 13 deg, a 0.1-8 Hz one 36 deg.
 MIN_PHASE_LAG_DEG = 30.0
 
+#: Largest command or deflection [rad] :func:`measured_rate_limit` takes as one (90 deg):
+#: beyond it the data are degrees given as rad, and every rate would be 57 times too large.
+MAX_DEFLECTION_RAD = np.pi / 2
+
 #: Units of the servo fit's parameters and of the Eq. 13 coefficients.
 _SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
                 "wn2": "rad^2/s^2", "two_zeta_wn": "rad/s"}
@@ -769,7 +773,9 @@ class RateLimitEstimate:
     rate_limit_dps : float
         Plateau of the measured deflection rate [deg/s]: the median of the
         |rate| samples within 5 % of its ``quantile``-quantile, over all
-        runs.
+        runs.  The limit only when ``binding``; otherwise the highest rate
+        reached, a lower bound of the limit (and
+        :func:`measured_rate_limit` warns).
     peak_rate_dps : float
         Largest measured |rate| [deg/s] (noise included).
     linear_peak_dps : float
@@ -829,6 +835,17 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     -------
     RateLimitEstimate
 
+    Raises
+    ------
+    EstimationError
+        If the command or deflection goes beyond :data:`MAX_DEFLECTION_RAD`
+        (data in degrees given as rad), or ``servo`` is not a Servo.
+
+    Warns
+    -----
+    RecordWarning
+        If the limit does not bind: ``rate_limit_dps`` is then a lower bound.
+
     Examples
     --------
     >>> import sidlib as sid
@@ -841,6 +858,14 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     (200, True)
     """
     x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
+    for what, a in (("command", x), ("deflection", y)):
+        peak = float(np.nanmax(np.abs(a)))
+        if peak > MAX_DEFLECTION_RAD:
+            raise EstimationError(
+                f"measured_rate_limit: the {what} reaches {peak:.4g} rad "
+                f"({np.rad2deg(peak):.0f} deg), beyond the {np.rad2deg(MAX_DEFLECTION_RAD):.0f} "
+                f"deg no control surface moves: are these degrees? Give rad (a bench file's "
+                f"sidecar 'units' of 'deg' converts them)")
     dt = 1.0 / float(sample_rate_hz)
     win = max(5, int(round(window_s * sample_rate_hz)) | 1)
     rate = np.rad2deg(scipy.signal.savgol_filter(y, win, 2, deriv=1, delta=dt, axis=-1))
@@ -858,8 +883,16 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     lin_rate = np.rad2deg(scipy.signal.savgol_filter(
         lin.simulate(t, x), win, 2, deriv=1, delta=dt, axis=-1))
     lin_a = np.abs(lin_rate[:, win:-win]).ravel()
+    binding = bool(np.quantile(lin_a, quantile) > 1.1 * R)
+    if not binding:
+        warnings.warn(
+            f"measured_rate_limit: the rate limit does not bind in these runs (the linear "
+            f"servo's demand, {np.quantile(lin_a, quantile):.4g} deg/s, is within 10 % of the "
+            f"rate reached): rate_limit_dps = {R:.4g} deg/s is the highest rate the servo "
+            f"reached, a lower bound of its limit, not the limit; sweep at a larger amplitude",
+            RecordWarning, stacklevel=2)
     return RateLimitEstimate(
         rate_limit_dps=R, peak_rate_dps=float(a.max()),
         linear_peak_dps=float(lin_a.max()),
         fraction_at_limit=float(np.mean(np.abs(a - R) <= 0.05 * R)),
-        binding=bool(np.quantile(lin_a, quantile) > 1.1 * R), servo=lin)
+        binding=binding, servo=lin)

@@ -13,8 +13,9 @@ from numpy.testing import assert_allclose
 
 from sidlib.actuator import Servo
 from sidlib.bench import (EXCITATION_MARGIN, MAX_RESIDUAL_VARIANCE, MIN_PHASE_LAG_DEG,
-                          bench_sweep, fit_servo, frequency_response_estimate)
-from sidlib.exceptions import FitWarning, IdentifiabilityWarning, RecordWarning
+                          bench_sweep, fit_servo, frequency_response_estimate,
+                          measured_rate_limit)
+from sidlib.exceptions import EstimationError, FitWarning, IdentifiabilityWarning, RecordWarning
 
 OWN = Servo(40.0, 0.6)
 
@@ -130,3 +131,32 @@ def test_a_sweep_that_stops_well_below_the_servos_bandwidth_warns_of_extrapolati
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert_allclose(fit_servo(fr).params["wn_rad_s"], 120.0, rtol=5e-3)
+
+
+# -- rate limit --------------------------------------------------------------------------------
+def test_a_rate_limit_that_does_not_bind_is_reported_as_a_lower_bound_with_a_warning():
+    truth = dataclasses.replace(OWN, rate_limit_dps=300.0)
+    small = bench_sweep(truth, amplitude_deg=5.0, repeats=2, seed=1, duration_s=30.0)
+    with pytest.warns(RecordWarning, match="does not bind.*lower bound"):
+        est = measured_rate_limit(small, servo=OWN)
+    assert not est.binding and est.rate_limit_dps < 0.6 * 300.0
+    big = bench_sweep(truth, amplitude_deg=20.0, repeats=2, seed=1, duration_s=30.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        est = measured_rate_limit(big, servo=OWN)
+    assert est.binding
+    assert_allclose(est.rate_limit_dps, 300.0, rtol=0.03)
+
+
+@pytest.mark.parametrize("which", ["both", "output", "command"])
+def test_bench_data_in_degrees_given_as_rad_are_refused_by_the_rate_limit(which):
+    runs = bench_sweep(dataclasses.replace(OWN, rate_limit_dps=300.0), amplitude_deg=5.0,
+                       repeats=2, seed=1, duration_s=20.0)
+    cmd = np.stack([r.data["eta_cmd"].to_numpy() for r in runs])
+    out = np.stack([r.data["eta"].to_numpy() for r in runs])
+    if which in ("both", "command"):
+        cmd = np.rad2deg(cmd)
+    if which in ("both", "output"):
+        out = np.rad2deg(out)
+    with pytest.raises(EstimationError, match="are these degrees"):
+        measured_rate_limit(cmd, out, 100.0, servo=OWN)
