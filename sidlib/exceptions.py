@@ -21,6 +21,7 @@ __all__ = [
     "CompatibilityWarning",
     "PaperValueWarning",
     "RecordWarning",
+    "InputWarning",
 ]
 
 
@@ -130,6 +131,14 @@ class RecordWarning(UserWarning):
     For example, a frequency-domain fit of a record that does not end at
     rest: the finite Fourier transform's end terms, which its model leaves
     out, then bias the estimates beyond their standard errors.
+    """
+
+
+class InputWarning(UserWarning):
+    """A designed input that is not all it was asked to be.
+
+    For example a multistep or a sweep cut off by the end of its sample
+    times, or a multisine whose band starts below the record's 1/T.
     """
 
 

@@ -40,13 +40,14 @@ References
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy import signal as _signal
 
-from .exceptions import InputError
+from .exceptions import InputError, InputWarning
 
 __all__ = [
     "MULTISTEP_SHAPES",
@@ -138,6 +139,23 @@ def _check_positive(name, value):
     return value
 
 
+def _sample_step(t):
+    """Typical step [s] of sample times (median of the positive steps), None for one time."""
+    steps = np.diff(np.unique(t.ravel()))
+    return float(np.median(steps)) if steps.size else None
+
+
+def _warn_if_cut(what, begin, end, t):
+    """InputWarning when [begin, end] [s] reaches outside the sample times ``t``."""
+    if t.size < 2:
+        return
+    half = 0.5 * (_sample_step(t) or 0.0)
+    first, last = float(t.min()), float(t.max())
+    if begin < first - half or end > last + half:
+        warnings.warn(f"{what} runs from {begin:g} to {end:g} s but t_s covers {first:g} to "
+                      f"{last:g} s: the input is cut off", InputWarning, stacklevel=3)
+
+
 def _pulse_edges(pattern, pulse_width_s):
     """Start times of each pulse and the end of the last, relative to start [s]."""
     return np.concatenate(([0.0], np.cumsum(np.abs(pattern)))) * pulse_width_s
@@ -195,7 +213,13 @@ def multistep(shape, t_s, *, pulse_width_s: float, amplitude: float = 1.0,
     Raises
     ------
     sidlib.InputError
-        For an unknown shape or a non-positive pulse width.
+        For an unknown shape, a non-positive pulse width, one under two
+        sample steps of ``t_s``, or a non-finite start or amplitude.
+
+    Warns
+    -----
+    sidlib.exceptions.InputWarning
+        If the input runs outside ``t_s`` (it is cut off).
 
     See Also
     --------
@@ -220,7 +244,18 @@ def multistep(shape, t_s, *, pulse_width_s: float, amplitude: float = 1.0,
     pattern = multistep_pattern(shape)
     width = _check_positive("pulse_width_s", pulse_width_s)
     t = np.asarray(t_s, dtype=float)
-    k = (t - float(start_s)) / width          # time in units of Δt
+    start_s = float(start_s)
+    if not np.isfinite(start_s) or not np.isfinite(float(amplitude)):
+        raise InputError(f"start_s and amplitude must be finite, got {start_s!r}, {amplitude!r}")
+    step = _sample_step(t)
+    if step is not None and width < 2 * step * (1 - 1e-9):
+        raise InputError(
+            f"pulse_width_s {width:g} s is under two samples of t_s (step {step:g} s): its "
+            f"pulses would be {int(width // step)} or {int(width // step) + 1} samples long, "
+            f"another input than the one asked for; use at least {2 * step:g} s or sample faster")
+    _warn_if_cut(f"the multistep {pattern}", start_s,
+                 start_s + sum(abs(n) for n in pattern) * width, t)
+    k = (t - start_s) / width          # time in units of Δt
     k_round = np.round(k)
     k = np.where(np.abs(k - k_round) < _EDGE_TOL, k_round, k)
     edges = np.concatenate(([0], np.cumsum(np.abs(pattern))))
@@ -508,6 +543,8 @@ def sweep_frequency_hz(t_s, *, f0_hz: float, f1_hz: float, method: str = "linear
 
 
 def _check_method(method, f0_hz, f1_hz):
+    if not (np.isfinite(float(f0_hz)) and np.isfinite(float(f1_hz))):
+        raise InputError(f"sweep frequencies must be finite, got f0_hz={f0_hz!r}, f1_hz={f1_hz!r}")
     method = str(method).lower()
     if method in ("log", "logarithmic"):
         method = "logarithmic"
@@ -545,6 +582,17 @@ def frequency_sweep(t_s, *, f0_hz: float, f1_hz: float, amplitude: float = 1.0,
         ``amplitude * sin(phase(t))``, starting at 0 with zero phase, same
         shape as ``t_s``.
 
+    Raises
+    ------
+    sidlib.InputError
+        For a frequency at or above the Nyquist frequency of ``t_s`` (it
+        would alias), a non-finite or negative one, or an unknown method.
+
+    Warns
+    -----
+    sidlib.exceptions.InputWarning
+        If the sweep runs outside ``t_s`` (it is cut off before ``f1_hz``).
+
     See Also
     --------
     sweep_frequency_hz : its instantaneous frequency.
@@ -560,6 +608,13 @@ def frequency_sweep(t_s, *, f0_hz: float, f1_hz: float, amplitude: float = 1.0,
     t = np.asarray(t_s, dtype=float)
     start, duration = _sweep_window(t, start_s, duration_s)
     method = _check_method(method, f0_hz, f1_hz)
+    step = _sample_step(t)
+    if step is not None and max(f0_hz, f1_hz) >= 0.5 / step:
+        raise InputError(
+            f"sweep reaches {max(f0_hz, f1_hz):g} Hz, at or above the Nyquist frequency "
+            f"{0.5 / step:g} Hz of t_s (step {step:g} s): its samples would alias to a lower "
+            f"frequency; lower f1_hz or sample faster")
+    _warn_if_cut(f"the sweep {f0_hz:g}-{f1_hz:g} Hz", start, start + duration, t)
     # phi=-90 deg turns scipy's cosine into a sine that starts from zero.
     u = _signal.chirp(t - start, f0=f0_hz, t1=duration, f1=f1_hz,
                       method=method, phi=-90.0)

@@ -67,8 +67,8 @@ def test_multistep_edges_are_robust_to_rounding():
 
 
 def test_multistep_keeps_the_shape_of_t():
-    t = np.linspace(0, 3, 12).reshape(3, 4)
-    assert multistep("3-2-1-1", t, pulse_width_s=0.2).shape == (3, 4)
+    t = np.linspace(0, 3, 301).reshape(7, 43)
+    assert multistep("3-2-1-1", t, pulse_width_s=0.2).shape == (7, 43)
 
 
 @pytest.mark.parametrize("bad", ["2-1-1", [], [1, 0, -1], [1.5, -1], "doublets", None])

@@ -1,0 +1,67 @@
+"""Specification of sidlib.inputs with a user's own parameters: an input that the sample times
+cannot carry is refused, and one that they cut off is warned of, never silently another input.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from sidlib.exceptions import InputError, InputWarning
+from sidlib.inputs import frequency_sweep, multistep, signal_energy_spectrum
+
+T100 = np.arange(0.0, 5.0, 0.01)          # 5 s at 100 Hz
+
+
+@pytest.mark.parametrize("width", [0.004, 0.008, 0.015, 0.0199])
+def test_a_pulse_under_two_samples_is_refused(width):
+    with pytest.raises(InputError, match="under two samples.*step 0.01 s"):
+        multistep("3-2-1-1", T100, pulse_width_s=width)
+
+
+def test_a_pulse_of_two_samples_keeps_its_shape():
+    u = multistep("3-2-1-1", T100, pulse_width_s=0.02, start_s=1.0)
+    levels = np.diff(np.flatnonzero(np.diff(np.concatenate(([0.0], u, [0.0]))) != 0))
+    assert levels.tolist() == [6, 4, 2, 2]
+
+
+def test_a_multistep_cut_off_by_the_end_of_the_record_warns():
+    with pytest.warns(InputWarning, match="runs from 1 to 8 s.*cut off"):
+        multistep("3-2-1-1", T100, pulse_width_s=1.0, start_s=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        multistep("3-2-1-1", T100, pulse_width_s=0.5, start_s=1.0)   # ends at 4.5 s
+
+
+@pytest.mark.parametrize("bad", [{"start_s": np.nan}, {"amplitude": np.inf}])
+def test_a_multistep_with_a_non_finite_start_or_amplitude_is_refused(bad):
+    with pytest.raises(InputError, match="finite"):
+        multistep("doublet", T100, pulse_width_s=0.3, **bad)
+
+
+@pytest.mark.parametrize("f1", [50.0, 80.0])
+def test_a_sweep_at_or_above_nyquist_is_refused(f1):
+    with pytest.raises(InputError, match="Nyquist frequency 50 Hz"):
+        frequency_sweep(T100, f0_hz=0.1, f1_hz=f1)
+
+
+def test_a_sweep_below_nyquist_puts_its_energy_where_it_says():
+    u = frequency_sweep(T100, f0_hz=20.0, f1_hz=40.0)
+    f, e = signal_energy_spectrum(u, T100)
+    peak = f[np.argmax(e)]
+    assert 20.0 <= peak <= 40.0
+
+
+def test_a_sweep_with_a_non_finite_frequency_is_refused():
+    with pytest.raises(InputError, match="finite"):
+        frequency_sweep(T100, f0_hz=0.1, f1_hz=np.nan)
+
+
+@pytest.mark.parametrize("window", [{"duration_s": 20.0}, {"start_s": 10.0, "duration_s": 2.0}])
+def test_a_sweep_cut_off_by_the_record_warns(window):
+    with pytest.warns(InputWarning, match="cut off"):
+        frequency_sweep(T100, f0_hz=0.1, f1_hz=10.0, **window)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        frequency_sweep(T100, f0_hz=0.1, f1_hz=10.0)              # the whole record
+        frequency_sweep(T100, f0_hz=0.1, f1_hz=10.0, start_s=1.0, duration_s=3.0)
