@@ -782,10 +782,11 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
         Band (f_lo, f_hi) [Hz] to excite; components are the harmonics
         k/T inside it.
     amplitude : float, default 1.0
-        Peak |u| of the result (unit of u), so a surface limit can be met.
+        Peak |u| of the result (unit of u), so a surface limit can be met;
+        positive.
     n_components : int, optional
         Number of components, spread evenly over the in-band harmonics;
-        default all of them.
+        default all of them (fewer in the band warn).
     phases : {"schroeder", "random"}, default "schroeder"
         Schroeder's low-peak-factor phases, or uniform random phases (for
         comparison; needs ``rng`` or ``seed``).
@@ -804,7 +805,14 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
     Raises
     ------
     sidlib.InputError
-        If the band holds no harmonic of 1/T, or the options are invalid.
+        If the band holds no harmonic of 1/T, the amplitude is not positive,
+        or the options are invalid.
+
+    Warns
+    -----
+    sidlib.exceptions.InputWarning
+        If the band starts below 1/T (nothing below 1/T is excited), or
+        holds fewer harmonics than ``n_components``.
 
     Notes
     -----
@@ -833,17 +841,32 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
     if f_hi >= 0.5 / dt:
         raise InputError(
             f"band_hz upper edge {f_hi} Hz is at or above the Nyquist frequency {0.5 / dt} Hz")
+    amplitude = float(amplitude)
+    if not (np.isfinite(amplitude) and amplitude > 0):
+        raise InputError(f"amplitude is the peak |u| of the multisine and must be a positive "
+                         f"number, got {amplitude!r}")
     k = np.arange(max(1, int(np.ceil(f_lo * period - 1e-9))),
                   int(np.floor(f_hi * period + 1e-9)) + 1)
     if k.size == 0:
         raise InputError(
             f"band_hz {band_hz!r} holds no harmonic of 1/T = {1 / period:.4g} Hz; "
             "lengthen the record or widen the band")
+    if 0 < f_lo < (1 - 1e-9) / period:
+        warnings.warn(
+            f"band_hz starts at {f_lo:g} Hz, below the record's 1/T = {1 / period:.4g} Hz "
+            f"(T = {period:g} s): its lowest component is at {1 / period:.4g} Hz and nothing "
+            f"below is excited; a record of {1 / f_lo:.4g} s or more reaches {f_lo:g} Hz",
+            InputWarning, stacklevel=2)
     if n_components is not None:
         n = int(n_components)
         if n < 1:
             raise InputError(f"n_components must be >= 1, got {n_components!r}")
         k = np.unique(np.round(np.linspace(k[0], k[-1], min(n, k.size))).astype(int))
+        if k.size < n:
+            warnings.warn(
+                f"n_components={n}, but band_hz {band_hz!r} holds only {k.size} harmonics of "
+                f"1/T = {1 / period:.4g} Hz: the multisine has {k.size} components; lengthen "
+                f"the record for more", InputWarning, stacklevel=2)
     freqs = k / period
     p = np.ones(k.size) if power is None else np.asarray(power, dtype=float)
     if p.shape != k.shape:
@@ -861,8 +884,8 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
         raise InputError(f"phases must be 'schroeder' or 'random', got {phases!r}")
     a = np.sqrt(p / p.sum())
     u = _sum_of_harmonics(t - t[0], dt, k, freqs, a, phi)
-    scale = float(amplitude) / np.abs(u).max()
+    scale = amplitude / np.abs(u).max()
     u = u * scale
-    return Multisine(u=u, t_s=t, frequencies_hz=freqs, amplitudes=a * abs(scale),
+    return Multisine(u=u, t_s=t, frequencies_hz=freqs, amplitudes=a * scale,
                      phases_rad=phi, rpf=relative_peak_factor(u), phase_method=phase_method,
                      band_hz=(f_lo, f_hi))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sidlib.exceptions import InputError, InputWarning
-from sidlib.inputs import frequency_sweep, multistep, signal_energy_spectrum
+from sidlib.inputs import frequency_sweep, multisine, multistep, signal_energy_spectrum
 
 T100 = np.arange(0.0, 5.0, 0.01)          # 5 s at 100 Hz
 
@@ -65,3 +65,33 @@ def test_a_sweep_cut_off_by_the_record_warns(window):
         warnings.simplefilter("error")
         frequency_sweep(T100, f0_hz=0.1, f1_hz=10.0)              # the whole record
         frequency_sweep(T100, f0_hz=0.1, f1_hz=10.0, start_s=1.0, duration_s=3.0)
+
+
+def test_a_multisine_band_below_the_records_one_over_t_warns():
+    # 5 s record: 1/T = 0.2 Hz, so 0.05-0.2 Hz cannot be excited
+    with pytest.warns(InputWarning, match="below the record's 1/T = 0.2 Hz"):
+        ms = multisine(T100, band_hz=(0.05, 0.25))
+    assert ms.frequencies_hz.tolist() == [0.2]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        multisine(T100, band_hz=(0.2, 2.0))
+        multisine(T100, band_hz=(0.0, 2.0))        # "from the lowest": no claim about 0 Hz
+
+
+def test_a_multisine_asked_for_more_components_than_its_band_holds_warns():
+    with pytest.warns(InputWarning, match="holds only 10 harmonics"):
+        ms = multisine(T100, band_hz=(0.2, 2.0), n_components=50)
+    assert len(ms.frequencies_hz) == 10
+
+
+@pytest.mark.parametrize("amplitude", [0.0, -0.1, np.nan])
+def test_a_multisine_amplitude_must_be_a_positive_peak(amplitude):
+    with pytest.raises(InputError, match="amplitude is the peak"):
+        multisine(T100, band_hz=(0.2, 2.0), amplitude=amplitude)
+
+
+def test_a_multisines_design_reproduces_its_samples():
+    ms = multisine(T100, band_hz=(0.2, 2.0), amplitude=0.1)
+    u = sum(a * np.sin(2 * np.pi * f * T100 + p)
+            for f, a, p in zip(ms.frequencies_hz, ms.amplitudes, ms.phases_rad))
+    np.testing.assert_allclose(u, ms.u, atol=1e-12)
