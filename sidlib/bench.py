@@ -565,7 +565,7 @@ def _servo_model(theta, names, s):
 
 
 def fit_servo(freq_response: FrequencyResponseEstimate, *,
-              band_hz: tuple = (0.2, 8.0), fit_delay: bool = False,
+              band_hz: tuple | None = None, fit_delay: bool = False,
               fit_gain: bool = False, min_coherence: float = 0.6,
               smooth_bins: int = 15) -> ServoFit:
     """Fit ``wn`` and ``zeta`` (and a delay) to a measured frequency response.
@@ -574,8 +574,10 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     ----------
     freq_response : FrequencyResponseEstimate
         From :func:`frequency_response_estimate`.
-    band_hz : (float, float), default (0.2, 8.0)
-        Frequency band fitted [Hz].
+    band_hz : (float, float), optional
+        Frequency band fitted [Hz].  Default: the band the command excites
+        (see Notes), up to 0.8 of the Nyquist frequency; the paper's servo
+        was fitted on (0.2, 8.0).
     fit_delay : bool, default False
         Also fit a pure delay ``exp(-s delay_s)``.
     fit_gain : bool, default False
@@ -655,6 +657,8 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
             "more repeat runs, or give frequency_response_estimate an nperseg",
             RecordWarning, stacklevel=2)
     lo_x, hi_x = _excited_band_hz(freq_response)
+    if band_hz is None:
+        band_hz = (lo_x, min(hi_x, 0.4 * freq_response.sample_rate_hz))
     fr = freq_response.band(band_hz)
     g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
     excited = (fr.f_hz >= lo_x) & (fr.f_hz <= hi_x)

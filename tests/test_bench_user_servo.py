@@ -107,7 +107,7 @@ def test_frequencies_beyond_what_the_sweep_excites_are_not_fitted_and_that_is_sa
     # a 120 rad/s (19 Hz) servo swept 0.1-3 Hz, fitted on the default 0.2-8 Hz
     fr = frequency_response_estimate(bench_sweep(Servo(120.0, 0.7), f1_hz=3.0, seed=0))
     with pytest.warns(RecordWarning, match="reaches beyond"):
-        fit = fit_servo(fr)
+        fit = fit_servo(fr, band_hz=(0.2, 8.0))
     band = fr.band((0.2, 8.0)).f_hz
     top = EXCITATION_MARGIN * 1.3 * 3.0          # the sweep's end, its leakage and the margin
     assert 0.9 * np.count_nonzero(band <= 3.0) < fit.n_freq <= np.count_nonzero(band <= top)
@@ -115,7 +115,7 @@ def test_frequencies_beyond_what_the_sweep_excites_are_not_fitted_and_that_is_sa
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fit = fit_servo(frequency_response_estimate(
-            bench_sweep(OWN, method="linear", seed=0, duration_s=30.0)))
+            bench_sweep(OWN, method="linear", seed=0, duration_s=30.0)), band_hz=(0.2, 8.0))
     assert fit.n_freq == frequency_response_estimate(
         bench_sweep(OWN, method="linear", seed=0, duration_s=30.0)).band((0.2, 8.0)).f_hz.size
 
@@ -130,7 +130,7 @@ def test_a_sweep_that_stops_well_below_the_servos_bandwidth_warns_of_extrapolati
     assert -fr.band((7.9, 8.0)).phase_deg[-1] > MIN_PHASE_LAG_DEG
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert_allclose(fit_servo(fr).params["wn_rad_s"], 120.0, rtol=5e-3)
+        assert_allclose(fit_servo(fr, band_hz=(0.2, 8.0)).params["wn_rad_s"], 120.0, rtol=5e-3)
 
 
 # -- rate limit --------------------------------------------------------------------------------
@@ -160,3 +160,22 @@ def test_bench_data_in_degrees_given_as_rad_are_refused_by_the_rate_limit(which)
         out = np.rad2deg(out)
     with pytest.raises(EstimationError, match="are these degrees"):
         measured_rate_limit(cmd, out, 100.0, servo=OWN)
+
+
+def test_the_default_band_is_what_the_command_excites_not_the_papers():
+    # a 120 rad/s servo logged at 200 Hz and swept to 40 Hz: the default band reaches past
+    # its 19 Hz natural frequency (the paper's 0.2-8 Hz would not), below 0.8 of Nyquist
+    runs = bench_sweep(Servo(120.0, 0.7), sample_rate_hz=200.0, f1_hz=40.0, seed=0,
+                       duration_s=30.0)
+    fr = frequency_response_estimate(runs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit = fit_servo(fr)
+        paper_band = fit_servo(fr, band_hz=(0.2, 8.0))
+    lo, hi = fit.band_hz
+    assert lo < 0.1 and 40.0 < hi <= 0.8 * 100.0
+    assert fit.std_errors["wn_rad_s"] < 0.5 * paper_band.std_errors["wn_rad_s"]
+    assert abs(fit.params["wn_rad_s"] - 120.0) < 4 * fit.std_errors["wn_rad_s"]
+    # a 50 Hz log stops the default band at 0.8 of its 25 Hz Nyquist
+    runs = bench_sweep(OWN, sample_rate_hz=50.0, f1_hz=24.0, seed=0, duration_s=30.0)
+    assert fit_servo(frequency_response_estimate(runs)).band_hz[1] == pytest.approx(20.0)
