@@ -33,7 +33,7 @@ import pandas as pd
 import scipy.optimize
 import scipy.signal
 
-from .actuator import PAPER_SERVO, Servo
+from .actuator import Servo
 from .exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, ManeuverError,
                          ModelError, RecordWarning)
 from .io import SURFACE_COLUMNS, Maneuver
@@ -51,7 +51,7 @@ __all__ = [
 ]
 
 
-def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
+def bench_sweep(servo: Servo, *, f0_hz: float = 0.1,
                 f1_hz: float = 10.0, duration_s: float = 60.0,
                 amplitude_deg: float = 5.0, sample_rate_hz: float = 100.0,
                 noise_deg: float = 0.05, seed: int = 0, repeats: int = 3,
@@ -62,8 +62,9 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
 
     Parameters
     ----------
-    servo : Servo, default PAPER_SERVO
-        The servo on the bench (the truth), limits included.
+    servo : Servo
+        The servo on the bench (the truth), limits included.  Required: the
+        paper's is :data:`~sidlib.actuator.PAPER_SERVO`, yours is yours.
     f0_hz, f1_hz : float, default 0.1, 10.0
         Start and end frequency of the sweep [Hz].
     duration_s : float, default 60.0
@@ -117,10 +118,14 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     Examples
     --------
     >>> import sidlib as sid
-    >>> runs = sid.bench.bench_sweep(duration_s=20.0, repeats=2, seed=0)
+    >>> runs = sid.bench.bench_sweep(sid.actuator.Servo(40.0, 0.6), duration_s=20.0,
+    ...                              repeats=2, seed=0)
     >>> len(runs), runs[0].axis, list(runs[0].data.columns)
     (2, 'bench', ['eta_cmd', 'eta'])
     """
+    if not isinstance(servo, Servo):
+        raise ModelError(f"bench_sweep needs the servo on the bench, a sidlib.actuator.Servo "
+                         f"(PAPER_SERVO for the paper's), got {servo!r}")
     if surface not in SURFACE_COLUMNS:
         raise ModelError(f"surface must be one of {SURFACE_COLUMNS}, got {surface!r}")
     if not (0 < f0_hz < f1_hz < sample_rate_hz / 2):
@@ -357,7 +362,8 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
     Examples
     --------
     >>> import numpy as np, sidlib as sid
-    >>> runs = sid.bench.bench_sweep(duration_s=30.0, repeats=3, seed=0)
+    >>> runs = sid.bench.bench_sweep(sid.actuator.PAPER_SERVO, duration_s=30.0, repeats=3,
+    ...                              seed=0)
     >>> fr = sid.bench.frequency_response_estimate(runs)
     >>> k = np.argmin(abs(fr.f_hz - 1.0))
     >>> H_eq13 = sid.actuator.PAPER_SERVO.frequency_response(fr.f_hz[k])
@@ -642,7 +648,7 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     Examples
     --------
     >>> import sidlib as sid
-    >>> runs = sid.bench.bench_sweep(repeats=3, seed=0)
+    >>> runs = sid.bench.bench_sweep(sid.actuator.PAPER_SERVO, repeats=3, seed=0)
     >>> fit = sid.bench.fit_servo(sid.bench.frequency_response_estimate(runs))
     >>> s = fit.summary(truth=sid.actuator.PAPER_SERVO)
     >>> rel = (s["estimate"] / s["truth"] - 1).abs()

@@ -209,7 +209,7 @@ def test_bench_runs_are_reproducible_maneuvers(paper_bench):
 
 def test_bench_sweep_rejects_a_sweep_above_nyquist():
     with pytest.raises(ModelError, match="Nyquist"):
-        bench_sweep(f1_hz=60.0)
+        bench_sweep(PAPER_SERVO, f1_hz=60.0)
 
 
 def test_noise_free_frequency_response_is_eq_13():

@@ -15,7 +15,8 @@ from sidlib.actuator import Servo
 from sidlib.bench import (EXCITATION_MARGIN, MAX_RESIDUAL_VARIANCE, MIN_PHASE_LAG_DEG,
                           bench_sweep, fit_servo, frequency_response_estimate,
                           measured_rate_limit)
-from sidlib.exceptions import EstimationError, FitWarning, IdentifiabilityWarning, RecordWarning
+from sidlib.exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, ModelError,
+                               RecordWarning)
 
 OWN = Servo(40.0, 0.6)
 
@@ -179,3 +180,13 @@ def test_the_default_band_is_what_the_command_excites_not_the_papers():
     # a 50 Hz log stops the default band at 0.8 of its 25 Hz Nyquist
     runs = bench_sweep(OWN, sample_rate_hz=50.0, f1_hz=24.0, seed=0, duration_s=30.0)
     assert fit_servo(frequency_response_estimate(runs)).band_hz[1] == pytest.approx(20.0)
+
+
+def test_a_bench_simulation_needs_the_servo_it_simulates():
+    # no default borrows the paper's servo: the Hawk's is PAPER_SERVO, asked for by name
+    with pytest.raises(TypeError, match="servo"):
+        bench_sweep(duration_s=10.0)
+    with pytest.raises(ModelError, match="needs the servo on the bench"):
+        bench_sweep(None, duration_s=10.0)
+    run = bench_sweep(OWN, duration_s=10.0, repeats=1)[0]
+    assert Servo.from_metadata(run.meta["truth"]) == OWN

@@ -152,7 +152,7 @@ def compat_result():
 
 @pytest.fixture(scope="module")
 def servo_fit():
-    runs = sid.bench.bench_sweep(repeats=2, seed=1)
+    runs = sid.bench.bench_sweep(sid.actuator.PAPER_SERVO, repeats=2, seed=1)
     return sid.bench.fit_servo(sid.bench.frequency_response_estimate(runs),
                                   fit_delay=True)
 
