@@ -441,6 +441,8 @@ def effective_band_hz(shape, *, pulse_width_s: float, fraction: float = 0.5,
     width = _check_positive("pulse_width_s", pulse_width_s)
     if not 0 < fraction < 1:
         raise InputError(f"fraction must be in (0, 1), got {fraction!r}")
+    if int(n_points) < 3:
+        raise InputError(f"n_points must be at least 3 to locate a band, got {n_points!r}")
     f = np.linspace(0.0, 1.0 / width, int(n_points))
     e = energy_spectrum(shape, f, pulse_width_s=width)
     level = fraction * e.max()
@@ -643,6 +645,9 @@ def relative_peak_factor(u) -> float:
     1.0
     """
     u = np.asarray(u, dtype=float)
+    if u.size == 0 or not np.all(np.isfinite(u)):
+        raise InputError(f"relative_peak_factor needs finite samples, got {u.size} samples"
+                         f"{'' if u.size == 0 else ' with NaN or Inf'}")
     rms = np.sqrt(np.mean(u ** 2))
     if rms == 0:
         raise InputError("relative_peak_factor of an all-zero signal")

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sidlib.exceptions import InputError, InputWarning
-from sidlib.inputs import frequency_sweep, multisine, multistep, signal_energy_spectrum
+from sidlib.inputs import (effective_band_hz, frequency_sweep, multisine, multistep,
+                           relative_peak_factor, signal_energy_spectrum)
 
 T100 = np.arange(0.0, 5.0, 0.01)          # 5 s at 100 Hz
 
@@ -95,3 +96,15 @@ def test_a_multisines_design_reproduces_its_samples():
     u = sum(a * np.sin(2 * np.pi * f * T100 + p)
             for f, a, p in zip(ms.frequencies_hz, ms.amplitudes, ms.phases_rad))
     np.testing.assert_allclose(u, ms.u, atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [[], [0.0, 1.0, np.nan], [1.0, np.inf]])
+def test_the_peak_factor_of_no_or_non_finite_samples_is_refused(bad):
+    with pytest.raises(InputError, match="finite samples"):
+        relative_peak_factor(bad)
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_an_effective_band_needs_a_grid_to_locate_it_on(n):
+    with pytest.raises(InputError, match="n_points"):
+        effective_band_hz("3-2-1-1", pulse_width_s=0.3, n_points=n)
