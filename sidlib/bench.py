@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -32,8 +33,9 @@ import pandas as pd
 import scipy.optimize
 import scipy.signal
 
-from .actuator import PAPER_SERVO, Servo
-from .exceptions import EstimationError, ManeuverError, ModelError
+from .actuator import Servo
+from .exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, ManeuverError,
+                         ModelError, RecordWarning)
 from .io import SURFACE_COLUMNS, Maneuver
 from .results import FitResult, json_number, with_fit_fields_doc
 
@@ -49,7 +51,7 @@ __all__ = [
 ]
 
 
-def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
+def bench_sweep(servo: Servo, *, f0_hz: float = 0.1,
                 f1_hz: float = 10.0, duration_s: float = 60.0,
                 amplitude_deg: float = 5.0, sample_rate_hz: float = 100.0,
                 noise_deg: float = 0.05, seed: int = 0, repeats: int = 3,
@@ -60,8 +62,9 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
 
     Parameters
     ----------
-    servo : Servo, default PAPER_SERVO
-        The servo on the bench (the truth), limits included.
+    servo : Servo
+        The servo on the bench (the truth), limits included.  Required: the
+        paper's is :data:`~sidlib.actuator.PAPER_SERVO`, yours is yours.
     f0_hz, f1_hz : float, default 0.1, 10.0
         Start and end frequency of the sweep [Hz].
     duration_s : float, default 60.0
@@ -115,10 +118,14 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     Examples
     --------
     >>> import sidlib as sid
-    >>> runs = sid.bench.bench_sweep(duration_s=20.0, repeats=2, seed=0)
+    >>> runs = sid.bench.bench_sweep(sid.actuator.Servo(40.0, 0.6), duration_s=20.0,
+    ...                              repeats=2, seed=0)
     >>> len(runs), runs[0].axis, list(runs[0].data.columns)
     (2, 'bench', ['eta_cmd', 'eta'])
     """
+    if not isinstance(servo, Servo):
+        raise ModelError(f"bench_sweep needs the servo on the bench, a sidlib.actuator.Servo "
+                         f"(PAPER_SERVO for the paper's), got {servo!r}")
     if surface not in SURFACE_COLUMNS:
         raise ModelError(f"surface must be one of {SURFACE_COLUMNS}, got {surface!r}")
     if not (0 < f0_hz < f1_hz < sample_rate_hz / 2):
@@ -355,7 +362,8 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
     Examples
     --------
     >>> import numpy as np, sidlib as sid
-    >>> runs = sid.bench.bench_sweep(duration_s=30.0, repeats=3, seed=0)
+    >>> runs = sid.bench.bench_sweep(sid.actuator.PAPER_SERVO, duration_s=30.0, repeats=3,
+    ...                              seed=0)
     >>> fr = sid.bench.frequency_response_estimate(runs)
     >>> k = np.argmin(abs(fr.f_hz - 1.0))
     >>> H_eq13 = sid.actuator.PAPER_SERVO.frequency_response(fr.f_hz[k])
@@ -391,6 +399,31 @@ def frequency_response_estimate(cmd, out=None, sample_rate_hz=None, *,
     return FrequencyResponseEstimate(f, H, np.nan_to_num(coh), int(n_seg * x.shape[0]),
                                      float(sample_rate_hz), nperseg, Gxx, Gyy, Gxy)
 
+
+#: Weighted residual variance above which :func:`fit_servo` warns that its model does not fit
+#: (:class:`~sidlib.exceptions.FitWarning`).  With weights from the coherence, an adequate
+#: model gives about 1 (0.6-1.2 over 2-5 repeat runs; up to 3.2 with 5 s Hann segments, whose
+#: window bias the docstring of :func:`frequency_response_estimate` describes); a gain of 0.99
+#: fixed at 1 gives about 5, a 2 ms delay left out about 9.
+MAX_RESIDUAL_VARIANCE = 4.0
+
+#: Command power per log frequency, ``G_xx f``, as a fraction of its peak, below which
+#: :func:`fit_servo` takes a frequency as not excited (beyond a sweep's end, the leakage of
+#: its finite length): a 0.1-3 Hz sweep of a 120 rad/s servo fitted to 8 Hz gave wn 5 standard
+#: errors high.  A logarithmic sweep has a flat ``G_xx f`` over its band, a linear one a
+#: rising one.
+EXCITATION_FLOOR = 1e-2
+#: Factor by which the excited band is widened on either side (a third of an octave) before
+#: :func:`fit_servo` leaves frequencies out, so that a band edge near a sweep's end is kept.
+EXCITATION_MARGIN = 1.25
+#: Phase lag [deg] the data must reach, below the fitted natural frequency, before
+#: :func:`fit_servo` takes wn and zeta as measured rather than extrapolated (warns otherwise):
+#: a 0.1-3 Hz sweep of a 120 rad/s servo reaches 13 deg, a 0.1-8 Hz one 36 deg.
+MIN_PHASE_LAG_DEG = 30.0
+
+#: Largest command or deflection [rad] :func:`measured_rate_limit` takes as one (90 deg):
+#: beyond it the data are degrees given as rad, and every rate would be 57 times too large.
+MAX_DEFLECTION_RAD = np.pi / 2
 
 #: Units of the servo fit's parameters and of the Eq. 13 coefficients.
 _SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
@@ -430,6 +463,16 @@ class ServoFit(FitResult):
         """The fitted servo (no limits; see :func:`measured_rate_limit`)."""
         return Servo(float(self.params["wn_rad_s"]), float(self.params["zeta"]),
                      gain=float(self.params.get("gain", 1.0)))
+
+    @property
+    def residual_variance(self) -> float:
+        """Weighted residual variance ``cost / (2 n_freq - n_params)`` [-].
+
+        About 1 when the model fits the data within the noise the coherence
+        shows; much larger (see :data:`MAX_RESIDUAL_VARIANCE`) when it does
+        not, and then the estimates and standard errors mean little.
+        """
+        return float(self.cost) / max(2 * int(self.n_freq) - len(self.params), 1)
 
     @property
     def delay_s(self) -> float:
@@ -528,7 +571,7 @@ def _servo_model(theta, names, s):
 
 
 def fit_servo(freq_response: FrequencyResponseEstimate, *,
-              band_hz: tuple = (0.2, 8.0), fit_delay: bool = False,
+              band_hz: tuple | None = None, fit_delay: bool = False,
               fit_gain: bool = False, min_coherence: float = 0.6,
               smooth_bins: int = 15) -> ServoFit:
     """Fit ``wn`` and ``zeta`` (and a delay) to a measured frequency response.
@@ -537,8 +580,10 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     ----------
     freq_response : FrequencyResponseEstimate
         From :func:`frequency_response_estimate`.
-    band_hz : (float, float), default (0.2, 8.0)
-        Frequency band fitted [Hz].
+    band_hz : (float, float), optional
+        Frequency band fitted [Hz].  Default: the band the command excites
+        (see Notes), up to 0.8 of the Nyquist frequency; the paper's servo
+        was fitted on (0.2, 8.0).
     fit_delay : bool, default False
         Also fit a pure delay ``exp(-s delay_s)``.
     fit_gain : bool, default False
@@ -559,6 +604,16 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     EstimationError
         If fewer usable frequencies than parameters remain in the band.
 
+    Warns
+    -----
+    FitWarning
+        If the weighted residual variance exceeds :data:`MAX_RESIDUAL_VARIANCE`.
+    IdentifiabilityWarning
+        If a parameter ends on its bound, or ``wn`` lies beyond the data.
+    RecordWarning
+        If the band reaches beyond what the command excites, or the estimate
+        is a single average.
+
     Notes
     -----
     Weighted nonlinear least squares (:func:`scipy.optimize.least_squares`)
@@ -572,25 +627,61 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     which makes them somewhat optimistic.  Start values: ``wn`` from the
     -90 deg phase crossing, ``zeta`` from the gain there, ``1/(2|H|)``.
 
+    ``s²`` (:attr:`ServoFit.residual_variance`) is about 1 when the model
+    fits within the noise; above :data:`MAX_RESIDUAL_VARIANCE` the fit warns
+    (:class:`~sidlib.exceptions.FitWarning`): a gain not 1 left at 1, a delay
+    left out, a rate limit binding in the sweep or mixed units bias ``wn`` and
+    ``zeta`` by many standard errors (a 0.8 gain fixed at 1: ``zeta`` 40 %
+    high).  A parameter that ends on its bound warns too
+    (:class:`~sidlib.exceptions.IdentifiabilityWarning`).
+
+    Frequencies the command does not excite (``G_xx f`` below
+    :data:`EXCITATION_FLOOR` of its peak, the band so found widened by
+    :data:`EXCITATION_MARGIN`: beyond a sweep's end, say) are left out, with a
+    :class:`~sidlib.exceptions.RecordWarning`: their coherence stays high on
+    the sweep's leakage, and a 0.1-3 Hz sweep of a 120 rad/s servo fitted to
+    8 Hz gave ``wn`` 5 standard errors high.  Data whose phase lag stays
+    below :data:`MIN_PHASE_LAG_DEG` under the fitted natural frequency warn
+    that ``wn`` and ``zeta`` are extrapolated.  A single average (one whole
+    record) warns too: its coherence is 1 by construction.
+
     Examples
     --------
     >>> import sidlib as sid
-    >>> runs = sid.bench.bench_sweep(repeats=3, seed=0)
+    >>> runs = sid.bench.bench_sweep(sid.actuator.PAPER_SERVO, repeats=3, seed=0)
     >>> fit = sid.bench.fit_servo(sid.bench.frequency_response_estimate(runs))
     >>> s = fit.summary(truth=sid.actuator.PAPER_SERVO)
     >>> rel = (s["estimate"] / s["truth"] - 1).abs()
     >>> bool(rel["wn_rad_s"] < 0.01), bool(rel["zeta"] < 0.02)
     (True, True)
     """
+    if freq_response.n_averages < 2:
+        warnings.warn(
+            "fit_servo: the frequency response is one average (one whole record): its "
+            "coherence is 1 by construction, so it can neither leave out the frequencies "
+            "the command does not excite nor weight the others by their noise; bench two or "
+            "more repeat runs, or give frequency_response_estimate an nperseg",
+            RecordWarning, stacklevel=2)
+    lo_x, hi_x = _excited_band_hz(freq_response)
+    if band_hz is None:
+        band_hz = (lo_x, min(hi_x, 0.4 * freq_response.sample_rate_hz))
     fr = freq_response.band(band_hz)
     g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
-    keep = (g2 >= min_coherence) & np.isfinite(fr.H)
+    excited = (fr.f_hz >= lo_x) & (fr.f_hz <= hi_x)
+    keep = (g2 >= min_coherence) & np.isfinite(fr.H) & excited
     names = ["wn_rad_s", "zeta"] + (["gain"] if fit_gain else []) + \
         (["delay_s"] if fit_delay else [])
     if keep.sum() < len(names) + 1:
         raise EstimationError(
             f"only {int(keep.sum())} frequencies with coherence >= {min_coherence} "
-            f"in band {band_hz} Hz; need more than {len(names)}")
+            f"in band {band_hz} Hz within the {lo_x:.3g}-{hi_x:.3g} Hz the command excites; "
+            f"need more than {len(names)}")
+    if not excited.all():
+        warnings.warn(
+            f"fit_servo: band_hz {tuple(band_hz)} Hz reaches beyond the {lo_x:.3g}-{hi_x:.3g} Hz "
+            f"the command excites (its power per log frequency, G_xx f, above "
+            f"{EXCITATION_FLOOR:g} of its peak, widened by {EXCITATION_MARGIN:g}); fitting "
+            f"only that part: set band_hz within the sweep", RecordWarning, stacklevel=2)
     # random error of H1: var(H_k) = G_nn,k / (n_d G_xx,k), with the noise
     # spectrum G_nn = (1 - γ²) G_yy smoothed across neighbouring frequencies
     # (a few averages give a noisy coherence, and noisy weights a poor fit)
@@ -622,6 +713,16 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     J = res.jac
     dof = max(2 * f.size - len(names), 1)
     s2 = float(res.fun @ res.fun) / dof
+    _warn_if_servo_model_misfits(s2 if freq_response.n_averages > 1 else 0.0, res.x, names,
+                                 lo, hi, fit_gain, fit_delay)
+    fn_hz = res.x[0] / (2 * np.pi)
+    if -np.rad2deg(ph[-1]) < MIN_PHASE_LAG_DEG and fn_hz > f.max():
+        warnings.warn(
+            f"fit_servo: the data stop at {f.max():.3g} Hz, below the fitted natural frequency "
+            f"{fn_hz:.3g} Hz (wn {res.x[0]:.4g} rad/s; the phase lag reached only "
+            f"{-np.rad2deg(ph[-1]):.0f} deg of the 90 at wn): wn and zeta are extrapolated "
+            f"beyond the data; sweep past the servo's bandwidth and fit a band that reaches it",
+            IdentifiabilityWarning, stacklevel=2)
     try:
         cov = np.linalg.inv(J.T @ J) * s2
     except np.linalg.LinAlgError:
@@ -634,6 +735,33 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
         band_hz=(float(band_hz[0]), float(band_hz[1])),
         cost=float(res.fun @ res.fun), n_freq=int(f.size), units={n: _SERVO_UNITS[n] for n in names},
         converged=bool(res.success), freq_response=freq_response)
+
+
+def _excited_band_hz(fr):
+    """Lowest and highest frequency [Hz] where ``G_xx f`` is above EXCITATION_FLOOR of its peak."""
+    p = np.nan_to_num(fr.G_xx.real * fr.f_hz)
+    k = np.flatnonzero(p >= EXCITATION_FLOOR * p.max())
+    return float(fr.f_hz[k[0]]) / EXCITATION_MARGIN, float(fr.f_hz[k[-1]]) * EXCITATION_MARGIN
+
+
+def _warn_if_servo_model_misfits(s2, theta, names, lo, hi, fit_gain, fit_delay):
+    """Warn of a fit whose model does not describe the data, or that ends on a bound."""
+    # within 1e-9 (s, rad/s or -) of a bound: least_squares stops a hair inside it
+    pinned = [n for n, v, a, b in zip(names, theta, lo, hi) if v <= a + 1e-9 or v >= b - 1e-9]
+    if pinned:
+        warnings.warn(f"fit_servo: {', '.join(pinned)} ended on "
+                      f"{'its bound' if len(pinned) == 1 else 'their bounds'}: the estimate is the bound, not a measured value, and its standard "
+                      "error is not a confidence in it", IdentifiabilityWarning, stacklevel=3)
+    if s2 > MAX_RESIDUAL_VARIANCE:
+        causes = ([] if fit_gain else ["a gain other than 1 (fit_gain=True)"]) + \
+            ([] if fit_delay else ["a pure delay (fit_delay=True)"]) + \
+            ["a rate or position limit binding in the sweep (a smaller amplitude)",
+             "command and output in different units"]
+        warnings.warn(
+            f"fit_servo: the second-order model does not fit these data: the weighted residual "
+            f"variance is {s2:.3g}, about 1 for a model that fits within the noise the "
+            f"coherence shows, so wn, zeta and their standard errors are not to be trusted; "
+            f"look for {', '.join(causes)}", FitWarning, stacklevel=3)
 
 
 def _smooth(x, n):
@@ -655,7 +783,9 @@ class RateLimitEstimate:
     rate_limit_dps : float
         Plateau of the measured deflection rate [deg/s]: the median of the
         |rate| samples within 5 % of its ``quantile``-quantile, over all
-        runs.
+        runs.  The limit only when ``binding``; otherwise the highest rate
+        reached, a lower bound of the limit (and
+        :func:`measured_rate_limit` warns).
     peak_rate_dps : float
         Largest measured |rate| [deg/s] (noise included).
     linear_peak_dps : float
@@ -715,6 +845,17 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     -------
     RateLimitEstimate
 
+    Raises
+    ------
+    EstimationError
+        If the command or deflection goes beyond :data:`MAX_DEFLECTION_RAD`
+        (data in degrees given as rad), or ``servo`` is not a Servo.
+
+    Warns
+    -----
+    RecordWarning
+        If the limit does not bind: ``rate_limit_dps`` is then a lower bound.
+
     Examples
     --------
     >>> import sidlib as sid
@@ -727,6 +868,14 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     (200, True)
     """
     x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
+    for what, a in (("command", x), ("deflection", y)):
+        peak = float(np.nanmax(np.abs(a)))
+        if peak > MAX_DEFLECTION_RAD:
+            raise EstimationError(
+                f"measured_rate_limit: the {what} reaches {peak:.4g} rad "
+                f"({np.rad2deg(peak):.0f} deg), beyond the {np.rad2deg(MAX_DEFLECTION_RAD):.0f} "
+                f"deg no control surface moves: are these degrees? Give rad (a bench file's "
+                f"sidecar 'units' of 'deg' converts them)")
     dt = 1.0 / float(sample_rate_hz)
     win = max(5, int(round(window_s * sample_rate_hz)) | 1)
     rate = np.rad2deg(scipy.signal.savgol_filter(y, win, 2, deriv=1, delta=dt, axis=-1))
@@ -744,8 +893,16 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     lin_rate = np.rad2deg(scipy.signal.savgol_filter(
         lin.simulate(t, x), win, 2, deriv=1, delta=dt, axis=-1))
     lin_a = np.abs(lin_rate[:, win:-win]).ravel()
+    binding = bool(np.quantile(lin_a, quantile) > 1.1 * R)
+    if not binding:
+        warnings.warn(
+            f"measured_rate_limit: the rate limit does not bind in these runs (the linear "
+            f"servo's demand, {np.quantile(lin_a, quantile):.4g} deg/s, is within 10 % of the "
+            f"rate reached): rate_limit_dps = {R:.4g} deg/s is the highest rate the servo "
+            f"reached, a lower bound of its limit, not the limit; sweep at a larger amplitude",
+            RecordWarning, stacklevel=2)
     return RateLimitEstimate(
         rate_limit_dps=R, peak_rate_dps=float(a.max()),
         linear_peak_dps=float(lin_a.max()),
         fraction_at_limit=float(np.mean(np.abs(a - R) <= 0.05 * R)),
-        binding=bool(np.quantile(lin_a, quantile) > 1.1 * R), servo=lin)
+        binding=binding, servo=lin)

@@ -40,13 +40,14 @@ References
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy import signal as _signal
 
-from .exceptions import InputError
+from .exceptions import InputError, InputWarning
 
 __all__ = [
     "MULTISTEP_SHAPES",
@@ -138,6 +139,23 @@ def _check_positive(name, value):
     return value
 
 
+def _sample_step(t):
+    """Typical step [s] of sample times (median of the positive steps), None for one time."""
+    steps = np.diff(np.unique(t.ravel()))
+    return float(np.median(steps)) if steps.size else None
+
+
+def _warn_if_cut(what, begin, end, t):
+    """InputWarning when [begin, end] [s] reaches outside the sample times ``t``."""
+    if t.size < 2:
+        return
+    half = 0.5 * (_sample_step(t) or 0.0)
+    first, last = float(t.min()), float(t.max())
+    if begin < first - half or end > last + half:
+        warnings.warn(f"{what} runs from {begin:g} to {end:g} s but t_s covers {first:g} to "
+                      f"{last:g} s: the input is cut off", InputWarning, stacklevel=3)
+
+
 def _pulse_edges(pattern, pulse_width_s):
     """Start times of each pulse and the end of the last, relative to start [s]."""
     return np.concatenate(([0.0], np.cumsum(np.abs(pattern)))) * pulse_width_s
@@ -195,7 +213,13 @@ def multistep(shape, t_s, *, pulse_width_s: float, amplitude: float = 1.0,
     Raises
     ------
     sidlib.InputError
-        For an unknown shape or a non-positive pulse width.
+        For an unknown shape, a non-positive pulse width, one under two
+        sample steps of ``t_s``, or a non-finite start or amplitude.
+
+    Warns
+    -----
+    sidlib.exceptions.InputWarning
+        If the input runs outside ``t_s`` (it is cut off).
 
     See Also
     --------
@@ -220,7 +244,18 @@ def multistep(shape, t_s, *, pulse_width_s: float, amplitude: float = 1.0,
     pattern = multistep_pattern(shape)
     width = _check_positive("pulse_width_s", pulse_width_s)
     t = np.asarray(t_s, dtype=float)
-    k = (t - float(start_s)) / width          # time in units of Δt
+    start_s = float(start_s)
+    if not np.isfinite(start_s) or not np.isfinite(float(amplitude)):
+        raise InputError(f"start_s and amplitude must be finite, got {start_s!r}, {amplitude!r}")
+    step = _sample_step(t)
+    if step is not None and width < 2 * step * (1 - 1e-9):
+        raise InputError(
+            f"pulse_width_s {width:g} s is under two samples of t_s (step {step:g} s): its "
+            f"pulses would be {int(width // step)} or {int(width // step) + 1} samples long, "
+            f"another input than the one asked for; use at least {2 * step:g} s or sample faster")
+    _warn_if_cut(f"the multistep {pattern}", start_s,
+                 start_s + sum(abs(n) for n in pattern) * width, t)
+    k = (t - start_s) / width          # time in units of Δt
     k_round = np.round(k)
     k = np.where(np.abs(k - k_round) < _EDGE_TOL, k_round, k)
     edges = np.concatenate(([0], np.cumsum(np.abs(pattern))))
@@ -406,6 +441,8 @@ def effective_band_hz(shape, *, pulse_width_s: float, fraction: float = 0.5,
     width = _check_positive("pulse_width_s", pulse_width_s)
     if not 0 < fraction < 1:
         raise InputError(f"fraction must be in (0, 1), got {fraction!r}")
+    if int(n_points) < 3:
+        raise InputError(f"n_points must be at least 3 to locate a band, got {n_points!r}")
     f = np.linspace(0.0, 1.0 / width, int(n_points))
     e = energy_spectrum(shape, f, pulse_width_s=width)
     level = fraction * e.max()
@@ -508,6 +545,8 @@ def sweep_frequency_hz(t_s, *, f0_hz: float, f1_hz: float, method: str = "linear
 
 
 def _check_method(method, f0_hz, f1_hz):
+    if not (np.isfinite(float(f0_hz)) and np.isfinite(float(f1_hz))):
+        raise InputError(f"sweep frequencies must be finite, got f0_hz={f0_hz!r}, f1_hz={f1_hz!r}")
     method = str(method).lower()
     if method in ("log", "logarithmic"):
         method = "logarithmic"
@@ -545,6 +584,17 @@ def frequency_sweep(t_s, *, f0_hz: float, f1_hz: float, amplitude: float = 1.0,
         ``amplitude * sin(phase(t))``, starting at 0 with zero phase, same
         shape as ``t_s``.
 
+    Raises
+    ------
+    sidlib.InputError
+        For a frequency at or above the Nyquist frequency of ``t_s`` (it
+        would alias), a non-finite or negative one, or an unknown method.
+
+    Warns
+    -----
+    sidlib.exceptions.InputWarning
+        If the sweep runs outside ``t_s`` (it is cut off before ``f1_hz``).
+
     See Also
     --------
     sweep_frequency_hz : its instantaneous frequency.
@@ -560,6 +610,13 @@ def frequency_sweep(t_s, *, f0_hz: float, f1_hz: float, amplitude: float = 1.0,
     t = np.asarray(t_s, dtype=float)
     start, duration = _sweep_window(t, start_s, duration_s)
     method = _check_method(method, f0_hz, f1_hz)
+    step = _sample_step(t)
+    if step is not None and max(f0_hz, f1_hz) >= 0.5 / step:
+        raise InputError(
+            f"sweep reaches {max(f0_hz, f1_hz):g} Hz, at or above the Nyquist frequency "
+            f"{0.5 / step:g} Hz of t_s (step {step:g} s): its samples would alias to a lower "
+            f"frequency; lower f1_hz or sample faster")
+    _warn_if_cut(f"the sweep {f0_hz:g}-{f1_hz:g} Hz", start, start + duration, t)
     # phi=-90 deg turns scipy's cosine into a sine that starts from zero.
     u = _signal.chirp(t - start, f0=f0_hz, t1=duration, f1=f1_hz,
                       method=method, phi=-90.0)
@@ -588,6 +645,9 @@ def relative_peak_factor(u) -> float:
     1.0
     """
     u = np.asarray(u, dtype=float)
+    if u.size == 0 or not np.all(np.isfinite(u)):
+        raise InputError(f"relative_peak_factor needs finite samples, got {u.size} samples"
+                         f"{'' if u.size == 0 else ' with NaN or Inf'}")
     rms = np.sqrt(np.mean(u ** 2))
     if rms == 0:
         raise InputError("relative_peak_factor of an all-zero signal")
@@ -727,10 +787,11 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
         Band (f_lo, f_hi) [Hz] to excite; components are the harmonics
         k/T inside it.
     amplitude : float, default 1.0
-        Peak |u| of the result (unit of u), so a surface limit can be met.
+        Peak |u| of the result (unit of u), so a surface limit can be met;
+        positive.
     n_components : int, optional
         Number of components, spread evenly over the in-band harmonics;
-        default all of them.
+        default all of them (fewer in the band warn).
     phases : {"schroeder", "random"}, default "schroeder"
         Schroeder's low-peak-factor phases, or uniform random phases (for
         comparison; needs ``rng`` or ``seed``).
@@ -749,7 +810,14 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
     Raises
     ------
     sidlib.InputError
-        If the band holds no harmonic of 1/T, or the options are invalid.
+        If the band holds no harmonic of 1/T, the amplitude is not positive,
+        or the options are invalid.
+
+    Warns
+    -----
+    sidlib.exceptions.InputWarning
+        If the band starts below 1/T (nothing below 1/T is excited), or
+        holds fewer harmonics than ``n_components``.
 
     Notes
     -----
@@ -778,17 +846,32 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
     if f_hi >= 0.5 / dt:
         raise InputError(
             f"band_hz upper edge {f_hi} Hz is at or above the Nyquist frequency {0.5 / dt} Hz")
+    amplitude = float(amplitude)
+    if not (np.isfinite(amplitude) and amplitude > 0):
+        raise InputError(f"amplitude is the peak |u| of the multisine and must be a positive "
+                         f"number, got {amplitude!r}")
     k = np.arange(max(1, int(np.ceil(f_lo * period - 1e-9))),
                   int(np.floor(f_hi * period + 1e-9)) + 1)
     if k.size == 0:
         raise InputError(
             f"band_hz {band_hz!r} holds no harmonic of 1/T = {1 / period:.4g} Hz; "
             "lengthen the record or widen the band")
+    if 0 < f_lo < (1 - 1e-9) / period:
+        warnings.warn(
+            f"band_hz starts at {f_lo:g} Hz, below the record's 1/T = {1 / period:.4g} Hz "
+            f"(T = {period:g} s): its lowest component is at {1 / period:.4g} Hz and nothing "
+            f"below is excited; a record of {1 / f_lo:.4g} s or more reaches {f_lo:g} Hz",
+            InputWarning, stacklevel=2)
     if n_components is not None:
         n = int(n_components)
         if n < 1:
             raise InputError(f"n_components must be >= 1, got {n_components!r}")
         k = np.unique(np.round(np.linspace(k[0], k[-1], min(n, k.size))).astype(int))
+        if k.size < n:
+            warnings.warn(
+                f"n_components={n}, but band_hz {band_hz!r} holds only {k.size} harmonics of "
+                f"1/T = {1 / period:.4g} Hz: the multisine has {k.size} components; lengthen "
+                f"the record for more", InputWarning, stacklevel=2)
     freqs = k / period
     p = np.ones(k.size) if power is None else np.asarray(power, dtype=float)
     if p.shape != k.shape:
@@ -806,8 +889,8 @@ def multisine(t_s, *, band_hz, amplitude: float = 1.0, n_components: int | None 
         raise InputError(f"phases must be 'schroeder' or 'random', got {phases!r}")
     a = np.sqrt(p / p.sum())
     u = _sum_of_harmonics(t - t[0], dt, k, freqs, a, phi)
-    scale = float(amplitude) / np.abs(u).max()
+    scale = amplitude / np.abs(u).max()
     u = u * scale
-    return Multisine(u=u, t_s=t, frequencies_hz=freqs, amplitudes=a * abs(scale),
+    return Multisine(u=u, t_s=t, frequencies_hz=freqs, amplitudes=a * scale,
                      phases_rad=phi, rpf=relative_peak_factor(u), phase_method=phase_method,
                      band_hz=(f_lo, f_hi))
