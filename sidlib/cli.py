@@ -264,8 +264,19 @@ def _cmd_estimate(args):
         raise _UserError(f"--boundary is an option of fdoe, not of {args.method} "
                          "(tdoe and fem simulate from the record's start and need none)")
     extra = {"boundary": True} if args.boundary else {}
+    if args.bias:
+        if args.method not in ("tdoe", "fem"):
+            raise _UserError(f"--bias is an option of tdoe and fem, not of {args.method} (the "
+                             "frequency-domain methods leave out 0 Hz, where a bias is)")
+        extra["bias"] = list(args.bias)
+    if args.estimate_x0:
+        if args.method != "tdoe":
+            raise _UserError(f"--estimate-x0 is an option of tdoe, not of {args.method} "
+                             "(fdoe: --boundary)")
+        extra["estimate_x0"] = list(args.estimate_x0)
     res = estimate(m, args.model, method=args.method, band_hz=args.band, df_hz=args.df,
-                   compat=args.compat, servo=args.servo, airspeed_mps=args.airspeed, **extra)
+                   compat=args.compat, servo=args.servo, airspeed_mps=args.airspeed,
+                   detrend=not args.no_detrend, **extra)
     print(res.summary_text(lambda v: f"{v:.4f}"))     # from the arrays: no pandas
     flagged = res.correlated(0.9)
     if len(flagged):
@@ -356,7 +367,8 @@ def _cmd_validate(args):
         raise _UserError(f"{m.path}: the record lacks the model's column(s) "
                          f"{', '.join(missing)} (model {res.model}: inputs "
                          f"{', '.join(model.inputs)}; outputs {', '.join(model.outputs)})")
-    v = validate(res, m, compat=args.compat)
+    v = validate(res, m, compat=args.compat, estimate_x0=args.estimate_x0,
+                 detrend=not args.no_detrend)
     with _pandas_display():
         table = v.summary()
         print(table.to_string(float_format=lambda x: f"{x:.4g}", formatters={
@@ -533,6 +545,15 @@ def build_parser():
     s.add_argument("--boundary", action="store_true",
                    help="fdoe: also estimate the initial and final states, for a record that "
                         "does not start and end at rest")
+    s.add_argument("--bias", nargs="+", metavar="OUTPUT",
+                   help="tdoe and fem: also estimate a constant bias of these outputs "
+                        "(parameters bias_OUTPUT)")
+    s.add_argument("--estimate-x0", nargs="+", metavar="STATE",
+                   help="tdoe: also estimate the initial value of these states (parameters "
+                        "x0_STATE), for a record that starts in motion (with --no-detrend)")
+    s.add_argument("--no-detrend", action="store_true",
+                   help="take the signals as recorded, not about their trim (the mean before "
+                        "the input starts)")
     _json_out(s)
     s.set_defaults(func=_cmd_estimate)
 
@@ -541,6 +562,11 @@ def build_parser():
     s.add_argument("model_json", metavar="MODEL.json", help="what 'sidlib estimate --json' wrote")
     s.add_argument("maneuver", help="MANEUVER.csv to predict (e.g. a 1-1-2 run)")
     s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")
+    s.add_argument("--estimate-x0", action="store_true",
+                   help="also re-estimate the initial state on the record (one that starts in "
+                        "motion; with --no-detrend)")
+    s.add_argument("--no-detrend", action="store_true",
+                   help="take the signals as recorded, not about their trim")
     s.add_argument("--json", metavar="OUT",
                    help="write the validation as JSON (refuses an existing file)")
     s.add_argument("--plot", metavar="OUT.png",

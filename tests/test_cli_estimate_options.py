@@ -1,4 +1,5 @@
-"""sidlib estimate's options on a user's generic record: --df, --servo, --airspeed."""
+"""sidlib estimate's options on a user's generic record: --df, --servo, --airspeed,
+--boundary, --bias, --estimate-x0, --no-detrend (and validate's)."""
 
 import json
 
@@ -183,3 +184,76 @@ def test_boundary_fits_a_record_that_ends_in_motion_without_the_warning(tmp_path
     assert main(["estimate", str(rec), "--model", str(sp_model), "--boundary",
                  "--method", "tdoe"]) == 2
     _one_line(capsys, "--boundary is an option of fdoe")
+
+
+# -- --estimate-x0, --no-detrend, --bias ---------------------------------------------------
+
+def _moving_record(folder, seed=0):
+    """A short period released at alpha 0.02 rad, q 0.1 rad/s, the 3-2-1-1 from 0.5 s."""
+    from scipy import signal
+    t = np.arange(0, 12, 0.02)
+    de = _3211(t, start=0.5)
+    A = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
+    x = signal.lsim((A, [[TRUTH["Zde"]], [TRUTH["Mde"]]], np.eye(2), np.zeros((2, 1))), de, t,
+                    X0=[0.02, 0.1])[1]
+    z = x + np.random.default_rng(seed).normal(0, [5e-4, 1e-3], x.shape)
+    m = Maneuver.from_arrays(t, {"de": de, "alpha": z[:, 0], "q": z[:, 1]}, name="moving",
+                             inputs=["de"], outputs=["alpha", "q"],
+                             units={"t": "s", "de": "rad", "alpha": "rad", "q": "rad/s"})
+    return write_maneuver(m, folder / "moving.csv", float_format="%.9f")[0]
+
+
+def _errors(path):
+    """Largest error against the truth: relative, and in corrected standard errors."""
+    d = json.loads(path.read_text())["params"]
+    return (max(abs(d[k]["estimate"] / v - 1) for k, v in TRUTH.items()),
+            max(abs(d[k]["estimate"] - v) / d[k]["std_error_corrected"] for k, v in TRUTH.items()))
+
+
+def test_a_record_that_starts_in_motion_is_fitted_with_its_initial_state(tmp_path, capsys,
+                                                                      sp_model):
+    rec = _moving_record(tmp_path)
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["estimate", str(rec), "--model", str(sp_model), "--method", "tdoe",
+                 "--json", str(a)]) == 0
+    err = capsys.readouterr().err
+    assert "may not start at rest" in err and "--estimate-x0 STATE ... --no-detrend" in err
+    assert _errors(a)[0] > 0.1                          # the warning is right: 10 % off
+    assert main(["estimate", str(rec), "--model", str(sp_model), "--method", "tdoe",
+                 "--estimate-x0", "alpha", "q", "--no-detrend", "--json", str(b)]) == 0
+    out, err = capsys.readouterr()
+    assert "may not start at rest" not in err and "x0_q" in out
+    rel, in_se = _errors(b)
+    assert rel < 0.05 and in_se < 3.5
+    x0 = json.loads(b.read_text())["params"]["x0_alpha"]
+    assert x0["estimate"] == pytest.approx(0.02, abs=4 * x0["std_error"])
+    # and validate predicts it the same way, when asked
+    assert main(["validate", str(b), str(rec)]) == 0
+    plain = capsys.readouterr().out
+    assert main(["validate", str(b), str(rec), "--estimate-x0", "--no-detrend"]) == 0
+    fitted = capsys.readouterr().out
+    assert "initial states" in fitted and "initial states" not in plain
+    assert "flagged: none" in fitted and "flagged: alpha" in plain
+
+
+def test_bias_adds_an_output_bias_to_tdoe(tmp_path, capsys, sp_model):
+    rec = _short_period_record(tmp_path, "r", command=False)
+    assert main(["estimate", str(rec), "--model", str(sp_model), "--method", "tdoe",
+                 "--bias", "q", "--json", str(tmp_path / "e.json")]) == 0
+    assert "bias_q" in json.loads((tmp_path / "e.json").read_text())["params"]
+
+
+@pytest.mark.parametrize("words, method, message", [
+    (["--bias", "q"], "fdoe", "--bias is an option of tdoe and fem"),
+    (["--bias", "q"], "fdee", "--bias is an option of tdoe and fem"),
+    (["--estimate-x0", "q"], "fem", "--estimate-x0 is an option of tdoe"),
+    (["--estimate-x0", "beta"], "tdoe", "'beta' is not a state of short_period"),
+    (["--bias", "r"], "tdoe", "'r' is not an output of short_period"),
+])
+def test_bias_and_initial_states_are_refused_where_they_do_not_apply(tmp_path, capsys,
+                                                                     sp_model, words, method,
+                                                                     message):
+    rec = _short_period_record(tmp_path, "r", command=False)
+    assert main(["estimate", str(rec), "--model", str(sp_model), "--method", method,
+                 *words]) == 2
+    _one_line(capsys, message)

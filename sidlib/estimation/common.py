@@ -595,7 +595,8 @@ def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
             f"{src}: the record may not start at rest: {'; '.join(what)} (the trim "
             f"{t[0]:g}-{t[max(n, 1) - 1]:g} s is taken as the rest level): every method is "
             "then biased; give the sidecar's input.start_s after a steady trim, or fit the "
-            "initial state with method='tdoe', estimate_x0=[...], detrend=False",
+            "initial state with method='tdoe', estimate_x0=[...], detrend=False (--method "
+            "tdoe --estimate-x0 STATE ... --no-detrend)",
             RecordWarning, stacklevel=4)
 
 

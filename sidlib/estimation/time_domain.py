@@ -429,7 +429,7 @@ def _trim_note(cov_t, cov_c, names, n_trim, n_model):
             + ", ".join(f"{100 * share[i]:.0f} % of the corrected variance of {names[i]}"
                         for i in worst)
             + " (included in std_error_corrected); a longer trim, or estimated output "
-            "biases (bias=[...]), would give smaller errors")
+            "biases (bias=[...], --bias OUTPUT ...), would give smaller errors")
 
 
 def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bias=(),
