@@ -88,3 +88,21 @@ def test_every_save_call_gives_a_caption(nb_path):
     assert calls, "the chapter saves no table or figure"
     for n in calls:
         assert "caption" in {k.arg for k in n.keywords}, f"line {n.lineno}: no caption="
+
+
+def _reads_a_campaign(nb_path):
+    help_ = sid.book.notebook_parameters(nb_path)["campaign"]["help"]
+    return "unused" not in help_
+
+
+@pytest.mark.parametrize("nb_path", [p for p in NOTEBOOKS if _reads_a_campaign(p)],
+                         ids=[p.stem for p in NOTEBOOKS if _reads_a_campaign(p)])
+def test_a_campaign_that_does_not_exist_is_an_error_never_a_simulation(nb_path, tmp_path):
+    # a typo in the campaign's name once flew the quiet rig instead and printed its results
+    with pytest.raises(papermill.PapermillExecutionError) as err:
+        papermill.execute_notebook(str(nb_path), str(tmp_path / nb_path.name),
+                                   parameters={"smoke": True, "campaign": "hawk_rouhg"},
+                                   kernel_name="python3", progress_bar=False, cwd=str(BOOK))
+    assert err.value.ename == "ManeuverError"
+    assert "no campaign 'hawk_rouhg'" in err.value.evalue
+    assert err.value.exec_count <= 5, "the campaign is checked before any work is done"
