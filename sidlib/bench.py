@@ -33,7 +33,7 @@ import scipy.optimize
 import scipy.signal
 
 from .actuator import PAPER_SERVO, Servo
-from .exceptions import EstimationError, ManeuverError, ModelError
+from .exceptions import EstimationError, InputError, ManeuverError, ModelError
 from .io import SURFACE_COLUMNS, Maneuver
 from .results import FitResult, json_number, with_fit_fields_doc
 
@@ -101,7 +101,8 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     Raises
     ------
     ModelError
-        For a sweep above the Nyquist frequency or non-positive sizes.
+        For a sweep above the Nyquist frequency, non-positive sizes or a
+        negative ``noise_deg``.
 
     Notes
     -----
@@ -127,6 +128,8 @@ def bench_sweep(servo: Servo = PAPER_SERVO, *, f0_hz: float = 0.1,
     if duration_s <= 0 or repeats < 1:
         raise ModelError(f"need duration_s > 0 and repeats >= 1, got "
                          f"{duration_s}, {repeats}")
+    if not (np.isfinite(noise_deg) and noise_deg >= 0):
+        raise ModelError(f"noise_deg is a standard deviation: need noise_deg >= 0, got {noise_deg}")
     rng = np.random.default_rng(seed)
     oversample = max(1, int(oversample))
     n = int(round((duration_s + 2 * quiet_s) * sample_rate_hz)) + 1
@@ -556,6 +559,9 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
 
     Raises
     ------
+    InputError
+        If the band is not ``0 < f0 < f1`` or reaches above the Nyquist
+        frequency of the runs (it would be cut silently to the data).
     EstimationError
         If fewer usable frequencies than parameters remain in the band.
 
@@ -582,7 +588,17 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
     >>> bool(rel["wn_rad_s"] < 0.01), bool(rel["zeta"] < 0.02)
     (True, True)
     """
-    fr = freq_response.band(band_hz)
+    nyquist = 0.5 * freq_response.sample_rate_hz
+    try:
+        f0, f1 = (float(b) for b in band_hz)
+    except (TypeError, ValueError):
+        raise InputError(f"band_hz must be two numbers in Hz, got {band_hz!r}") from None
+    if not 0 < f0 < f1:
+        raise InputError(f"band_hz [{f0:g}, {f1:g}] Hz must satisfy 0 < f0 < f1")
+    if f1 > nyquist:
+        raise InputError(f"band_hz upper edge {f1:g} Hz is above the Nyquist frequency "
+                         f"{nyquist:g} Hz of the bench runs")
+    fr = freq_response.band((f0, f1))
     g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
     keep = (g2 >= min_coherence) & np.isfinite(fr.H)
     names = ["wn_rad_s", "zeta"] + (["gain"] if fit_gain else []) + \

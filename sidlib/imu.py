@@ -53,6 +53,12 @@ class IMU:
     sample_rate_hz : float, Hz
         Output rate (100 Hz maximum in the paper).
 
+    Raises
+    ------
+    ModelError
+        For a negative noise level or a non-positive range, time constant or
+        rate.
+
     Examples
     --------
     >>> imu = IMU()
@@ -71,6 +77,17 @@ class IMU:
     attitude_time_constant_s: float = 1.0
     attitude_range_deg: float = 180.0
     sample_rate_hz: float = hawk.IMU_SAMPLE_RATE_HZ
+
+    def __post_init__(self):
+        for name in ("gyro_noise_dps", "attitude_reference_noise_deg"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ModelError(f"{name} is a standard deviation: need {name} >= 0, got {value}")
+        for name in ("gyro_range_dps", "attitude_time_constant_s", "attitude_range_deg",
+                     "sample_rate_hz"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ModelError(f"need {name} > 0, got {value}")
 
     @property
     def lsb_dps(self):

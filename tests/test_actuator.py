@@ -212,6 +212,19 @@ def test_bench_sweep_rejects_a_sweep_above_nyquist():
         bench_sweep(f1_hz=60.0)
 
 
+def test_bench_sweep_rejects_a_negative_noise_level():
+    # it was taken as its absolute value: a noise of -0.1 deg gave the fit of 0.1 deg
+    with pytest.raises(ModelError, match="noise_deg >= 0"):
+        bench_sweep(noise_deg=-0.1, duration_s=5.0, repeats=1)
+
+
+@pytest.mark.parametrize("band", [(0.2, 80.0), (0.0, 8.0), (8.0, 0.2)])
+def test_fit_band_above_nyquist_or_malformed_is_refused_not_cut_to_the_data(paper_bench, band):
+    fr = frequency_response_estimate(paper_bench)
+    with pytest.raises(sid.InputError, match="band_hz"):
+        fit_servo(fr, band_hz=band)
+
+
 def test_noise_free_frequency_response_is_eq_13():
     runs = bench_sweep(PAPER_SERVO, repeats=2, seed=0, noise_deg=0.0)
     fr = frequency_response_estimate(runs).band((0.2, 9.0))

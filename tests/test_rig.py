@@ -58,6 +58,14 @@ def test_table1_defaults_are_the_papers():
     assert sid.imu.IMU().gyro_errors == sid.hawk.TABLE1_GYRO_ERRORS
 
 
+@pytest.mark.parametrize("bad", [{"gyro_noise_dps": -1.0}, {"attitude_reference_noise_deg": -0.5},
+                                 {"gyro_range_dps": 0.0}, {"sample_rate_hz": 0.0}])
+def test_imu_refuses_a_negative_noise_or_a_non_positive_size(bad):
+    # a negative gyro noise was taken as its absolute value
+    with pytest.raises(sid.ModelError, match=next(iter(bad))):
+        sid.imu.IMU(**bad)
+
+
 def test_gyro_applies_eq12_scale_factor_and_bias_to_within_one_lsb():
     imu = sid.imu.IMU(gyro_noise_dps=0.0)
     true = np.deg2rad(np.array([[-80.0, 0.0, 40.0], [10.0, 0.0, -25.0], [60.0, 0.0, -5.0]]))
