@@ -580,12 +580,17 @@ class ScaledAircraft:
 
 def _reason(name, ratio, values):
     if name == "Reynolds":
+        if ratio > 1:
+            return (f"Reynolds number ratio {ratio:.3g}: the model's Re is above the "
+                    "full-scale one (denser or less viscous test air, or a faster model); "
+                    "the boundary layer is not the full-scale one either.")
         return (f"Reynolds number ratio {ratio:.3g}: a small model in the same air cannot "
                 "reach the full-scale Re (it needs a full-size model or a different test "
                 "medium); trip wires are used to promote turbulent flow (Sec. IV).")
     if name == "Mach":
-        text = (f"Mach number ratio {ratio:.3g}: the model flies slower in air with about "
-                "the same speed of sound; compressibility is not represented")
+        text = (f"Mach number ratio {ratio:.3g}: the model flies "
+                f"{'faster' if ratio > 1 else 'slower'} in air with about the same speed of "
+                "sound; compressibility is not represented")
         if max(values) < 0.3:
             return text + f" (both below M = 0.3, M = {max(values):.2f} at most: negligible)."
         return text + "."

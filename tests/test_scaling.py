@@ -137,6 +137,16 @@ def test_mismatch_report_names_reynolds_and_mach_for_a_froude_scaled_hawk():
     assert "Reynolds" in text and "Mach" in text and "0.0241" in text
 
 
+def test_a_reynolds_ratio_above_one_is_not_reported_as_a_small_model_falling_short():
+    # a full-size UAV in denser sea-level air: Re 4 % above flight, once told it "cannot reach" it
+    density_ratio = isa_atmosphere(0.0).density_kgm3 / SMALL_UAV.atmosphere.density_kgm3
+    res = scale_aircraft(SMALL_UAV, 1.0, density_ratio=density_ratio)
+    assert res.mismatched == ["Reynolds"]
+    assert res.similarity.loc["Reynolds", "ratio"] > 1
+    text = res.mismatch_report()
+    assert "above the full-scale" in text and "cannot reach" not in text
+
+
 def test_tunnel_speed_breaks_froude_similarity():
     res = scale_aircraft(HAWK, 1 / 12, model_airspeed_mps=40.0)
     assert "Froude" in res.mismatched
