@@ -661,6 +661,8 @@ def scale_aircraft(full_scale: Aircraft, scale: float, *, density_ratio: float =
     air_a = full_scale.atmosphere
     v_a = full_scale.airspeed_mps
     v_m = v_a * np.sqrt(lam) if model_airspeed_mps is None else float(model_airspeed_mps)
+    if not (np.isfinite(v_m) and v_m > 0):
+        raise InputError(f"model_airspeed_mps must be positive, got {model_airspeed_mps!r}")
     ratios = scaling_ratios(lam, density_ratio=density_ratio, velocity_ratio=v_m / v_a)
     label = name or f"{full_scale.name} 1/{1 / lam:.3g} model"
     model = dataclasses.replace(

@@ -147,6 +147,13 @@ def test_a_reynolds_ratio_above_one_is_not_reported_as_a_small_model_falling_sho
     assert "above the full-scale" in text and "cannot reach" not in text
 
 
+@pytest.mark.parametrize("speed", [-5.0, 0.0])
+def test_a_non_positive_model_airspeed_is_refused_by_its_own_name(speed):
+    # it was reported as "velocity_ratio must be positive", a name the caller never gave
+    with pytest.raises(InputError, match="model_airspeed_mps"):
+        scale_aircraft(HAWK, 1 / 12, model_airspeed_mps=speed)
+
+
 def test_tunnel_speed_breaks_froude_similarity():
     res = scale_aircraft(HAWK, 1 / 12, model_airspeed_mps=40.0)
     assert "Froude" in res.mismatched
