@@ -106,3 +106,15 @@ def test_a_campaign_that_does_not_exist_is_an_error_never_a_simulation(nb_path, 
     assert err.value.ename == "ManeuverError"
     assert "no campaign 'hawk_rouhg'" in err.value.evalue
     assert err.value.exec_count <= 5, "the campaign is checked before any work is done"
+
+
+@pytest.mark.parametrize("nb_path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_committed_notebook_keeps_only_checked_outputs_and_no_run_metadata(nb_path):
+    # outputs of the cells tagged keep_output only (nbval checks them); no execution
+    # timestamps or papermill records, which change with every run
+    nb = json.loads(nb_path.read_text())
+    assert "papermill" not in nb["metadata"]
+    for i, c in enumerate(nb["cells"]):
+        assert set(c.get("metadata", {})) <= {"tags"}, f"cell {i}: run metadata {sorted(c['metadata'])}"
+        if c["cell_type"] == "code" and "keep_output" not in c["metadata"].get("tags", []):
+            assert not c["outputs"] and c["execution_count"] is None, f"cell {i}: unchecked output"
