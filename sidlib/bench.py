@@ -34,8 +34,8 @@ import scipy.optimize
 import scipy.signal
 
 from .actuator import Servo
-from .exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, ManeuverError,
-                         ModelError, RecordWarning)
+from .exceptions import (EstimationError, FitWarning, IdentifiabilityWarning, InputError,
+                         ManeuverError, ModelError, RecordWarning)
 from .io import SURFACE_COLUMNS, Maneuver
 from .results import FitResult, json_number, with_fit_fields_doc
 
@@ -104,7 +104,8 @@ def bench_sweep(servo: Servo, *, f0_hz: float = 0.1,
     Raises
     ------
     ModelError
-        For a sweep above the Nyquist frequency or non-positive sizes.
+        For a sweep above the Nyquist frequency, non-positive sizes or a
+        negative ``noise_deg``.
 
     Notes
     -----
@@ -134,6 +135,8 @@ def bench_sweep(servo: Servo, *, f0_hz: float = 0.1,
     if duration_s <= 0 or repeats < 1:
         raise ModelError(f"need duration_s > 0 and repeats >= 1, got "
                          f"{duration_s}, {repeats}")
+    if not (np.isfinite(noise_deg) and noise_deg >= 0):
+        raise ModelError(f"noise_deg is a standard deviation: need noise_deg >= 0, got {noise_deg}")
     rng = np.random.default_rng(seed)
     oversample = max(1, int(oversample))
     n = int(round((duration_s + 2 * quiet_s) * sample_rate_hz)) + 1
@@ -601,6 +604,9 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
 
     Raises
     ------
+    InputError
+        If the band is not ``0 < f0 < f1`` or reaches above the Nyquist
+        frequency of the runs (it would be cut silently to the data).
     EstimationError
         If fewer usable frequencies than parameters remain in the band.
 
@@ -663,9 +669,19 @@ def fit_servo(freq_response: FrequencyResponseEstimate, *,
             "more repeat runs, or give frequency_response_estimate an nperseg",
             RecordWarning, stacklevel=2)
     lo_x, hi_x = _excited_band_hz(freq_response)
+    nyquist = 0.5 * freq_response.sample_rate_hz
     if band_hz is None:
-        band_hz = (lo_x, min(hi_x, 0.4 * freq_response.sample_rate_hz))
-    fr = freq_response.band(band_hz)
+        band_hz = (lo_x, min(hi_x, 0.8 * nyquist))
+    try:
+        f0, f1 = (float(b) for b in band_hz)
+    except (TypeError, ValueError):
+        raise InputError(f"band_hz must be two numbers in Hz, got {band_hz!r}") from None
+    if not 0 < f0 < f1:
+        raise InputError(f"band_hz [{f0:g}, {f1:g}] Hz must satisfy 0 < f0 < f1")
+    if f1 > nyquist:
+        raise InputError(f"band_hz upper edge {f1:g} Hz is above the Nyquist frequency "
+                         f"{nyquist:g} Hz of the bench runs")
+    fr = freq_response.band((f0, f1))
     g2 = np.clip(fr.coherence, 0.0, 1.0 - 1e-9)
     excited = (fr.f_hz >= lo_x) & (fr.f_hz <= hi_x)
     keep = (g2 >= min_coherence) & np.isfinite(fr.H) & excited
