@@ -215,7 +215,7 @@ def test_bench_sweep_rejects_a_sweep_above_nyquist():
 def test_bench_sweep_rejects_a_negative_noise_level():
     # it was taken as its absolute value: a noise of -0.1 deg gave the fit of 0.1 deg
     with pytest.raises(ModelError, match="noise_deg >= 0"):
-        bench_sweep(noise_deg=-0.1, duration_s=5.0, repeats=1)
+        bench_sweep(PAPER_SERVO, noise_deg=-0.1, duration_s=5.0, repeats=1)
 
 
 @pytest.mark.parametrize("band", [(0.2, 80.0), (0.0, 8.0), (8.0, 0.2)])
