@@ -56,8 +56,9 @@ atomically when it finishes), ``DIR/results.parquet`` (and
 ``validation.parquet`` with the ``validate`` stage; ``.csv`` copies on
 request) assembled from the run files in the spec's run order.  Running the
 same spec on the same folder again resumes: finished runs (and runs that
-failed, whose error is recorded) are not run again.  Delete a run's file to
-run it again.  Ctrl-C stops the runs under way (:class:`CampaignInterrupted`);
+failed, whose error is recorded) are not run again; a record whose file (CSV or
+sidecar) changed since its run is run again.  Delete a run's file to run it
+again.  Ctrl-C stops the runs under way (:class:`CampaignInterrupted`);
 the runs saved are kept.
 
 ``std_error`` is the standard error the stage's command prints: for
@@ -328,6 +329,7 @@ class CampaignSpec:
     notebook: str | None = None
     base_dir: pathlib.Path = dataclasses.field(default_factory=pathlib.Path.cwd)
     models: dict = dataclasses.field(default_factory=dict)
+    digests: dict = dataclasses.field(default_factory=dict)
 
     @property
     def hash(self):
@@ -342,8 +344,13 @@ class CampaignSpec:
         return _hash({"spec": self.raw, "models": files} if files else self.raw)
 
     def run_table(self):
-        """Every run to do, in order: list of (run_id, seed, keys)."""
-        return [(_run_id(keys, seed), seed, keys) for keys in self.runs for seed in self.seeds]
+        """Every run to do, in order: list of (run_id, seed, keys).
+
+        A record's run id holds the record's content (:attr:`digests`): a
+        record edited since its run is run again on resume, not read back
+        with the old record's results."""
+        return [(_run_id(keys, seed, self.digests.get(keys.get("record"))), seed, keys)
+                for keys in self.runs for seed in self.seeds]
 
 
 def _canonical(obj):
@@ -354,8 +361,23 @@ def _hash(obj):
     return hashlib.sha256(_canonical(obj).encode()).hexdigest()
 
 
-def _run_id(keys, seed):
-    return _hash({"keys": keys, "seed": int(seed)})[:16]
+def _run_id(keys, seed, digest=None):
+    ident = {"keys": keys, "seed": int(seed)}
+    if digest is not None:
+        ident["record_sha256"] = digest
+    return _hash(ident)[:16]
+
+
+def _record_digest(path):
+    """sha256 hex of a record's CSV and its JSON sidecar (the bytes a run reads)."""
+    h = hashlib.sha256()
+    for p in (path, path.with_suffix(".json")):
+        h.update(p.name.encode())
+        if p.is_file():
+            with open(p, "rb") as f:
+                for chunk in iter(lambda: f.read(1 << 20), b""):
+                    h.update(chunk)
+    return h.hexdigest()
 
 
 def _flatten(table, where):
@@ -593,8 +615,10 @@ def load_spec(path_or_dict, *, base_dir=None):
     if records is not None:
         keys = ["record"] + keys
     loaded = {} if notebook else _load_models(stages, runs, fixed, record_keys, base)
+    digests = {r["record"]: _record_digest(pathlib.Path(base) / r["record"])
+               for r in records or []}
     return CampaignSpec(name=name, stages=stages, seeds=seeds, runs=runs, keys=keys, raw=raw,
-                        notebook=notebook, base_dir=base, models=loaded)
+                        notebook=notebook, base_dir=base, models=loaded, digests=digests)
 
 
 def _check_stages(stages, records):
@@ -817,11 +841,10 @@ def _run_stages(keys, seed, stages, base_dir, models=None):
     return rows, vrows
 
 
-def _run_notebook(keys, seed, notebook, out_dir):
+def _run_notebook(run_id, keys, seed, notebook, out_dir):
     # papermill is a heavy optional import: only notebook sweeps need it
     import papermill
 
-    run_id = _run_id(keys, seed)
     nb_dir = pathlib.Path(out_dir) / "notebooks"
     art = nb_dir / run_id
     art.mkdir(parents=True, exist_ok=True)
@@ -858,7 +881,7 @@ def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir, models=Non
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if notebook:
-                rows, vrows = _run_notebook(keys, seed, notebook, out_dir)
+                rows, vrows = _run_notebook(run_id, keys, seed, notebook, out_dir)
             else:
                 rows, vrows = _run_stages(keys, seed, stages, base_dir, models)
         error = None

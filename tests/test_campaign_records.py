@@ -19,7 +19,7 @@ from short_period import SP_TOML, TRUTH, response
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def _sweep_record(path, seed, *, fs_hz=50.0, duration_s=20.0):
+def _sweep_record(path, seed, *, fs_hz=50.0, duration_s=20.0, overwrite=False):
     """A generic short-period record (no axis, no airspeed): a 0.1-3 Hz elevator sweep."""
     t = np.arange(0, duration_s, 1 / fs_hz)
     f = 0.1 + (3.0 - 0.1) * t / duration_s
@@ -29,7 +29,7 @@ def _sweep_record(path, seed, *, fs_hz=50.0, duration_s=20.0):
     m = Maneuver.from_arrays(t, {"de": de, "alpha": z[:, 0], "q": z[:, 1]}, name=path.stem,
                              inputs=["de"], outputs=["alpha", "q"],
                              units={"t": "s", "de": "deg", "alpha": "deg", "q": "deg/s"})
-    return write_maneuver(m, path, float_format="%.8f")[0]
+    return write_maneuver(m, path, float_format="%.8f", overwrite=overwrite)[0]
 
 
 @pytest.fixture(scope="module")
@@ -225,3 +225,26 @@ def test_an_edited_model_file_is_another_campaign_not_a_resume(tmp_path):
     assert load_spec(path).hash != before
     with pytest.raises(CampaignError, match="used by a different campaign"):
         run_campaign(path, tmp_path / "out", workers=1, progress=False)
+
+
+def test_an_edited_record_is_run_again_on_resume_and_the_others_are_not(tmp_path):
+    # its run id held only its path: a record re-exported with corrections kept the old
+    # record's results on resume, silently
+    d = tmp_path / "user"
+    (d / "specs").mkdir(parents=True)
+    (d / "recs").mkdir()
+    for seed in range(2):
+        _sweep_record(d / "recs" / f"sweep_{seed}.csv", seed)
+    (d / "sp.toml").write_text(SP_TOML)
+    path = _spec(d, {"model": '"../sp.toml"', "method": '"fdoe"'})
+    first = run_campaign(path, tmp_path / "out", workers=1, progress=False)
+    again = run_campaign(path, tmp_path / "out", workers=1, progress=False)
+    assert (first.finished, again.finished, again.skipped) == (2, 0, 2)
+    _sweep_record(d / "recs" / "sweep_1.csv", 7, overwrite=True)    # the same file, new data
+    edited = run_campaign(path, tmp_path / "out", workers=1, progress=False)
+    assert (edited.finished, edited.skipped) == (1, 1)
+    t = edited.results
+    new = t[t.record.str.endswith("sweep_1.csv")].set_index("parameter").estimate
+    direct = sid.estimate(sid.read_maneuver(d / "recs" / "sweep_1.csv"), str(d / "sp.toml"))
+    assert np.allclose(new[list(TRUTH)], direct.params[list(TRUTH)], rtol=1e-9)
+    assert len(t) == len(first.results)                     # the old run is not in the table
