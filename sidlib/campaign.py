@@ -105,7 +105,7 @@ from . import compat as compat_stage
 from . import estimation, inputs, modelfile, models, rig, transforms, validation
 from .exceptions import SidlibError
 from .io import read_maneuver, read_metadata
-from .montecarlo import monte_carlo_summary
+from .montecarlo import RESULT_COLUMNS, monte_carlo_summary
 
 __all__ = [
     "ALIASES",
@@ -154,6 +154,7 @@ _RESULT_TYPES = {"parameter": pa.string(), "stage": pa.string(), "estimate": pa.
                  "truth": pa.float64(), "converged": pa.bool_(), "error": pa.string(),
                  "wall_s": pa.float64()}
 _RESULT_COLUMNS = list(_RESULT_TYPES)
+assert set(_RESULT_COLUMNS) | {"run_id", "seed"} == set(RESULT_COLUMNS)   # one list of them
 
 
 class CampaignError(SidlibError, ValueError):

@@ -11,7 +11,41 @@ import pandas as pd
 
 from .exceptions import InputError
 
-__all__ = ["monte_carlo_summary"]
+__all__ = ["RESULT_COLUMNS", "monte_carlo_summary"]
+
+#: A campaign table's columns that are not keys of the run (the rest are its keys).
+RESULT_COLUMNS = ("run_id", "seed", "parameter", "stage", "estimate", "std_error",
+                  "std_error_corrected", "truth", "converged", "error", "wall_s")
+
+
+def _one_point(t, by):
+    """Refuse to pool rows of several sweep points, or of several truths, into one sample.
+
+    A key column (not :data:`RESULT_COLUMNS`, not ``record``: records are
+    realisations of one case) that varies within a ``by`` group, or a
+    parameter whose truth does, mixes different cases: their spread is not
+    a scatter over seeds, and the bias was taken against the first truth."""
+    keys = [c for c in t.columns if c not in RESULT_COLUMNS and c not in by and c != "record"]
+    groups = t.groupby(by + ["parameter"], sort=False) if by else t.groupby("parameter",
+                                                                           sort=False)
+    for c in keys:
+        n = groups[c].nunique(dropna=False)
+        if (n > 1).any():
+            vals = list(dict.fromkeys(t[c].astype(str)))[:4]
+            raise InputError(
+                f"monte_carlo_summary: the table holds several sweep points ({c}: "
+                f"{', '.join(vals)}{' ...' if t[c].nunique() > 4 else ''}); summarise by it "
+                f"(by={c!r}) or select one (results[results[{c!r}] == ...])")
+    spread = groups["truth"].agg(lambda x: float(x.max() - x.min()) if x.notna().all() else 0.0)
+    scale = groups["truth"].agg(lambda x: float(np.abs(x).max()) if x.notna().all() else 0.0)
+    bad = spread > 1e-9 * np.maximum(scale, 1e-300)
+    if bad.any():
+        name = bad[bad].index[0]
+        name = name[-1] if isinstance(name, tuple) else name
+        raise InputError(
+            f"monte_carlo_summary: the rows of {name} have different truths (several records "
+            "or sweep points): they are not one Monte Carlo sample; summarise by the key that "
+            "sets the truth (by=...) or select one")
 
 
 def monte_carlo_summary(results, by=(), *, stage="estimate"):
@@ -59,6 +93,7 @@ def monte_carlo_summary(results, by=(), *, stage="estimate"):
         t = t[t["stage"] == stage]
     if t.empty:
         raise InputError("monte_carlo_summary: no converged run without error")
+    _one_point(t, by)
 
     def rms(x):
         return float(np.sqrt(np.mean(np.square(x))))

@@ -159,6 +159,23 @@ def test_campaign_figures_take_the_estimate_stage_first_or_the_stage_asked_for()
         splt.plot_accuracy(t2, "record")
 
 
+def test_a_table_of_several_sweep_points_or_truths_is_not_pooled_into_one_sample():
+    # the scatter of two methods (or of records with other truths) is no Monte Carlo
+    # scatter, and the bias was taken against the first row's truth
+    t = _campaign_table()
+    two = pd.concat([t.assign(method="fdoe"), t.assign(method="tdoe")])
+    with pytest.raises(sid.InputError, match=r"several sweep points \(method: fdoe, tdoe\); "
+                       r"summarise by it \(by='method'\)"):
+        splt.plot_standard_errors(two)
+    s = sid.montecarlo.monte_carlo_summary(two, by="method", stage="compat")
+    assert s.loc[("tdoe", "b_q"), "n"] == 80
+    other = t.copy()
+    other.loc[other.record == "c1.csv", "truth"] *= 1.1
+    with pytest.raises(sid.InputError, match="rows of b_q have different truths"):
+        sid.montecarlo.monte_carlo_summary(other, stage="compat")
+    assert sid.montecarlo.monte_carlo_summary(other, by="record", stage="compat").shape[0] == 4
+
+
 # -- results read from JSON ----------------------------------------------------------------
 
 def _fit(method="fdoe"):
