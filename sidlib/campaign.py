@@ -319,6 +319,9 @@ class CampaignSpec:
         value as written -> a rig model's name or the model's definition
         (:func:`sidlib.modelfile.model_definition`, plain data a worker
         process rebuilds the model from).
+    digests : dict
+        Each record's path (as in :attr:`runs`) -> the sha256 of its CSV and
+        sidecar, part of its runs' ids (:meth:`run_table`).
     """
 
     name: str
