@@ -566,6 +566,80 @@ def warn_unless_at_rest(data, model, method):
                   f"estimates; {fix}, or tdoe", RecordWarning, stacklevel=3)
 
 
+#: The gyro and the attitude it integrates on each single-axis rig (theta' = q exactly there).
+_RIG_GYRO_ATTITUDE = {"pitch": ("q", "theta"), "yaw": ("r", "psi"), "roll": ("p", "phi")}
+
+#: Gyro scale error [-] against its attitude beyond which an uncompensated gyro warns.
+GYRO_SCALE_LIMIT = 0.01
+
+
+def gyro_scale_against_attitude(t, rate, attitude):
+    """A gyro's scale error measured against the attitude it integrates, by least squares.
+
+    Fits ``∫ rate dt = (1 + λ)(attitude − attitude₀) + b t + c`` (the
+    trapezoidal integral: no noise is differentiated), the single-axis
+    kinematics of the rig, and returns ``λ``.  The compatibility check
+    (:mod:`sidlib.compat`) does this properly (output error, coloured-residual
+    bounds); this is its one-line screen for a record fitted without it.  On
+    the virtual rig's records, 20 seeds per axis: ``λ`` within 0.2 % of the
+    truth (2.7, −7.2 and 12.5 %), scatter 0.2-0.4 % with error-free gyros.
+
+    Parameters
+    ----------
+    t : ndarray (N,), s
+    rate : ndarray (N,), rad/s
+    attitude : ndarray (N,), rad
+
+    Returns
+    -------
+    float
+        ``λ`` [-]; NaN when the attitude does not move.
+    """
+    dt = float(t[1] - t[0])
+    integral = np.empty_like(rate)
+    integral[0] = 0.0
+    np.cumsum(0.5 * dt * (rate[1:] + rate[:-1]), out=integral[1:])
+    a = attitude - attitude[0]
+    tau = t - t[0]
+    if not a.max() > a.min():
+        return float("nan")
+    # the 3x3 normal equations (lstsq's SVD cost 0.3 ms, a twentieth of an estimate)
+    sa, st, n = a.sum(), tau.sum(), float(t.size)
+    M = np.array([[a @ a, a @ tau, sa], [a @ tau, tau @ tau, st], [sa, st, n]])
+    rhs = np.array([a @ integral, tau @ integral, integral.sum()])
+    d = np.sqrt(M.diagonal())
+    try:
+        coef = np.linalg.solve(M / np.outer(d, d), rhs / d) / d
+    except np.linalg.LinAlgError:
+        return float("nan")
+    return float(coef[0] - 1.0)
+
+
+def _warn_uncorrected_gyro(m, model, src):
+    """Warn (:class:`CompatibilityWarning`) when a rig record's gyro disagrees with its attitude.
+
+    Only for a single-axis rig record (sidecar ``axis`` pitch, yaw or roll,
+    where the kinematics are exact), fitted without a compatibility
+    correction, whose model fits the gyro: a 2.7 % scale error on the pitch
+    gyro moved V_T by 11 and m_w by 8 standard errors (fdoe, the committed
+    pitch 3-2-1-1; 1.3 and 0.8 after ``sidlib compat``).
+    """
+    pair = _RIG_GYRO_ATTITUDE.get(m.meta.get("axis"))
+    if pair is None or pair[0] not in model.outputs or m.meta.get("compat"):
+        return
+    gyro, att = pair
+    if gyro not in m.columns or att not in m.columns:
+        return
+    lam = gyro_scale_against_attitude(m.t, m[gyro], m[att])
+    if abs(lam) > GYRO_SCALE_LIMIT:
+        warnings.warn(
+            f"{src}: the gyro {gyro} reads {100 * lam:+.1f} % against the rate of {att} and "
+            "no compatibility correction was given: a gyro's scale error goes into the "
+            "estimates (2.7 % moved V_T by 11 standard errors on the rig); run the "
+            "compatibility check and pass it (compat=..., sidlib compat then --compat "
+            "COMPAT.json)", CompatibilityWarning, stacklevel=4)
+
+
 def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
     """Warn (:class:`RecordWarning`) when the trim taken as the rest level is not at rest.
 
@@ -852,7 +926,10 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
         Commands that drive the actuator beyond its position or rate limit
         (with the number of samples).
     CompatibilityWarning
-        A compat correction that leaves a gyro output uncorrected.
+        A compat correction that leaves a gyro output uncorrected; no compat
+        correction for a rig record whose gyro reads more than
+        :data:`GYRO_SCALE_LIMIT` off its attitude's rate
+        (:func:`gyro_scale_against_attitude`).
     """
     m = maneuver
     src = m.path or m.name
@@ -867,6 +944,8 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
                           f"{', '.join(missed)}, which model {model.name} fits; "
                           f"{', '.join(missed)} used uncorrected", CompatibilityWarning,
                           stacklevel=3)
+    else:
+        _warn_uncorrected_gyro(m, model, src)
     columns = m.columns                   # arrays, not m.data: no pandas (issue 12)
     t = m.t
     inputs = []
