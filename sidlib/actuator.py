@@ -30,6 +30,7 @@ subscale aircraft from wind-tunnel dynamic motion", Eq. 13 and Sec. VI.C.
 from __future__ import annotations
 
 import math
+import pathlib
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -39,6 +40,7 @@ from . import hawk
 from .exceptions import ManeuverError, ModelError
 from .io import SURFACE_COLUMNS
 from .models import discretise, propagate, simulate_states
+from .results import read_json_file
 from ._cache import BoundedCache
 from ._grid import SAMPLING_ATOL, SAMPLING_RTOL, first_off_step
 from ._lazy import lazy_module
@@ -175,6 +177,46 @@ class Servo:
         except (TypeError, ValueError) as exc:
             raise ManeuverError(f"bad actuator metadata {meta}: {exc}",
                                 column="actuator") from None
+
+    @classmethod
+    def from_json(cls, path) -> "Servo":
+        """Servo from a servo JSON file (``sidlib servo --json``, :meth:`ServoFit.to_json`).
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file.  Its ``servo`` object holds the sidecar ``actuator``
+            keys (:meth:`from_metadata`): ``wn`` [rad/s], ``zeta``, and, when
+            measured or known, ``gain``, ``rate_limit_dps`` [deg/s] and
+            ``position_limit_deg`` [deg]; a key left out is a gain of 1 or no
+            limit.
+
+        Returns
+        -------
+        Servo
+
+        Raises
+        ------
+        ManeuverError
+            A file that cannot be read, is not JSON or is not a servo JSON
+            (no ``servo`` object with ``wn`` and ``zeta``), naming the file.
+        """
+        p = pathlib.Path(path)
+        d = read_json_file(p, "servo")
+        meta = d.get("servo") if isinstance(d, dict) else None
+        if not isinstance(meta, dict) or not {"wn", "zeta"} <= set(meta):
+            what = ("a maneuver sidecar (its servo is its 'actuator' entry)"
+                    if isinstance(d, dict) and "actuator" in d and "units" in d else
+                    "an estimate or compat result" if isinstance(d, dict) and "params" in d
+                    else "a JSON document of another kind")
+            raise ManeuverError(f"not a servo JSON (no 'servo' object with 'wn' and 'zeta'; "
+                                f"this is {what}): write one with 'sidlib servo BENCH.csv "
+                                "--json SERVO.json'", file=p)
+        try:
+            return cls.from_metadata(meta)
+        except (ManeuverError, ModelError) as exc:
+            raise ManeuverError(str(getattr(exc, "message", exc)), file=p,
+                                column="servo") from None
 
     def to_metadata(self) -> dict:
         """The sidecar ``actuator`` entry (JSON-able dict, see :meth:`from_metadata`)."""

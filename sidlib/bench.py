@@ -48,6 +48,8 @@ __all__ = [
     "ServoFit",
     "measured_rate_limit",
     "RateLimitEstimate",
+    "servo_document",
+    "bench_surfaces",
 ]
 
 
@@ -175,7 +177,8 @@ def bench_signals(runs, surface: str | None = None):
     runs : Maneuver or sequence of Maneuver
         Bench runs (``axis="bench"``) of equal length and rate.
     surface : str, optional
-        ``eta``, ``zeta`` or ``xi``; default the first with both columns.
+        The surface (columns ``<surface>_cmd`` and ``<surface>``); default
+        the first of :func:`bench_surfaces`.
 
     Returns
     -------
@@ -194,9 +197,8 @@ def bench_signals(runs, surface: str | None = None):
     runs = [runs] if not isinstance(runs, Sequence) else list(runs)
     if not runs:
         raise ManeuverError("no bench runs given")
-    cols = runs[0].data.columns
     if surface is None:
-        found = [s for s in SURFACE_COLUMNS if s in cols and f"{s}_cmd" in cols]
+        found = bench_surfaces(runs[0])
         if not found:
             raise ManeuverError("bench run needs <surface>_cmd and <surface> columns",
                                 file=runs[0].path, column="eta")
@@ -213,6 +215,27 @@ def bench_signals(runs, surface: str | None = None):
     cmd = np.stack([m.data[f"{surface}_cmd"].to_numpy(float) for m in runs])
     out = np.stack([m.data[surface].to_numpy(float) for m in runs])
     return cmd, out, float(fs)
+
+
+def bench_surfaces(run) -> list:
+    """The surfaces a record benches: each column ``X`` logged with its command ``X_cmd``.
+
+    Parameters
+    ----------
+    run : Maneuver
+        A bench run (``eta``, ``zeta``, ``xi``) or a generic record (any
+        name, e.g. ``flap_cmd`` and ``flap``).
+
+    Returns
+    -------
+    list of str
+        ``eta``, ``zeta``, ``xi`` first (in that order), then the others in
+        column order.
+    """
+    cols = list(run.columns)
+    pairs = [c for c in cols if c != "t" and f"{c}_cmd" in cols]
+    return [s for s in SURFACE_COLUMNS if s in pairs] + [c for c in pairs
+                                                          if c not in SURFACE_COLUMNS]
 
 
 @dataclass(frozen=True)
@@ -453,8 +476,10 @@ class ServoFit(FitResult):
 
     Notes
     -----
-    The JSON document adds ``n_freq`` and ``servo`` (the fitted servo as a
-    sidecar ``actuator`` entry, :meth:`Servo.to_metadata`) and ``delay_s``.
+    The JSON document adds ``n_freq``, ``servo`` (the fitted servo as a
+    sidecar ``actuator`` entry, :meth:`servo_metadata`; read back by
+    :meth:`Servo.from_json`), ``delay_s``, ``residual_variance`` and, when
+    the data are held, ``n_averages``.
     """
 
     method: str = "servo-fit"
@@ -555,9 +580,30 @@ class ServoFit(FitResult):
     def _subject(self):
         return f"of {self.n_freq} frequencies"
 
+    def servo_metadata(self) -> dict:
+        """The fitted servo as a sidecar ``actuator`` entry of what was measured.
+
+        Returns
+        -------
+        dict
+            ``wn`` [rad/s] and ``zeta``, and ``gain`` when fitted: no
+            limits (a frequency sweep measures none, see
+            :func:`servo_document`) and no gain that was only assumed (1,
+            the sidecar's default for a key left out).
+        """
+        meta = {"wn": json_number(self.params["wn_rad_s"]),
+                "zeta": json_number(self.params["zeta"])}
+        if "gain" in self.params.index:
+            meta["gain"] = json_number(self.params["gain"])
+        return meta
+
     def _extra_dict(self):
-        servo = {k: v if v is None else json_number(v) for k, v in self.servo.to_metadata().items()}
-        return {"n_freq": int(self.n_freq), "servo": servo, "delay_s": json_number(self.delay_s)}
+        d = {"n_freq": int(self.n_freq), "servo": self.servo_metadata(),
+             "delay_s": json_number(self.delay_s),
+             "residual_variance": json_number(self.residual_variance)}
+        if self.freq_response is not None:
+            d["n_averages"] = int(self.freq_response.n_averages)
+        return d
 
     @classmethod
     def _extra_kwargs(cls, d):
@@ -827,6 +873,65 @@ class RateLimitEstimate:
 
     def __float__(self):
         return float(self.rate_limit_dps)
+
+    def to_dict(self) -> dict:
+        """The estimate as plain JSON types: rates [deg/s], ``binding``, ``fraction_at_limit``."""
+        return {"rate_limit_dps": json_number(self.rate_limit_dps),
+                "binding": bool(self.binding),
+                "peak_rate_dps": json_number(self.peak_rate_dps),
+                "linear_peak_dps": json_number(self.linear_peak_dps),
+                "fraction_at_limit": json_number(self.fraction_at_limit)}
+
+
+def servo_document(fit: ServoFit, *, rate_limit: RateLimitEstimate | None = None,
+                   position_limit_deg: float | None = None) -> dict:
+    """The servo JSON: a bench fit, its servo as a sidecar ``actuator`` entry, and the limits.
+
+    Parameters
+    ----------
+    fit : ServoFit
+        From :func:`fit_servo`.
+    rate_limit : RateLimitEstimate, optional
+        From :func:`measured_rate_limit`: its ``rate_limit_dps`` [deg/s]
+        enters the servo only when the limit binds (otherwise it is a lower
+        bound of the limit, kept under ``rate_limit`` only).
+    position_limit_deg : float, optional
+        The servo's position limit [deg] when known (a data sheet: a sweep
+        does not measure it).
+
+    Returns
+    -------
+    dict
+        :meth:`ServoFit.to_dict` (estimates, standard errors, correlation,
+        fit statistics) whose ``servo`` has exactly the sidecar's
+        ``actuator`` keys of what was measured or given (``wn``, ``zeta``,
+        ``gain`` when fitted, ``rate_limit_dps`` when binding,
+        ``position_limit_deg`` when given), plus ``rate_limit`` (the
+        measurement) when one was made.  :meth:`Servo.from_json` reads it;
+        a key left out is no limit (or a gain of 1), never a paper value.
+
+    Raises
+    ------
+    InputError
+        A ``position_limit_deg`` that is not a positive number.
+    """
+    d = fit.to_dict()
+    servo = dict(d["servo"])
+    if rate_limit is not None:
+        d["rate_limit"] = rate_limit.to_dict()
+        if rate_limit.binding:
+            servo["rate_limit_dps"] = json_number(rate_limit.rate_limit_dps)
+    if position_limit_deg is not None:
+        try:
+            pos = float(position_limit_deg)
+        except (TypeError, ValueError):
+            pos = float("nan")
+        if not (np.isfinite(pos) and pos > 0):
+            raise InputError(f"position_limit_deg must be a positive number of degrees, "
+                             f"got {position_limit_deg!r}")
+        servo["position_limit_deg"] = pos
+    d["servo"] = servo
+    return d
 
 
 def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,

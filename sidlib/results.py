@@ -48,7 +48,7 @@ from ._lazy import isinstance_of, lazy_module
 pd = lazy_module("pandas")
 
 __all__ = ["FitResult", "EstimationResult", "axis_index", "compare", "fit_metrics", "labels",
-           "deferred", "deferred_series", "deferred_frame"]
+           "deferred", "deferred_series", "deferred_frame", "read_json_file"]
 
 
 #: Display width and column count of the printed tables (:meth:`FitResult.summary_text`).
@@ -130,6 +130,39 @@ def _series(x, name=None):
     if isinstance(x, pd.Series):
         return x.astype(float)
     return pd.Series(dict(x), dtype=float, name=name)
+
+
+def read_json_file(path, what="result"):
+    """The JSON document of a file, or a :class:`ManeuverError` naming it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+    what : str
+        What the file should be, for the messages (``"result"``, ``"servo"``).
+
+    Returns
+    -------
+    object
+        The parsed document.
+
+    Raises
+    ------
+    ManeuverError
+        A file that is missing, a folder, not UTF-8 text or not valid JSON.
+    """
+    p = pathlib.Path(path)
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ManeuverError(f"{what} file not found", file=p) from None
+    except IsADirectoryError:
+        raise ManeuverError(f"is a folder, not a {what} JSON", file=p) from None
+    except UnicodeDecodeError:
+        raise ManeuverError("not a UTF-8 text file", file=p) from None
+    except json.JSONDecodeError as e:
+        raise ManeuverError(f"not valid JSON ({e.msg}, line {e.lineno})", file=p) from None
 
 
 def json_number(x):
@@ -971,14 +1004,7 @@ class FitResult:
             except json.JSONDecodeError as e:
                 raise InputError(f"result JSON text not valid ({e.msg})") from None
         p = pathlib.Path(path_or_text)
-        try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ManeuverError("result file not found", file=p) from None
-        except UnicodeDecodeError:
-            raise ManeuverError("not a UTF-8 text file", file=p) from None
-        except json.JSONDecodeError as e:
-            raise ManeuverError(f"not valid JSON ({e.msg}, line {e.lineno})", file=p) from None
+        d = read_json_file(p)
         try:
             return cls.from_dict(d)
         except InputError as e:

@@ -130,7 +130,7 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
         The new record.
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections, applied as for the estimate.
-    servo : sidlib.actuator.Servo, optional
+    servo : {"paper", "none"}, path, sidlib.actuator.Servo or dict, optional
         Actuator model for command columns (as for the estimate).
     biases : bool
         Estimate one output bias per output on the new record (least squares).
@@ -381,7 +381,7 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         The record to predict (e.g. a 1-1-2 run).
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections for the new record (as for the estimate).
-    servo : sidlib.actuator.Servo, optional
+    servo : {"paper", "none"}, path, sidlib.actuator.Servo or dict, optional
         Actuator model for command columns.
     biases : bool
         Re-estimate one bias per output on the new record.

@@ -254,10 +254,11 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
         estimator's own: ``x0_*``, ``bias_*`` ...); a misspelt one is an error.
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections applied to ``p, q, r`` first (Eq. 12).
-    servo : {"paper", "none"}, sidlib.actuator.Servo or dict, optional
+    servo : {"paper", "none"}, path, sidlib.actuator.Servo or dict, optional
         Actuator model for command columns: the sidecar's ``actuator`` by
         default (a command without one is refused); ``"paper"`` for the
-        paper's Eq. 13 servo, ``"none"`` to take commands as deflections
+        paper's Eq. 13 servo, ``"none"`` to take commands as deflections,
+        ``"SERVO.json"`` for your bench-fitted one (``sidlib servo --json``)
         (see :func:`~sidlib.estimation.common.prepare_maneuver`).
     free : list of str, optional
         Parameters to estimate (default the model's free ones); the others

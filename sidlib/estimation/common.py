@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import os
 import warnings
 from dataclasses import dataclass
 
@@ -639,13 +640,15 @@ def trim_window(maneuver, t, U=None):
 def _servo_of(m, servo, need):
     """The actuator model for the surfaces ``need``: a dict surface -> Servo or None."""
     src = m.path or m.name
-    if isinstance(servo, str):
-        if servo == "paper":
-            return {k: PAPER_SERVO for k in need}
-        if servo == "none":
-            return {k: None for k in need}
-        raise EstimationError(f"servo must be 'paper', 'none', a Servo or a dict of Servo, "
-                              f"got {servo!r}")
+    if isinstance(servo, str) and servo in ("paper", "none"):
+        return {k: PAPER_SERVO if servo == "paper" else None for k in need}
+    if isinstance(servo, (str, os.PathLike)):
+        if not str(servo).lower().endswith(".json"):
+            raise EstimationError(f"servo must be 'paper', 'none', a servo JSON file "
+                                  f"(SERVO.json, from 'sidlib servo --json'), a Servo or a "
+                                  f"dict of Servo, got {servo!r}")
+        one = Servo.from_json(servo)
+        return {k: one for k in need}
     if isinstance(servo, Servo):
         return {k: servo for k in need}
     if isinstance(servo, dict):
@@ -655,8 +658,8 @@ def _servo_of(m, servo, need):
         return {k: servo[k] if isinstance(servo[k], Servo) or servo[k] is None
                 else _servo_meta(servo[k], src) for k in need}
     if servo is not None:
-        raise EstimationError(f"servo must be 'paper', 'none', a Servo or a dict of Servo, "
-                              f"got {servo!r}")
+        raise EstimationError(f"servo must be 'paper', 'none', a servo JSON file, a Servo or "
+                              f"a dict of Servo, got {servo!r}")
     meta = m.actuator
     if not meta:
         cols = ", ".join(f"{k}_cmd" for k in need)
@@ -814,11 +817,13 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
         Inputs and outputs are looked up by column name; an input that is
         absent but has a command column (``eta_cmd``) is the command passed
         through an actuator model.
-    servo : {"paper", "none"}, sidlib.actuator.Servo, dict or None
+    servo : {"paper", "none"}, path, sidlib.actuator.Servo, dict or None
         Actuator model for commands: None (default) uses the sidecar's
         ``actuator`` entry and refuses a command without one; ``"paper"``
         the paper's Eq. 13 servo; ``"none"`` takes the command for the
-        deflection; a Servo for every surface or a dict surface -> Servo.
+        deflection; the path of a servo JSON (``SERVO.json``, from
+        ``sidlib servo --json``: :meth:`sidlib.actuator.Servo.from_json`)
+        or a Servo for every surface; or a dict surface -> Servo.
     compat : CompatibilityResult, dict, JSON text or path, optional
         Gyro scale factors and biases to correct ``p, q, r`` with
         (``y = (y_m - b) / (1 + λ)``, Eq. 12).  Warns
