@@ -255,7 +255,8 @@ def _read_for_airspeed(path, model, airspeed):
 
 
 def _cmd_estimate(args):
-    out = (_out_path(args.json, args.maneuver, files=(args.compat, _model_file(args.model)),
+    out = (_out_path(args.json, args.maneuver, files=(args.compat, _model_file(args.model),
+                                                      _servo_file(args.servo)),
                      overwrite=args.overwrite) if args.json else None)
     from .estimation import estimate
 
@@ -298,6 +299,131 @@ def _cmd_estimate(args):
         print(f"started from: {res.info['start']}")
     if out:
         _write_json(res.to_dict(), out)
+        print(f"wrote {out}")
+    return EXIT_OK
+
+
+def _servo_file(spec):
+    """The servo JSON a ``--servo`` spec reads (None for ``paper`` and ``none``)."""
+    return None if spec in (None, "paper", "none") else spec
+
+
+def _servo_spec(text):
+    """``--servo``: ``paper``, ``none`` or a servo JSON file (what 'sidlib servo --json' writes)."""
+    if text in ("paper", "none") or text.lower().endswith(".json"):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is not paper, none or a SERVO.json file "
+                                     "(what 'sidlib servo --json' writes)")
+
+
+def _bench_record(path):
+    """A bench record: sidecar axis ``bench``, or a generic record (any surface name)."""
+    from .io import read_maneuver
+
+    m = read_maneuver(path)
+    if not (m.axis == "bench" or m.is_generic):
+        raise _UserError(f"{m.path}: a {m.axis} record, not a bench record (sidecar "
+                         "\"axis\": \"bench\", or a generic record's inputs/outputs naming "
+                         "<surface>_cmd and <surface>)")
+    return m
+
+
+def _bench_surface(runs, surface, *, angles=False):
+    """The surface benched in every run (``--surface`` or the one pair the records have).
+
+    Each run must have ``<surface>_cmd`` and ``<surface>`` in the same unit
+    (rad once read, for angles; ``angles``: required, for a rate in deg/s).
+    """
+    from .bench import bench_surfaces
+
+    if surface is None:
+        found = bench_surfaces(runs[0])
+        if not found:
+            raise _UserError(f"{runs[0].path}: no command and measured deflection columns "
+                             "(<surface>_cmd with <surface>, e.g. eta_cmd and eta)")
+        if len(found) > 1:
+            raise _UserError(f"{runs[0].path}: benches {', '.join(found)}: choose one with "
+                             "--surface")
+        surface = found[0]
+    for m in runs:
+        have = bench_surfaces(m)
+        for c in (f"{surface}_cmd", surface):
+            if c not in m.columns:
+                raise _UserError(f"{m.path}: column {c}: missing (--surface {surface} needs "
+                                 f"{surface}_cmd and {surface}; the record benches "
+                                 f"{', '.join(have) or 'no surface'})")
+        u_cmd, u_out = m.data_units.get(f"{surface}_cmd"), m.data_units.get(surface)
+        if u_cmd != u_out:
+            raise _UserError(f"{m.path}: {surface}_cmd is in {m.units.get(f'{surface}_cmd')} "
+                             f"and {surface} in {m.units.get(surface)}: a servo's command "
+                             "and deflection must be the same quantity")
+        if angles and u_out != "rad":
+            raise _UserError(f"{m.path}: column {surface}: unit {m.units.get(surface)!r} is "
+                             "not an angle; --rate-limit measures deg/s of angles (deg or rad)")
+    return surface
+
+
+def _cmd_servo(args):
+    big_files = args.rate_limit or []
+    out = (_out_path(args.json, *args.bench, *big_files, overwrite=args.overwrite)
+           if args.json else None)
+    from .bench import (bench_signals, fit_servo, frequency_response_estimate,
+                        measured_rate_limit, servo_document)
+
+    if args.position_limit is not None and not (math.isfinite(args.position_limit)
+                                                and args.position_limit > 0):
+        raise _UserError(f"--position-limit {args.position_limit:g}: give the servo's "
+                         "position limit, a positive number of degrees")
+    runs = [_bench_record(p) for p in args.bench]
+    surface = _bench_surface(runs, args.surface, angles=args.rate_limit is not None)
+    big = [_bench_record(p) for p in big_files]
+    if big:
+        _bench_surface(big, surface, angles=True)
+    cmd, meas, fs = bench_signals(runs, surface)
+    if args.band is not None and args.band[1] > fs / 2:
+        raise _UserError(f"--band {args.band[0]:g} {args.band[1]:g}: the upper edge is above "
+                         f"the Nyquist frequency {fs / 2:g} Hz of the records ({fs:g} Hz "
+                         "sampling)")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit = fit_servo(frequency_response_estimate(cmd, meas, fs), band_hz=args.band,
+                        fit_delay=args.fit_delay, fit_gain=args.fit_gain)
+        rate = None
+        if args.rate_limit is not None:
+            rate = measured_rate_limit(*(bench_signals(big, surface) if big else
+                                         (cmd, meas, fs)), servo=fit.servo)
+    said = []
+    for w in caught:                 # the fit's warnings, as every command prints them
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        said.append(str(w.message).splitlines()[0])
+    with _pandas_display():
+        table = fit.summary()[["estimate", "std_error", "unit"]]
+        print(table.to_string(float_format=lambda v: f"{v:.6g}"))
+    fr = fit.freq_response
+    print(f"surface: {surface}  runs: {len(runs)}  band: {fit.band_hz[0]:.3f}–"
+          f"{fit.band_hz[1]:.3f} Hz  frequencies: {fit.n_freq}  averages: {fr.n_averages}  "
+          f"converged: {fit.converged}")
+    print(f"residual variance: {fit.residual_variance:.3g} " + (
+        "(about 1 when the model fits within the noise)" if fr.n_averages > 1 else
+        "(one average: no measure of the noise, nor the standard errors; see the warning)"))
+    if args.fit_delay:
+        print(f"note: the delay ({fit.delay_s:.4g} s) is no sidecar 'actuator' key: the "
+              "servo leaves it out; a model's time delay (tau_eta ...) estimates it")
+    if rate is not None:
+        where = f"{len(big)} large-amplitude run(s)" if big else "the fitted runs"
+        if rate.binding:
+            print(f"rate limit: {rate.rate_limit_dps:.4g} deg/s (binding in {where})")
+        else:
+            print(f"rate limit: not binding in {where}: {rate.rate_limit_dps:.4g} deg/s is the "
+                  "highest rate reached, a lower bound, left out of the servo")
+    doc = servo_document(fit, rate_limit=rate, position_limit_deg=args.position_limit)
+    print("servo: " + ", ".join(f"{k} {v:.6g}" for k, v in doc["servo"].items())
+          + ("" if "gain" in doc["servo"] else " (gain 1 assumed: --fit-gain fits it)"))
+    if out:
+        doc.update(surface=surface, records=[str(p) for p in args.bench], warnings=said)
+        if rate is not None:
+            doc["rate_limit"]["records"] = [str(p) for p in big_files] or doc["records"]
+        _write_json(doc, out)
         print(f"wrote {out}")
     return EXIT_OK
 
@@ -345,7 +471,8 @@ def _cmd_campaign(args):
 
 
 def _cmd_validate(args):
-    read = dict(files=(args.model_json, args.compat), overwrite=args.overwrite)
+    read = dict(files=(args.model_json, args.compat, _servo_file(args.servo)),
+                overwrite=args.overwrite)
     out = _out_path(args.json, args.maneuver, **read) if args.json else None
     plot = _out_path(args.plot, args.maneuver, figure=True, **read) if args.plot else None
     if out is not None and plot is not None and out.resolve() == plot.resolve():
@@ -367,7 +494,7 @@ def _cmd_validate(args):
         raise _UserError(f"{m.path}: the record lacks the model's column(s) "
                          f"{', '.join(missing)} (model {res.model}: inputs "
                          f"{', '.join(model.inputs)}; outputs {', '.join(model.outputs)})")
-    v = validate(res, m, compat=args.compat, estimate_x0=args.estimate_x0,
+    v = validate(res, m, compat=args.compat, servo=args.servo, estimate_x0=args.estimate_x0,
                  detrend=not args.no_detrend)
     with _pandas_display():
         table = v.summary()
@@ -485,6 +612,13 @@ def _json_out(parser):
                         help="let --json replace an existing file (never an input)")
 
 
+def _servo_option(parser):
+    parser.add_argument("--servo", type=_servo_spec, metavar="paper|none|SERVO.json",
+                        help="actuator for command columns when the sidecar gives none: "
+                             "'paper' (Eq. 13 servo), 'none' (the command is the deflection) "
+                             "or SERVO.json (yours, from 'sidlib servo --json')")
+
+
 def build_parser():
     """The argument parser of the ``sidlib`` command."""
     from . import __version__
@@ -529,9 +663,7 @@ def build_parser():
     s.add_argument("--model", required=True, metavar="MODEL", type=_model_spec,
                    help="pitch, yaw or roll (the rig models), a MODEL.toml file, or "
                         "path/to/file.py:factory (a function returning the model)")
-    s.add_argument("--servo", choices=["paper", "none"],
-                   help="actuator for command columns when the sidecar gives none: "
-                        "'paper' (Eq. 13 servo) or 'none' (the command is the deflection)")
+    _servo_option(s)
     s.add_argument("--airspeed", type=float, metavar="M_S",
                    help="airspeed [m/s] of the pitch and yaw models when the record's "
                         "sidecar gives none (a generic record); an error on other models "
@@ -562,6 +694,7 @@ def build_parser():
     s.add_argument("model_json", metavar="MODEL.json", help="what 'sidlib estimate --json' wrote")
     s.add_argument("maneuver", help="MANEUVER.csv to predict (e.g. a 1-1-2 run)")
     s.add_argument("--compat", metavar="COMPAT.json", help="gyro corrections from 'sidlib compat'")
+    _servo_option(s)
     s.add_argument("--estimate-x0", action="store_true",
                    help="also re-estimate the initial state on the record (one that starts in "
                         "motion; with --no-detrend)")
@@ -574,6 +707,29 @@ def build_parser():
     s.add_argument("--overwrite", action="store_true",
                    help="let --json/--plot replace an existing file (never an input)")
     s.set_defaults(func=_cmd_validate)
+
+    s = sub.add_parser("servo", help="fit a servo to bench sweeps: wn, zeta (gain, delay, "
+                       "rate limit) into a SERVO.json for estimate --servo")
+    s.add_argument("bench", nargs="+", metavar="BENCH.csv",
+                   help="bench runs (sidecar axis 'bench', or generic records), of equal "
+                        "length and rate: <surface>_cmd and the measured <surface>")
+    s.add_argument("--surface", metavar="NAME",
+                   help="the surface benched (default: the one the records have)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("F0", "F1"), action=_BandAction,
+                   help="frequency band fitted [Hz], 0 < F0 < F1 (default: the band the "
+                        "command excites, up to 0.8 of Nyquist)")
+    s.add_argument("--fit-delay", action="store_true", help="also fit a pure delay [s]")
+    s.add_argument("--fit-gain", action="store_true",
+                   help="also fit the static gain (default: 1, assumed)")
+    s.add_argument("--rate-limit", nargs="*", metavar="LARGE.csv",
+                   help="measure the rate limit [deg/s] against the fitted servo, in these "
+                        "large-amplitude runs (none named: in the fitted runs); written to "
+                        "the servo only when it binds")
+    s.add_argument("--position-limit", type=float, metavar="DEG",
+                   help="the servo's position limit [deg], if known (a sweep does not "
+                        "measure it; left out otherwise)")
+    _json_out(s)
+    s.set_defaults(func=_cmd_servo)
 
     s = sub.add_parser("campaign", help="run a parameter sweep (TOML) on a process pool or "
                        "Dask, resumable, into DIR/results.parquet")
