@@ -363,6 +363,19 @@ def _bench_surface(runs, surface, *, angles=False):
     return surface
 
 
+def _bench_truth(runs):
+    """The servo the runs were simulated with (their sidecars' one ``truth``), or None."""
+    from .actuator import Servo
+
+    truths = [m.truth for m in runs]
+    if not truths[0] or any(t != truths[0] for t in truths):
+        return None
+    try:
+        return Servo.from_metadata(truths[0])
+    except SidlibError:                   # a truth of something else: not shown
+        return None
+
+
 def _cmd_servo(args):
     big_files = args.rate_limit or []
     out = (_out_path(args.json, *args.bench, *big_files, overwrite=args.overwrite)
@@ -397,7 +410,10 @@ def _cmd_servo(args):
         warnings.showwarning(w.message, w.category, w.filename, w.lineno)
         said.append(str(w.message).splitlines()[0])
     with _pandas_display():
-        table = fit.summary()[["estimate", "std_error", "unit"]]
+        truth = _bench_truth(runs)
+        table = fit.summary(truth=truth)
+        table = table[["estimate", "std_error", "unit"]
+                      + (["truth", "error_in_se"] if truth is not None else [])]
         print(table.to_string(float_format=lambda v: f"{v:.6g}"))
     fr = fit.freq_response
     print(f"surface: {surface}  runs: {len(runs)}  band: {fit.band_hz[0]:.3f}–"

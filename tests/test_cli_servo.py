@@ -59,8 +59,10 @@ def test_the_fitted_wn_and_zeta_of_a_users_servo_are_within_three_standard_error
     # the printed table: estimate, std_error, unit, as the estimate's
     row = next(line.split() for line in out.splitlines() if line.startswith("wn_rad_s"))
     assert float(row[1]) == pytest.approx(p["wn_rad_s"]["estimate"], rel=1e-5)
-    assert row[-1] == "rad/s"
+    assert row[3] == "rad/s"
     assert "residual variance" in out and err == ""
+    # simulated runs: their sidecars' truth beside the estimate, as estimate shows it
+    assert "truth" in out.splitlines()[0] and float(row[4]) == OWN.wn_rad_s
 
 
 def test_a_linkage_gain_is_fitted_with_fit_gain_and_written_to_the_servo(tmp_path, capsys):
@@ -184,9 +186,10 @@ def test_estimate_with_the_fitted_servo_json_agrees_with_the_true_servo(slow_ser
     gap = abs(none["Mde"]["estimate"] - true["Mde"]["estimate"])
     assert gap > 5 * true["Mde"]["std_error"]
     # the Python API reads the same file
-    res = sid.estimate(sid.read_maneuver(rec), sid.modelfile.load_model(d / "sp.toml"),
-                       servo=str(d / "servo.json"))
-    assert float(res.params["Mde"]) == pytest.approx(fitted["Mde"]["estimate"], rel=1e-9)
+    for path in (str(d / "servo.json"), d / "servo.json"):
+        res = sid.estimate(sid.read_maneuver(rec), sid.modelfile.load_model(d / "sp.toml"),
+                           servo=path)
+        assert float(res.params["Mde"]) == pytest.approx(fitted["Mde"]["estimate"], rel=1e-9)
 
 
 def test_validate_with_the_fitted_servo_json_predicts_a_record_without_an_actuator(
@@ -225,6 +228,11 @@ def _one_line_error(capsys, argv, *words):
 def test_a_record_that_is_not_a_bench_record_is_refused(capsys):
     pitch = str(sid.datasets.path("hawk") / "pitch_3211.csv")
     _one_line_error(capsys, ["servo", pitch], "pitch_3211.csv", "not a bench record")
+
+
+def test_a_generic_record_without_a_command_and_deflection_pair_is_refused(capsys):
+    loes = str(sid.datasets.path("hawk").parent / "examples" / "loes_record.csv")
+    _one_line_error(capsys, ["servo", loes], "loes_record.csv", "<surface>_cmd with <surface>")
 
 
 def test_a_missing_bench_column_is_refused_naming_file_and_column(capsys, own_bench):
