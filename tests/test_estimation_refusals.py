@@ -17,6 +17,7 @@ import pytest
 
 import sidlib as sid
 from sidlib.cli import main as cli_main
+from sidlib.compat import estimate_compatibility
 from sidlib.estimation import estimate
 from sidlib.estimation.common import MIN_R_SQUARED
 from sidlib.exceptions import (
@@ -89,9 +90,13 @@ def test_responses_from_another_maneuver_warn_and_say_so(hawk, other, method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_a_good_fit_has_no_warning_and_high_r_squared(hawk, method):
+    # with its gyro checked first (the paper's order): without, the gyro's 2.6 % scale
+    # error is the one warning
+    raw = estimate(hawk, "pitch", method=method)
+    assert len(raw.info["warnings"]) == 1 and "gyro q reads +2.6 %" in raw.info["warnings"][0]
     with warnings.catch_warnings():
         warnings.simplefilter("error", FitWarning)
-        r = estimate(hawk, "pitch", method=method)
+        r = estimate(hawk, "pitch", method=method, compat=estimate_compatibility(hawk))
     assert r.info["warnings"] == []
     assert all(s["r_squared"] > 0.95 and s["theil"] < 0.1 for s in r.info["fit"].values())
 
