@@ -99,6 +99,48 @@ def test_a_record_at_rest_at_both_ends_does_not_warn():
         sid.estimate(m, _model(), method="fdoe")
 
 
+def _3211_record(fs, duration_s, *, seed=0):
+    """A 3-2-1-1 (0.4 s pulses from 1 s, over at 3.8 s) sampled at ``fs``, the input linearly
+    interpolated between samples (the estimators' hold) in the simulation."""
+    t = np.arange(int(round(duration_s * fs))) / fs
+    de = np.zeros_like(t)
+    s = 1.0
+    for n, sign in ((3, 1), (2, -1), (1, 1), (1, -1)):
+        de[(t >= s - 1e-9) & (t < s + 0.4 * n - 1e-9)] = sign * 0.03
+        s += 0.4 * n
+    k = 10
+    tf = np.arange(t.size * k) / (fs * k)
+    y = response(tf, np.interp(tf, t, de))[::k]
+    rng = np.random.default_rng(seed)
+    cols = {"de": de, "alpha": y[:, 0] + rng.normal(0, 5e-4, t.size),
+            "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
+    return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
+                                    units={"de": "rad", "alpha": "rad", "q": "rad/s"},
+                                    input={"start_s": 1.0})
+
+
+@pytest.mark.parametrize("fs", [20.0, 100.0, 250.0])
+def test_a_response_still_decaying_at_the_end_warns_at_every_sample_rate(fs):
+    # the input is over 0.7 s before the end, the short period is not: fdoe without its end
+    # terms was 4-30 standard errors off with boundary=True, and warned at 20 Hz only (the
+    # data's last 1 % is 5 samples: 0.25 s at 20 Hz, 0.02 s at 250 Hz)
+    m = _3211_record(fs, 4.5)
+    for method in ("fdoe", "fdee"):
+        with pytest.warns(RecordWarning, match="does not end at rest.*output q"):
+            sid.estimate(m, _model(), method=method)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        sid.estimate(m, _model(), method="fdoe", boundary=True)
+
+
+def test_a_response_that_has_died_out_by_the_end_does_not_warn():
+    m = _3211_record(100.0, 7.0)          # the response is at rest 3 s after the input
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        for method in ("fdoe", "fdee"):
+            sid.estimate(m, _model(), method=method)
+
+
 @pytest.mark.parametrize("name", ["pitch_3211", "yaw_3211", "roll_doublet", "pitch_112"])
 def test_the_rig_records_end_at_rest(name):
     m = sid.datasets.load_maneuver("hawk_rough", name)

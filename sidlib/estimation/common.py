@@ -46,6 +46,7 @@ from .._lazy import isinstance_of, lazy_module
 pd = lazy_module("pandas")
 
 __all__ = [
+    "END_RESPONSE_FRACTION",
     "MIN_R_SQUARED",
     "FrequencyData",
     "ParamMap",
@@ -64,10 +65,12 @@ __all__ = [
     "not_at_rest",
     "prepare_maneuver",
     "record_digest",
+    "response_not_at_rest",
     "start_mapping",
     "trim_window",
     "unstable_eigenvalue",
     "warn_unless_at_rest",
+    "warn_unless_response_at_rest",
 ]
 
 #: Coefficient of determination below which a fit warns (:class:`FitWarning`).
@@ -540,6 +543,40 @@ def not_at_rest(t, U, Z):
     return [int(i) for i in np.flatnonzero(moving)], [int(i) for i in np.flatnonzero(drift)]
 
 
+#: The fitted model's response counts as still moving at the record's end when its last
+#: sample is more than this fraction of its peak-to-peak from its first (rest): the
+#: frequency-domain methods' end term ``x(T) e^{-jωT}`` is then not negligible.  The
+#: response is noise-free, so this needs no noise allowance and no window (the same at every
+#: sample rate); the committed rig and example records reach 6e-4 of it, a short period cut
+#: 0.7 s after its 3-2-1-1 (fdoe 5-30 standard errors off) 5e-2.
+END_RESPONSE_FRACTION = 0.01
+
+
+def response_not_at_rest(Y):
+    """Which outputs of a fitted model's response have not come back to rest by the end.
+
+    Parameters
+    ----------
+    Y : ndarray (n_outputs, N)
+        The fitted model's simulated outputs (from rest, no noise).
+
+    Returns
+    -------
+    list of int
+        Outputs whose last sample is more than :data:`END_RESPONSE_FRACTION` of
+        their peak-to-peak away from their first.
+    """
+    Y = np.asarray(Y, float)
+    ptp = Y.max(axis=1) - Y.min(axis=1)
+    off = np.abs(Y[:, -1] - Y[:, 0])
+    return [int(i) for i in np.flatnonzero(off > END_RESPONSE_FRACTION * ptp)]
+
+
+def _end_fix(method):
+    return ("pass boundary=True (--boundary)" if method == "fdoe" else
+            "use fdoe with boundary=True (--method fdoe --boundary)")
+
+
 def warn_unless_at_rest(data, model, method):
     """Warn (:class:`RecordWarning`) when a frequency-domain fit's record does not end at rest.
 
@@ -551,19 +588,56 @@ def warn_unless_at_rest(data, model, method):
         Names the inputs and outputs.
     method : str
         For the message.
+
+    Returns
+    -------
+    bool
+        Whether it warned (:func:`warn_unless_response_at_rest` then does not).
     """
     if data.t is None or data.u is None or data.z is None or data.t.size < 10:
-        return
+        return False
     moving, drift = not_at_rest(data.t, data.u, data.z)
     if not (moving or drift):
-        return
+        return False
     what = ([f"input {model.inputs[i]} still moves" for i in moving]
             + [f"output {model.outputs[i]} ends away from its start" for i in drift])
-    fix = ("pass boundary=True (--boundary)" if method == "fdoe" else
-           "use fdoe with boundary=True (--method fdoe --boundary)")
     warnings.warn(f"the record does not end at rest ({'; '.join(what)} over its last 1 %): "
                   f"{method} assumes it starts and ends at rest, and its end terms bias the "
-                  f"estimates; {fix}, or tdoe", RecordWarning, stacklevel=3)
+                  f"estimates; {_end_fix(method)}, or tdoe", RecordWarning, stacklevel=3)
+    return True
+
+
+def warn_unless_response_at_rest(Y, model, method, *, stacklevel=3):
+    """Warn (:class:`RecordWarning`) when the fitted model's response is still moving at the end.
+
+    The check of the data (:func:`warn_unless_at_rest`) sees an input still
+    moving, or an output left at a new level; a response still decaying when the
+    record stops (cut soon after the input) passes it, at a level its noise
+    allowance cannot tell from noise (and over a last 1 % of 5 samples, 0.25 s
+    at 20 Hz but 0.02 s at 250 Hz).  The fitted model's own response, noise-free,
+    tells (:func:`response_not_at_rest`).
+
+    Parameters
+    ----------
+    Y : ndarray (n_outputs, N)
+        The fitted model's simulated outputs.
+    model : LinearModel
+        Names the outputs.
+    method : str
+        For the message.
+    stacklevel : int
+        Of the warning, counted from here.
+    """
+    still = response_not_at_rest(Y) if Y.shape[-1] >= 10 else []
+    if not still:
+        return
+    ptp = Y.max(axis=1) - Y.min(axis=1)
+    what = "; ".join(f"output {model.outputs[i]} at {100 * abs(Y[i, -1] - Y[i, 0]) / ptp[i]:.0f} "
+                     "% of its range" for i in still)
+    warnings.warn(f"the record does not end at rest (the fitted model's response is still "
+                  f"moving at its end: {what}): {method} assumes it starts and ends at rest, "
+                  f"and its end terms bias the estimates; {_end_fix(method)}, or tdoe",
+                  RecordWarning, stacklevel=stacklevel + 1)
 
 
 def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
@@ -1400,7 +1474,8 @@ def corrected_blocks_missing(data, n_model):
 
 
 def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
-                     time_response, n_model, noise_names=None, Zf=None, Yf=None):
+                     time_response, n_model, noise_names=None, Zf=None, Yf=None,
+                     end_check=False):
     """Wrap a frequency-domain fit (fdee or fdoe) as an EstimationResult.
 
     Parameters
@@ -1435,6 +1510,9 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     Zf, Yf : complex ndarray, optional
         Measured and modelled transforms of those channels.
 
+    end_check : bool
+        With the time response, warn when the fitted model's response has not
+        come to rest by the record's end (:func:`warn_unless_response_at_rest`).
     Returns
     -------
     sidlib.results.EstimationResult
@@ -1449,6 +1527,8 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     if time_response and data.t is not None:
         t, Z = data.t, data.z
         Y = pm.fitted_model(fit.theta[:n_model])._modal_response(t, data.u)
+        if end_check:
+            warn_unless_response_at_rest(Y, model, method, stacklevel=3)
     freq_names = None
     if Zf is None:
         Zf = data.Z

@@ -610,17 +610,17 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         raise EstimationError("fdee needs a model")
     if data is None:
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
-    if warn:
-        warn_unless_at_rest(data, model, "fdee")
+    warned = warn and warn_unless_at_rest(data, model, "fdee")
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
     fit, ee = equation_error_fit(pm, data, start=start, delay_start=delay_start,
                         delay_grid_s=delay_grid_s, tol=tol, max_iter=max_iter,
                         on_singular=on_singular, warn=warn)
     return frequency_result(fit, list(pm.names), pm, data, model, method="fdee", name=name,
-                        model_name=model_name, reference=reference,
-                        time_response=time_response, n_model=len(pm.names),
-                        noise_names=ee.names, Zf=ee.measured, Yf=ee.measured - fit.v)
+                            model_name=model_name, reference=reference,
+                            time_response=time_response, n_model=len(pm.names),
+                            noise_names=ee.names, Zf=ee.measured, Yf=ee.measured - fit.v,
+                            end_check=warn and not warned)
 
 
 def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,

@@ -409,8 +409,7 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         raise EstimationError("fdoe needs a model")
     if data is None:
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
-    if warn and not boundary:
-        warn_unless_at_rest(data, model, "fdoe")
+    warned = warn and not boundary and warn_unless_at_rest(data, model, "fdoe")
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
     started = "fdee"
@@ -451,7 +450,8 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
                               warn=warn)
     res = frequency_result(fit, names, pm, data, model, method="fdoe", name=name,
                            model_name=model_name, reference=reference,
-                           time_response=time_response, n_model=len(pm.names))
+                           time_response=time_response, n_model=len(pm.names),
+                           end_check=warn and not boundary and not warned)
     if started != "fdee":
         res.info["start"] = started
     return res
