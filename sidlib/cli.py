@@ -151,7 +151,7 @@ def _cmd_check(args):
     from .transforms import default_band
     try:                                   # what sidlib estimate's fdoe and fdee would use
         band = default_band(m.duration_s)
-        check_band(m, band)
+        check_band(m, band, default=True)
     except SidlibError as exc:
         warnings.warn(f"default band: {exc}; the frequency-domain methods (fdoe, fdee) "
                       "refuse this record", UserWarning, stacklevel=1)

@@ -1595,7 +1595,7 @@ def write_maneuver(maneuver, path, *, units=None, overwrite=False, float_format=
 
 # -- band check ------------------------------------------------------------
 
-def check_band(maneuver_or_duration_s, band_hz, *, file=None):
+def check_band(maneuver_or_duration_s, band_hz, *, file=None, default=False):
     """Check that a record is long enough for a frequency band.
 
     The lower band edge must be at least 2/T, so that every analysed
@@ -1609,6 +1609,9 @@ def check_band(maneuver_or_duration_s, band_hz, *, file=None):
         Lower and upper band edges.
     file : str, optional
         Named in messages (defaults to the maneuver's path).
+    default : bool
+        The band is the default one (:func:`sidlib.transforms.default_band`), not
+        the user's: a refusal says so, and how to give one.
 
     Raises
     ------
@@ -1637,6 +1640,11 @@ def check_band(maneuver_or_duration_s, band_hz, *, file=None):
     if not (0 < f0 < f1 < math.inf):        # the estimators' rule (frequency_data)
         raise ManeuverError(f"band [{f0:g}, {f1:g}] Hz must satisfy 0 < f0 < f1", file=file)
     if f1 > nyq:
+        if default:
+            raise ManeuverError(
+                f"the default band's upper edge {f1:g} Hz is above the Nyquist frequency "
+                f"{nyq:g} Hz of this {2 * nyq:g} Hz record: give band_hz (--band) below "
+                f"{nyq:g} Hz, or use tdoe or fem", file=file)
         raise ManeuverError(f"band upper edge {f1:g} Hz is above the Nyquist "
                             f"frequency {nyq:g} Hz", file=file)
     fmin = 2.0 / T

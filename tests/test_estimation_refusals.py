@@ -249,3 +249,34 @@ def test_a_misspelt_start_name_is_an_error_not_ignored(hawk):
     tdoe = estimate(hawk, "pitch", method="tdoe", start={"m_q": -3.0, "bias_q": 0.0})
     assert tdoe.converged
     assert estimate(hawk, "pitch", method="tdoe", start=estimate(hawk, "pitch")).converged
+
+
+def _short_period_at(fs, folder=None):
+    from short_period import response
+    t = np.arange(int(12 * fs)) / fs
+    de = np.where((t >= 1.0) & (t < 2.0), 0.03, 0.0) - np.where((t >= 2.0) & (t < 3.0), 0.03, 0.0)
+    y = response(t, de)
+    m = sid.Maneuver.from_arrays(t, {"de": de, "alpha": y[:, 0], "q": y[:, 1]}, name="sp5",
+                                 inputs=["de"], outputs=["alpha", "q"],
+                                 units={"de": "rad", "alpha": "rad", "q": "rad/s"})
+    return m if folder is None else sid.write_maneuver(m, folder / "sp5.csv")[0]
+
+
+@pytest.mark.parametrize("method", ["fdee", "fdoe"])
+def test_a_record_too_slow_for_the_default_band_says_the_default_is_the_problem(method):
+    # 5 Hz: Nyquist 2.5 Hz, below the default band's 3 Hz; the refusal named a band edge
+    # "3 Hz" the user never gave
+    from short_period import SP_TOML
+    with pytest.raises(sid.exceptions.ManeuverError,
+                       match=r"default band's upper edge 3 Hz .*Nyquist frequency 2\.5 Hz.*"
+                             r"give band_hz \(--band\) below 2\.5 Hz"):
+        estimate(_short_period_at(5.0), sid.modelfile.model_from_toml(SP_TOML), method=method)
+
+
+def test_the_cli_names_the_default_band_of_a_record_too_slow_for_it(tmp_path, capsys):
+    from short_period import SP_TOML
+    (tmp_path / "sp.toml").write_text(SP_TOML)
+    csv = _short_period_at(5.0, tmp_path)
+    assert cli_main(["estimate", str(csv), "--model", str(tmp_path / "sp.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "default band's upper edge 3 Hz" in err[0] and "--band" in err[0]

@@ -398,9 +398,10 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
         t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
         name = name or maneuver.name
         if method not in _TIME_DOMAIN:
+            default = band_hz is None
             band_hz = (transforms.default_band(maneuver.duration_s, df_hz=df_hz)
-                       if band_hz is None else tuple(float(b) for b in band_hz))
-            check_band(maneuver, band_hz)
+                       if default else tuple(float(b) for b in band_hz))
+            check_band(maneuver, band_hz, default=default)
     else:
         try:
             t, U, Z = maneuver_or_data
