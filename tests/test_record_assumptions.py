@@ -149,6 +149,25 @@ def test_the_rig_records_end_at_rest(name):
         sid.estimate(m, m.meta["axis"], method="fdoe")          # the sidecar's airspeed
 
 
+def _committed_fits():
+    for campaign in ("hawk", "hawk_rough"):
+        for stem in sid.datasets.list_maneuvers(campaign):
+            if not stem.startswith("bench"):
+                yield campaign, stem
+
+
+@pytest.mark.parametrize("campaign,stem", list(_committed_fits()))
+def test_the_committed_records_fitted_responses_end_at_rest(campaign, stem):
+    # the end check of the fitted response adds no warning to the committed records (their
+    # responses reach 6e-4 of their range at the end, the threshold is 1e-2)
+    m = sid.datasets.load_maneuver(campaign, stem)
+    for method in ("fdoe", "fdee"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sid.estimate(m, m.meta["axis"], method=method)
+        assert not [w for w in caught if "fitted model's response" in str(w.message)], method
+
+
 def test_an_attitude_left_at_a_new_angle_is_not_at_rest():
     # a 1-1-2 has a net area: the rig's roll angle ends where the input left it
     m = sid.datasets.load_maneuver("hawk", "roll_112")
