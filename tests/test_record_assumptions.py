@@ -149,6 +149,32 @@ def test_the_rig_records_end_at_rest(name):
         sid.estimate(m, m.meta["axis"], method="fdoe")          # the sidecar's airspeed
 
 
+def test_an_unstable_aircraft_flown_to_rest_under_feedback_is_not_called_in_motion():
+    # Ma = 6 makes the short period unstable (an eigenvalue at +0.68 1/s); a feedback on
+    # alpha and q brings the record to rest. The fitted model's open-loop response diverges:
+    # that says nothing about the record's end
+    from scipy import signal
+    A = np.array([[TRUTH["Za"], 1.0], [6.0, TRUTH["Mq"]]])
+    B = np.array([[TRUTH["Zde"]], [TRUTH["Mde"]]])
+    K = np.array([[-1.5, -0.3]])                              # de = cmd - K x
+    t = np.arange(0, 20, 0.02)
+    cmd = np.where((t >= 1) & (t < 2), 0.02, 0.0) - np.where((t >= 2) & (t < 3), 0.02, 0.0)
+    x = signal.lsim((A - B @ K, B, np.eye(2), np.zeros((2, 1))), cmd, t)[2]
+    rng = np.random.default_rng(0)
+    m = sid.Maneuver.from_arrays(
+        t, {"de": cmd - (K @ x.T)[0], "alpha": x[:, 0] + rng.normal(0, 2e-4, t.size),
+            "q": x[:, 1] + rng.normal(0, 4e-4, t.size)},
+        inputs=["de"], outputs=["alpha", "q"], units={"de": "rad", "alpha": "rad", "q": "rad/s"},
+        input={"start_s": 1.0})
+    model = sid.modelfile.model_from_toml(SP_TOML.replace("Ma = -5.0", "Ma = 1.0"))
+    for method in ("fdoe", "fdee"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            r = sid.estimate(m, model, method=method)
+        assert r.params["Ma"] == pytest.approx(6.0, abs=0.1)
+        assert not [w for w in caught if "does not end at rest" in str(w.message)], method
+
+
 def _committed_fits():
     for campaign in ("hawk", "hawk_rough"):
         for stem in sid.datasets.list_maneuvers(campaign):

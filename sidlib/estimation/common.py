@@ -1512,7 +1512,8 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
 
     end_check : bool
         With the time response, warn when the fitted model's response has not
-        come to rest by the record's end (:func:`warn_unless_response_at_rest`).
+        come to rest by the record's end (:func:`warn_unless_response_at_rest`;
+        not for an unstable fitted model, whose open-loop response diverges).
     Returns
     -------
     sidlib.results.EstimationResult
@@ -1527,7 +1528,8 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     if time_response and data.t is not None:
         t, Z = data.t, data.z
         Y = pm.fitted_model(fit.theta[:n_model])._modal_response(t, data.u)
-        if end_check:
+        if end_check and unstable_eigenvalue(pm.matrices(fit.theta[:n_model])[0]) is None:
+            # (an unstable model's open-loop response diverges whatever the record did)
             warn_unless_response_at_rest(Y, model, method, stacklevel=3)
     freq_names = None
     if Zf is None:
