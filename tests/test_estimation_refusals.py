@@ -280,3 +280,23 @@ def test_the_cli_names_the_default_band_of_a_record_too_slow_for_it(tmp_path, ca
     assert cli_main(["estimate", str(csv), "--model", str(tmp_path / "sp.toml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "default band's upper edge 3 Hz" in err[0] and "--band" in err[0]
+
+
+@pytest.mark.parametrize("kw", [{"estimate_x0": True}, {"bias": True}])
+def test_tdoe_names_a_flag_where_it_needs_a_list_of_names(kw):
+    # estimate_x0=True (validate's flag) ended in "TypeError: 'bool' object is not iterable"
+    from short_period import SP_TOML
+    m = _short_period_at(50.0)
+    with pytest.raises(EstimationError, match=rf"{next(iter(kw))} must be a list of names, e\.g\."):
+        estimate(m, sid.modelfile.model_from_toml(SP_TOML), method="tdoe", **kw)
+
+
+def test_tdoe_takes_one_name_alone_as_a_list_of_one():
+    # estimate_x0="alpha" was read as its letters ("'a' is not a state")
+    from short_period import SP_TOML
+    m = _short_period_at(50.0)
+    model = sid.modelfile.model_from_toml(SP_TOML)
+    one = estimate(m, model, method="tdoe", estimate_x0="alpha", bias="q")
+    listed = estimate(m, model, method="tdoe", estimate_x0=["alpha"], bias=["q"])
+    assert "x0_alpha" in one.params.index and "bias_q" in one.params.index
+    np.testing.assert_allclose(one.params, listed.params, rtol=1e-12)

@@ -201,8 +201,14 @@ class _TimeProblem:
     def __init__(self, model, t, U, Z, free, *, x0=None, estimate_x0=(), bias=()):
         self.model, self.t, self.U, self.Z = model, t, U, Z
         self.linear = not isinstance(model, NonlinearModel)
-        self.x0_names = list(estimate_x0)
-        self.bias_names = list(bias)
+        for arg, names, pool in (("estimate_x0", estimate_x0, model.states),
+                                 ("bias", bias, model.outputs)):
+            if isinstance(names, bool):            # list(True): "'bool' object is not iterable"
+                raise EstimationError(f"{arg} must be a list of names, e.g. {list(pool)[:2]}, "
+                                      f"got {names!r}")
+        # one name alone is a list of one (list("alpha") would be its letters)
+        self.x0_names = [estimate_x0] if isinstance(estimate_x0, str) else list(estimate_x0)
+        self.bias_names = [bias] if isinstance(bias, str) else list(bias)
         states = list(model.states)
         outputs = list(model.outputs)
         for s in self.x0_names:
