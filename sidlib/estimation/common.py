@@ -671,23 +671,20 @@ def gyro_scale_against_attitude(t, rate, attitude):
         ``λ`` [-]; NaN when the attitude does not move.
     """
     dt = float(t[1] - t[0])
-    integral = np.empty_like(rate)
-    integral[0] = 0.0
-    np.cumsum(0.5 * dt * (rate[1:] + rate[:-1]), out=integral[1:])
-    a = attitude - attitude[0]
-    tau = t - t[0]
-    if not a.max() > a.min():
-        return float("nan")
-    # the 3x3 normal equations (lstsq's SVD cost 0.3 ms, a twentieth of an estimate)
-    sa, st, n = a.sum(), tau.sum(), float(t.size)
-    M = np.array([[a @ a, a @ tau, sa], [a @ tau, tau @ tau, st], [sa, st, n]])
-    rhs = np.array([a @ integral, tau @ integral, integral.sum()])
-    d = np.sqrt(M.diagonal())
-    try:
-        coef = np.linalg.solve(M / np.outer(d, d), rhs / d) / d
-    except np.linalg.LinAlgError:
-        return float("nan")
-    return float(coef[0] - 1.0)
+    # trapezoidal integral: dt (sum_{i<=k} r_i - (r_0 + r_k) / 2)
+    integral = np.cumsum(rate)
+    integral -= 0.5 * (rate[0] + rate)
+    integral *= dt
+    # the constant eliminated by centring, then the 2x2 normal equations by hand
+    # (np.linalg.lstsq's SVD cost 0.3 ms, a twentieth of an estimate)
+    a = attitude - attitude.mean()
+    tau = t - t.mean()
+    y = integral - integral.mean()
+    saa, stt, sat = float(a @ a), float(tau @ tau), float(a @ tau)
+    det = saa * stt - sat * sat
+    if not det > 1e-12 * saa * stt:
+        return float("nan")            # the attitude does not move, or only linearly in t
+    return float((float(a @ y) * stt - float(tau @ y) * sat) / det - 1.0)
 
 
 def _warn_uncorrected_gyro(m, model, src):
