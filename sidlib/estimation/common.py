@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import os
 import warnings
 from dataclasses import dataclass
@@ -1557,6 +1558,38 @@ def corrected_blocks_missing(data, n_model):
             f"the block bound needs {need} ({how})")
 
 
+#: Grid spacing over the record's resolution (``df T``) beyond which a fit notes the loss.
+COARSE_GRID = 1.5
+
+
+def coarse_grid_note(data):
+    """What to say when the frequency grid is much coarser than the record's resolution, or None.
+
+    The finite Fourier transform of a ``T``-second record holds independent
+    information every ``1/T``; a grid ``df`` coarser than that uses one
+    frequency in ``df T``, and the standard errors grow by about
+    ``sqrt(df T)``: on the 120 s example record (``data/examples``) the
+    default 0.02 Hz grid gave fdoe standard errors 1.6 times those of
+    ``df = 1/T`` (``df T`` = 2.4).  Noted beyond :data:`COARSE_GRID`.
+
+    Parameters
+    ----------
+    data : FrequencyData
+
+    Returns
+    -------
+    str or None
+    """
+    ratio = float(data.duration_s * data.df_hz)
+    if not ratio > COARSE_GRID:
+        return None
+    fine = 1.0 / data.duration_s
+    return (f"the df_hz = {data.df_hz:g} Hz grid is {ratio:.1f} times coarser than the "
+            f"record's resolution 1/T = {fine:.3g} Hz: it uses about {100 / ratio:.0f} % of the "
+            f"record's information, and its standard errors are about {math.sqrt(ratio):.1f} "
+            f"times those with df_hz = {fine:.3g} (--df {fine:.3g})")
+
+
 def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
                      time_response, n_model, noise_names=None, Zf=None, Yf=None,
                      end_check=False):
@@ -1629,4 +1662,5 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
               "n_freq_independent": data.n_independent,
               "duration_s": data.duration_s, "df_hz": data.df_hz,
-              **({"corrected_bounds_withheld": withheld} if withheld else {})})
+              **({"corrected_bounds_withheld": withheld} if withheld else {}),
+              **({"grid": grid} if (grid := coarse_grid_note(data)) else {})})
