@@ -486,17 +486,19 @@ def _cached_weights(theta, rule):
 def _end_table(theta, n, rule):
     """The end corrections as one table, and the FFT bins, for records of ``n`` samples.
 
-    Returns ``(index, E, bins)``: the samples ``x_0..x_3, x_M..x_{M-3}``
-    (``M = n - 1``) by ``index``, whose product with ``E`` (8, F) is
-    ``Σ_{i<4} d_ki x_i + e^{-jθ_k M} Σ_{i<4} conj(d_ki) x_{M-i}``; ``bins`` is
-    :func:`_fft_bins` (or None).  Remembered (read-only) for the last few grids.
+    Returns ``(index, E, bins, endphase)``: the samples ``x_0..x_3,
+    x_M..x_{M-3}`` (``M = n - 1``) by ``index``, whose product with ``E`` (8,
+    F) is ``Σ_{i<4} d_ki x_i + e^{-jθ_k M} Σ_{i<4} conj(d_ki) x_{M-i}``;
+    ``bins`` is :func:`_fft_bins` (or None); ``endphase`` is ``e^{-jθ_k M}``.
+    Remembered (read-only) for the last few grids.
     """
     def build():
         W, d = _cached_weights(theta, rule)
         endphase = np.exp(-1j * theta * (n - 1))
         E = np.concatenate([d.T, endphase * np.conj(d).T])          # (8, F)
         index = np.r_[0:4, n - 1 - np.arange(4)]
-        return index, E, _fft_bins(theta, n)
+        endphase.flags.writeable = False
+        return index, E, _fft_bins(theta, n), endphase
     return _WEIGHTS.get(("ends", rule, n, theta.size, theta.tobytes()), build)
 
 
@@ -587,7 +589,8 @@ class FourierTransform:
         self.df_hz = float(df_hz) if f_hz is None else _uniform_step(f)
         theta = self.omega_rad_s * self.dt
         self._W, self._d = _cached_weights(theta, end_correction)
-        self._ends, self._E, self._bins = _end_table(theta, self.n, end_correction)
+        self._ends, self._E, self._bins, self._endphase = _end_table(theta, self.n,
+                                                                     end_correction)
         self._theta = theta
 
     def __repr__(self):
@@ -615,6 +618,17 @@ class FourierTransform:
             ``e^{-jθ_k M}``, correct the last four).
         """
         return self._W.copy(), self._d.copy()
+
+    @property
+    def end_phase(self):
+        """``e^{-jω_k (n-1) dt}``: the phase of the record's last sample, per frequency.
+
+        Returns
+        -------
+        complex ndarray (n_freq,)
+            Read-only (shared with the transform's cached tables).
+        """
+        return self._endphase
 
     def dft_sum(self, x, axis=-1):
         """The plain sum Σ_j x_j e^{-jω_k j dt} (no dt, no end correction)."""

@@ -46,6 +46,7 @@ from .._lazy import isinstance_of, lazy_module
 pd = lazy_module("pandas")
 
 __all__ = [
+    "END_TERM_SHIFT",
     "MIN_R_SQUARED",
     "FrequencyData",
     "ParamMap",
@@ -54,6 +55,8 @@ __all__ = [
     "check_band_energy",
     "check_excitation",
     "coloured_residuals_note",
+    "end_phase",
+    "end_term_shift",
     "fit_statistics",
     "frequency_data",
     "frequency_covariances",
@@ -67,6 +70,7 @@ __all__ = [
     "start_mapping",
     "trim_window",
     "unstable_eigenvalue",
+    "warn_if_end_terms_matter",
     "warn_unless_at_rest",
 ]
 
@@ -551,20 +555,159 @@ def warn_unless_at_rest(data, model, method):
         Names the inputs and outputs.
     method : str
         For the message.
+
+    Returns
+    -------
+    bool
+        Whether it warned.
     """
     if data.t is None or data.u is None or data.z is None or data.t.size < 10:
-        return
+        return False
     moving, drift = not_at_rest(data.t, data.u, data.z)
     if not (moving or drift):
-        return
+        return False
     what = ([f"input {model.inputs[i]} still moves" for i in moving]
             + [f"output {model.outputs[i]} ends away from its start" for i in drift])
+    _warn_not_at_rest(f"{'; '.join(what)} over its last 1 %", method)
+    return True
+
+
+def _warn_not_at_rest(what, method):
+    """The one warning of a record that does not end at rest, with its remedies."""
     fix = ("pass boundary=True (--boundary)" if method == "fdoe" else
            "use fdoe with boundary=True (--method fdoe --boundary)")
-    warnings.warn(f"the record does not end at rest ({'; '.join(what)} over its last 1 %): "
-                  f"{method} assumes it starts and ends at rest, and its end terms bias the "
-                  f"estimates; {fix}, or tdoe", RecordWarning, stacklevel=3)
+    warnings.warn(f"the record does not end at rest ({what}): {method} assumes it starts "
+                  f"and ends at rest, and its end terms bias the estimates; {fix}, or tdoe",
+                  RecordWarning, stacklevel=4)
 
+
+#: Predicted move of an estimate, in its standard errors, beyond which a
+#: frequency-domain fit warns that its record does not end at rest
+#: (:func:`warn_if_end_terms_matter`).  One standard error: past it the
+#: reported interval no longer holds the error the end term alone makes.
+#: Monte Carlo (30 seeds a case; the virtual rig's pitch and yaw 3-2-1-1 and
+#: roll doublet, their input over at 3.1 s and 1.3 s, and a generic short
+#: period's 3-2-1-1 over at 4.5 s, cut at 1.6-12 s), the predicted move
+#: against the measured one (fdoe, or fdee, minus fdoe with ``boundary=True``
+#: on the same record, over the standard error): near the threshold within
+#: 0.1 (short period 6 s: 1.05 and 1.01; roll 2 s: fdoe 1.11 and 1.04, fdee
+#: 1.40 and 1.51; pitch 5 s: 1.63 and 1.59; yaw 8 s: 0.71 and 0.69), up to
+#: 6 within 0.9 (pitch 4 s: m_q 4.8 and 4.2; short period 4.7 s: 5.8 and
+#: 5.0), larger ones over-predicted (pitch 3.5 s: 7.5 and 4.8, a linear step
+#: far from the end-fitted minimum) but never under one.  The one miss: fdee
+#: on the short period at 4.7 s predicts 0.97, measured 1.11.  Fully decayed
+#: records (8-12 s): below 0.02 in the median.  The committed records:
+#: 0.001-0.12 (0.28 on the rough rig's roll 1-1-2, which warns for ending at
+#: a new angle); the rough rig with turbulence (20 seeds, all eight
+#: maneuvers): at most 0.67.
+END_TERM_SHIFT = 1.0
+
+
+def warn_if_end_terms_matter(res, method):
+    """Warn (:class:`RecordWarning`) when the end term would move an estimate by a standard error.
+
+    Reads ``res.info["end_term_shift"]`` (:func:`end_term_shift`): a record
+    cut while its response still moves, with its input and its outputs'
+    level back at rest, passes :func:`not_at_rest`, yet the end term biases
+    fdoe and fdee.  The rig's pitch 3-2-1-1 cut at 4 s (the response still
+    oscillating): fdoe's m_q 4.3 of its (inflated, 12 times the scatter)
+    standard errors, 53 scatters, off (30 seeds); with ``boundary=True``
+    1.0 scatter.  Warns when
+    the largest move is more than :data:`END_TERM_SHIFT`.
+
+    Parameters
+    ----------
+    res : sidlib.results.EstimationResult
+        A fdoe (without ``boundary``) or fdee result.
+    method : {"fdoe", "fdee"}
+        Named in the message, with its remedy.
+
+    Returns
+    -------
+    bool
+        True when it warned.
+    """
+    shift = res.info.get("end_term_shift")
+    if not shift:
+        return False
+    worst, size = None, END_TERM_SHIFT
+    for k, v in shift.items():
+        if abs(v) > size:                        # NaN is never larger
+            worst, size = k, abs(v)
+    if worst is None:
+        return False
+    _warn_not_at_rest(f"fitting its end state would move {worst} by {size:.1f} standard "
+                      "errors: the response still moves at the end", method)
+    return True
+
+
+def end_phase(data):
+    """``e^{-jωT}`` on a record's grid, ``T`` the time of its last sample after the first.
+
+    Parameters
+    ----------
+    data : FrequencyData
+
+    Returns
+    -------
+    complex ndarray (n_freq,)
+    """
+    if data.transform is not None:
+        return data.transform.end_phase
+    return np.exp(-1j * data.omega_rad_s * data.duration_s)
+
+
+def end_term_shift(fit, G, se):
+    """How far fitting the end state would move each estimate, in its standard errors.
+
+    The frequency-domain methods leave out the end term ``x(T) e^{-jωT}``
+    of the finite Fourier transform of ``ẋ``.  One Gauss-Newton step from
+    the fit's estimate with the end state ``x(T)`` added as a free nuisance
+    (the residuals are linear in it) predicts what fitting it does (fdoe's
+    ``boundary=True``): the part of the residuals an end term explains,
+    carried over to the parameters through their covariance,
+
+        δθ = 2 P_θ Hᵀ (Q − 2 H P_θ Hᵀ)⁻¹ g,
+
+    with ``P_θ`` the fit's (independent-frequency) covariance, ``H = Re
+    G^H S⁻¹ dv``, ``Q = Re G^H S⁻¹ G`` and ``g = Re G^H S⁻¹ v`` (the
+    gradient in the parameters is zero at the estimate).
+
+    Parameters
+    ----------
+    fit : sidlib.mle.MLFit
+        The fit at its estimate: ``v``, ``dv``, ``s`` and ``cov`` (``(2 Re
+        Σ dv^H S⁻¹ dv)⁻¹``).
+    G : complex ndarray (n_end, n_out, n_freq)
+        Sensitivity of the residuals to each end state.
+    se : ndarray (n_p,)
+        The standard errors the result reports.
+
+    Returns
+    -------
+    ndarray (n_p,)
+        The predicted change of each estimate (the end state fitted minus
+        not) over its standard error; NaN where the standard error is not
+        positive or the step is not defined (an unidentifiable parameter).
+    """
+    n, r, F = G.shape
+    p = fit.dv.shape[2]
+    Gh = (G.conj() * (1.0 / fit.s)[:, None]).reshape(n, r * F)
+    H = (Gh @ fit.dv.reshape(r * F, p)).real
+    Q = (Gh @ G.reshape(n, r * F).T).real
+    g = (Gh @ fit.v.reshape(r * F)).real
+    X = 2.0 * (fit.cov @ H.T)                    # (p, n)
+    S = Q - H @ X
+    if n == 2:                                   # the rig's models: no LAPACK call
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        y = np.array([S[1, 1] * g[0] - S[0, 1] * g[1], S[0, 0] * g[1] - S[1, 0] * g[0]])
+        y = y / det if det != 0 else y * np.nan
+    else:
+        try:
+            y = np.linalg.solve(S, g)
+        except np.linalg.LinAlgError:
+            y = g * np.nan
+    return np.divide(X @ y, se, out=np.full(p, np.nan), where=se > 0)
 
 def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
     """Warn (:class:`RecordWarning`) when the trim taken as the rest level is not at rest.
@@ -1403,7 +1546,8 @@ def corrected_blocks_missing(data, n_model):
 
 
 def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
-                     time_response, n_model, noise_names=None, Zf=None, Yf=None):
+                     time_response, n_model, noise_names=None, Zf=None, Yf=None,
+                     end_terms=None):
     """Wrap a frequency-domain fit (fdee or fdoe) as an EstimationResult.
 
     Parameters
@@ -1437,6 +1581,10 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         state equations of equation error).
     Zf, Yf : complex ndarray, optional
         Measured and modelled transforms of those channels.
+    end_terms : complex ndarray (n, n_channels, n_freq), optional
+        The residuals' sensitivity to the end state: with it,
+        ``info["end_term_shift"]`` holds :func:`end_term_shift` per model
+        parameter (in standard errors).
 
     Returns
     -------
@@ -1448,6 +1596,11 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     t = Y = Z = None
     cov, cov_c = frequency_covariances(fit, data, n_model)
     withheld = corrected_blocks_missing(data, n_model) if cov_c is None else None
+    extra = {}
+    if end_terms is not None:
+        se = np.sqrt(np.clip(np.diagonal(cov)[:n_model], 0, None))
+        shift = end_term_shift(fit, end_terms, se)
+        extra["end_term_shift"] = dict(zip(names[:n_model], shift.tolist()))
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z
@@ -1466,4 +1619,4 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         info={"info_scale": data.info_scale, "n_freq": int(data.f_hz.size),
               "n_freq_independent": data.n_independent,
               "duration_s": data.duration_s, "df_hz": data.df_hz,
-              **({"corrected_bounds_withheld": withheld} if withheld else {})})
+              **({"corrected_bounds_withheld": withheld} if withheld else {}), **extra})

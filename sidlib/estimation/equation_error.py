@@ -44,7 +44,8 @@ from .. import mle
 from .._cache import BoundedCache
 from .._grid import DELAY_GRID_RTOL, first_off_step
 from ..exceptions import EstimationError
-from .common import ParamMap, frequency_data, frequency_result, warn_unless_at_rest
+from .common import (ParamMap, end_phase, frequency_data, frequency_result,
+                     warn_if_end_terms_matter, warn_unless_at_rest)
 
 __all__ = ["equation_error_fit", "fdee"]
 
@@ -610,17 +611,35 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         raise EstimationError("fdee needs a model")
     if data is None:
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
-    if warn:
-        warn_unless_at_rest(data, model, "fdee")
+    warned = warn and warn_unless_at_rest(data, model, "fdee")
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
     fit, ee = equation_error_fit(pm, data, start=start, delay_start=delay_start,
                         delay_grid_s=delay_grid_s, tol=tol, max_iter=max_iter,
                         on_singular=on_singular, warn=warn)
-    return frequency_result(fit, list(pm.names), pm, data, model, method="fdee", name=name,
-                        model_name=model_name, reference=reference,
-                        time_response=time_response, n_model=len(pm.names),
-                        noise_names=ee.names, Zf=ee.measured, Yf=ee.measured - fit.v)
+    res = frequency_result(fit, list(pm.names), pm, data, model, method="fdee", name=name,
+                           model_name=model_name, reference=reference,
+                           time_response=time_response, n_model=len(pm.names),
+                           noise_names=ee.names, Zf=ee.measured, Yf=ee.measured - fit.v,
+                           end_terms=_end_sensitivity(ee, data))
+    if warn and not warned:
+        warn_if_end_terms_matter(res, "fdee")
+    return res
+
+
+def _end_sensitivity(ee, fd):
+    """The equation residuals' sensitivity to the end state: (n, n_eq, F).
+
+    The state equations (Eq. 19) miss ``x(T) e^{-jωT}`` one state each; the
+    transfer-function form ``d(jω) z̃ − n(jω) ũ`` misses ``C adj(jωI − A)
+    x(T) e^{-jωT}``, a polynomial in ``jω`` of degree below the model's order.
+    """
+    e = end_phase(fd)
+    n = ee.pm.m.n_states
+    if isinstance(ee, _StateEE):
+        return np.eye(n)[:, :, None] * e
+    s = fd.f_hz / fd.f_hz[-1]                    # jω scaled: columns of like size
+    return ((1j * s) ** np.arange(n)[:, None] * e)[:, None, :]
 
 
 def equation_error_fit(pm, data, *, start=None, delay_start="grid", delay_grid_s=None, tol=1e-6,

@@ -164,7 +164,8 @@ import numpy as np
 
 from .. import mle
 from ..exceptions import EstimationError
-from .common import ParamMap, frequency_data, frequency_result, warn_unless_at_rest
+from .common import (ParamMap, end_phase, frequency_data, frequency_result,
+                     warn_if_end_terms_matter, warn_unless_at_rest)
 from .equation_error import StructureError, equation_error_fit
 
 __all__ = ["fdoe"]
@@ -259,6 +260,7 @@ class _FreqResponse:
         tau = pm.delays(th)
         Ue = fd.U * np.exp(-np.outer(tau, jw)) if np.any(tau) else fd.U    # (m, F)
         R = _resolvent(jw, A)                                     # (n, n, F)
+        self.last = (th.copy(), C, R)           # for the end-term check at the estimate
         # products with R frequency by frequency as broadcast sums over the
         # (few) states: no batched matmul of tiny matrices
         X = (R * (B @ Ue)[None]).sum(axis=1)                      # (n, F)
@@ -300,6 +302,20 @@ class _Boundary:
         return np.einsum("fik,k->if", G, xb), np.moveaxis(G, 0, 1)     # (r,F), (r,F,2n)
 
 
+def _end_sensitivity(pm, fd, th, resp=None):
+    """The residuals' sensitivity to the end state, ``C R(ω) e^{-jωT}``: (n, n_out, F).
+
+    ``C`` and ``R`` from ``resp``'s last evaluation when it was at ``th``.
+    """
+    last = getattr(resp, "last", None)
+    if last is not None and np.array_equal(last[0], th):
+        C, R = last[1], last[2]
+    else:
+        A, _, C, _ = pm.matrices(th)
+        R = _resolvent(1j * fd.omega_rad_s, A)
+    return np.matmul(C, R.transpose(1, 0, 2)) * end_phase(fd)
+
+
 def _fdoe_problem(pm, fd, boundary):
     resp = _FreqResponse(pm, fd)
     n_p = len(pm.names)
@@ -317,6 +333,7 @@ def _fdoe_problem(pm, fd, boundary):
     def residuals(thetas):
         return np.stack([jacobian(th)[0] for th in thetas])
 
+    jacobian.resp = resp
     return jacobian, residuals
 
 
@@ -409,8 +426,7 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         raise EstimationError("fdoe needs a model")
     if data is None:
         data = frequency_data(t_s, u, z, model, band_hz=band_hz, df_hz=df_hz)
-    if warn and not boundary:
-        warn_unless_at_rest(data, model, "fdoe")
+    warned = warn and not boundary and warn_unless_at_rest(data, model, "fdoe")
     free = list(model.free_names if free is None else free)
     pm = ParamMap(model, free)
     started = "fdee"
@@ -451,7 +467,11 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
                               warn=warn)
     res = frequency_result(fit, names, pm, data, model, method="fdoe", name=name,
                            model_name=model_name, reference=reference,
-                           time_response=time_response, n_model=len(pm.names))
+                           time_response=time_response, n_model=len(pm.names),
+                           end_terms=None if boundary else
+                           _end_sensitivity(pm, data, fit.theta, jacobian.resp))
     if started != "fdee":
         res.info["start"] = started
+    if warn and not boundary and not warned:
+        warn_if_end_terms_matter(res, "fdoe")
     return res
