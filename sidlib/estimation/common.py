@@ -597,9 +597,9 @@ def _warn_not_at_rest(what, method):
 #: far from the end-fitted minimum) but never under one.  The one miss: fdee
 #: on the short period at 4.7 s predicts 0.97, measured 1.11.  Fully decayed
 #: records (8-12 s): below 0.02 in the median.  The committed records:
-#: 0.001-0.12 (0.28 on the rough rig's roll 1-1-2, which warns for ending at
+#: 0.001-0.13 (0.28 on the rough rig's roll 1-1-2, which warns for ending at
 #: a new angle); the rough rig with turbulence (20 seeds, all eight
-#: maneuvers): at most 0.67.
+#: maneuvers): at most 0.68.
 END_TERM_SHIFT = 1.0
 
 
@@ -681,33 +681,36 @@ def end_term_shift(fit, G, se):
     G : complex ndarray (n_end, n_out, n_freq)
         Sensitivity of the residuals to each end state.
     se : ndarray (n_p,)
-        The standard errors the result reports.
+        The standard errors the result reports (NaN where not positive).
 
     Returns
     -------
     ndarray (n_p,)
         The predicted change of each estimate (the end state fitted minus
-        not) over its standard error; NaN where the standard error is not
-        positive or the step is not defined (an unidentifiable parameter).
+        not) over its standard error; NaN where the standard error is NaN
+        or the step is not defined (an unidentifiable parameter).
     """
     n, r, F = G.shape
     p = fit.dv.shape[2]
-    Gh = (G.conj() * (1.0 / fit.s)[:, None]).reshape(n, r * F)
+    Gh = np.conj(G)
+    Gh *= (1.0 / fit.s)[:, None]
+    Gh = Gh.reshape(n, r * F)
     H = (Gh @ fit.dv.reshape(r * F, p)).real
     Q = (Gh @ G.reshape(n, r * F).T).real
     g = (Gh @ fit.v.reshape(r * F)).real
     X = 2.0 * (fit.cov @ H.T)                    # (p, n)
     S = Q - H @ X
     if n == 2:                                   # the rig's models: no LAPACK call
-        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        y = np.array([S[1, 1] * g[0] - S[0, 1] * g[1], S[0, 0] * g[1] - S[1, 0] * g[0]])
-        y = y / det if det != 0 else y * np.nan
+        (a, b), (c, d) = S.tolist()
+        g0, g1 = g.tolist()
+        det = a * d - b * c
+        y = np.array([d * g0 - b * g1, a * g1 - c * g0]) / det if det else np.full(2, np.nan)
     else:
         try:
             y = np.linalg.solve(S, g)
         except np.linalg.LinAlgError:
-            y = g * np.nan
-    return np.divide(X @ y, se, out=np.full(p, np.nan), where=se > 0)
+            y = np.full(n, np.nan)
+    return (X @ y) / se
 
 def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
     """Warn (:class:`RecordWarning`) when the trim taken as the rest level is not at rest.
@@ -1598,8 +1601,8 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     withheld = corrected_blocks_missing(data, n_model) if cov_c is None else None
     extra = {}
     if end_terms is not None:
-        se = np.sqrt(np.clip(np.diagonal(cov)[:n_model], 0, None))
-        shift = end_term_shift(fit, end_terms, se)
+        var = np.diagonal(cov)[:n_model]
+        shift = end_term_shift(fit, end_terms, np.sqrt(np.where(var > 0, var, np.nan)))
         extra["end_term_shift"] = dict(zip(names[:n_model], shift.tolist()))
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:

@@ -260,7 +260,7 @@ class _FreqResponse:
         tau = pm.delays(th)
         Ue = fd.U * np.exp(-np.outer(tau, jw)) if np.any(tau) else fd.U    # (m, F)
         R = _resolvent(jw, A)                                     # (n, n, F)
-        self.last = (th.copy(), C, R)           # for the end-term check at the estimate
+        self.last = (th.tobytes(), C, R)        # for the end-term check at the estimate
         # products with R frequency by frequency as broadcast sums over the
         # (few) states: no batched matmul of tiny matrices
         X = (R * (B @ Ue)[None]).sum(axis=1)                      # (n, F)
@@ -308,12 +308,16 @@ def _end_sensitivity(pm, fd, th, resp=None):
     ``C`` and ``R`` from ``resp``'s last evaluation when it was at ``th``.
     """
     last = getattr(resp, "last", None)
-    if last is not None and np.array_equal(last[0], th):
+    if last is not None and last[0] == np.asarray(th, float).tobytes():
         C, R = last[1], last[2]
     else:
         A, _, C, _ = pm.matrices(th)
         R = _resolvent(1j * fd.omega_rad_s, A)
-    return np.matmul(C, R.transpose(1, 0, 2)) * end_phase(fd)
+    n, F = R.shape[1], R.shape[2]
+    CR = (C @ R.reshape(n, n * F)).reshape(C.shape[0], n, F)       # (n_out, n, F)
+    G = np.empty((n, C.shape[0], F), complex)
+    np.multiply(CR.transpose(1, 0, 2), end_phase(fd), out=G)
+    return G
 
 
 def _fdoe_problem(pm, fd, boundary):
