@@ -594,12 +594,12 @@ def _warn_not_at_rest(what, method):
 #: 1.40 and 1.51; pitch 5 s: 1.63 and 1.59; yaw 8 s: 0.71 and 0.69), up to
 #: 6 within 0.9 (pitch 4 s: m_q 4.8 and 4.2; short period 4.7 s: 5.8 and
 #: 5.0), larger ones over-predicted (pitch 3.5 s: 7.5 and 4.8, a linear step
-#: far from the end-fitted minimum) but never under one.  The one miss: fdee
+#: far from the end-fitted minimum), still far past one.  The one miss: fdee
 #: on the short period at 4.7 s predicts 0.97, measured 1.11.  Fully decayed
 #: records (8-12 s): below 0.02 in the median.  The committed records:
 #: 0.001-0.13 (0.28 on the rough rig's roll 1-1-2, which warns for ending at
 #: a new angle); the rough rig with turbulence (20 seeds, all eight
-#: maneuvers): at most 0.68.
+#: maneuvers): at most 0.68.  ``benchmarks/end_term_montecarlo.py`` repeats it.
 END_TERM_SHIFT = 1.0
 
 
