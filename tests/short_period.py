@@ -31,3 +31,14 @@ def response(t, de):
     A = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
     B = [[TRUTH["Zde"]], [TRUTH["Mde"]]]
     return signal.lsim((A, B, np.eye(2), np.zeros((2, 1))), de, t)[1]
+
+
+def noisy_record(t, de, y, seed=0, **meta):
+    """A generic record (Maneuver) of the elevator ``de`` [rad] and the states ``y`` (N, 2),
+    alpha and q with white noise of 5e-4 rad and 1e-3 rad/s; ``meta`` goes to the sidecar."""
+    import sidlib as sid
+    rng = np.random.default_rng(seed)
+    cols = {"de": de, "alpha": y[:, 0] + rng.normal(0, 5e-4, t.size),
+            "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
+    return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
+                                    units={"de": "rad", "alpha": "rad", "q": "rad/s"}, **meta)

@@ -21,7 +21,7 @@ import sidlib as sid
 from sidlib.estimation.common import input_onset, not_at_rest, trim_window
 from sidlib.estimation.equation_error import StructureError
 from sidlib.exceptions import RecordWarning
-from short_period import SP_TOML, TRUTH, response
+from short_period import SP_TOML, TRUTH, noisy_record, response
 
 def _record(de, t, *, seed=0, nz=False, **meta):
     y = x = response(t, de)
@@ -111,12 +111,7 @@ def _3211_record(fs, duration_s, *, seed=0):
     k = 10
     tf = np.arange(t.size * k) / (fs * k)
     y = response(tf, np.interp(tf, t, de))[::k]
-    rng = np.random.default_rng(seed)
-    cols = {"de": de, "alpha": y[:, 0] + rng.normal(0, 5e-4, t.size),
-            "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
-    return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
-                                    units={"de": "rad", "alpha": "rad", "q": "rad/s"},
-                                    input={"start_s": 1.0})
+    return noisy_record(t, de, y, seed, input={"start_s": 1.0})
 
 
 @pytest.mark.parametrize("fs", [20.0, 100.0, 250.0])
@@ -125,9 +120,14 @@ def test_a_response_still_decaying_at_the_end_warns_at_every_sample_rate(fs):
     # terms was 4-30 standard errors off with boundary=True, and warned at 20 Hz only (the
     # data's last 1 % is 5 samples: 0.25 s at 20 Hz, 0.02 s at 250 Hz)
     m = _3211_record(fs, 4.5)
-    for method in ("fdoe", "fdee"):
-        with pytest.warns(RecordWarning, match="does not end at rest.*output q"):
-            sid.estimate(m, _model(), method=method)
+    with pytest.warns(RecordWarning, match=r"does not end at rest \(fitting its end state "
+                      r"would move Ma by 3\.\d standard errors"):
+        sid.estimate(m, _model(), method="fdoe")
+    # fdee's own (wider) interval holds what the end term moves it by: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordWarning)
+        r = sid.estimate(m, _model(), method="fdee")
+    assert max(abs(v) for v in r.info["end_term_shift"].values()) < 1.0
     with warnings.catch_warnings():
         warnings.simplefilter("error", RecordWarning)
         sid.estimate(m, _model(), method="fdoe", boundary=True)
