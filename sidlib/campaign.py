@@ -66,7 +66,10 @@ the runs saved are kept.
 ``std_errors`` (by its ``covariance``, the coloured-residual bound by
 default: its plain Cramér-Rao bounds were 5-40x below the scatter).
 ``std_error_corrected`` is its bound corrected for coloured residuals (NaN
-where the stage gives none).
+where the stage gives none).  ``warnings`` holds sidlib's warnings of the
+run (``Category: first line``, joined by `` | ``; null when none): a record
+not at rest, a fit that explains little, a gyro left uncorrected ... are the
+same in a sweep as from the command line.
 
 Notebook sweeps
 ---------------
@@ -104,6 +107,8 @@ import pyarrow.parquet as pq
 from . import compat as compat_stage
 from . import estimation, inputs, modelfile, models, rig, transforms, validation
 from .exceptions import SidlibError
+
+_EXC_MODULE = SidlibError.__module__          # where sidlib's warning categories live
 from .io import read_maneuver, read_metadata
 from .montecarlo import RESULT_COLUMNS, monte_carlo_summary
 
@@ -152,7 +157,7 @@ _NOT_KEYS = {"seed", "name", "imu", "servo", "truth", "start", "reference", "com
 _RESULT_TYPES = {"parameter": pa.string(), "stage": pa.string(), "estimate": pa.float64(),
                  "std_error": pa.float64(), "std_error_corrected": pa.float64(),
                  "truth": pa.float64(), "converged": pa.bool_(), "error": pa.string(),
-                 "wall_s": pa.float64()}
+                 "warnings": pa.string(), "wall_s": pa.float64()}
 _RESULT_COLUMNS = list(_RESULT_TYPES)
 assert set(_RESULT_COLUMNS) | {"run_id", "seed"} == set(RESULT_COLUMNS)   # one list of them
 
@@ -881,26 +886,32 @@ def _execute(run_id, seed, keys, stages, base_dir, notebook, out_dir, models=Non
 
     ``models``: :attr:`CampaignSpec.models` (plain data: it travels to a worker)."""
     t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
             if notebook:
                 rows, vrows = _run_notebook(run_id, keys, seed, notebook, out_dir)
             else:
                 rows, vrows = _run_stages(keys, seed, stages, base_dir, models)
-        error = None
-    except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the rest go on
-        rows, vrows = [], []
-        msg = str(exc).splitlines()[0] if str(exc) else ""
-        error = f"{type(exc).__name__}: {msg}"
-        if not isinstance(exc, SidlibError):
-            error += " | " + traceback.format_exc(limit=-1).strip().splitlines()[-2].strip()
+            error = None
+        except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the rest go on
+            rows, vrows = [], []
+            msg = str(exc).splitlines()[0] if str(exc) else ""
+            error = f"{type(exc).__name__}: {msg}"
+            if not isinstance(exc, SidlibError):
+                error += " | " + traceback.format_exc(limit=-1).strip().splitlines()[-2].strip()
+    # sidlib's own warnings (a record not at rest, a fit that explains little ...): what the
+    # commands print, kept with the run's rows instead of lost in the worker
+    said = list(dict.fromkeys(f"{w.category.__name__}: {str(w.message).splitlines()[0]}"
+                              for w in caught if w.category.__module__ == _EXC_MODULE))
+    warned = " | ".join(said) if said else None
     wall = time.perf_counter() - t0
     if not rows:
         rows = [{"parameter": None, "stage": None, "estimate": np.nan, "std_error": np.nan,
                  "std_error_corrected": np.nan, "truth": np.nan, "converged": False}]
     for r in rows:
         r["error"] = error
+        r["warnings"] = warned
         r["wall_s"] = wall
     for r in vrows:
         r["wall_s"] = wall
@@ -1026,6 +1037,13 @@ class CampaignResult:
         line = (f"{self.finished} finished, {self.failed} failed, {self.skipped} skipped "
                 f"(done before) in {self.wall_s:.1f} s -> {self.out_dir / 'results.parquet'}")
         bad = self.failures()
+        t = self.results
+        if "warnings" in t and t["warnings"].notna().any():
+            w = t[t["warnings"].notna()].drop_duplicates("run_id")
+            varying = [k for k in self.keys if t[k].astype(str).nunique() > 1]
+            line += (f"; {len(w)} of {t['run_id'].nunique()} runs warned (the table's "
+                     f"'warnings'), the first ({_run_label(w.iloc[0], varying)}): "
+                     f"{w.iloc[0]['warnings'].split(' | ')[0]}")
         if len(bad):
             first = bad.iloc[0]
             n = self.results["run_id"].nunique()

@@ -15,7 +15,7 @@ __all__ = ["RESULT_COLUMNS", "monte_carlo_summary"]
 
 #: A campaign table's columns that are not keys of the run (the rest are its keys).
 RESULT_COLUMNS = ("run_id", "seed", "parameter", "stage", "estimate", "std_error",
-                  "std_error_corrected", "truth", "converged", "error", "wall_s")
+                  "std_error_corrected", "truth", "converged", "error", "warnings", "wall_s")
 
 
 def _one_point(t, by):

@@ -14,7 +14,7 @@ from sidlib import cli
 from sidlib.campaign import CampaignError, load_spec, run_campaign
 from sidlib.io import Maneuver, write_maneuver
 
-from short_period import SP_TOML, TRUTH, response
+from short_period import SP_TOML, TRUTH, noisy_record, response
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -248,3 +248,25 @@ def test_an_edited_record_is_run_again_on_resume_and_the_others_are_not(tmp_path
     direct = sid.estimate(sid.read_maneuver(d / "recs" / "sweep_1.csv"), str(d / "sp.toml"))
     assert np.allclose(new[list(TRUTH)], direct.params[list(TRUTH)], rtol=1e-9)
     assert len(t) == len(first.results)                     # the old run is not in the table
+
+
+def test_a_runs_warnings_are_kept_in_the_table_and_counted(tmp_path):
+    # they were silenced in the worker: a record cut while its response still moves gave
+    # fdoe 3 standard errors off with no word in the table
+    d = tmp_path / "user"
+    (d / "specs").mkdir(parents=True)
+    (d / "recs").mkdir()
+    for name, duration_s in (("a_long", 12.0), ("b_cut", 4.5)):
+        t = np.arange(0, duration_s, 0.02)
+        de = 0.03 * sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.4, start_s=1.0)
+        m = noisy_record(t, de, response(t, de), 1, input={"start_s": 1.0}, name=name)
+        write_maneuver(m, d / "recs" / f"{name}.csv", float_format="%.9f")
+    (d / "sp.toml").write_text(SP_TOML)
+    res = run_campaign(_spec(d, {"model": '"../sp.toml"', "method": '"fdoe"'}),
+                       tmp_path / "out", workers=1, progress=False)
+    w = res.results.drop_duplicates("run_id").set_index("record")["warnings"]
+    assert w.isna().tolist() == [True, False]
+    assert w.iloc[1].startswith("RecordWarning: the record does not end at rest")
+    assert "1 of 2 runs warned" in res.summary_line() and "b_cut.csv" in res.summary_line()
+    # the summary of the Monte Carlo still takes the table (warnings is no sweep key)
+    sid.montecarlo.monte_carlo_summary(res.results[res.results.record.str.contains("a_long")])
