@@ -108,7 +108,7 @@ import numpy as np
 from .exceptions import (CompatibilityWarning, ConvergenceWarning, IdentifiabilityError,
                          IdentifiabilityWarning, InputError, ManeuverError, SaturationWarning)
 from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, find_saturation
-from .mle import MLProblem, minimize_ml
+from .mle import MLProblem, _identifiability, minimize_ml
 from .transforms import smooth
 from .results import (FitResult, axis_index, frame_from_dict, frame_to_dict, json_number, labels,
                       with_fit_fields_doc)
@@ -398,18 +398,33 @@ def _fit(problem, max_iter, tol):
         return np.concatenate([s.measured()[None] - y for s, y in zip(problem.segments, sims)],
                               axis=-1)
 
+    th0 = problem.start()
+    v0, S0, _ = problem.residuals_and_sensitivities(th0)
+
     def jacobian(th):
+        if np.array_equal(th, th0):           # the start's, computed once for the check below
+            return v0, -S0
         v, S, _ = problem.residuals_and_sensitivities(th)
         return v, -S
 
-    ml = MLProblem(residuals, list(problem.names), jacobian=jacobian)
-    try:
-        fit = minimize_ml(ml, problem.start(), tol=tol, max_iter=max_iter, warn=False)
-    except IdentifiabilityError as exc:
+    def refuse(params):
         raise IdentifiabilityError(
             "singular information matrix: the record does not determine "
-            + ", ".join(exc.params) + " (no motion on that axis, or parameters confounded); "
-            "restrict gyros= or use another maneuver", params=exc.params) from None
+            + ", ".join(params) + " (no motion on that axis, or parameters confounded); "
+            "restrict gyros= or use another maneuver", params=params) from None
+
+    # a parameter the record does not determine is so at the start already (the kinematics
+    # barely bend the sensitivities): say so now, not after max_iter iterations that creep
+    # along the singular direction (30-60 s with nonlinear kinematics and attitude errors)
+    w0 = 1.0 / np.maximum(np.mean(v0 * v0, axis=1), 1e-300)       # the fit's first weights
+    ok, bad, _ = _identifiability(np.einsum("onp,o,onq->pq", S0, w0, S0), list(problem.names))
+    if not ok:
+        refuse(bad)
+    ml = MLProblem(residuals, list(problem.names), jacobian=jacobian)
+    try:
+        fit = minimize_ml(ml, th0, tol=tol, max_iter=max_iter, warn=False)
+    except IdentifiabilityError as exc:
+        refuse(exc.params)
     return (fit.theta, fit.v, -fit.dv, fit.s, fit.info, fit.converged, fit.iterations,
             fit.cost)
 

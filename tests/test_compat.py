@@ -281,6 +281,20 @@ def test_attitude_errors_with_nonlinear_kinematics_are_refused_or_flagged():
     assert "psi0" in str(e.value)
 
 
+def test_a_parameter_the_record_cannot_determine_is_refused_before_iterating(monkeypatch):
+    # the single-axis rig's pitch record has no yaw: b_psi and psi0 are refused at the start,
+    # where the fit crept along the singular direction for all its iterations (8-60 s)
+    m = sid.rig.simulate_maneuver("pitch", "3-2-1-1", seed=0)
+
+    def no_fit(*a, **k):
+        raise AssertionError("the fit ran")
+
+    monkeypatch.setattr(sid.compat, "minimize_ml", no_fit)
+    with pytest.raises(IdentifiabilityError, match="does not determine b_psi, psi0") as e:
+        estimate_compatibility(m, kinematics="nonlinear", attitude_errors=True)
+    assert set(e.value.params) == {"b_psi", "psi0"}
+
+
 def test_attitude_scale_factors_alone_are_flagged_by_their_correlation():
     m, _ = synthetic_record(amplitude_deg=(20.0, 15.0, 25.0), gyro_noise_dps=0.3, seed=2)
     m = m.copy(data=m.data.drop(columns=["psi"]))       # phi and theta only
