@@ -426,8 +426,9 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
             except Exception:  # noqa: BLE001 - fall back to the nominal values
                 common["start"] = None
                 start_note = "nominal (no fdoe start)"
-        if method == "tdoe" and maneuver is not None and detrend:
-            # the trim's mean was subtracted: its error goes into the corrected bounds
+        if maneuver is not None and detrend:
+            # the trim's mean was subtracted: tdoe puts its error into the corrected
+            # bounds; fem tests it for a constant offset (a gust during the trim)
             common["trim"] = trim_window(maneuver, t, U)
         res = METHODS[method](t, U, Z, model, name=name, **common)
         if start_note is not None:

@@ -66,6 +66,7 @@ __all__ = [
     "prepare_maneuver",
     "record_digest",
     "start_mapping",
+    "trim_mask",
     "trim_window",
     "unstable_eigenvalue",
     "warn_unless_at_rest",
@@ -673,6 +674,33 @@ def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
             "initial state with method='tdoe', estimate_x0=[...], detrend=False (--method "
             "tdoe --estimate-x0 STATE ... --no-detrend)",
             RecordWarning, stacklevel=4)
+
+
+def trim_mask(trim, t):
+    """A ``trim=`` argument checked: a boolean mask of the record's samples.
+
+    Parameters
+    ----------
+    trim : array_like of bool, shape (N,)
+        The samples whose mean was subtracted from the outputs.
+    t : ndarray (N,), s
+        Sample times of the record.
+
+    Returns
+    -------
+    ndarray of bool (N,)
+        ``trim`` as an array.
+
+    Raises
+    ------
+    EstimationError
+        When it is not a boolean mask of the ``N`` samples.
+    """
+    trim = np.asarray(trim)
+    if trim.shape != t.shape or trim.dtype != bool:
+        raise EstimationError(f"trim must be a boolean mask of the {t.size} samples, got "
+                              f"{trim.dtype} of shape {trim.shape}")
+    return trim
 
 
 def trim_window(maneuver, t, U=None):

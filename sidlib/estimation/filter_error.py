@@ -268,7 +268,7 @@ from .. import mle
 from ..exceptions import ConvergenceWarning, EstimationError, FitWarning, IdentifiabilityWarning
 from ..models import (LinearModel, Parameter, delay_inputs, discretise, discretise_noise,
                       propagate, scipy_expm)
-from .common import ParamMap, as_record, build_result, start_mapping
+from .common import ParamMap, as_record, build_result, start_mapping, trim_mask
 from .._lazy import lazy_module
 
 # imported on first use: ``sidlib estimate`` never needs them (issue 12)
@@ -304,8 +304,33 @@ def _noise_covariances(A, Gf, dt):
     """
     nb, n, _ = Gf.shape
     floor = 1e-6 * np.maximum(np.abs(Gf).max(axis=(1, 2), initial=0.0), 1e-6)   # no columns: process_noise=[]
-    _, Lq = discretise_noise(A, np.concatenate([Gf, floor[:, None, None] * np.eye(n)], axis=2), dt)
+    Gx = np.concatenate([Gf, floor[:, None, None] * np.eye(n)], axis=2)
+    try:
+        _, Lq = discretise_noise(A, Gx, dt)
+    except np.linalg.LinAlgError:
+        # a member whose Qd is lost to rounding (a far unstable parameter set: e^{A dt}
+        # huge) has no factor; it is NaN, as a member without a stabilising filter is
+        Lq = np.full((nb, n, n), np.nan)
+        for b in range(nb):
+            try:
+                Lq[b] = discretise_noise(A[b], Gx[b], dt)[1]
+            except np.linalg.LinAlgError:
+                pass
     return Lq @ np.swapaxes(Lq, 1, 2)
+
+
+def _solve_or_nan(W, X):
+    """``W⁻¹ X`` for a batch (nb, n, n); members whose ``W`` is singular are NaN."""
+    try:
+        return np.linalg.solve(W, X)
+    except np.linalg.LinAlgError:
+        out = np.full(np.broadcast_shapes(W.shape, X.shape), np.nan)
+        for b in range(W.shape[0]):
+            try:
+                out[b] = np.linalg.solve(W[b], X[b])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _filter_dare(Phi, C, Q, R, *, max_iter=64, rtol=1e-14):
@@ -328,8 +353,8 @@ def _filter_dare(Phi, C, Q, R, *, max_iter=64, rtol=1e-14):
     done = np.zeros(nb, bool)
     for _ in range(max_iter):
         W = eye + Gk @ Hk
-        WiA = np.linalg.solve(W, Ak)
-        WiG = np.linalg.solve(W, Gk)
+        WiA = _solve_or_nan(W, Ak)
+        WiG = _solve_or_nan(W, Gk)
         At = np.swapaxes(Ak, 1, 2)
         H1 = Hk + At @ Hk @ WiA
         Gk = Gk + Ak @ WiG @ At
@@ -790,6 +815,82 @@ def _fr_compensation(prob, th, b_hat, *, iterations=20, rtol=1e-8):
     return th, float(np.max(np.abs(prob.R - R0) / R0)), floored
 
 
+#: Predicted shift of a model parameter (standard errors) from estimated output biases
+#: beyond which a significant trim offset is reported.
+OFFSET_SHIFT = 1.0
+#: Standard normal quantile of the offset test's level (0.999, one-sided on a χ²).
+_OFFSET_Z = 3.090
+
+
+def _offset_test(prob, th, v_w, dv, names, n_trim):
+    """Score test for a constant offset on the outputs that have no estimated bias.
+
+    The innovations are affine in the measurements, so the sensitivity of
+    the whitened innovations to a bias ``b_i`` subtracted from output ``i``
+    is minus the filter's response to a unit step on that channel (one
+    filter pass each).  With ``J = [∂v/∂θ, ∂v/∂b]`` at the estimate, the
+    Gauss–Newton step ``Δ = −(JᵀJ)⁻¹ Jᵀ v`` gives the biases and the shift
+    of the parameters they would bring, and ``vᵀ J (JᵀJ)⁻¹ Jᵀ v`` is the
+    score statistic, χ² with one degree of freedom per tested output when
+    there is no offset (level 0.999 by the Wilson–Hilferty quantile).
+
+    Returns
+    -------
+    dict
+        ``statistic``, ``threshold``, ``offsets`` (output -> offset, output
+        unit), ``shift`` (parameter -> predicted change in standard errors),
+        ``samples`` and ``note`` (None unless the offset is significant and
+        moves a model parameter by more than :data:`OFFSET_SHIFT` standard
+        errors).
+    """
+    outputs = list(prob.pm.model.outputs)
+    tested = [i for i in range(len(outputs)) if i not in prob.bias_idx]
+    out = {"statistic": 0.0, "threshold": np.inf, "offsets": {}, "shift": {},
+           "samples": n_trim, "note": None}
+    if not tested:
+        return out
+    Z0 = prob.Z
+    base = prob.filters(th[None])[0][0]
+    cols = []
+    try:
+        for i in tested:
+            prob.Z = Z0.copy()
+            prob.Z[i] += 1.0
+            cols.append(-(prob.Linv @ (prob.filters(th[None])[0][0] - base)))
+    finally:
+        prob.Z = Z0
+    Jm = np.concatenate([dv, np.stack(cols, axis=2)], axis=2)
+    g = np.einsum("ik,ikj->j", v_w, Jm)
+    M = np.einsum("ikj,ikl->jl", Jm, Jm)
+    try:
+        step = -np.linalg.solve(M, g)
+    except np.linalg.LinAlgError:
+        return out
+    k = len(tested)
+    stat = float(-g @ step)
+    thr = k * (1.0 - 2.0 / (9.0 * k) + _OFFSET_Z * np.sqrt(2.0 / (9.0 * k))) ** 3
+    se = np.sqrt(np.diag(np.linalg.inv(M))[:dv.shape[2]])
+    n_model = prob.n_model
+    shift = {nm: float(step[j] / se[j]) for j, nm in enumerate(names) if j < n_model}
+    out.update(statistic=stat, threshold=float(thr), shift=shift,
+               offsets={outputs[i]: float(b) for i, b in zip(tested, step[dv.shape[2]:])})
+    worst = sorted(shift, key=lambda nm: -abs(shift[nm]))[:3]
+    if stat > thr and worst and abs(shift[worst[0]]) > OFFSET_SHIFT:
+        out["note"] = (
+            f"the outputs carry a constant offset that the process noise cannot explain "
+            f"(the trim's mean, {n_trim} samples before the input, subtracted from every "
+            f"sample: a gust during the trim, or a sensor bias; score test {stat:.0f} > "
+            f"{thr:.1f}; offsets "
+            + ", ".join(f"{o} {b:+.3g}" for o, b in out["offsets"].items())
+            + "): estimated output biases would move "
+            + ", ".join(f"{nm} by {shift[nm]:+.1f} std_error" for nm in worst
+                        if abs(shift[nm]) > OFFSET_SHIFT)
+            + "; these estimates and bounds do not hold: refit with output biases (bias="
+            + repr([outputs[i] for i in tested]) + ", --bias "
+            + " ".join(outputs[i] for i in tested) + ")")
+    return out
+
+
 def _noise_level(Z):
     """Measurement-noise variance per channel from second differences (white noise: var/6)."""
     s = np.var(np.diff(Z, n=2, axis=1), axis=1) / 6.0
@@ -832,7 +933,7 @@ def _start_intensities(prob, th):
 def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_state=None,
         vibration_state=None, x0=None, bias=(), hold="foh", tol=1e-6, max_iter=50, relax_tol=1e-3, max_relax=30, colored=True,
         on_singular="raise", name="", model_name=None, units=None, reference=None,
-        fd_step=1e-5, warn=True):
+        fd_step=1e-5, warn=True, trim=None):
     """Filter-error estimation: output error with a steady-state Kalman filter.
 
     Parameters
@@ -892,6 +993,17 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         Initial state of the filter (SI), default zeros.
     bias : sequence of str
         Outputs given an estimated constant bias ``bias_<output>``.
+    trim : array_like of bool, shape (N,), optional
+        The samples whose mean was subtracted from the outputs (the trim
+        before the input; :func:`sidlib.estimate` passes it).  Under process
+        noise that mean carries the disturbance of those samples, a constant
+        offset on the whole record which the filter cannot explain: the
+        outputs without an estimated bias are then tested for it (a score
+        test at the estimate, :func:`_offset_test`), and a warning names the
+        offsets and how far estimated biases would move the parameters when
+        they are significant and move a model parameter by more than
+        ``OFFSET_SHIFT`` standard errors (``info["trim"]``;
+        ``info["trim_offset_test"]`` holds the statistic).
     hold : {"foh", "zoh"}
         Input between samples: linearly interpolated (as :func:`tdoe`) or held.
     tol : float
@@ -960,6 +1072,7 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
     if hold not in _HOLDS:
         raise EstimationError(f"hold must be one of {_HOLDS}, got {hold!r}")
     t, U, Z = as_record(t_s, u, z, model)
+    n_trim = None if trim is None else int(trim_mask(trim, t).sum())
     free = list(model.free_names if free is None else free)
     shaping = _gust_states(model, gust_state)
     if shaping and process_noise is None:
@@ -991,8 +1104,11 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
     prob.R = _noise_level(Z)
     nu, _ = prob.filters(th[None])
     if not np.all(np.isfinite(nu)):
+        at = ", ".join(f"{k} = {v:.4g}" for k, v in zip(prob.names, th))
         raise EstimationError("fem: the Kalman filter cannot be formed at the starting values "
-                              "(no stabilising Riccati solution); check the model and start")
+                              f"({at}): no stabilising Riccati solution; check the model and "
+                              "start (a start estimated from a record that hardly excites the "
+                              "model can be far off)")
     mp = mle.MLProblem(residuals=prob.residuals, names=prob.names, lower=lo, upper=hi,
                        typical=typ, fd_step=fd_step)
     history, iterations, floored = [], 0, []
@@ -1016,6 +1132,13 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
                                            rtol=_PIN_STEP if converged else 1e-8)
         floored = [o for o, f in zip(model.outputs, low) if f]
         nu, _ = prob.filters(th[None])
+        if not (np.all(np.isfinite(nu)) and np.all(np.isfinite(prob.R))):
+            at = ", ".join(f"{k} = {v:.4g}" for k, v in zip(prob.names, th))
+            raise EstimationError(
+                f"fem: the Kalman filter broke down in relaxation cycle {cycle} ({at}): no "
+                "stabilising Riccati solution for the noise model the record gave; the record "
+                "does not determine the model and its noise (too short, or too little "
+                "excitation)")
         step = float(np.max(np.abs(th - th_prev) / np.maximum(np.abs(th), typ)))
         if converged:
             # polishing: the optimum pinned to rounding, so that it does not depend on the path.
@@ -1071,6 +1194,11 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
     names = [prob.names[j] for j in keep]
     info = mle.information_matrix(dv[:, :, keep], np.ones(r))
     cov, bad = mle.covariance(info, names, on_singular=on_singular)
+    offset = None
+    if n_trim is not None and not bad:
+        offset = _offset_test(prob, th, v_w, dv[:, :, keep], names, n_trim)
+        if offset["note"]:
+            warnings.warn(f"fem: {offset['note']}", FitWarning, stacklevel=2)
     cov_c = None
     if colored and not bad:
         cov_c = mle.colored_residual_covariance(v_w, dv[:, :, keep], np.ones(r), cov)
@@ -1108,4 +1236,8 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         info={"innovation_covariance": Bhat, "kalman_gain": K, "state_covariance": P,
               "measurement_noise": pd.Series(prob.R, index=outputs),
               "relaxation_cycles": cycle, "process_noise_columns": G,
-              "gust_states": gust_info, "vibration_states": _vibration_info(vib, prob, th)})
+              "gust_states": gust_info, "vibration_states": _vibration_info(vib, prob, th),
+              **({} if offset is None else {"trim_samples": offset["samples"],
+                                            "trim_offset_test": offset["statistic"],
+                                            **({"trim": offset["note"]} if offset["note"]
+                                               else {})})})

@@ -194,7 +194,7 @@ from ..exceptions import EstimationError, FitWarning
 from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_simulate,
                       simulate_linear_batch)
 from .common import (ParamMap, as_record, build_result, coloured_residuals_note, start_mapping,
-                     unstable_eigenvalue)
+                     trim_mask, unstable_eigenvalue)
 
 __all__ = ["tdoe"]
 
@@ -411,11 +411,7 @@ TRIM_SHARE = 0.5
 
 
 def _trim_mask(trim, t):
-    trim = np.asarray(trim)
-    if trim.shape != t.shape or trim.dtype != bool:
-        raise EstimationError(f"trim must be a boolean mask of the {t.size} samples, got "
-                              f"{trim.dtype} of shape {trim.shape}")
-    return trim
+    return trim_mask(trim, t)
 
 
 def _trim_note(cov_t, cov_c, names, n_trim, n_model):
