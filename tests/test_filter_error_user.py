@@ -163,3 +163,30 @@ def test_fem_refuses_a_barely_excited_unstable_record_with_a_reason(model):
         with pytest.raises(EstimationError, match="fem: the Kalman filter (cannot be formed|broke"
                                                   " down)"):
             sid.estimate(rec, model, method="fem", hold="zoh")
+
+
+def test_a_fit_that_finds_no_process_noise_says_it_is_output_error(model, tmp_path, capsys):
+    calm = gust_record(3, 0.0)
+    r, _ = _fit(calm, model)
+    assert not any(k.startswith("f_") for k in r.params.index)
+    assert "output-error fit" in r.info["no_process_noise"]
+    assert "f_alpha" in r.info["no_process_noise"] and "f_q" in r.info["no_process_noise"]
+    sid.io.write_maneuver(calm, tmp_path / "calm.csv")
+    (tmp_path / "sp.toml").write_text(SP_TOML)
+    assert cli.main(["estimate", str(tmp_path / "calm.csv"), "--model", str(tmp_path / "sp.toml"),
+                     "--method", "fem"]) == 0
+    assert "note: fem found no process noise" in capsys.readouterr().out
+
+
+def test_a_gust_record_has_no_output_error_note(model):
+    r, _ = _fit(gust_record(101, 0.02), model, bias=["alpha", "q"])
+    assert r.params["f_alpha"] > 0 and "no_process_noise" not in r.info
+
+
+def test_the_measurement_noise_floor_warning_names_both_causes(model):
+    # white sensors, R of alpha small against the gust's per-sample effect (2.5e-7 rad^2
+    # against 8e-6): the relaxation floors it, which is not a filtered sensor
+    rec = gust_record(101, 0.02)
+    t, U, Z = rec.t, rec["de"][None], np.vstack([rec["alpha"], rec["q"]])
+    with pytest.warns(FitWarning, match=r"\['alpha'\].*too small against the process noise"):
+        sid.estimation.fem(t, U, Z, model)

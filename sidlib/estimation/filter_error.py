@@ -1047,7 +1047,10 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
         ``measurement_noise``, ``relaxation_cycles`` and ``gust_states``
         (name -> ``tau_s``, ``rms``, ``unit``) and ``vibration_states``
         (name -> ``frequency_hz``, ``damping``, ``rms_angle_rad``,
-        ``rms_rate_rad_s``, ``outputs``).  With gust or vibration states the
+        ``rms_rate_rad_s``, ``outputs``); ``no_process_noise`` (a note) when
+        every intensity ends at zero; with ``trim``, ``trim_samples``,
+        ``trim_offset_test`` (the score statistic) and ``trim`` (a note) when
+        the offset test warns.  With gust or vibration states the
         filter's matrices include them (after the model's states: the
         vibration's angle and rate, then the gusts), and so does the fitted
         model of a vibration state.
@@ -1181,15 +1184,23 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
     if floored:
         warnings.warn(f"fem: the process noise explains all of the innovations of {floored}; "
                       "their measurement noise sits at its floor, 1e-3 of the innovation "
-                      "variance (F-R compensation): the noise model does not fit these "
-                      "channels (e.g. filtered, non-white measurements)", FitWarning,
-                      stacklevel=2)
+                      "variance (F-R compensation), not estimated: either the noise model "
+                      "does not fit these channels (filtered, non-white measurements; a "
+                      "coloured gust fitted as white noise: gust_state) or their measurement "
+                      "noise is too small against the process noise to be told apart from "
+                      "it; the innovations may then be coloured (compare "
+                      "std_error_corrected)", FitWarning, stacklevel=2)
     Bhat = nu[0] @ nu[0].T / N
     prob.Linv = np.linalg.inv(np.linalg.cholesky(Bhat))
     history.append(float(N * r + N * np.linalg.slogdet(Bhat)[1]))
     v_w, dv = mp.evaluate(th)
     # intensities at their zero bound have no sensitivity and no bound: report them fixed
     at_zero = [j for j in range(prob.n_model, prob.n_model + prob.n_f) if th[j] <= 0.0]
+    no_noise = None
+    if prob.n_f and len(at_zero) == prob.n_f:
+        no_noise = ("fem found no process noise: every intensity ("
+                    + ", ".join(prob.f_names) + ") ends at zero, so this is the output-error "
+                    "fit (method tdoe gives the same estimates)")
     keep = [j for j in range(len(prob.names)) if j not in at_zero]
     names = [prob.names[j] for j in keep]
     info = mle.information_matrix(dv[:, :, keep], np.ones(r))
@@ -1237,6 +1248,7 @@ def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_sta
               "measurement_noise": pd.Series(prob.R, index=outputs),
               "relaxation_cycles": cycle, "process_noise_columns": G,
               "gust_states": gust_info, "vibration_states": _vibration_info(vib, prob, th),
+              **({} if no_noise is None else {"no_process_noise": no_noise}),
               **({} if offset is None else {"trim_samples": offset["samples"],
                                             "trim_offset_test": offset["statistic"],
                                             **({"trim": offset["note"]} if offset["note"]
