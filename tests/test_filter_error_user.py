@@ -190,3 +190,20 @@ def test_the_measurement_noise_floor_warning_names_both_causes(model):
     t, U, Z = rec.t, rec["de"][None], np.vstack([rec["alpha"], rec["q"]])
     with pytest.warns(FitWarning, match=r"\['alpha'\].*too small against the process noise"):
         sid.estimation.fem(t, U, Z, model)
+
+
+def test_with_output_biases_fems_bounds_hold_under_a_gust(model):
+    # the advice of the offset warning, as a Monte Carlo (audit: 30 seeds, scatter/s.e.
+    # 0.77-1.08, |bias| <= 0.44 scatter): here 8 seeds, the pooled errors in standard
+    # errors of the five parameters (40 values, rms known to about +-25 %)
+    z = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for seed in range(200, 208):
+            r = sid.estimate(gust_record(seed, 0.02), model, method="fem", bias=["alpha", "q"])
+            z.append((r.params[list(TRUTH)] - np.array(list(TRUTH.values())))
+                     / r.std_errors[list(TRUTH)])
+    z = np.array(z)
+    rms = float(np.sqrt(np.mean(z ** 2)))
+    assert 0.6 < rms < 1.5, z.round(2)
+    assert np.abs(z).max() < 4.0, z.round(2)

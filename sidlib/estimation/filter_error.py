@@ -128,6 +128,21 @@ times more (its fits wander); the same fits with white process noise on
 every state instead are biased by 1.4–9.8 scatters with scatter/s.e.
 1.4–2.1 — a coloured gust needs its state.
 
+*A user's record and the trim.*  :func:`sidlib.estimate` takes the signals
+about their trim mean; under a gust that mean holds the gust's response, a
+constant offset on the whole record that the filter cannot explain.  On the
+generic short period (``tests/short_period.py``: white gust 0.02 rad/√s on
+``alpha'``, 20 s at 50 Hz, 30 seeds) default fem's ``Ma`` scattered 3.7
+times its bound (bias 0.9 scatter), at 0.06 rad/√s 7 of 30 fits ended far
+off (``Ma`` −354 to −9114), as did the unstable variant's bounds (4.8) and
+the coloured gust's with ``gust_state``; with output biases
+(``bias=[outputs]``) the same records give s.e./scatter 0.77–1.08 (white),
+0.91–1.09 (gust state), 0.95–1.25 (unstable, ``Ma = +5`` under feedback),
+|bias| at most 0.6 scatter (at 0.06 rad/√s: 0.58–1.08, ``Za`` biased by
+1.0).  ``fem(trim=...)`` (passed by
+:func:`sidlib.estimate`) tests for the offset and warns when biases would
+move a parameter by more than a standard error.
+
 *The rig models under a slow gust (issue 13).*  The pitch, yaw and roll
 models (Eqs. 2–4) with a first-order gust of 0.5 s entering one state
 equation like the stiffness state (``q' += m_w w_g``, ``r' += n_v v_g``;
