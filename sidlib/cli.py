@@ -270,6 +270,11 @@ def _cmd_estimate(args):
             raise _UserError(f"--bias is an option of tdoe and fem, not of {args.method} (the "
                              "frequency-domain methods leave out 0 Hz, where a bias is)")
         extra["bias"] = list(args.bias)
+    if args.hold:
+        if args.method != "fem":
+            raise _UserError(f"--hold is an option of fem, not of {args.method} (tdoe "
+                             "interpolates the input linearly)")
+        extra["hold"] = args.hold
     if args.estimate_x0:
         if args.method != "tdoe":
             raise _UserError(f"--estimate-x0 is an option of tdoe, not of {args.method} "
@@ -696,6 +701,9 @@ def build_parser():
     s.add_argument("--bias", nargs="+", metavar="OUTPUT",
                    help="tdoe and fem: also estimate a constant bias of these outputs "
                         "(parameters bias_OUTPUT)")
+    s.add_argument("--hold", choices=["foh", "zoh"],
+                   help="fem: the input between samples, linearly interpolated (foh, the "
+                        "default) or held (zoh: a digital controller's command)")
     s.add_argument("--estimate-x0", nargs="+", metavar="STATE",
                    help="tdoe: also estimate the initial value of these states (parameters "
                         "x0_STATE), for a record that starts in motion (with --no-detrend)")

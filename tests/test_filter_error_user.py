@@ -207,3 +207,22 @@ def test_with_output_biases_fems_bounds_hold_under_a_gust(model):
     rms = float(np.sqrt(np.mean(z ** 2)))
     assert 0.6 < rms < 1.5, z.round(2)
     assert np.abs(z).max() < 4.0, z.round(2)
+
+
+def test_hold_zoh_fits_a_held_input_from_the_command_line(model, tmp_path, capsys):
+    # the unstable short period flown by an alpha feedback whose elevator is held between
+    # samples: --hold zoh is the record's hold; tdoe has no such option
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = gust_record(11, 0.02, truth=dict(TRUTH, Ma=5.0), feedback=0.8)
+    sid.io.write_maneuver(rec, tmp_path / "held.csv")
+    (tmp_path / "sp.toml").write_text(SP_TOML)
+    args = ["estimate", str(tmp_path / "held.csv"), "--model", str(tmp_path / "sp.toml"),
+            "--bias", "alpha", "q"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert cli.main(args + ["--method", "fem", "--hold", "zoh"]) == 0
+    row = [ln.split() for ln in capsys.readouterr().out.splitlines() if ln.startswith("Ma ")][0]
+    assert abs(float(row[1]) - 5.0) < 3 * float(row[2])
+    assert cli.main(args + ["--method", "tdoe", "--hold", "zoh"]) == 2
+    assert "--hold is an option of fem" in capsys.readouterr().err
