@@ -108,7 +108,8 @@ import numpy as np
 from .exceptions import (CompatibilityWarning, ConvergenceWarning, IdentifiabilityError,
                          IdentifiabilityWarning, InputError, ManeuverError, SaturationWarning)
 from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, find_saturation
-from .mle import MLProblem, _identifiability, minimize_ml
+from .mle import MLProblem, minimize_ml
+from .mle import covariance as ml_covariance   # (compat has a covariance= option)
 from .transforms import smooth
 from .results import (FitResult, axis_index, frame_from_dict, frame_to_dict, json_number, labels,
                       with_fit_fields_doc)
@@ -417,9 +418,10 @@ def _fit(problem, max_iter, tol):
     # barely bend the sensitivities): say so now, not after max_iter iterations that creep
     # along the singular direction (30-60 s with nonlinear kinematics and attitude errors)
     w0 = 1.0 / np.maximum(np.mean(v0 * v0, axis=1), 1e-300)       # the fit's first weights
-    ok, bad, _ = _identifiability(np.einsum("onp,o,onq->pq", S0, w0, S0), list(problem.names))
-    if not ok:
-        refuse(bad)
+    try:
+        ml_covariance(np.einsum("onp,o,onq->pq", S0, w0, S0), list(problem.names))
+    except IdentifiabilityError as exc:
+        refuse(exc.params)
     ml = MLProblem(residuals, list(problem.names), jacobian=jacobian)
     try:
         fit = minimize_ml(ml, th0, tol=tol, max_iter=max_iter, warn=False)
