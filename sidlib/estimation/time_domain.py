@@ -416,10 +416,6 @@ class _TimeProblem:
 TRIM_SHARE = 0.5
 
 
-def _trim_mask(trim, t):
-    return trim_mask(trim, t)
-
-
 def _trim_note(cov_t, cov_c, names, n_trim, n_model):
     """What to say when the trim's error is most of a model parameter's corrected variance."""
     with np.errstate(all="ignore"):
@@ -635,7 +631,7 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
                 cov_c, mle.autoregressive_residual_covariance(fit.v, fit.dv, fit.s, fit.cov))
     info = None if cov_c is None else {"corrected_bounds": colored}
     if trim is not None and cov_c is not None:
-        cov_t = mle.trim_offset_covariance(fit.v, fit.dv, fit.s, fit.cov, _trim_mask(trim, t))
+        cov_t = mle.trim_offset_covariance(fit.v, fit.dv, fit.s, fit.cov, trim_mask(trim, t))
         # the colour note is about the residuals, not the trim
         info["coloured_residuals"] = coloured_residuals_note(fit.cov, cov_c, prob.names)
         cov_c = cov_c + cov_t
