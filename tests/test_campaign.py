@@ -110,15 +110,28 @@ def test_sigkill_then_resume_equals_uninterrupted(reference, tmp_path):
     _same(res.results, ref.results)
 
 
-def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes(reference,
-                                                                                  tmp_path):
-    spec, ref = reference
+@pytest.fixture(scope="module")
+def reference_long(tmp_path_factory):
+    """An uninterrupted pool run of the sweep with 30 seeds (60 runs): its runs take 15-20 ms
+    each now (issue 12), and the 8-run sweep could end between two polls of the test, before
+    its Ctrl-C (exit 0 instead of 130 under a loaded CI)."""
+    d = tmp_path_factory.mktemp("ref_long")
+    spec = _write(d, SPEC.format(seeds=30, sweep=PW))
+    return spec, run_campaign(spec, d / "out", workers=2, progress=False)
+
+
+def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes(
+        reference_long, tmp_path):
+    spec, ref = reference_long
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "sidlib", "campaign", str(spec), "--out", str(out),
            "--workers", "2"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # Ctrl-C as a terminal delivers it: a suite started in the background (`make test &`)
+    # passes SIGINT on ignored, and the campaign would then rightly run on to the end
     proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait_for_runs(proc, out)
         # a terminal's Ctrl-C: SIGINT to the whole process group, the pool's workers too
@@ -131,8 +144,8 @@ def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes
     assert proc.returncode == 130
     assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr, stderr
     saved = len(list((out / "runs").glob("*.parquet")))
-    assert 2 <= saved < 8
-    assert stderr.strip() == (f"interrupted: {saved} of 8 runs saved in {out}; the same "
+    assert 2 <= saved < 60
+    assert stderr.strip() == (f"interrupted: {saved} of 60 runs saved in {out}; the same "
                               "command resumes")
     time.sleep(0.5)
     with pytest.raises(ProcessLookupError):     # no worker of the pool is left running
