@@ -865,7 +865,9 @@ def _offset_test(prob, th, v_w, dv, names, n_trim):
     if not tested:
         return out
     Z0 = prob.Z
-    base = prob.filters(th[None])[0][0]
+    # the innovations at the estimate, from the fit's whitened ones (v_w = L⁻¹ ν): one
+    # filter pass fewer than filtering the record again (a third of the test's cost)
+    base = np.linalg.solve(prob.Linv, v_w)
     cols = []
     try:
         for i in tested:
