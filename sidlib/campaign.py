@@ -1038,17 +1038,18 @@ class CampaignResult:
                 f"(done before) in {self.wall_s:.1f} s -> {self.out_dir / 'results.parquet'}")
         bad = self.failures()
         t = self.results
-        if "warnings" in t and t["warnings"].notna().any():
-            w = t[t["warnings"].notna()].drop_duplicates("run_id")
-            varying = [k for k in self.keys if t[k].astype(str).nunique() > 1]
-            line += (f"; {len(w)} of {t['run_id'].nunique()} runs warned (the table's "
-                     f"'warnings'), the first ({_run_label(w.iloc[0], varying)}): "
-                     f"{w.iloc[0]['warnings'].split(' | ')[0]}")
+        warned = t[t["warnings"].notna()] if "warnings" in t else t.iloc[:0]
+        if not (len(bad) or len(warned)):
+            return line
+        n = t["run_id"].nunique()
+        varying = [k for k in self.keys if t[k].astype(str).nunique() > 1]
+        if len(warned):
+            first = warned.iloc[0]
+            line += (f"; {warned['run_id'].nunique()} of {n} runs warned (the table's "
+                     f"'warnings'), the first ({_run_label(first, varying)}): "
+                     f"{first['warnings'].split(' | ')[0]}")
         if len(bad):
             first = bad.iloc[0]
-            n = self.results["run_id"].nunique()
-            t = self.results
-            varying = [k for k in self.keys if t[k].astype(str).nunique() > 1]
             line += (f"; {'all ' if self.all_failed else ''}{len(bad)} of {n} runs failed, "
                      f"the first ({_run_label(first, varying)}): {first['error']}")
         return line

@@ -41,6 +41,7 @@ from ..exceptions import (
     ManeuverError,
     RecordWarning,
 )
+from ..io import REQUIRED_COLUMNS
 from ..results import EstimationResult, deferred, deferred_frame, deferred_series, fit_metrics
 from .._lazy import isinstance_of, lazy_module
 
@@ -584,8 +585,10 @@ def _warn_not_at_rest(what, method):
                   RecordWarning, stacklevel=4)
 
 
-#: The gyro and the attitude it integrates on each single-axis rig (theta' = q exactly there).
-_RIG_GYRO_ATTITUDE = {"pitch": ("q", "theta"), "yaw": ("r", "psi"), "roll": ("p", "phi")}
+#: The gyro and the attitude it integrates on each single-axis rig (theta' = q exactly there):
+#: the columns the reader requires of that axis after its surface.
+_RIG_GYRO_ATTITUDE = {axis: tuple(REQUIRED_COLUMNS[axis][1:3])
+                      for axis in ("pitch", "yaw", "roll")}
 
 #: Gyro scale error [-] against its attitude beyond which an uncompensated gyro warns.
 GYRO_SCALE_LIMIT = 0.01
