@@ -74,7 +74,7 @@ __all__ = [
 ]
 
 #: Quadrature rules understood by ``end_correction``.
-END_CORRECTIONS = ("cubic", "trapezoid", "none")
+END_CORRECTIONS = ("cubic", "linear", "trapezoid", "none")
 
 _MIN_SAMPLES = 8
 
@@ -340,6 +340,8 @@ def _quadrature_weights(theta, rule):
     theta = np.asarray(theta, dtype=float)
     if rule == "none":
         return np.ones_like(theta, dtype=complex), np.zeros(theta.shape + (4,), complex)
+    if rule == "linear":
+        return _linear_weights(theta)
     if rule == "trapezoid":
         d = np.zeros(theta.shape + (4,), complex)
         d[..., 0] = -0.5
@@ -358,6 +360,23 @@ def _quadrature_weights(theta, rule):
         for k in range(max(1, j - 2), j + 2):
             c += ph(k) * g[..., j - k + 1]
         d[..., j] = c - ph(j) * W
+    return W, d
+
+
+def _linear_weights(theta):
+    """W(θ) and d_j(θ) of the exact integral of the piecewise-linear interpolant.
+
+    Sample ``j`` carries the hat function on ``[j-1, j+1]``; its integral
+    with ``e^{-jθs}`` is ``W = 2 Re h`` with ``h = ∫_0^1 (1 − s) e^{-jθs} ds``
+    (``W = sinc²(θ/2)``); the first sample keeps only the half ``h`` (so
+    ``d_0 = h − W``, ``d_1..3 = 0``), the last the conjugate half.  The
+    same samples read as linear between them, a first-order hold (tdoe's
+    and fem's ``hold="foh"``), instead of the cubic of ``"cubic"``.
+    """
+    h = (np.exp(-1j * theta[..., None] * _GL_NODES) * (_GL_WEIGHTS * (1.0 - _GL_NODES))).sum(-1)
+    W = (2.0 * h.real).astype(complex)
+    d = np.zeros(theta.shape + (4,), complex)
+    d[..., 0] = h - W
     return W, d
 
 
@@ -528,9 +547,11 @@ class FourierTransform:
         :data:`MAX_BAND_FREQUENCIES` frequencies, and at most 1000 on a grid
         finer than 1/(10 T), T = n·dt (:class:`~sidlib.exceptions.InputError`
         otherwise, saying the df that works).
-    end_correction : {"cubic", "trapezoid", "none"}
+    end_correction : {"cubic", "linear", "trapezoid", "none"}
         ``"cubic"``: exact integral of the piecewise-cubic interpolant
-        (error O(dt^4) for smooth records); ``"trapezoid"``: trapezoid rule;
+        (error O(dt^4) for smooth records); ``"linear"``: exact integral of
+        the piecewise-linear interpolant (the samples read as a first-order
+        hold); ``"trapezoid"``: trapezoid rule;
         ``"none"``: ``dt`` times the plain discrete sum (the DFT
         approximation, error O(dt) when the record does not end at zero).
 
@@ -629,6 +650,67 @@ class FourierTransform:
             Read-only (shared with the transform's cached tables).
         """
         return self._endphase
+
+    def rule_change(self, X, x, rule):
+        """How ``X``, this transform of ``x``, changes when ``x`` is integrated with another rule.
+
+        The rules differ only in the weights ``W`` and the end corrections
+        applied to the same plain sum (:attr:`quadrature_weights`), so the
+        sum is recovered from ``X`` (``W`` of the cubic rule is at least
+        0.43 up to Nyquist, the others' 1) and reweighted: the change is ``r X + c``
+        (:meth:`rule_change_parts`), a few vector operations, no second
+        transform.
+
+        Parameters
+        ----------
+        X : complex ndarray (..., n_freq)
+            This transform of ``x`` (frequency last), units of x times s.
+        x : ndarray (..., n)
+            The samples (time last); only the first and last four are read.
+        rule : {"cubic", "linear", "trapezoid", "none"}
+            The other rule.
+
+        Returns
+        -------
+        complex ndarray (..., n_freq)
+            The transform under ``rule`` minus ``X``, units of x times s.
+        """
+        r, c = self.rule_change_parts(x, rule)
+        return r * X + c
+
+    def rule_change_parts(self, x, rule):
+        """The change of the transform under another rule as ``r X + c`` (:meth:`rule_change`).
+
+        ``r = W'/W − 1`` per frequency, the same for every record, and ``c``
+        from the first and last four samples alone (zero for a record at
+        zero at both ends).
+
+        Parameters
+        ----------
+        x : ndarray (..., n)
+            The samples (time last).
+        rule : {"cubic", "linear", "trapezoid", "none"}
+            The other rule.
+
+        Returns
+        -------
+        r : complex ndarray (n_freq,)
+            Read-only (cached with the grid).
+        c : complex ndarray (..., n_freq)
+            Units of x times s.
+        """
+        if rule not in END_CORRECTIONS:
+            raise InputError(f"rule must be one of {END_CORRECTIONS}, got {rule!r}")
+        theta, n, own, E = self._theta, self.n, self.end_correction, self._E
+
+        def build():
+            W2 = _cached_weights(theta, rule)[0]
+            E2 = _end_table(theta, n, rule)[1]
+            r = W2 / self._W - 1.0
+            G = (E2 - E) - E * r                # the ends' part of X removed, theirs added
+            return r, G
+        r, G = _WEIGHTS.get(("rule", own, rule, n, theta.size, theta.tobytes()), build)
+        return r, (self.dt * np.asarray(x)[..., self._ends]) @ G
 
     def dft_sum(self, x, axis=-1):
         """The plain sum Σ_j x_j e^{-jω_k j dt} (no dt, no end correction)."""
