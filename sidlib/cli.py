@@ -295,7 +295,7 @@ def _cmd_estimate(args):
                 if res.info.get("trim_samples") else "")
         print(f"std_error_corrected: {_CORRECTIONS.get(res.info['corrected_bounds'], '')}"
               f" ({res.info['corrected_bounds']}){trim}")
-    for key in ("coloured_residuals", "trim", "grid", "no_process_noise"):
+    for key in ("coloured_residuals", "trim", "grid", "no_process_noise", "intersample"):
         if res.info.get(key):
             print(f"note: {res.info[key]}")
     if res.info.get("corrected_bounds_withheld"):

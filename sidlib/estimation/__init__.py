@@ -61,7 +61,7 @@ from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
 from .common import (FrequencyData, frequency_data, input_units, prepare_maneuver,
-                     record_digest, trim_window, unstable_eigenvalue)
+                     record_digest, servo_inputs, trim_window, unstable_eigenvalue)
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -435,6 +435,8 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
         if start_note is not None:
             res.info["start"] = start_note
     else:
+        if maneuver is not None:
+            common["servo_inputs"] = servo_inputs(maneuver, model, servo)
         res = METHODS[method](t, U, Z, model, band_hz=band_hz, df_hz=df_hz, name=name, **common)
     res.info["model_definition"] = definition
     if maneuver is not None:

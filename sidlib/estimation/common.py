@@ -50,6 +50,7 @@ pd = lazy_module("pandas")
 
 __all__ = [
     "END_TERM_SHIFT",
+    "INTERSAMPLE_SHIFT",
     "MIN_R_SQUARED",
     "FrequencyData",
     "ParamMap",
@@ -65,16 +66,19 @@ __all__ = [
     "frequency_covariances",
     "frequency_result",
     "input_onset",
+    "intersample_shift",
     "input_units",
     "noise_kernel",
     "not_at_rest",
     "prepare_maneuver",
     "record_digest",
+    "servo_inputs",
     "start_mapping",
     "trim_mask",
     "trim_window",
     "unstable_eigenvalue",
     "warn_if_end_terms_matter",
+    "warn_if_intersample_matters",
     "warn_unless_at_rest",
 ]
 
@@ -704,18 +708,22 @@ def warn_if_end_terms_matter(res, method):
     bool
         True when it warned.
     """
-    shift = res.info.get("end_term_shift")
-    if not shift:
-        return False
-    worst, size = None, END_TERM_SHIFT
-    for k, v in shift.items():
-        if abs(v) > size:                        # NaN is never larger
-            worst, size = k, abs(v)
+    worst, size = _largest_shift(res.info.get("end_term_shift"), END_TERM_SHIFT)
     if worst is None:
         return False
     _warn_not_at_rest(f"fitting its end state would move {worst} by {size:.1f} standard "
                       "errors: the response still moves at the end", method)
     return True
+
+
+def _largest_shift(shift, limit):
+    """``(name, |shift|)`` of the largest of ``shift`` (name -> s.e.) past ``limit``, else
+    ``(None, limit)``; NaN is never larger."""
+    worst, size = None, limit
+    for k, v in (shift or {}).items():
+        if abs(v) > size:
+            worst, size = k, abs(v)
+    return worst, size
 
 
 def end_phase(data):
@@ -788,6 +796,163 @@ def end_term_shift(fit, G, se):
         except np.linalg.LinAlgError:
             y = np.full(n, np.nan)
     return (X @ y) / se
+
+#: Predicted move of an estimate, in its standard errors, beyond which a
+#: frequency-domain fit warns that its estimates depend on how the input went
+#: between its samples (:func:`warn_if_intersample_matters`): one standard
+#: error, as :data:`END_TERM_SHIFT`.  Monte Carlo (20 seeds a case; a generic
+#: short period, 12 s, a 3-2-1-1 of 0.4 s pulses, its input truly linear between
+#: samples or through a 0.15 s lag): the predicted move of Mde against the
+#: measured one (the fit with the input read linear minus the fit, over the
+#: s.e.), fdoe: 8 Hz -4.57 and -4.68 (linear input), -3.57 and -3.59 (smooth);
+#: 10 Hz -4.18/-4.29, -2.87/-3.05; 20 Hz -2.01/-2.03, -1.28/-1.29; 50 Hz
+#: -0.53/-0.53, -0.33/-0.33; 100 Hz -0.19, -0.12; fdee 2/3 to 3/5 of those
+#: (20 Hz smooth: -0.80/-0.81); the largest single miss 0.49 at a move of 4.6.
+#: Every record warns at 8-20 Hz (but fdee's at 20 Hz, smooth input) and none at
+#: 50-100 Hz.  The committed records' inputs come through the servo (not
+#: checked); ``data/examples``: at most 0.24.  ``benchmarks/intersample_montecarlo.py``
+#: repeats it.
+INTERSAMPLE_SHIFT = 1.0
+
+#: The reading of the input between samples that the check compares with the transform's.
+INTERSAMPLE_RULE = "linear"
+
+
+def input_rule_change(data, known=None):
+    """How the input transforms change when the input is read linear between samples.
+
+    The finite Fourier transform integrates the cubic interpolant of the
+    samples; a first-order hold (tdoe's reading) is as consistent with
+    them.  The change costs a few vector operations on ``data.U``
+    (:meth:`sidlib.transforms.FourierTransform.rule_change`).
+
+    Parameters
+    ----------
+    data : FrequencyData
+    known : sequence of bool, optional
+        Per input, whether its course between samples is known (a
+        command's response through an actuator model, :func:`servo_inputs`):
+        such an input keeps its transform (its change is zero).
+
+    Returns
+    -------
+    complex ndarray (n_inputs, n_freq) or None
+        Units of the input times s; None when ``data`` has no transform or
+        no time-domain input (the samples are needed), or when every
+        input's course is known.
+    """
+    ft = data.transform
+    if ft is None or data.u is None or ft.end_correction == INTERSAMPLE_RULE:
+        return None
+    if known is not None and any(known):
+        if all(known):
+            return None
+        dU = ft.rule_change(data.U, data.u, INTERSAMPLE_RULE)
+        dU[np.asarray(known, bool)] = 0.0
+        return dU
+    return ft.rule_change(data.U, data.u, INTERSAMPLE_RULE)
+
+
+def servo_inputs(maneuver, model, servo=None):
+    """The model inputs that :func:`prepare_maneuver` computes from commands through a servo.
+
+    Their course between samples is the actuator model's response to the
+    held (or interpolated) command, not an assumption about the samples:
+    the frequency-domain methods' check of the input's reading leaves them
+    out (:func:`input_rule_change`).
+
+    Parameters
+    ----------
+    maneuver : sidlib.io.Maneuver
+    model : LinearModel
+    servo : as :func:`prepare_maneuver`'s
+
+    Returns
+    -------
+    list of bool
+        Per model input.
+    """
+    columns = maneuver.columns
+    need = {k for k in model.inputs if k not in columns and f"{k}_cmd" in columns}
+    # which of them _servo_of gives no servo (its errors were raised by prepare_maneuver):
+    # servo="none", or a dict's None; any other choice gives every command a servo
+    if isinstance(servo, str) and servo == "none":
+        need = set()
+    elif isinstance(servo, dict):
+        need = {k for k in need if servo.get(k) is not None}
+    return [k in need for k in model.inputs]
+
+
+def intersample_shift(fit, change, se):
+    """How far reading the input by the other rule would move each estimate, in standard errors.
+
+    One Gauss-Newton step from the fit's estimate with the residuals changed
+    by ``change`` (their change under the input's other reading; the
+    gradient is zero at the estimate):
+
+        δθ = −2 P_θ Re Σ_o Σ_k ∂v_okᴴ δv_ok / s_o,
+
+    ``P_θ = (2 Re Σ ∂vᴴ S⁻¹ ∂v)⁻¹`` the fit's covariance.
+
+    Parameters
+    ----------
+    fit : sidlib.mle.MLFit
+        The fit at its estimate: ``dv``, ``s`` and ``cov``.
+    change : complex ndarray (n_out, n_freq)
+        The change of the residuals, δv.
+    se : ndarray (n_model,)
+        The standard errors the result reports for the first ``n_model``
+        parameters (NaN where not positive).
+
+    Returns
+    -------
+    ndarray (n_model,)
+        The predicted change over the standard error; NaN where it is not
+        defined.
+    """
+    n = len(se)
+    if fit.cov is None:
+        return np.full(n, np.nan)
+    p = fit.dv.shape[2]
+    g = (np.conj(change / fit.s[:, None]).reshape(-1) @ fit.dv.reshape(-1, p)).real
+    return (-2.0 * (fit.cov[:n] @ g)) / se
+
+
+def warn_if_intersample_matters(res, method, dt_s):
+    """Warn (:class:`FitWarning`) when the input's reading between samples moves an estimate.
+
+    Reads ``res.info["intersample_shift"]`` (:func:`intersample_shift`).  The
+    samples cannot tell whether the input was cubic or linear between them;
+    on a short period sampled at 8-10 Hz the two readings put ``Mde`` 3-4
+    standard errors apart.  Past :data:`INTERSAMPLE_SHIFT` the estimate is
+    not supported by the data alone: ``res.info["intersample"]`` says so
+    (``sidlib estimate`` prints it as a note) and a warning is issued.
+
+    Parameters
+    ----------
+    res : sidlib.results.EstimationResult
+    method : {"fdoe", "fdee"}
+    dt_s : float, s
+        Sample interval (named in the message).
+
+    Returns
+    -------
+    bool
+        True when it warned.
+    """
+    worst, size = _largest_shift(res.info.get("intersample_shift"), INTERSAMPLE_SHIFT)
+    if worst is None:
+        return False
+    msg = (f"{method}: reading the input linear between its samples instead of cubic would "
+           f"move {worst} by {size:.1f} standard errors, and the samples (every {dt_s:.3g} s) "
+           "cannot tell which it was: the estimates rest on that assumption, not on the "
+           "data; sample the input faster, or fit with tdoe (which reads the input linear "
+           "between samples) or fem (hold='foh' or 'zoh', --hold) when you know how it was "
+           "held")
+    res.info["intersample"] = msg
+    warnings.warn(msg, FitWarning, stacklevel=3)
+    return True
+
 
 def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
     """Warn (:class:`RecordWarning`) when the trim taken as the rest level is not at rest.
@@ -1695,7 +1860,7 @@ def coarse_grid_note(data):
 
 def frequency_result(fit, names, pm, data, model, *, method, name, model_name, reference,
                      time_response, n_model, noise_names=None, Zf=None, Yf=None,
-                     end_terms=None):
+                     end_terms=None, input_change=None):
     """Wrap a frequency-domain fit (fdee or fdoe) as an EstimationResult.
 
     Parameters
@@ -1733,6 +1898,10 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         The residuals' sensitivity to the end state: with it,
         ``info["end_term_shift"]`` holds :func:`end_term_shift` per model
         parameter (in standard errors).
+    input_change : complex ndarray (n_channels, n_freq), optional
+        The residuals' change when the input is read linear between samples
+        (:func:`input_rule_change`): with it, ``info["intersample_shift"]``
+        holds :func:`intersample_shift` per model parameter.
 
     Returns
     -------
@@ -1749,6 +1918,10 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
         var = np.diagonal(cov)[:n_model]
         shift = end_term_shift(fit, end_terms, np.sqrt(np.where(var > 0, var, np.nan)))
         extra["end_term_shift"] = dict(zip(names[:n_model], shift.tolist()))
+    if input_change is not None:
+        var = np.diagonal(cov)[:n_model]
+        shift = intersample_shift(fit, input_change, np.sqrt(np.where(var > 0, var, np.nan)))
+        extra["intersample_shift"] = dict(zip(names[:n_model], shift.tolist()))
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z

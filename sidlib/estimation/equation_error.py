@@ -44,8 +44,8 @@ from .. import mle
 from .._cache import BoundedCache
 from .._grid import DELAY_GRID_RTOL, first_off_step
 from ..exceptions import EstimationError
-from .common import (ParamMap, end_phase, frequency_data, frequency_result,
-                     warn_if_end_terms_matter, warn_unless_at_rest)
+from .common import (ParamMap, end_phase, frequency_data, frequency_result, input_rule_change,
+                     warn_if_end_terms_matter, warn_if_intersample_matters, warn_unless_at_rest)
 
 __all__ = ["equation_error_fit", "fdee"]
 
@@ -536,7 +536,7 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
 def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz=0.02,
          start=None, free=None, delay_start="grid", delay_grid_s=None, tol=1e-6, max_iter=100,
          on_singular="raise", name="", model_name=None, reference=None, time_response=True,
-         warn=True):
+         warn=True, servo_inputs=None):
     """Frequency-domain equation-error estimation (Eqs. 18–19).
 
     Parameters
@@ -580,12 +580,15 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         Simulate the fitted model over the record for the result.
     warn : bool
         Warn when not converged.
+    servo_inputs : sequence of bool, optional
+        Per input, whether it is a command's response through an actuator
+        model (see :func:`~sidlib.estimation.output_error.fdoe`).
 
     Returns
     -------
     sidlib.results.EstimationResult
         ``method="fdee"``; ``noise`` and ``residuals_f`` per state equation
-        (``w_dot``, ``q_dot`` ...).
+        (``w_dot``, ``q_dot`` ...); ``info["intersample_shift"]`` as fdoe's.
 
     Raises
     ------
@@ -621,10 +624,26 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
                            model_name=model_name, reference=reference,
                            time_response=time_response, n_model=len(pm.names),
                            noise_names=ee.names, Zf=ee.measured, Yf=ee.measured - fit.v,
-                           end_terms=_end_sensitivity(ee, data))
+                           end_terms=_end_sensitivity(ee, data),
+                           input_change=_equation_change(ee, fit.theta, data, servo_inputs))
     if warn and not warned:
         warn_if_end_terms_matter(res, "fdee")
+    if warn:
+        warn_if_intersample_matters(res, "fdee", getattr(data.transform, "dt", float("nan")))
     return res
+
+
+def _equation_change(ee, th, fd, known):
+    """The equation residuals' change at ``th`` for the input read linear between samples
+    (:func:`~sidlib.estimation.common.input_rule_change`), or None.
+
+    The residuals are linear in the transforms: their value on the input's
+    change with the outputs zeroed is the change.
+    """
+    dU = input_rule_change(fd, known)
+    if dU is None:
+        return None
+    return ee.on(dataclasses.replace(fd, U=dU, Z=np.zeros_like(fd.Z)))(th)[0]
 
 
 def _end_sensitivity(ee, fd):

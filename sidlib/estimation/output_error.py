@@ -158,14 +158,16 @@ DFT of noise) and ch. 9 (covariance of the estimates).
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
 
 from .. import mle
 from ..exceptions import EstimationError
-from .common import (ParamMap, end_phase, frequency_data, frequency_result,
-                     warn_if_end_terms_matter, warn_unless_at_rest)
+from .common import (INTERSAMPLE_RULE, ParamMap, end_phase, frequency_data, frequency_result,
+                     input_rule_change, warn_if_end_terms_matter, warn_if_intersample_matters,
+                     warn_unless_at_rest)
 from .equation_error import StructureError, equation_error_fit
 
 __all__ = ["fdoe"]
@@ -258,9 +260,11 @@ class _FreqResponse:
         pm, fd, jw = self.pm, self.fd, self.jw
         A, B, C, D = pm.matrices(th)
         tau = pm.delays(th)
-        Ue = fd.U * np.exp(-np.outer(tau, jw)) if np.any(tau) else fd.U    # (m, F)
+        phase = np.exp(-np.outer(tau, jw)) if np.any(tau) else None
+        Ue = fd.U * phase if phase is not None else fd.U          # (m, F)
         R = _resolvent(jw, A)                                     # (n, n, F)
-        self.last = (th.tobytes(), C, R)        # for the end-term check at the estimate
+        # for the end-term and intersample checks at the estimate
+        self.last = (th.tobytes(), C, R, B, D, phase)
         # products with R frequency by frequency as broadcast sums over the
         # (few) states: no batched matmul of tiny matrices
         X = (R * (B @ Ue)[None]).sum(axis=1)                      # (n, F)
@@ -320,6 +324,57 @@ def _end_sensitivity(pm, fd, th, resp=None):
     return G
 
 
+def _output_change(resp, th, fd, known, Y=None):
+    """The residuals' change, ``−H(jω) δũ e^{-jωτ}`` at ``th``, for the input read linear
+    between samples (:func:`~sidlib.estimation.common.input_rule_change`), or None.
+
+    With ``Y``, the model's output at ``th`` (``Z − v`` of a fit without
+    boundary terms), and no input left out: ``δũ = r ũ + c``
+    (:meth:`~sidlib.transforms.FourierTransform.rule_change_parts`), so the
+    change is ``−(r Y + H c e^{-jωτ})``, and ``c`` (the record's first and
+    last samples only) goes through the response the fit's last evaluation
+    left (:func:`_response_to`).  Otherwise the response is evaluated on
+    ``δũ``.
+    """
+    ft = fd.transform
+    if Y is not None and ft is not None and fd.u is not None and not (known and any(known)) \
+            and ft.end_correction != INTERSAMPLE_RULE:
+        r, c = ft.rule_change_parts(fd.u, INTERSAMPLE_RULE)
+        dY = r * Y
+        if np.any(c):
+            dY = dY + _response_to(resp, th, c)
+        return -dY
+    dU = input_rule_change(fd, known)
+    if dU is None:
+        return None
+    return -_response_to(resp, th, dU)
+
+
+def _response_to(resp, th, U):
+    """``H(jω) U e^{-jωτ}`` at ``th`` for input transforms ``U`` (m, F): (r, F).
+
+    From ``resp``'s last evaluation when it was at ``th`` (a transfer
+    function's polynomials, or the state-space model's resolvent), else by
+    evaluating ``resp`` on ``U``.
+    """
+    pm, jw = resp.pm, resp.jw
+    last = getattr(resp, "last", None)
+    if resp.tf:                         # (its Ue as in _polynomial)
+        tau = pm.delays(th)
+        Ue = U[0] * np.exp(-jw * tau[0]) if tau[0] else U[0]
+        H = (resp._Pbase[:, 1] + resp._PS[1] @ th) / (resp._Pbase[:, 0] + resp._PS[0] @ th)
+        return (H * Ue)[None]
+    if last is not None and len(last) == 6 and last[0] == np.asarray(th, float).tobytes():
+        _, C, R, B, D, phase = last
+        Ue = U * phase if phase is not None else U
+        X = (R * (B @ Ue)[None]).sum(axis=1)
+        return C @ X + D @ Ue
+    other = object.__new__(type(resp))
+    other.__dict__.update(resp.__dict__)
+    other.fd = dataclasses.replace(resp.fd, U=U)
+    return other(th, jac=False)[0]
+
+
 def _fdoe_problem(pm, fd, boundary):
     resp = _FreqResponse(pm, fd)
     n_p = len(pm.names)
@@ -343,7 +398,8 @@ def _fdoe_problem(pm, fd, boundary):
 
 def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz=0.02,
          start=None, free=None, boundary=False, tol=1e-6, max_iter=50, on_singular="raise",
-         name="", model_name=None, reference=None, time_response=True, warn=True):
+         name="", model_name=None, reference=None, time_response=True, warn=True,
+         servo_inputs=None):
     """Frequency-domain output-error estimation (Eqs. 14–17, 20–23).
 
     Parameters
@@ -395,11 +451,21 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         ``outputs`` and ``residuals`` of the result (Figs. 10–11).
     warn : bool
         Warn when not converged.
+    servo_inputs : sequence of bool, optional
+        Per input, whether it is a command's response through an actuator
+        model (:func:`~sidlib.estimation.common.servo_inputs`, which
+        :func:`~sidlib.estimation.estimate` passes): its course between
+        samples is then known, and the check of the input's reading
+        (``info["intersample_shift"]``) leaves it out.
 
     Returns
     -------
     sidlib.results.EstimationResult
-        ``method="fdoe"``.
+        ``method="fdoe"``; ``info["intersample_shift"]``: how far reading
+        the inputs linear between samples instead of cubic would move each
+        estimate, in its standard errors (a :class:`~sidlib.exceptions.FitWarning`
+        and ``info["intersample"]`` past
+        :data:`~sidlib.estimation.common.INTERSAMPLE_SHIFT`).
 
     Raises
     ------
@@ -473,9 +539,14 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
                            model_name=model_name, reference=reference,
                            time_response=time_response, n_model=len(pm.names),
                            end_terms=None if boundary else
-                           _end_sensitivity(pm, data, fit.theta, jacobian.resp))
+                           _end_sensitivity(pm, data, fit.theta, jacobian.resp),
+                           input_change=_output_change(
+                               jacobian.resp, fit.theta[:len(pm.names)], data, servo_inputs,
+                               None if boundary else data.Z - fit.v))
     if started != "fdee":
         res.info["start"] = started
     if warn and not boundary and not warned:
         warn_if_end_terms_matter(res, "fdoe")
+    if warn:
+        warn_if_intersample_matters(res, "fdoe", getattr(data.transform, "dt", float("nan")))
     return res

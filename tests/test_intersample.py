@@ -1,0 +1,145 @@
+"""A coarsely sampled input warns in fdoe and fdee when its reading between samples moves an estimate.
+
+The finite Fourier transform integrates the cubic interpolant of the input's
+samples; tdoe reads them linear between samples.  The samples cannot tell which
+the input did, and below about 20 Hz the two readings put a short period's Mde
+several standard errors apart.  The fit predicts the move by one Gauss-Newton
+step (``result.info["intersample_shift"]``, in standard errors, for the input
+read linear) and warns past ``INTERSAMPLE_SHIFT``.  An input computed from its
+command through an actuator model has a known course between samples and is left
+out.  ``benchmarks/intersample_montecarlo.py`` is the Monte Carlo.
+
+A generic short period (``short_period.py``).
+"""
+
+import dataclasses
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+
+import sidlib as sid
+from sidlib.cli import main
+from sidlib.estimation import fdee, fdoe
+from sidlib.estimation.common import INTERSAMPLE_SHIFT, frequency_data, input_rule_change
+from sidlib.exceptions import FitWarning
+from sidlib.io import write_maneuver
+from sidlib.transforms import FourierTransform
+from short_period import SP_TOML, noisy_record, response
+
+NEW = "between its samples"
+DATA = pathlib.Path(__file__).resolve().parents[1] / "data"
+
+
+def _model(toml=SP_TOML):
+    return sid.modelfile.model_from_toml(toml)
+
+
+def _3211_record(fs, seed=0, k=20):
+    """12 s of the short period at ``fs`` Hz: a 3-2-1-1 of 0.4 s pulses of 0.035 rad from
+    1 s, linear between its samples, the response simulated ``k`` times finer."""
+    n = int(round(12.0 * fs))
+    t = np.arange(n) / fs
+    cmd = 0.035 * sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.4, start_s=1.0)
+    tf = np.arange((n - 1) * k + 1) / (fs * k)
+    y = response(tf, np.interp(tf, t, cmd))[::k]
+    return noisy_record(t, cmd, y, seed, input={"start_s": 1.0})
+
+
+def _fit(m, model, method="fdoe"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = sid.estimate(m, model, method=method)
+    return r, [str(w.message) for w in caught
+               if issubclass(w.category, FitWarning) and NEW in str(w.message)]
+
+
+def _worst(r):
+    shift = r.info["intersample_shift"]
+    k = max(shift, key=lambda k: abs(shift[k]))
+    return k, shift[k]
+
+
+def test_the_linear_rule_is_the_exact_transform_of_the_linear_interpolant():
+    dt, n = 0.125, 96
+    t = np.arange(n) * dt
+    x = np.random.default_rng(0).normal(size=n)
+    ft = FourierTransform(n, dt, band_hz=(0.2, 3.0), end_correction="linear")
+    tf = np.linspace(0, t[-1], (n - 1) * 200 + 1)         # the interpolant, finely
+    w = 2 * np.pi * ft.f_hz
+    exact = np.trapezoid(np.interp(tf, t, x) * np.exp(-1j * np.outer(w, tf)), tf, axis=1)
+    assert np.abs(ft(x) - exact).max() < 1e-5 * np.abs(exact).max()
+
+
+@pytest.mark.parametrize("rule", ["linear", "trapezoid", "none"])
+def test_rule_change_is_the_other_rules_transform_minus_this_ones(rule):
+    n, dt = 120, 0.1
+    x = np.random.default_rng(1).normal(size=(2, n))
+    ft = FourierTransform(n, dt, band_hz=(0.2, 4.0))
+    other = FourierTransform(n, dt, band_hz=(0.2, 4.0), end_correction=rule)
+    X = ft(x)
+    assert np.allclose(ft.rule_change(X, x, rule), other(x) - X, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("method", ["fdoe", "fdee"])
+def test_a_record_sampled_at_8_hz_warns_that_its_estimates_rest_on_the_inputs_reading(method):
+    r, said = _fit(_3211_record(8.0), _model(), method)
+    k, v = _worst(r)
+    assert k == "Mde" and abs(v) > INTERSAMPLE_SHIFT
+    assert len(said) == 1 and "Mde" in said[0] and "sample the input faster" in said[0]
+    assert r.info["intersample"] == said[0]
+
+
+@pytest.mark.parametrize("method", [fdoe, fdee])
+def test_the_predicted_move_is_what_refitting_with_the_linear_reading_does(method):
+    m = _3211_record(10.0, seed=3)
+    t, U, Z = sid.estimation.prepare_maneuver(m, _model())
+    data = frequency_data(t, U, Z, _model())
+    other = dataclasses.replace(data, U=data.U + input_rule_change(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = method(data=data, model=_model(), time_response=False)
+        r1 = method(data=other, model=_model(), time_response=False)
+    measured = (r1.params - r.params) / r.std_errors
+    for k, v in r.info["intersample_shift"].items():
+        assert abs(v - measured[k]) < 0.1 + 0.1 * abs(measured[k]), k
+    assert abs(measured["Mde"]) > 2 * INTERSAMPLE_SHIFT
+
+
+@pytest.mark.parametrize("method", ["fdoe", "fdee"])
+def test_a_record_sampled_at_100_hz_does_not_warn(method):
+    r, said = _fit(_3211_record(100.0, k=4), _model(), method)
+    assert said == [] and "intersample" not in r.info
+    assert abs(_worst(r)[1]) < 0.5
+
+
+def test_fdee_in_transfer_function_form_has_the_check_too():
+    tf = sid.models.transfer_function_model("q_de", ["b1", "b0"], ["a1", "a0"],
+                                            input="de", output="q")
+    r, said = _fit(_3211_record(8.0), tf, "fdee")
+    assert abs(_worst(r)[1]) > INTERSAMPLE_SHIFT and len(said) == 1
+
+
+def test_an_input_computed_from_its_command_through_a_servo_is_left_out():
+    m = sid.read_maneuver(DATA / "hawk" / "pitch_3211.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sid.estimate(m, "pitch")
+    assert "intersample_shift" not in r.info and "intersample" not in r.info
+
+
+def test_tdoe_carries_no_intersample_check():
+    r, said = _fit(_3211_record(8.0), _model(), "tdoe")
+    assert said == [] and "intersample_shift" not in r.info
+
+
+def test_sidlib_estimate_prints_the_note(tmp_path, capsys):
+    rec = write_maneuver(_3211_record(8.0), tmp_path / "sp8.csv")[0]
+    model = tmp_path / "sp.toml"
+    model.write_text(SP_TOML)
+    assert main(["estimate", str(rec), "--model", str(model)]) == 0
+    out = capsys.readouterr()
+    assert any(line.startswith("note: fdoe: reading the input linear") for line in
+               out.out.splitlines())
+    assert NEW in out.err
