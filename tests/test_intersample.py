@@ -143,3 +143,41 @@ def test_sidlib_estimate_prints_the_note(tmp_path, capsys):
     assert any(line.startswith("note: fdoe: reading the input linear") for line in
                out.out.splitlines())
     assert NEW in out.err
+
+
+def test_fdoe_with_boundary_terms_predicts_the_move_too():
+    m = _3211_record(10.0, seed=1)
+    t, U, Z = sid.estimation.prepare_maneuver(m, _model())
+    data = frequency_data(t, U, Z, _model())
+    other = dataclasses.replace(data, U=data.U + input_rule_change(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fdoe(data=data, model=_model(), boundary=True, time_response=False)
+        r1 = fdoe(data=other, model=_model(), boundary=True, time_response=False)
+    shift = r.info["intersample_shift"]
+    assert set(shift) == {"Za", "Ma", "Mq", "Mde", "Zde"}         # no nuisance state
+    measured = (r1.params["Mde"] - r.params["Mde"]) / r.std_errors["Mde"]
+    assert abs(shift["Mde"] - measured) < 0.1 + 0.1 * abs(measured)
+
+
+def test_an_input_whose_course_is_known_keeps_its_transform():
+    data = frequency_data(*sid.estimation.prepare_maneuver(_3211_record(8.0), _model()),
+                          _model())
+    two = dataclasses.replace(data, U=np.vstack([data.U, data.U]), u=np.vstack([data.u, data.u]))
+    change = input_rule_change(two, known=[True, False])
+    assert np.all(change[0] == 0) and np.allclose(change[1], input_rule_change(data)[0])
+    assert input_rule_change(data, known=[True]) is None
+
+
+def test_a_command_taken_for_the_deflection_is_checked_and_one_through_a_servo_is_not():
+    rec = _3211_record(8.0)
+    cols = {"de_cmd": rec["de"], "alpha": rec["alpha"], "q": rec["q"]}
+    m = sid.Maneuver.from_arrays(rec.t, cols, inputs=["de_cmd"], outputs=["alpha", "q"],
+                                 units={"de_cmd": "rad", "alpha": "rad", "q": "rad/s"},
+                                 input={"start_s": 1.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        held = sid.estimate(m, _model(), servo="none")
+        servo = sid.estimate(m, _model(), servo="paper")
+    assert abs(_worst(held)[1]) > INTERSAMPLE_SHIFT
+    assert "intersample_shift" not in servo.info
