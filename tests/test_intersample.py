@@ -91,16 +91,19 @@ def test_a_record_sampled_at_8_hz_warns_that_its_estimates_rest_on_the_inputs_re
     assert r.info["intersample"] == said[0]
 
 
-@pytest.mark.parametrize("method", [fdoe, fdee])
-def test_the_predicted_move_is_what_refitting_with_the_linear_reading_does(method):
-    m = _3211_record(10.0, seed=3)
-    t, U, Z = sid.estimation.prepare_maneuver(m, _model())
-    data = frequency_data(t, U, Z, _model())
+def _fit_and_refit(method, m, **kw):
+    """The fit of ``m`` as it is, and refitted with its input's transform read linear."""
+    data = frequency_data(*sid.estimation.prepare_maneuver(m, _model()), _model())
     other = dataclasses.replace(data, U=data.U + input_rule_change(data))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = method(data=data, model=_model(), time_response=False)
-        r1 = method(data=other, model=_model(), time_response=False)
+        return (method(data=data, model=_model(), time_response=False, **kw),
+                method(data=other, model=_model(), time_response=False, **kw))
+
+
+@pytest.mark.parametrize("method", [fdoe, fdee])
+def test_the_predicted_move_is_what_refitting_with_the_linear_reading_does(method):
+    r, r1 = _fit_and_refit(method, _3211_record(10.0, seed=3))
     measured = (r1.params - r.params) / r.std_errors
     for k, v in r.info["intersample_shift"].items():
         assert abs(v - measured[k]) < 0.1 + 0.1 * abs(measured[k]), k
@@ -146,14 +149,7 @@ def test_sidlib_estimate_prints_the_note(tmp_path, capsys):
 
 
 def test_fdoe_with_boundary_terms_predicts_the_move_too():
-    m = _3211_record(10.0, seed=1)
-    t, U, Z = sid.estimation.prepare_maneuver(m, _model())
-    data = frequency_data(t, U, Z, _model())
-    other = dataclasses.replace(data, U=data.U + input_rule_change(data))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = fdoe(data=data, model=_model(), boundary=True, time_response=False)
-        r1 = fdoe(data=other, model=_model(), boundary=True, time_response=False)
+    r, r1 = _fit_and_refit(fdoe, _3211_record(10.0, seed=1), boundary=True)
     shift = r.info["intersample_shift"]
     assert set(shift) == {"Za", "Ma", "Mq", "Mde", "Zde"}         # no nuisance state
     measured = (r1.params["Mde"] - r.params["Mde"]) / r.std_errors["Mde"]
