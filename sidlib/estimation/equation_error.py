@@ -638,11 +638,18 @@ def _equation_change(ee, th, fd, known):
     (:func:`~sidlib.estimation.common.input_rule_change`), or None.
 
     The residuals are linear in the transforms: their value on the input's
-    change with the outputs zeroed is the change.
+    change with the outputs zeroed is the change; for the state equations
+    without a D term (the states from the outputs alone) that is ``−B δũ
+    e^{-jωτ}``, formed directly.
     """
     dU = input_rule_change(fd, known)
     if dU is None:
         return None
+    if isinstance(ee, _StateEE):
+        _, B, _, D = ee.pm.matrices(th)
+        if not np.any(D):
+            tau = ee.pm.delays(th)
+            return -(B @ (dU * np.exp(-np.outer(tau, ee.jw)) if np.any(tau) else dU))
     return ee.on(dataclasses.replace(fd, U=dU, Z=np.zeros_like(fd.Z)))(th)[0]
 
 
