@@ -145,6 +145,27 @@ def test_fdoe_boundary_terms_for_a_record_ending_in_motion():
     assert "x0_x1" in bound.params.index
 
 
+def test_fdoe_boundary_terms_sit_at_the_last_sample_so_the_error_is_second_order():
+    # the end term x(T) e^{-jωT} of the transform holds T = (N - 1) dt, the time of the last
+    # sample (common.end_phase); with N dt its phase was ω dt off, and a noise-free record cut
+    # in motion came out with an error falling only as dt (Zde 18 % off at 20 Hz, 3 % at 100)
+    from short_period import SP_TOML, TRUTH, response
+    model = sid.modelfile.model_from_toml(SP_TOML)
+
+    def worst(fs):
+        t = np.arange(int(4.0 * fs)) / fs
+        de = 0.03 * np.sin(2 * np.pi * 0.7 * t) * np.exp(-0.2 * t) * (t > 0.5)
+        k = 20
+        tf = np.arange(t.size * k) / (fs * k)
+        y = response(tf, np.interp(tf, t, de))[::k]           # still moving at the end
+        r = fdoe(t, de[None], y.T, model, band_hz=(0.3, 3.0), boundary=True, start=TRUTH,
+                 warn=False)
+        return max(abs(r.params[p] - v) / abs(v) for p, v in TRUTH.items())
+
+    coarse, fine = worst(20.0), worst(100.0)
+    assert fine < 1e-3 and coarse / fine > 15, (coarse, fine)   # 5x the rate: 25x smaller
+
+
 def test_tdoe_linear_with_bias_and_initial_state():
     m = sid.models.roll_model()
     t = np.arange(0, 6, 0.01)

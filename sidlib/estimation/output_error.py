@@ -290,7 +290,7 @@ class _Boundary:
     """Initial/final-state nuisance term C R (x0 − xT e^{−jωT}) (linear in x0, xT)."""
 
     def __init__(self, fd, n):
-        self.e = np.exp(-1j * fd.omega_rad_s * fd.duration_s)
+        self.e = end_phase(fd)           # the last sample's time, (N - 1) dt
         self.n = n
 
     def __call__(self, C, A, jw, xb):
