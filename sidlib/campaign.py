@@ -83,6 +83,7 @@ become rows of the same table.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
 import glob as globmod
 import hashlib
@@ -1083,6 +1084,13 @@ def _ignore_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _quiet_logs():
+    """No log record below CRITICAL in this process from now on (run on a Dask worker as its
+    campaign is stopped: its scheduler goes first, and the worker would log the lost
+    heartbeat with a traceback of its own)."""
+    logging.disable(logging.ERROR)
+
+
 def _executor(workers, dask):
     """A concurrent.futures executor (a process pool or a Dask client's) and a closer.
 
@@ -1119,11 +1127,25 @@ def _executor(workers, dask):
     ex = client.get_executor(pure=False)
 
     def close(abort=False):
-        if abort:   # the cluster stops its runs: its warnings about them are noise here
-            logging.getLogger("distributed").setLevel(logging.ERROR)
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if not abort:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+            return
+        # Ctrl-C: the cluster cancels the runs in flight, and Dask and tornado log each
+        # cancelled future and lost heartbeat (tracebacks included, from loggers whose
+        # levels dask's config sets one by one): noise after the one line we print
+        previous = logging.root.manager.disable
+        logging.disable(logging.ERROR)
+        try:
+            if cluster is not None:        # our own workers: a remote cluster's logs are theirs
+                with contextlib.suppress(Exception):
+                    client.run(_quiet_logs, wait=True)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            logging.disable(previous)
     return ex, close
 
 

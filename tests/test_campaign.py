@@ -155,6 +155,32 @@ def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes
 
 
 @pytest.mark.slow
+def test_ctrl_c_of_a_dask_campaign_is_one_line_too(tmp_path):
+    # the cluster cancels the runs in flight; Dask and tornado logged each cancelled future
+    # and each worker's lost heartbeat, with tracebacks, in about every second Ctrl-C
+    pytest.importorskip("distributed")
+    spec = _write(tmp_path, SPEC.format(seeds=100, sweep=PW))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "sidlib", "campaign", str(spec), "--out", str(out),
+           "--workers", "2", "--dask", "local"]
+    proc = subprocess.Popen(cmd, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        _wait_for_runs(proc, out, n=4)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    assert stderr.startswith("interrupted: ") and "the same command resumes" in stderr
+
+
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_pool_table(reference, tmp_path):
     pytest.importorskip("distributed")
     _, ref = reference
