@@ -120,20 +120,16 @@ def reference_long(tmp_path_factory):
     return spec, run_campaign(spec, d / "out", workers=2, progress=False)
 
 
-def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes(
-        reference_long, tmp_path):
-    spec, ref = reference_long
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "sidlib", "campaign", str(spec), "--out", str(out),
-           "--workers", "2"]
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+def _ctrl_c(cmd, out, n=2):
+    """Start ``cmd``, press Ctrl-C once ``n`` runs are saved in ``out``: (process, stderr)."""
     # Ctrl-C as a terminal delivers it: a suite started in the background (`make test &`)
     # passes SIGINT on ignored, and the campaign would then rightly run on to the end
-    proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE,
+    proc = subprocess.Popen(cmd, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        _wait_for_runs(proc, out)
+        _wait_for_runs(proc, out, n)
         # a terminal's Ctrl-C: SIGINT to the whole process group, the pool's workers too
         os.killpg(proc.pid, signal.SIGINT)
         _, stderr = proc.communicate(timeout=60)
@@ -141,6 +137,16 @@ def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+    return proc, stderr
+
+
+def test_ctrl_c_stops_the_pool_in_one_line_exit_130_and_the_same_command_resumes(
+        reference_long, tmp_path):
+    spec, ref = reference_long
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "sidlib", "campaign", str(spec), "--out", str(out),
+           "--workers", "2"]
+    proc, stderr = _ctrl_c(cmd, out)
     assert proc.returncode == 130
     assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr, stderr
     saved = len(list((out / "runs").glob("*.parquet")))
@@ -163,18 +169,7 @@ def test_ctrl_c_of_a_dask_campaign_is_one_line_too(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "sidlib", "campaign", str(spec), "--out", str(out),
            "--workers", "2", "--dask", "local"]
-    proc = subprocess.Popen(cmd, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                            start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    try:
-        _wait_for_runs(proc, out, n=4)
-        os.killpg(proc.pid, signal.SIGINT)
-        _, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    proc, stderr = _ctrl_c(cmd, out, n=4)
     assert proc.returncode == 130
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert stderr.startswith("interrupted: ") and "the same command resumes" in stderr
