@@ -107,6 +107,7 @@ import pyarrow.parquet as pq
 
 from . import compat as compat_stage
 from . import estimation, inputs, modelfile, models, rig, transforms, validation
+from ._threads import one_blas_thread_for_good
 from .exceptions import SidlibError
 
 _EXC_MODULE = SidlibError.__module__          # where sidlib's warning categories live
@@ -1078,10 +1079,15 @@ class _Progress:
             self.bar.update(1)
 
 
-def _ignore_sigint():
-    """A pool worker's initializer: Ctrl-C reaches the whole process group, and it is the
-    parent's to handle (it ends the workers); a worker would print a traceback of its own."""
+def _init_worker():
+    """A pool worker's initializer: Ctrl-C ignored, one BLAS thread.
+
+    Ctrl-C reaches the whole process group, and it is the parent's to handle
+    (it ends the workers); a worker would print a traceback of its own.  The
+    pool runs a run per core: threaded BLAS in each worker on top of that
+    cost 2.3-2.8 times the CPU of a run (:mod:`sidlib._threads`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    one_blas_thread_for_good()
 
 
 def _quiet_logs():
@@ -1096,7 +1102,7 @@ def _executor(workers, dask):
 
     ``close(abort=True)`` also stops the runs under way (after Ctrl-C)."""
     if dask is None:
-        ex = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+        ex = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker)
 
         def close_pool(abort=False):
             if abort:

@@ -105,6 +105,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._threads import single_blas_thread
 from .exceptions import (CompatibilityWarning, ConvergenceWarning, IdentifiabilityError,
                          IdentifiabilityWarning, InputError, ManeuverError, SaturationWarning)
 from .io import ATTITUDE_COLUMNS, GYRO_COLUMNS, find_saturation
@@ -887,6 +888,7 @@ def _reconstructions(problem, th, mans, attitudes):
             pd.concat(rframes, keys=keys, names=["segment", "t"]))
 
 
+@single_blas_thread
 def estimate_compatibility(maneuver, *, kinematics="linear", gyros=None,
                            attitude_errors=False, smooth_gyros=False,
                            covariance="colored", max_iter=50, tol=1e-6):

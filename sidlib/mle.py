@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._lazy import lazy_module
+from ._threads import one_blas_thread
 from .exceptions import (
     ConvergenceWarning,
     EstimationError,
@@ -1205,8 +1206,7 @@ def process_noise_residual_covariance(v, dv, s, M_inv, A, C, dt_s, *, tau_s=None
     """
     # a few hundred 200 x 200 factorisations: threaded BLAS on a busy machine made them
     # 25 times slower (measured, 2 cores), so one thread for them
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415  25-40 ms of import: load when used
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         return _process_noise_covariance(v, dv, s, M_inv, A, C, dt_s, tau_s=tau_s,
                                          samples=samples, full_output=full_output)
 

@@ -123,6 +123,7 @@ from scipy import linalg as _la
 from scipy import signal as _signal
 
 from . import actuator, bench, hawk, models
+from ._threads import single_blas_thread
 from .exceptions import InputError, ModelError, SaturationWarning, SidlibError
 from .inputs import multistep, multistep_duration_s
 from .imu import IMU
@@ -879,6 +880,7 @@ def _default_amplitude(axis, shape):
     return table.get(key, table[None])
 
 
+@single_blas_thread
 def simulate_maneuver(axis, shape, *, pulse_width_s=None, amplitude_deg=None,
                       duration_s=None, seed=0, imu=None, servo=None, truth=None,
                       vibration=True, turbulence_intensity=0.0, background=True,

@@ -45,6 +45,7 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import trapezoid
 
+from ._threads import single_blas_thread
 from .estimation import input_units, prepare_maneuver, record_digest
 from .exceptions import EstimationError, ManeuverError, RecordWarning
 from .mle import colored_residual_covariance
@@ -117,6 +118,7 @@ def _model_of(result):
     return model
 
 
+@single_blas_thread
 def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x0=False,
             detrend=True):
     """Predict a maneuver's outputs with a model whose parameters are held fixed.
@@ -367,6 +369,7 @@ def _identification_metrics(result, outputs, biases):
     return m, v[outputs].to_numpy().T, float(t[1] - t[0])
 
 
+@single_blas_thread
 def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate_x0=False,
              detrend=True):
     """Predict a record with an identified model and compare with its identification.

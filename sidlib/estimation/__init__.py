@@ -57,6 +57,7 @@ import os
 import warnings
 
 from .. import exceptions, hawk, modelfile, models, transforms
+from .._threads import single_blas_thread
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
@@ -219,6 +220,7 @@ _OWN_WARNINGS = tuple(getattr(exceptions, n) for n in exceptions.__all__
                       if n.endswith("Warning"))
 
 
+@single_blas_thread
 def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02, start=None,
              compat=None, servo=None, free=None, detrend=True, airspeed_mps=None, tol=1e-6,
              max_iter=50, on_singular="raise", reference=None, **kwargs):

@@ -43,6 +43,7 @@ import numpy as np
 from .. import mle
 from .._cache import BoundedCache
 from .._grid import DELAY_GRID_RTOL, first_off_step
+from .._threads import single_blas_thread
 from ..exceptions import EstimationError
 from .common import (ParamMap, end_phase, frequency_data, frequency_result, input_rule_change,
                      warn_if_end_terms_matter, warn_if_intersample_matters, warn_unless_at_rest)
@@ -533,6 +534,7 @@ def _delay_grid_start(make_ee, data, th0, lin_idx, delay_idx, pm, grid_s=None, *
     return th
 
 
+@single_blas_thread
 def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz=0.02,
          start=None, free=None, delay_start="grid", delay_grid_s=None, tol=1e-6, max_iter=100,
          on_singular="raise", name="", model_name=None, reference=None, time_response=True,

@@ -280,6 +280,7 @@ import warnings
 import numpy as np
 
 from .. import mle
+from .._threads import single_blas_thread
 from ..exceptions import ConvergenceWarning, EstimationError, FitWarning, IdentifiabilityWarning
 from ..models import (LinearModel, Parameter, delay_inputs, discretise, discretise_noise,
                       propagate, scipy_expm)
@@ -947,6 +948,7 @@ def _start_intensities(prob, th):
     return np.asarray(f0, float)
 
 
+@single_blas_thread
 def fem(t_s, u, z, model, *, start=None, free=None, process_noise=None, gust_state=None,
         vibration_state=None, x0=None, bias=(), hold="foh", tol=1e-6, max_iter=50, relax_tol=1e-3, max_relax=30, colored=True,
         on_singular="raise", name="", model_name=None, units=None, reference=None,

@@ -164,6 +164,7 @@ import warnings
 import numpy as np
 
 from .. import mle
+from .._threads import single_blas_thread
 from ..exceptions import EstimationError
 from .common import (INTERSAMPLE_RULE, ParamMap, end_phase, frequency_data, frequency_result,
                      input_rule_change, warn_if_end_terms_matter, warn_if_intersample_matters,
@@ -396,6 +397,7 @@ def _fdoe_problem(pm, fd, boundary):
     return jacobian, residuals
 
 
+@single_blas_thread
 def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz=0.02,
          start=None, free=None, boundary=False, tol=1e-6, max_iter=50, on_singular="raise",
          name="", model_name=None, reference=None, time_response=True, warn=True,

@@ -190,6 +190,7 @@ import warnings
 import numpy as np
 
 from .. import mle
+from .._threads import single_blas_thread
 from ..exceptions import EstimationError, FitWarning
 from ..models import (NonlinearModel, delay_inputs, rk4_newton, rk4_scalar, rk4_simulate,
                       simulate_linear_batch)
@@ -430,6 +431,7 @@ def _trim_note(cov_t, cov_c, names, n_trim, n_model):
             "biases (bias=[...], --bias OUTPUT ...), would give smaller errors")
 
 
+@single_blas_thread
 def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bias=(),
          tol=1e-6, max_iter=50, colored=True, max_lag="auto", on_singular="raise",
          name="", model_name=None, units=None, reference=None, fd_step=1e-5, warn=True,
