@@ -451,6 +451,17 @@ MIN_PHASE_LAG_DEG = 30.0
 #: beyond it the data are degrees given as rad, and every rate would be 57 times too large.
 MAX_DEFLECTION_RAD = np.pi / 2
 
+#: Fewest samples of one rate-limit plateau :func:`measured_rate_limit` fits a line to
+#: (a slope with a residual), and fewest such plateau fits it takes a limit and its
+#: standard error from (a scatter).
+MIN_PLATEAU_SAMPLES = 3
+MIN_PLATEAUS = 3
+
+#: Largest RMS miss of the measured deflection by the servo model limited at the measured
+#: rate limit, over the noise on the plateaus, :func:`measured_rate_limit` takes silently:
+#: about 1 for the servo's own model (fit_servo of its small sweep), 7-60 for another servo's.
+MAX_PLATEAU_MISFIT = 2.0
+
 #: Units of the servo fit's parameters and of the Eq. 13 coefficients.
 _SERVO_UNITS = {"wn_rad_s": "rad/s", "zeta": "-", "gain": "-", "delay_s": "s",
                 "wn2": "rad^2/s^2", "two_zeta_wn": "rad/s"}
@@ -843,11 +854,15 @@ class RateLimitEstimate:
     Parameters
     ----------
     rate_limit_dps : float
-        Plateau of the measured deflection rate [deg/s]: the median of the
+        The rate limit [deg/s] when ``binding`` and ``std_error_dps`` is
+        finite: the slope of the measured deflection on the plateaus where
+        the servo moves at its limit, fitted to the samples (a line per
+        plateau, their slopes averaged with the weights of least squares).
+        Otherwise the plateau of the differentiated rate (the median of the
         |rate| samples within 5 % of its ``quantile``-quantile, over all
-        runs.  The limit only when ``binding``; otherwise the highest rate
-        reached, a lower bound of the limit (and
-        :func:`measured_rate_limit` warns).
+        runs), which reads low on plateaus too short to measure and is, when
+        the limit does not bind, the highest rate reached, a lower bound of
+        the limit (:func:`measured_rate_limit` warns in both cases).
     peak_rate_dps : float
         Largest measured |rate| [deg/s] (noise included).
     linear_peak_dps : float
@@ -862,6 +877,12 @@ class RateLimitEstimate:
     servo : Servo
         The linear servo model the measured rate was compared with (no
         limits).
+    std_error_dps : float, default nan
+        Standard error of ``rate_limit_dps`` [deg/s], from the scatter of the
+        per-plateau slopes (independent segments of the record); NaN when the
+        limit does not bind or its plateaus are too short to measure it.
+    n_plateaus : int, default 0
+        Number of plateau fits (plateaus times runs) behind the estimate.
     """
 
     rate_limit_dps: float
@@ -870,14 +891,23 @@ class RateLimitEstimate:
     fraction_at_limit: float
     binding: bool
     servo: Servo
+    std_error_dps: float = float("nan")
+    n_plateaus: int = 0
 
     def __float__(self):
         return float(self.rate_limit_dps)
 
+    @property
+    def measured(self) -> bool:
+        """Whether ``rate_limit_dps`` is the limit (binding, with a standard error)."""
+        return bool(self.binding and np.isfinite(self.std_error_dps))
+
     def to_dict(self) -> dict:
         """The estimate as plain JSON types: rates [deg/s], ``binding``, ``fraction_at_limit``."""
         return {"rate_limit_dps": json_number(self.rate_limit_dps),
+                "std_error_dps": json_number(self.std_error_dps),
                 "binding": bool(self.binding),
+                "n_plateaus": int(self.n_plateaus),
                 "peak_rate_dps": json_number(self.peak_rate_dps),
                 "linear_peak_dps": json_number(self.linear_peak_dps),
                 "fraction_at_limit": json_number(self.fraction_at_limit)}
@@ -893,8 +923,9 @@ def servo_document(fit: ServoFit, *, rate_limit: RateLimitEstimate | None = None
         From :func:`fit_servo`.
     rate_limit : RateLimitEstimate, optional
         From :func:`measured_rate_limit`: its ``rate_limit_dps`` [deg/s]
-        enters the servo only when the limit binds (otherwise it is a lower
-        bound of the limit, kept under ``rate_limit`` only).
+        enters the servo only when it is the limit (``measured``: binding,
+        with a standard error); otherwise it is a lower bound or an
+        unmeasured value, kept under ``rate_limit`` only.
     position_limit_deg : float, optional
         The servo's position limit [deg] when known (a data sheet: a sweep
         does not measure it).
@@ -905,7 +936,7 @@ def servo_document(fit: ServoFit, *, rate_limit: RateLimitEstimate | None = None
         :meth:`ServoFit.to_dict` (estimates, standard errors, correlation,
         fit statistics) whose ``servo`` has exactly the sidecar's
         ``actuator`` keys of what was measured or given (``wn``, ``zeta``,
-        ``gain`` when fitted, ``rate_limit_dps`` when binding,
+        ``gain`` when fitted, ``rate_limit_dps`` when measured,
         ``position_limit_deg`` when given), plus ``rate_limit`` (the
         measurement) when one was made.  :meth:`Servo.from_json` reads it;
         a key left out is no limit (or a gain of 1), never a paper value.
@@ -919,7 +950,7 @@ def servo_document(fit: ServoFit, *, rate_limit: RateLimitEstimate | None = None
     servo = dict(d["servo"])
     if rate_limit is not None:
         d["rate_limit"] = rate_limit.to_dict()
-        if rate_limit.binding:
+        if rate_limit.measured:
             servo["rate_limit_dps"] = json_number(rate_limit.rate_limit_dps)
     if position_limit_deg is not None:
         try:
@@ -932,6 +963,96 @@ def servo_document(fit: ServoFit, *, rate_limit: RateLimitEstimate | None = None
         servo["position_limit_deg"] = pos
     d["servo"] = servo
     return d
+
+
+def _rate_plateaus(x, sample_rate_hz, servo, rate_limit_dps):
+    """Where a servo with this rate limit moves at its limit, sample by sample.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n_runs, N)
+        Commands [rad].
+    sample_rate_hz : float
+        Sampling rate [Hz].
+    servo : Servo
+        The linear servo model (its limits are replaced).
+    rate_limit_dps : float
+        The rate limit to simulate [deg/s].
+
+    Returns
+    -------
+    list of (int, int, int)
+        ``(run, start, stop)``: samples ``start:stop`` of run ``run`` on one
+        plateau, every step between them at the limit.
+    """
+    lim = Servo(servo.wn_rad_s, servo.zeta, gain=servo.gain, rate_limit_dps=rate_limit_dps)
+    t = np.arange(x.shape[-1]) / float(sample_rate_hz)
+    commands, which = ((x, np.arange(len(x))) if len(x) == 1 else
+                       np.unique(x, axis=0, return_inverse=True))    # repeats share one
+    step = np.abs(np.diff(lim.simulate(t, commands), axis=-1)) * float(sample_rate_hz)
+    at_limit = step >= np.deg2rad(rate_limit_dps) * (1.0 - 1e-6)
+    found = []
+    for r, k in enumerate(np.ravel(which)):
+        edges = np.diff(np.r_[0, at_limit[k].astype(np.int8), 0])
+        found += [(r, a, b + 1) for a, b in zip(np.flatnonzero(edges == 1),
+                                                np.flatnonzero(edges == -1))]
+    return found
+
+
+def _plateau_slopes(y, sample_rate_hz, plateaus):
+    """Lines fitted to the samples of each plateau.
+
+    Returns their |slope| [deg/s] and weight ``sum (t - tbar)^2`` [s^2], and
+    the RMS residual about them [rad] (the noise, where the plateaus are right).
+    """
+    slopes, weights, ss, dof = [], [], 0.0, 0
+    for r, a, b in plateaus:
+        if b - a < MIN_PLATEAU_SAMPLES:
+            continue
+        tc = np.arange(b - a) / float(sample_rate_hz)
+        tc = tc - tc.mean()
+        w = float(tc @ tc)
+        seg = y[r, a:b] - y[r, a:b].mean()
+        slope = float(tc @ seg) / w
+        slopes.append(abs(float(np.rad2deg(slope))))
+        weights.append(w)
+        ss += float(np.sum((seg - slope * tc) ** 2))
+        dof += b - a - 2
+    return np.asarray(slopes), np.asarray(weights), float(np.sqrt(ss / dof)) if dof else np.nan
+
+
+def _plateau_rate_limit(x, y, sample_rate_hz, servo, start_dps, max_iter=20):
+    """Rate limit [deg/s], its standard error, the number of plateau fits and their RMS residual [rad].
+
+    NaN for the limit and its standard error when there are fewer than
+    :data:`MIN_PLATEAUS` plateau fits.
+
+    The plateaus are where the servo model, limited at the current estimate,
+    moves at its limit (a fixed point: the estimate is remade from the
+    plateaus it predicts until it settles within 0.05 standard errors or
+    the plateaus repeat); on each, a line fitted to the
+    measured samples gives the rate, which no differentiator window rounds.
+    The estimate is the least-squares pooled slope (weights ``sum (t - tbar)^2``)
+    and its standard error the weighted scatter of the slopes about it,
+    ``sqrt(sum w (s - R)^2 / ((K - 1) sum w))``: plateaus are independent
+    segments, whereas the differentiated samples of one are correlated.
+    """
+    R, se, noise, seen = float(start_dps), float("nan"), float("nan"), set()
+    for _ in range(max_iter):
+        plateaus = tuple(_rate_plateaus(x, sample_rate_hz, servo, R))
+        if plateaus in seen:          # samples fitted before: settled (or in a cycle of sets
+            break                     # whose estimates differ within the noise)
+        seen.add(plateaus)
+        slopes, w, noise = _plateau_slopes(y, sample_rate_hz, plateaus)
+        if slopes.size < MIN_PLATEAUS:
+            return float("nan"), float("nan"), int(slopes.size), noise
+        new = float(w @ slopes / w.sum())
+        se = float(np.sqrt(w @ (slopes - new) ** 2 / ((slopes.size - 1) * w.sum())))
+        done = abs(new - R) <= max(0.05 * se, 1e-6 * R)    # settled within the noise
+        R = new
+        if done:
+            break
+    return R, se, int(slopes.size), noise
 
 
 def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
@@ -955,12 +1076,12 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
         the Hawk's.
     window_s : float, default 0.05
         Savitzky-Golay differentiation window [s] (quadratic fit, at least 5
-        samples), which keeps the noise of the differentiated output small.
+        samples) of the rate that says whether the limit binds.
     quantile : float, default 0.99
-        Quantile of |rate| that locates the plateau [-]: robust to noise
-        spikes, and on the plateau when the limit binds over more than
-        ``1 - quantile`` of the record.  The limit reported is the median of
-        the samples within 5 % of it, which is unbiased by the noise.
+        Quantile of |rate| that locates the plateau of the differentiated
+        rate [-]: robust to noise spikes.  The median of the samples within
+        5 % of it is compared with the linear model's (``binding``) and
+        starts the plateau fit.
 
     Returns
     -------
@@ -976,6 +1097,26 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     -----
     RecordWarning
         If the limit does not bind: ``rate_limit_dps`` is then a lower bound.
+        If the servo model limited at the estimate misses the deflection by
+        more than :data:`MAX_PLATEAU_MISFIT` times the noise (another servo's
+        model: it mistimes the plateaus).  If it binds on fewer than :data:`MIN_PLATEAUS` plateaus of
+        :data:`MIN_PLATEAU_SAMPLES` samples: ``rate_limit_dps`` is then the
+        differentiated rate's plateau, which reads low, and ``std_error_dps``
+        NaN.
+
+    Notes
+    -----
+    Where the rate limit binds the deflection is a straight line of slope
+    ± the limit.  A differentiator rounds the ends of each such plateau over
+    its window, and a plateau located by a quantile of the differentiated
+    rate also takes in the peaks of the cycles that nearly bind: on a limit
+    that binds briefly (a few samples per half cycle) both read low (5-7 %
+    low on 3-5 sample plateaus).  So the limit is fitted instead to the
+    samples themselves, plateau by plateau, on the plateaus the servo model
+    limited at the estimate predicts (``servo`` then also times the
+    plateaus: give the model of this servo); see ``_plateau_rate_limit``.
+    Its standard error is the scatter of the per-plateau slopes; the
+    Monte Carlo in ``benchmarks/rate_limit_montecarlo.py`` checks both.
 
     Examples
     --------
@@ -985,8 +1126,8 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
     >>> runs = sid.bench.bench_sweep(servo, amplitude_deg=20.0, repeats=2,
     ...                                 duration_s=30.0, seed=0)
     >>> est = sid.bench.measured_rate_limit(runs, servo=sid.actuator.PAPER_SERVO)
-    >>> round(est.rate_limit_dps / 10) * 10, est.binding
-    (200, True)
+    >>> round(est.rate_limit_dps / 10) * 10, est.binding, est.std_error_dps < 1.0
+    (200, True, True)
     """
     x, y, sample_rate_hz = _bench_arrays(cmd, out, sample_rate_hz)
     for what, a in (("command", x), ("deflection", y)):
@@ -1015,6 +1156,7 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
         lin.simulate(t, x), win, 2, deriv=1, delta=dt, axis=-1))
     lin_a = np.abs(lin_rate[:, win:-win]).ravel()
     binding = bool(np.quantile(lin_a, quantile) > 1.1 * R)
+    se, n_fits = float("nan"), 0
     if not binding:
         warnings.warn(
             f"measured_rate_limit: the rate limit does not bind in these runs (the linear "
@@ -1022,8 +1164,31 @@ def measured_rate_limit(cmd, out=None, sample_rate_hz=None, *, servo: Servo,
             f"rate reached): rate_limit_dps = {R:.4g} deg/s is the highest rate the servo "
             f"reached, a lower bound of its limit, not the limit; sweep at a larger amplitude",
             RecordWarning, stacklevel=2)
+    else:
+        fitted, se, n_fits, noise = _plateau_rate_limit(x, y, sample_rate_hz, lin, R)
+        if np.isfinite(fitted):
+            R = fitted
+            limited = Servo(lin.wn_rad_s, lin.zeta, gain=lin.gain, rate_limit_dps=R)
+            misfit = float(np.sqrt(np.mean((y - limited.simulate(t, x)) ** 2))) / noise
+            if misfit > MAX_PLATEAU_MISFIT:
+                warnings.warn(
+                    f"measured_rate_limit: the servo model limited at {R:.4g} deg/s misses "
+                    f"the measured deflection by {misfit:.3g} times the noise on the plateaus: "
+                    f"it is not this servo's, and the plateaus it times are partly off the "
+                    f"limit, so rate_limit_dps and its standard error are not to be trusted; "
+                    f"give servo= the fit to a small-amplitude sweep of this servo",
+                    RecordWarning, stacklevel=2)
+        else:
+            warnings.warn(
+                f"measured_rate_limit: the rate limit binds in these runs, but on {n_fits} "
+                f"plateau(s) of {MIN_PLATEAU_SAMPLES} samples or more (at least {MIN_PLATEAUS} "
+                f"needed): too briefly to measure it; rate_limit_dps = {R:.4g} deg/s is the "
+                f"differentiated rate's plateau, which reads low here, and has no standard "
+                f"error. Sweep at a larger amplitude or to a higher frequency so that the limit "
+                f"binds longer, or sample faster than {sample_rate_hz:g} Hz",
+                RecordWarning, stacklevel=2)
     return RateLimitEstimate(
         rate_limit_dps=R, peak_rate_dps=float(a.max()),
         linear_peak_dps=float(lin_a.max()),
         fraction_at_limit=float(np.mean(np.abs(a - R) <= 0.05 * R)),
-        binding=binding, servo=lin)
+        binding=binding, servo=lin, std_error_dps=se, n_plateaus=n_fits)

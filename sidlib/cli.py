@@ -432,8 +432,12 @@ def _cmd_servo(args):
               "servo leaves it out; a model's time delay (tau_eta ...) estimates it")
     if rate is not None:
         where = f"{len(big)} large-amplitude run(s)" if big else "the fitted runs"
-        if rate.binding:
-            print(f"rate limit: {rate.rate_limit_dps:.4g} deg/s (binding in {where})")
+        if rate.measured:
+            print(f"rate limit: {rate.rate_limit_dps:.4g} ± {rate.std_error_dps:.2g} deg/s "
+                  f"(standard error, from {rate.n_plateaus} plateaus; binding in {where})")
+        elif rate.binding:
+            print(f"rate limit: binding in {where}, but too briefly to measure: "
+                  f"{rate.rate_limit_dps:.4g} deg/s reads low, left out of the servo")
         else:
             print(f"rate limit: not binding in {where}: {rate.rate_limit_dps:.4g} deg/s is the "
                   "highest rate reached, a lower bound, left out of the servo")

@@ -11,7 +11,7 @@ import sidlib as sid
 from sidlib.actuator import PAPER_SERVO, Servo, surface_deflection
 from sidlib.bench import (bench_signals, bench_sweep, fit_servo, frequency_response_estimate,
                           measured_rate_limit)
-from sidlib.exceptions import EstimationError, ManeuverError, ModelError
+from sidlib.exceptions import EstimationError, ManeuverError, ModelError, RecordWarning
 
 DEG = np.pi / 180
 
@@ -303,15 +303,16 @@ def test_measured_rate_limit_in_a_large_amplitude_sweep():
 
 def test_measured_rate_limit_judges_the_servo_by_the_model_it_is_given():
     # another aircraft's servo (16 rad/s, 120 deg/s): its own linear model says what the
-    # command demands; the limit read off the data does not depend on the model
+    # command demands and when the servo is on its limit; another servo's model mistimes the
+    # plateaus the limit is fitted on, and that is said
     own = Servo(16.0, 0.7, rate_limit_dps=120.0)
     runs = bench_sweep(own, amplitude_deg=20.0, repeats=2, duration_s=40.0, seed=3)
     est = measured_rate_limit(runs, servo=dataclasses.replace(own, rate_limit_dps=None))
     assert_allclose(est.rate_limit_dps, 120.0, rtol=0.03)
     assert est.binding and not est.servo.limited
     assert est.linear_peak_dps < 250.0
-    hawk = measured_rate_limit(runs, servo=PAPER_SERVO)
-    assert hawk.rate_limit_dps == est.rate_limit_dps
+    with pytest.warns(RecordWarning, match="not this servo's"):
+        hawk = measured_rate_limit(runs, servo=PAPER_SERVO)
     assert hawk.linear_peak_dps > 300.0
     # a slow servo (12 rad/s) whose own demand barely reaches its 150 deg/s: the limit does
     # not bind, which the Hawk's faster servo, taken as its model, would contradict
