@@ -12,8 +12,9 @@ import warnings
 import numpy as np
 import pytest
 
+import sidlib.bench
 from sidlib.actuator import Servo
-from sidlib.bench import (MIN_PLATEAUS, bench_sweep, fit_servo, frequency_response_estimate,
+from sidlib.bench import (bench_sweep, fit_servo, frequency_response_estimate,
                           measured_rate_limit, servo_document)
 from sidlib.exceptions import RecordWarning
 
@@ -41,8 +42,8 @@ def _measure(truth, **sweep_kw):
 def test_a_limit_that_binds_briefly_is_measured_without_bias(truth, sweep_kw):
     est = _measure(truth, **sweep_kw)
     R = truth.rate_limit_dps
-    assert est.binding and est.measured and est.n_plateaus >= MIN_PLATEAUS
     assert abs(est.rate_limit_dps - R) < 0.01 * R, est
+    assert est.binding and est.measured and est.n_plateaus >= sidlib.bench.MIN_PLATEAUS
     assert abs(est.rate_limit_dps - R) < 3 * est.std_error_dps, est
     assert 0 < est.std_error_dps < 0.01 * R
 
@@ -80,7 +81,7 @@ def test_a_limit_that_binds_too_briefly_to_measure_warns_what_to_do_and_stays_ou
     message = str(caught[0].message)
     for advice in ("larger amplitude", "higher frequency", "sample faster"):
         assert advice in message
-    assert est.binding and not est.measured and est.n_plateaus < MIN_PLATEAUS
+    assert est.binding and not est.measured and est.n_plateaus < sidlib.bench.MIN_PLATEAUS
     assert np.isnan(est.std_error_dps)
     fit = fit_servo(frequency_response_estimate(bench_sweep(OWN, duration_s=20.0, seed=0)))
     doc = servo_document(fit, rate_limit=est)
