@@ -42,3 +42,49 @@ def noisy_record(t, de, y, seed=0, **meta):
             "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
     return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
                                     units={"de": "rad", "alpha": "rad", "q": "rad/s"}, **meta)
+
+
+#: An unstable short period (Ma > 0: a real root of +0.48 1/s) for the feedback records.
+UNSTABLE_TRUTH = dict(TRUTH, Ma=5.0)
+
+
+def feedback_record(seed, *, truth=UNSTABLE_TRUTH, gain=0.8, gust=0.02, duration_s=20.0,
+                    amplitude=0.03):
+    """A record of the short period flown under feedback, as an unstable aircraft is flown.
+
+    The elevator is a 3-2-1-1 command (``amplitude`` rad at 1 s, its mirror
+    at half the record) plus ``gain`` times the *measured* alpha [rad/rad],
+    held between the 50 Hz samples (a digital controller); a white gust of
+    ``gust`` rad/sqrt(s) drives alpha', and alpha and q carry the noise of
+    :func:`noisy_record`.  The closed loop is stable and the record ends at
+    rest; the open-loop model (``truth``) need not be.
+    """
+    import sidlib as sid
+    from scipy.linalg import expm
+    rng = np.random.default_rng(seed)
+    dt = 0.02
+    t = np.arange(0, duration_s, dt)
+    cmd = (sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
+                                start_s=1.0)
+           - sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
+                                  start_s=1.0 + duration_s / 2))
+    A = np.array([[truth["Za"], 1.0], [truth["Ma"], truth["Mq"]]])
+    B = np.array([truth["Zde"], truth["Mde"]])
+    M = expm(np.block([[A, B[:, None]], [np.zeros((1, 3))]]) * dt)
+    Phi, Gam = M[:2, :2], M[:2, 2]
+    # the gust's exact discrete covariance over a sample (Van Loan 1978)
+    V = expm(np.block([[-A, np.diag([gust ** 2, 0.0])], [np.zeros((2, 2)), A.T]]) * dt)
+    Qd = V[2:, 2:].T @ V[:2, 2:]
+    noise = rng.normal(0, 1, (t.size, 2)) * [5e-4, 1e-3]
+    w = rng.multivariate_normal(np.zeros(2), (Qd + Qd.T) / 2, t.size, method="cholesky")
+    x = np.zeros(2)
+    Y = np.zeros((t.size, 2))
+    de = np.zeros(t.size)
+    for k in range(t.size):
+        Y[k] = x + noise[k]
+        de[k] = cmd[k] + gain * Y[k, 0]
+        x = Phi @ x + Gam * de[k] + w[k]
+    cols = {"de": de, "alpha": Y[:, 0], "q": Y[:, 1]}
+    return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
+                                    units={"de": "rad", "alpha": "rad", "q": "rad/s"},
+                                    input={"start_s": 1.0})

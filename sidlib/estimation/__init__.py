@@ -56,9 +56,12 @@ import math
 import os
 import warnings
 
+import numpy as np
+
 from .. import exceptions, hawk, modelfile, models, transforms
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
+from .._lazy import lazy_module
 from ..mle import MLProblem, minimize_ml
 from .common import (FrequencyData, frequency_data, input_units, prepare_maneuver,
                      record_digest, trim_window, unstable_eigenvalue)
@@ -74,10 +77,14 @@ from ..models import (  # re-exported: these live in sidlib.models
     simulate_linear_batch,
 )
 
+scipy = lazy_module("scipy", "scipy.linalg")      # as in mle: scipy.special comes with it
+
 __all__ = [
     "LONGITUDINAL_TRUTH",
     "METHODS",
     "PAPER_CAMPAIGNS",
+    "STABILITY_MARGIN_SE",
+    "UNSTABLE_START_LEVEL",
     "FrequencyData",
     "MLProblem",
     "NonlinearModel",
@@ -250,8 +257,10 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     start : mapping or EstimationResult, optional
         Starting values (fdoe: the fdee estimates by default; fdee: zeros;
         tdoe and fem: the fdoe estimates for a linear model, else nominal
-        values).  A mapping's names must be the model's parameters (or the
-        estimator's own: ``x0_*``, ``bias_*`` ...); a misspelt one is an error.
+        values; tdoe starts from the nominal values when the fdoe fit is
+        unstable).  A mapping's names must be the model's parameters (or
+        the estimator's own: ``x0_*``, ``bias_*`` ...); a misspelt one is an
+        error.
     compat : CompatibilityResult, dict or path, optional
         Gyro corrections applied to ``p, q, r`` first (Eq. 12).
     servo : {"paper", "none"}, path, sidlib.actuator.Servo or dict, optional
@@ -299,7 +308,13 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     ------
     EstimationError
         Unknown method, unusable data, a command without an actuator model,
-        or a rig model without a valid airspeed.
+        or a rig model without a valid airspeed.  tdoe: its fdoe start is
+        unstable or not clearly stable (:data:`STABILITY_MARGIN_SE`; an
+        unstable aircraft flown under feedback, whose response output
+        error, simulating open loop, cannot follow) and tdoe's fit lies
+        outside fdoe's bounds (chi-squared beyond
+        :data:`UNSTABLE_START_LEVEL`) or cannot be computed; the message
+        names fem.
     ManeuverError
         A band the record cannot support, or missing columns.
     ModelError
@@ -351,6 +366,115 @@ def _fair_start(fit, model):
     except Exception:  # noqa: BLE001 - not a linear model: nothing to judge
         return True
     return unstable_eigenvalue(A) is None          # tdoe's own test of its start
+
+
+#: Level of the test that tdoe's fit agrees with an fdoe fit of the same record that is
+#: unstable or not clearly stable (chi-squared on the shared parameters); beyond it tdoe
+#: refuses.
+UNSTABLE_START_LEVEL = 1e-3
+
+#: An fdoe fit whose largest real part of an eigenvalue is within this many standard errors
+#: of zero (or above) is not clearly stable: tdoe's fit is then checked against it.
+STABILITY_MARGIN_SE = 3.0
+
+#: What tdoe says of a record whose fdoe fit suggests an unstable aircraft.
+_UNSTABLE_CURE = ("the record is likely of an unstable aircraft flown under feedback, whose "
+                  "response output error in the time domain cannot follow (it simulates the "
+                  "model open loop); use method='fem' (--method fem, the filter-error "
+                  "method), or fdoe")
+
+
+def _largest_real_part(model, params):
+    """The largest real part of an eigenvalue of the model's A at ``params`` [1/s]."""
+    A = model.matrices(params)[0]
+    return float(np.max(np.linalg.eigvals(A).real)) if np.size(A) else -math.inf
+
+
+def _unstable_start_note(first, model):
+    """What an fdoe fit says of the record's stability, or None when it is clearly stable.
+
+    A converged frequency-domain fit that is unstable is what an unstable
+    aircraft flown under feedback gives (its record stays bounded, its
+    Fourier transform exists; output error in the time domain simulates it
+    open loop and cannot follow it).  So is one whose stability is within
+    :data:`STABILITY_MARGIN_SE` standard errors (the delta method on the
+    largest real part of an eigenvalue of A): tdoe, started from it, can
+    end at a stable model far from the truth.  None also when the fit did
+    not converge or the model is not linear.
+    """
+    if not first.converged:
+        return None
+    params = dict(first.params)
+    try:
+        worst = unstable_eigenvalue(model.matrices(params)[0])
+        lam = _largest_real_part(model, params)
+        grad = np.zeros(len(params))
+        for i, (k, v) in enumerate(params.items()):
+            h = 1e-6 * max(abs(v), 1e-3)
+            grad[i] = (_largest_real_part(model, {**params, k: v + h})
+                       - _largest_real_part(model, {**params, k: v - h})) / (2 * h)
+    except Exception:  # noqa: BLE001 - not a linear model
+        return None
+    if worst is not None:
+        w = f"{worst.real:.3g}" if worst.imag == 0 else f"{worst:.3g}"
+        return f"fdoe fits this record with an unstable model (eigenvalue {w} 1/s)"
+    cov = first.cov.loc[list(params), list(params)].to_numpy(float)
+    se = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
+    tol = 1e-6 * max(1.0, abs(lam))                 # a pole on the axis (roll) is not one
+    if np.isfinite(se) and lam + STABILITY_MARGIN_SE * se > tol:
+        return (f"fdoe's fit of this record is not clearly stable (largest real part of an "
+                f"eigenvalue {lam:.3g} +- {se:.2g} 1/s)")
+    return None
+
+
+def _start_disagreement(res, first):
+    """Chi-squared distance of tdoe's estimate from fdoe's, and its degrees of freedom.
+
+    On the parameters the two share, in fdoe's covariance: where both are
+    consistent and tdoe the more efficient, the difference's covariance is
+    fdoe's less tdoe's (Hausman, Econometrica 46(6), 1978), so fdoe's alone
+    errs on the side of agreement.  The smaller of the plain and the corrected
+    distance (under turbulence either bound may be optimistic).  NaN when
+    neither covariance is usable.
+    """
+    names = [k for k in first.params.index if k in res.params.index]
+    d = (res.params[names] - first.params[names]).to_numpy(float)
+    best = math.inf
+    for cov in (first.cov, first.cov_corrected):
+        if cov is None:
+            continue
+        try:
+            d2 = float(d @ np.linalg.solve(cov.loc[names, names].to_numpy(float), d))
+        except np.linalg.LinAlgError:
+            continue
+        if np.isfinite(d2) and d2 >= 0:
+            best = min(best, d2)
+    return (best if math.isfinite(best) else math.nan), len(names)
+
+
+def _refuse_stable_fit_of_unstable_record(res, first, note):
+    """tdoe against an fdoe fit that is not clearly stable: refuse when they disagree.
+
+    On an unstable aircraft flown under feedback the fdoe fit is unstable
+    (tdoe then starts from the stable nominal values) or stable within its
+    errors (tdoe starts from it), and tdoe converges to a stable model more
+    than 10 standard errors from the truth, sometimes with no warning.  A
+    stable aircraft whose fdoe fit is near the stability boundary by chance
+    gives a tdoe fit within fdoe's bounds, and passes; a clearly stable fdoe
+    fit (every committed record) is not checked.
+    """
+    d2, p = _start_disagreement(res, first)
+    # the chi-squared quantile (as mle's gust test; scipy.stats costs ~0.8 s of import)
+    if not (math.isfinite(d2)
+            and d2 > 2.0 * scipy.special.gammaincinv(0.5 * p, 1.0 - UNSTABLE_START_LEVEL)):
+        return
+    worst = max((k for k in res.params.index if k in first.params.index),
+                key=lambda k: abs(res.params[k] - first.params[k]) / first.std_errors[k])
+    raise EstimationError(
+        f"tdoe: {note}, and tdoe's stable fit contradicts it "
+        f"(chi-squared {d2:.3g} on {p} parameters; {worst} {res.params[worst]:.3g} "
+        f"against fdoe's {first.params[worst]:.3g} +- {first.std_errors[worst]:.2g}): "
+        f"{_UNSTABLE_CURE}")
 
 
 #: Name prefixes of the estimators' own parameters beside the model's (initial and final
@@ -411,6 +535,7 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
                                   "or FrequencyData") from None
     if method in _TIME_DOMAIN:
         start_note = None                  # which start tdoe/fem took, when not the usual
+        unstable_note = None               # tdoe: the fdoe fit is not clearly stable
         if start is None and hasattr(model, "frequency_response"):
             try:
                 with warnings.catch_warnings():
@@ -421,6 +546,8 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
                                  free=free, on_singular="warn", time_response=False,
                                  warn=False, start="fdee")
                 common["start"] = first.params
+                if method == "tdoe":
+                    unstable_note = _unstable_start_note(first, model)
                 if method == "tdoe" and not _fair_start(first, model):
                     common["start"] = None
                     start_note = "nominal (the fdoe start did not converge to a stable model)"
@@ -431,7 +558,16 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
             # the trim's mean was subtracted: tdoe puts its error into the corrected
             # bounds; fem tests it for a constant offset (a gust during the trim)
             common["trim"] = trim_window(maneuver, t, U)
-        res = METHODS[method](t, U, Z, model, name=name, **common)
+        if unstable_note is None:
+            res = METHODS[method](t, U, Z, model, name=name, **common)
+        else:
+            try:
+                res = METHODS[method](t, U, Z, model, name=name, **common)
+            except exceptions.IdentifiabilityError as e:
+                # not a want of excitation: a stable model cannot follow the record
+                raise EstimationError(
+                    f"tdoe: {unstable_note}: {_UNSTABLE_CURE}. (tdoe: {e})") from e
+            _refuse_stable_fit_of_unstable_record(res, first, unstable_note)
         if start_note is not None:
             res.info["start"] = start_note
     else:

@@ -546,7 +546,10 @@ def tdoe(t_s, u, z, model, *, start=None, free=None, x0=None, estimate_x0=(), bi
         model is unstable (an eigenvalue of A with positive real part) at the
         starting values or at the solution, or its simulated response
         diverges — output error cannot identify an unstable system, the
-        message points to :func:`sidlib.estimation.fem`.
+        message points to :func:`sidlib.estimation.fem`.  From a stable
+        start tdoe can converge to a stable, wrong model of an unstable
+        aircraft flown under feedback: :func:`sidlib.estimate` compares its
+        fit with its unstable fdoe start and refuses then.
     IdentifiabilityError
         When the information matrix is singular at the solution.
 
