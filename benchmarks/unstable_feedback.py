@@ -1,11 +1,12 @@
 """An open-loop unstable short period flown under feedback: what each method says, over seeds.
 
-Run:  ``python benchmarks/unstable_feedback.py [--seeds 30] [--seed0 0] [--no-fem]``
+Run:  ``python benchmarks/unstable_feedback.py [--seeds 30] [--seed0 0] [--gust 0.02]
+[--no-fem]``
 
 The records are the tests' (``tests/short_period.feedback_record``: the generic
 short period with Ma = +5, elevator = 3-2-1-1 command + 0.8 * measured alpha,
-held between samples, a white gust of 0.02 rad/sqrt(s) on alpha', 20 s at 50
-Hz).  Every record is fitted by ``sid.estimate`` with tdoe (counted: refused,
+held between samples, a white gust of 0.02 rad/sqrt(s) on alpha' (``--gust``),
+20 s at 50 Hz).  Every record is fitted by ``sid.estimate`` with tdoe (counted: refused,
 and why; kept), fdoe and fem (``hold="zoh"``, ``bias=["alpha", "q"]``, the
 cure tdoe names); printed per method and parameter: bias / scatter and
 scatter / median s.e. (plain and corrected), and for fdoe and fdee the
@@ -48,6 +49,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=30)
     ap.add_argument("--seed0", type=int, default=0)
+    ap.add_argument("--gust", type=float, default=0.02, help="rad/sqrt(s) on alpha'")
     ap.add_argument("--no-fem", action="store_true", help="leave fem out (~2 s a record)")
     a = ap.parse_args(argv)
     model = sid.modelfile.model_from_toml(SP_TOML)
@@ -59,7 +61,7 @@ def main(argv=None):
     refusals = collections.Counter()
     warned = collections.defaultdict(collections.Counter)
     for s in range(a.seed0, a.seed0 + a.seeds):
-        m = feedback_record(s)
+        m = feedback_record(s, gust=a.gust)
         for name, kw in methods.items():
             r, err, fw = _fit(m, model, **kw)
             if err is not None:
@@ -71,8 +73,8 @@ def main(argv=None):
             fits[name].append(r)
             for w in fw:
                 warned[name][w] += 1
-    print(f"{a.seeds} records (seeds {a.seed0}-{a.seed0 + a.seeds - 1}), truth "
-          f"{UNSTABLE_TRUTH}")
+    print(f"{a.seeds} records (seeds {a.seed0}-{a.seed0 + a.seeds - 1}, gust {a.gust} "
+          f"rad/sqrt(s)), truth {UNSTABLE_TRUTH}")
     for k, v in sorted(refusals.items()):
         print(f"  refused  {k}: {v}")
     for name, rs in fits.items():

@@ -88,3 +88,25 @@ def feedback_record(seed, *, truth=UNSTABLE_TRUTH, gain=0.8, gust=0.02, duration
     return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
                                     units={"de": "rad", "alpha": "rad", "q": "rad/s"},
                                     input={"start_s": 1.0})
+
+
+def state_feedback_record(ma=6.0, gain=(-1.5, -0.3)):
+    """Ma = ``ma`` (6: a root at +0.68 1/s) flown to rest by a feedback on the true states.
+
+    The elevator is a 0.02 rad doublet at 1 s less ``gain`` (K, rad per rad and
+    per rad/s) times the true alpha and q, ``de = cmd - K x``; no gust; alpha and
+    q with 2e-4 rad and 4e-4 rad/s of noise (seed 0), 20 s at 50 Hz.
+    """
+    import sidlib as sid
+    A = np.array([[TRUTH["Za"], 1.0], [ma, TRUTH["Mq"]]])
+    B = np.array([[TRUTH["Zde"]], [TRUTH["Mde"]]])
+    K = np.array([gain])
+    t = np.arange(0, 20, 0.02)
+    cmd = np.where((t >= 1) & (t < 2), 0.02, 0.0) - np.where((t >= 2) & (t < 3), 0.02, 0.0)
+    x = signal.lsim((A - B @ K, B, np.eye(2), np.zeros((2, 1))), cmd, t)[2]
+    rng = np.random.default_rng(0)
+    return sid.Maneuver.from_arrays(
+        t, {"de": cmd - (K @ x.T)[0], "alpha": x[:, 0] + rng.normal(0, 2e-4, t.size),
+            "q": x[:, 1] + rng.normal(0, 4e-4, t.size)},
+        inputs=["de"], outputs=["alpha", "q"], units={"de": "rad", "alpha": "rad", "q": "rad/s"},
+        input={"start_s": 1.0})

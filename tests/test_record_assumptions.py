@@ -21,7 +21,7 @@ import sidlib as sid
 from sidlib.estimation.common import input_onset, not_at_rest, trim_window
 from sidlib.estimation.equation_error import StructureError
 from sidlib.exceptions import RecordWarning
-from short_period import SP_TOML, TRUTH, noisy_record, response
+from short_period import SP_TOML, TRUTH, noisy_record, response, state_feedback_record
 
 def _record(de, t, *, seed=0, nz=False, **meta):
     y = x = response(t, de)
@@ -153,19 +153,7 @@ def test_an_unstable_aircraft_flown_to_rest_under_feedback_is_not_called_in_moti
     # Ma = 6 makes the short period unstable (an eigenvalue at +0.68 1/s); a feedback on
     # alpha and q brings the record to rest. The fitted model's open-loop response diverges:
     # that says nothing about the record's end
-    from scipy import signal
-    A = np.array([[TRUTH["Za"], 1.0], [6.0, TRUTH["Mq"]]])
-    B = np.array([[TRUTH["Zde"]], [TRUTH["Mde"]]])
-    K = np.array([[-1.5, -0.3]])                              # de = cmd - K x
-    t = np.arange(0, 20, 0.02)
-    cmd = np.where((t >= 1) & (t < 2), 0.02, 0.0) - np.where((t >= 2) & (t < 3), 0.02, 0.0)
-    x = signal.lsim((A - B @ K, B, np.eye(2), np.zeros((2, 1))), cmd, t)[2]
-    rng = np.random.default_rng(0)
-    m = sid.Maneuver.from_arrays(
-        t, {"de": cmd - (K @ x.T)[0], "alpha": x[:, 0] + rng.normal(0, 2e-4, t.size),
-            "q": x[:, 1] + rng.normal(0, 4e-4, t.size)},
-        inputs=["de"], outputs=["alpha", "q"], units={"de": "rad", "alpha": "rad", "q": "rad/s"},
-        input={"start_s": 1.0})
+    m = state_feedback_record()
     model = sid.modelfile.model_from_toml(SP_TOML.replace("Ma = -5.0", "Ma = 1.0"))
     for method in ("fdoe", "fdee"):
         with warnings.catch_warnings(record=True) as caught:

@@ -327,7 +327,10 @@ def estimate(maneuver_or_data, model, method="fdoe", *, band_hz=None, df_hz=0.02
     -----
     FitWarning
         An output the model explains little of (R² below
-        :data:`~sidlib.estimation.common.MIN_R_SQUARED`).
+        :data:`~sidlib.estimation.common.MIN_R_SQUARED`); for fdoe and fdee
+        a fitted model that is unstable, whose open-loop response diverges
+        (the message gives the band's R², ``info["fit_band"]``, and names
+        fem).
     ActuatorLimitWarning, CompatibilityWarning
         See :func:`~sidlib.estimation.common.prepare_maneuver`.
     PaperValueWarning

@@ -390,18 +390,34 @@ def fit_statistics(measured, modelled, *, frequency=False):
 
 def _statistics(names, Z, Y, frequency):
     """:func:`fit_statistics` of arrays (n_outputs, N), one row per name."""
-    m = fit_metrics(Z, Y, centre=not frequency, as_frame=False)
+    with np.errstate(over="ignore", invalid="ignore"):   # an overflowed response: NaN R²
+        m = fit_metrics(Z, Y, centre=not frequency, as_frame=False)
     return {str(k): {"rms": float(m["rms"][i]), "r_squared": float(m["r2"][i]),
                      "theil": float(m["tic"][i])} for i, k in enumerate(names)}
 
 
-def _check_fit(res, stats, domain):
-    """Record fit statistics in ``res.info`` and warn when R² < MIN_R_SQUARED."""
+def _check_fit(res, stats, domain, band=None):
+    """Record fit statistics in ``res.info`` and warn when R² < MIN_R_SQUARED.
+
+    ``band``: the statistics on the band of a frequency-domain fit whose
+    model is unstable (``res.info["unstable_eigenvalue"]``), kept as
+    ``res.info["fit_band"]``; when its diverging response explains little,
+    the one warning is :func:`_unstable_fit_message`.
+    """
     if stats is None:
         return res
     res.info["fit"] = stats
     res.info["fit_domain"] = domain
     msgs = res.info.setdefault("warnings", [])
+    if band is not None:
+        res.info["fit_band"] = band
+    # an unstable model's diverging response, or one that overflows (NaN R²)
+    poor = [k for k, st in stats.items() if not st["r_squared"] >= MIN_R_SQUARED]
+    if band is not None and poor:
+        msg = _unstable_fit_message(res, stats, band)
+        msgs.append(msg)
+        warnings.warn(msg, FitWarning, stacklevel=4)
+        return res
     for k, st in stats.items():
         r2 = st["r_squared"]
         if np.isfinite(r2) and r2 < MIN_R_SQUARED:
@@ -414,6 +430,44 @@ def _check_fit(res, stats, domain):
             msgs.append(msg)
             warnings.warn(msg, FitWarning, stacklevel=4)
     return res
+
+
+def _unstable_fit_message(res, stats, band):
+    """The warning for a frequency-domain fit whose model is unstable.
+
+    Its open-loop time response diverges, so the time-domain R² is hugely
+    negative whether the fit is right (an unstable aircraft flown under
+    feedback: the record stays bounded while the model alone diverges) or
+    wrong (a side minimum of a stable aircraft's fit, ``tests/
+    test_estimation.py::test_fdee_converges_from_zero``): the message says
+    so, gives the band's R² (the fit itself; below :data:`MIN_R_SQUARED`
+    the estimates are not to be trusted) and names fem, because even a
+    right unstable fit is biased by the turbulence the feedback carries
+    into the input (``benchmarks/unstable_feedback.py``: fdoe's Za 3.3
+    times its standard error in scatter under a 0.02 rad/sqrt(s) gust,
+    6-7 standard errors off under 0.05, the feedback law's inverse
+    under 0.1).
+    """
+    re_, im = res.info["unstable_eigenvalue"]
+    lam = f"{re_:.3g}" if im == 0 else f"{re_:.3g} +- {abs(im):.3g}j"
+    def r2(st):
+        v = st["r_squared"]
+        return "overflows" if not np.isfinite(v) else f"{v:.3f}" if abs(v) < 10 else f"{v:.3g}"
+    in_time = ", ".join(f"{k} {r2(st)}" for k, st in stats.items())
+    on_band = ", ".join(f"{k} {r2(st)}" for k, st in band.items())
+    poor = [k for k, st in band.items()
+            if not (np.isfinite(st["r_squared"]) and st["r_squared"] >= MIN_R_SQUARED)]
+    return (f"{res.method} fit of {res.model or 'the model'} to {res.maneuver or 'the record'}: "
+            f"the fitted model is unstable (eigenvalue {lam} 1/s): its open-loop response "
+            f"diverges and explains little of the record in the time domain (R² {in_time}), "
+            "which says nothing of a record flown under feedback; on the band it explains "
+            f"R² {on_band}"
+            + (f" (below {MIN_R_SQUARED} for {', '.join(poor)}: the estimates and standard "
+               "errors are not to be trusted)" if poor else "")
+            + ". An unstable model is right only for an unstable aircraft flown under "
+            "feedback (for a stable one this fit is wrong: start from other values), and "
+            "even then turbulence, which the feedback carries into the input, biases fdoe "
+            "and fdee: fit such a record with method='fem' (--method fem)")
 
 
 def unstable_eigenvalue(A):
@@ -1255,6 +1309,9 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         stats, domain = _statistics(output_names, Z, Y, False), "time"
     elif Zf is not None and Yf is not None:
         stats, domain = _statistics(freq_names or output_names, Zf, Yf, True), "band"
+    band = None
+    if domain == "time" and (info or {}).get("unstable_eigenvalue") and Zf is not None:
+        band = _statistics(freq_names or output_names, Zf, Yf, True)
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
     # an estimator whose corrected bound holds more than the residuals' colour says itself
@@ -1293,7 +1350,7 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
         outputs_f=frame(Yf, f_hz, freq_names or output_names, "f_hz"),
         measured_f=frame(Zf, f_hz, freq_names or output_names, "f_hz"),
         model_object=fitted, info=inf)
-    return _check_fit(res, stats, domain)
+    return _check_fit(res, stats, domain, band)
 
 
 def _geometric_sum(delta, n):
@@ -1752,7 +1809,12 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z
-        Y = pm.fitted_model(fit.theta[:n_model])._modal_response(t, data.u)
+        fitted = pm.fitted_model(fit.theta[:n_model])
+        with np.errstate(over="ignore", invalid="ignore"):   # an unstable model's overflow
+            Y = fitted._modal_response(t, data.u)
+        worst = unstable_eigenvalue(fitted.matrices()[0])
+        if worst is not None:        # its time response diverges: _check_fit says so
+            extra["unstable_eigenvalue"] = [worst.real, worst.imag]
     freq_names = None
     if Zf is None:
         Zf = data.Z
