@@ -28,7 +28,8 @@ from scipy import signal
 import sidlib as sid
 from sidlib.estimation.common import unstable_eigenvalue
 from sidlib.exceptions import EstimationError, FitWarning, IdentifiabilityError
-from short_period import SP_TOML, TRUTH, feedback_record, noisy_record, state_feedback_record
+from short_period import (SP_TOML, TRUTH, UNSTABLE_TRUTH, feedback_record, noisy_record,
+                          state_feedback_record)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,8 @@ def test_tdoe_refuses_its_stable_fit_of_an_unstable_aircraft_flown_under_feedbac
     # unstable (+0.70 1/s) and far from it
     m = feedback_record(0)
     with pytest.raises(EstimationError, match=r"fdoe fits this record with an unstable model"
-                       r".*contradicts it \(chi-squared .* on 5 parameters.*method='fem'"):
+                       r".*contradicts it \(chi-squared .* on 5 parameters.*method='fem'.*"
+                       r"hold='zoh'"):
         _quiet_estimate(m, model, method="tdoe")
 
 
@@ -72,8 +74,10 @@ def test_tdoe_names_the_cure_when_it_cannot_separate_the_parameters_of_an_unstab
 
 
 def test_fem_fits_the_unstable_aircraft_tdoe_refuses(model):
+    # the cure the messages name: fem with the controller's held input
     r = _quiet_estimate(feedback_record(0), model, method="fem", hold="zoh", bias=["alpha", "q"])
-    assert abs(r.params["Ma"] - 5.0) < 3 * r.std_errors["Ma"]
+    for k, v in UNSTABLE_TRUTH.items():
+        assert abs(r.params[k] - v) < 3 * r.std_errors_corrected[k], k
 
 
 #: A stable aircraft at the stability boundary (root -0.0027 1/s).
@@ -119,6 +123,7 @@ def test_a_right_unstable_fit_is_told_its_model_is_unstable_with_its_band_fit(mo
     assert len(msgs) == 1, msgs
     assert "the fitted model is unstable (eigenvalue 0.68" in msgs[0]
     assert "on the band it explains R²" in msgs[0] and "method='fem'" in msgs[0]
+    assert "hold='zoh'" in msgs[0]            # fem with FOH on a held input: Mq 3-9 s.e. off
     assert "not to be trusted" not in msgs[0]
     assert min(st["r_squared"] for st in r.info["fit_band"].values()) > 0.98
     assert max(st["r_squared"] for st in r.info["fit"].values()) < -1e3   # time domain

@@ -384,7 +384,9 @@ STABILITY_MARGIN_SE = 3.0
 _UNSTABLE_CURE = ("the record is likely of an unstable aircraft flown under feedback, whose "
                   "response output error in the time domain cannot follow (it simulates the "
                   "model open loop); use method='fem' (--method fem, the filter-error "
-                  "method), or fdoe")
+                  "method, with hold='zoh', --hold zoh, when a digital controller holds the "
+                  "surface between samples; fdoe's fit too is biased by turbulence the "
+                  "feedback carries into the input)")
 
 
 def _largest_real_part(model, params):
@@ -475,8 +477,9 @@ def _refuse_stable_fit_of_unstable_record(res, first, note):
                 key=lambda k: abs(res.params[k] - first.params[k]) / first.std_errors[k])
     raise EstimationError(
         f"tdoe: {note}, and tdoe's stable fit contradicts it "
-        f"(chi-squared {d2:.3g} on {p} parameters; {worst} {res.params[worst]:.3g} "
-        f"against fdoe's {first.params[worst]:.3g} +- {first.std_errors[worst]:.2g}): "
+        f"(chi-squared {d2:.3g} on {p} parameters; the largest single difference {worst} "
+        f"{res.params[worst]:.3g} against fdoe's {first.params[worst]:.3g} +- "
+        f"{first.std_errors[worst]:.2g}): "
         f"{_UNSTABLE_CURE}")
 
 

@@ -467,7 +467,8 @@ def _unstable_fit_message(res, stats, band):
             + ". An unstable model is right only for an unstable aircraft flown under "
             "feedback (for a stable one this fit is wrong: start from other values), and "
             "even then turbulence, which the feedback carries into the input, biases fdoe "
-            "and fdee: fit such a record with method='fem' (--method fem)")
+            "and fdee: fit such a record with method='fem' (--method fem; hold='zoh', "
+            "--hold zoh, when a digital controller holds the surface between samples)")
 
 
 def unstable_eigenvalue(A):
