@@ -163,4 +163,5 @@ def test_a_side_minimum_of_a_stable_aircraft_is_still_warned_of():
 def test_a_slightly_unstable_fit_whose_response_follows_the_record_is_not_warned(model):
     # fdoe's +0.006 1/s root on the neutral record: the response stays close over 20 s
     r, msgs = _fit_warnings(_neutral_record(), model, "fdoe")
-    assert "fit_band" in r.info and not msgs
+    assert unstable_eigenvalue(r.model_object.matrices()[0]) is not None
+    assert not msgs and "fit_band" not in r.info

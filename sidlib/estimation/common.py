@@ -400,20 +400,18 @@ def _check_fit(res, stats, domain, band=None):
     """Record fit statistics in ``res.info`` and warn when R² < MIN_R_SQUARED.
 
     ``band``: the statistics on the band of a frequency-domain fit whose
-    model is unstable (``res.info["unstable_eigenvalue"]``), kept as
-    ``res.info["fit_band"]``; when its diverging response explains little,
-    the one warning is :func:`_unstable_fit_message`.
+    model is unstable (``res.info["unstable_eigenvalue"]``) and whose
+    diverging (or overflowing: R² NaN) response explains little, kept as
+    ``res.info["fit_band"]``; the one warning is then
+    :func:`_unstable_fit_message`.
     """
     if stats is None:
         return res
     res.info["fit"] = stats
     res.info["fit_domain"] = domain
     msgs = res.info.setdefault("warnings", [])
-    if band is not None:
+    if band is not None:                 # an unstable model's diverging response
         res.info["fit_band"] = band
-    # an unstable model's diverging response, or one that overflows (NaN R²)
-    poor = [k for k, st in stats.items() if not st["r_squared"] >= MIN_R_SQUARED]
-    if band is not None and poor:
         msg = _unstable_fit_message(res, stats, band)
         msgs.append(msg)
         warnings.warn(msg, FitWarning, stacklevel=4)
@@ -1311,8 +1309,14 @@ def build_result(fit, names, *, method, model, model_name=None, maneuver="", uni
     elif Zf is not None and Yf is not None:
         stats, domain = _statistics(freq_names or output_names, Zf, Yf, True), "band"
     band = None
-    if domain == "time" and (info or {}).get("unstable_eigenvalue") and Zf is not None:
-        band = _statistics(freq_names or output_names, Zf, Yf, True)
+    if (domain == "time" and Zf is not None and param_map is not None
+            and not all(st["r_squared"] >= MIN_R_SQUARED for st in stats.values())):
+        # a frequency-domain fit that explains little in the time domain: is it because its
+        # model is unstable (its open-loop response diverges)?
+        worst = unstable_eigenvalue(param_map.matrices(fit.theta[:n_model])[0])
+        if worst is not None:
+            info = {**(info or {}), "unstable_eigenvalue": [worst.real, worst.imag]}
+            band = _statistics(freq_names or output_names, Zf, Yf, True)
     inf = {"information": fit.info, "unidentifiable": list(fit.unidentifiable)}
     inf.update(info or {})
     # an estimator whose corrected bound holds more than the residuals' colour says itself
@@ -1810,12 +1814,8 @@ def frequency_result(fit, names, pm, data, model, *, method, name, model_name, r
     fit = dataclasses.replace(fit, cov=cov)
     if time_response and data.t is not None:
         t, Z = data.t, data.z
-        fitted = pm.fitted_model(fit.theta[:n_model])
         with np.errstate(over="ignore", invalid="ignore"):   # an unstable model's overflow
-            Y = fitted._modal_response(t, data.u)
-        worst = unstable_eigenvalue(fitted.matrices()[0])
-        if worst is not None:        # its time response diverges: _check_fit says so
-            extra["unstable_eigenvalue"] = [worst.real, worst.imag]
+            Y = pm.fitted_model(fit.theta[:n_model])._modal_response(t, data.u)
     freq_names = None
     if Zf is None:
         Zf = data.Z
