@@ -1,10 +1,10 @@
 """An open-loop unstable short period flown under feedback: what each method says, over seeds.
 
 Run:  ``python benchmarks/unstable_feedback.py [--seeds 30] [--seed0 0] [--gust 0.02]
-[--no-fem]``
+[--ma 5] [--gain 0.8] [--no-fem]``
 
 The records are the tests' (``tests/short_period.feedback_record``: the generic
-short period with Ma = +5, elevator = 3-2-1-1 command + 0.8 * measured alpha,
+short period with Ma = +5 (``--ma``), elevator = 3-2-1-1 command + 0.8 (``--gain``) * measured alpha,
 held between samples, a white gust of 0.02 rad/sqrt(s) on alpha' (``--gust``),
 20 s at 50 Hz).  Every record is fitted by ``sid.estimate`` with tdoe (counted: refused,
 and why; kept), fdoe and fem (``hold="zoh"``, ``bias=["alpha", "q"]``, the
@@ -50,9 +50,12 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=30)
     ap.add_argument("--seed0", type=int, default=0)
     ap.add_argument("--gust", type=float, default=0.02, help="rad/sqrt(s) on alpha'")
+    ap.add_argument("--ma", type=float, default=UNSTABLE_TRUTH["Ma"], help="Ma, 1/s^2")
+    ap.add_argument("--gain", type=float, default=0.8, help="alpha feedback, rad/rad")
     ap.add_argument("--no-fem", action="store_true", help="leave fem out (~2 s a record)")
     a = ap.parse_args(argv)
     model = sid.modelfile.model_from_toml(SP_TOML)
+    truth = dict(UNSTABLE_TRUTH, Ma=a.ma)
     methods = {"tdoe": dict(method="tdoe"), "fdoe": dict(method="fdoe"),
                "fdee": dict(method="fdee")}
     if not a.no_fem:
@@ -61,7 +64,7 @@ def main(argv=None):
     refusals = collections.Counter()
     warned = collections.defaultdict(collections.Counter)
     for s in range(a.seed0, a.seed0 + a.seeds):
-        m = feedback_record(s, gust=a.gust)
+        m = feedback_record(s, truth=truth, gust=a.gust, gain=a.gain)
         for name, kw in methods.items():
             r, err, fw = _fit(m, model, **kw)
             if err is not None:
@@ -74,12 +77,12 @@ def main(argv=None):
             for w in fw:
                 warned[name][w] += 1
     print(f"{a.seeds} records (seeds {a.seed0}-{a.seed0 + a.seeds - 1}, gust {a.gust} "
-          f"rad/sqrt(s)), truth {UNSTABLE_TRUTH}")
+          f"rad/sqrt(s), feedback {a.gain}), truth {truth}")
     for k, v in sorted(refusals.items()):
         print(f"  refused  {k}: {v}")
     for name, rs in fits.items():
         print(f"{name}: {len(rs)} fits")
-        for k, v in UNSTABLE_TRUTH.items():
+        for k, v in truth.items():
             est = np.array([r.params[k] for r in rs])
             se = np.array([r.std_errors[k] for r in rs])
             sec = np.array([np.nan if r.std_errors_corrected is None

@@ -67,7 +67,7 @@ def test_tdoe_names_the_cure_when_it_cannot_separate_the_parameters_of_an_unstab
     # seed 1: from the nominal values the information matrix ends singular; the cure is
     # fem, not fixing parameters
     m = feedback_record(1)
-    with pytest.raises(EstimationError, match=r"unstable aircraft flown under feedback.*"
+    with pytest.raises(EstimationError, match=r"unstable aircraft, flown under feedback.*"
                        r"method='fem'.*information matrix is singular") as e:
         _quiet_estimate(m, model, method="tdoe")
     assert isinstance(e.value.__cause__, IdentifiabilityError)

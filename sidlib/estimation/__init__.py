@@ -380,13 +380,17 @@ UNSTABLE_START_LEVEL = 1e-3
 #: of zero (or above) is not clearly stable: tdoe's fit is then checked against it.
 STABILITY_MARGIN_SE = 3.0
 
-#: What tdoe says of a record whose fdoe fit suggests an unstable aircraft.
-_UNSTABLE_CURE = ("the record is likely of an unstable aircraft flown under feedback, whose "
-                  "response output error in the time domain cannot follow (it simulates the "
-                  "model open loop); use method='fem' (--method fem, the filter-error "
-                  "method, with hold='zoh', --hold zoh, when a digital controller holds the "
-                  "surface between samples; fdoe's fit too is biased by turbulence the "
-                  "feedback carries into the input)")
+#: What tdoe says of a record whose fdoe fit suggests an unstable aircraft.  A nearly
+#: unstable one (Ma = +2 of tests/short_period.py, root -0.29 1/s) flown under feedback
+#: through a gust is refused too (6 of 20, benchmarks/unstable_feedback.py --ma 2): fdoe is
+#: 8-13 s.e. off there, tdoe's plain bounds 10-30 times too small, and its 13 kept fits no
+#: better (Mq 4.3 sd off); open loop (--gain 0), 1 of 20, a fit within 2.1 corrected s.e.
+_UNSTABLE_CURE = ("the record is likely of an unstable or nearly unstable aircraft, flown under "
+                  "feedback or through turbulence, which output error in the time domain "
+                  "cannot fit (it simulates the model open loop) and fdoe fits only with a "
+                  "bias (from the turbulence the feedback carries into the input); use "
+                  "method='fem' (--method fem, the filter-error method, with hold='zoh', "
+                  "--hold zoh, when a digital controller holds the surface between samples)")
 
 
 def _largest_real_part(model, params):
