@@ -108,7 +108,7 @@ class Servo:
     def __post_init__(self):
         for k in ("wn_rad_s", "zeta", "gain"):
             object.__setattr__(self, k, float(getattr(self, k)))
-        if not (self.wn_rad_s > 0 and self.zeta > 0 and np.isfinite(self.gain)):
+        if not (self.wn_rad_s > 0 and self.zeta > 0 and math.isfinite(self.gain)):
             raise ModelError(f"servo needs wn_rad_s > 0, zeta > 0 and a finite "
                              f"gain; got {self.wn_rad_s}, {self.zeta}, {self.gain}")
         for k in ("rate_limit_dps", "position_limit_deg"):
@@ -223,6 +223,48 @@ class Servo:
         return {"wn": self.wn_rad_s, "zeta": self.zeta, "gain": self.gain,
                 "rate_limit_dps": self.rate_limit_dps,
                 "position_limit_deg": self.position_limit_deg}
+
+    def held_course_change(self, ft, X, x):
+        """How the transform of this servo's output changes when its course between samples is integrated.
+
+        ``X = ft(x)`` reads the deflection's samples ``x`` by ``ft``'s rule (a
+        cubic through them).  The servo's course between samples is its
+        response to the command held over each interval (a zero-order hold,
+        as :func:`deflection_arrays` computes it): in closed form per
+        interval, so its finite Fourier transform is exact,
+
+            d̃ = H(jω) c̃ + r_c(jω)·(x_0 − x_M e^{−jωT}),   c̃ = dt φ(θ) Σ_{n<M} c_n e^{−jθn},
+
+        ``H`` the servo's frequency response, ``r_c = e₁ᵀ(jωI − A)⁻¹``, ``φ(θ) =
+        (1 − e^{−jθ})/(jθ)``, ``θ = ω dt``, ``x_n`` the servo's state
+        (deflection, rate).  The command's sum comes from the deflection's
+        (the samples obey ``x_{n+1} = Φ x_n + Γ c_n``: ``Σ d_n z^{−n} = H_d(z)
+        Σ c_n z^{−n}`` plus the ends), and the deflection's sum from ``X``; the
+        servo starts at rest and its rate at the end follows from the last
+        three samples (the command taken constant over the last two
+        intervals).  So the change is ``r X + c``, ``r`` per frequency and
+        ``c`` from the first and last four samples, as
+        :meth:`sidlib.transforms.FourierTransform.rule_change`: a few vector
+        operations.  The limits are not modelled (where one binds the course
+        is not this response).
+
+        Parameters
+        ----------
+        ft : sidlib.transforms.FourierTransform
+            The transform that made ``X``.
+        X : complex ndarray (n_freq,)
+            ``ft(x)``, rad·s.
+        x : ndarray (n,), rad
+            The deflection's samples (any constant offset: the servo's rest
+            level moves with it).
+
+        Returns
+        -------
+        complex ndarray (n_freq,)
+            The exact transform of the course minus ``X``, rad·s.
+        """
+        r, G, index = _course_parts(self, ft)
+        return r * X + np.asarray(x)[index] @ G
 
     # -- simulation -----------------------------------------------------
     def simulate(self, t_s, cmd_rad, *, max_step_s: float = 1e-3) -> np.ndarray:
@@ -373,6 +415,59 @@ class Servo:
                 d, v = dn, vn
             out[j + 1] = d
         return out
+
+
+#: :meth:`Servo.held_course_change`'s constants per servo and grid.
+_COURSE = BoundedCache(8)
+
+
+def _course_parts(servo, ft):
+    """``(r, G, index)`` of :meth:`Servo.held_course_change` for a servo and a transform.
+
+    The change is ``r X + x[index] @ G``; built once per servo and grid.
+    """
+    w = ft.omega_rad_s
+    key = (servo.coefficients, ft.n, float(ft.dt), ft.end_correction, w.tobytes())
+
+    def build():
+        dt, n = float(ft.dt), int(ft.n)
+        w2, a1 = servo.coefficients
+        A, B = servo._matrices()
+        B = B / servo.gain if servo.gain else B       # the ratio H/H_d is free of the gain
+        P, G0, _ = discretise(A, B, dt, "zoh")
+        Gam = G0[:, 0]
+        theta = w * dt
+        z = np.exp(1j * theta)
+        det_d = (z - P[0, 0]) * (z - P[1, 1]) - P[0, 1] * P[1, 0]
+        Rd = np.stack([z - P[1, 1], np.full_like(z, P[0, 1])]) / det_d         # e1ᵀ(zI − Φ)⁻¹
+        det_c = w2 - w * w + 1j * a1 * w
+        Rc = np.stack([1j * w + a1, np.ones_like(z)]) / det_c                  # e1ᵀ(jωI − A)⁻¹
+        Hd = Rd[0] * Gam[0] + Rd[1] * Gam[1]
+        H = Rc[1] * B[1, 0]
+        phi = (1.0 - 1.0 / z) / (1j * theta)
+        K = dt * H * phi / Hd                # c̃ = dt φ Σc, Σc from Σd by 1/H_d
+        W, d = ft.quadrature_weights
+        end = ft.end_phase
+        E = np.concatenate([d.T, end * np.conj(d).T])                           # (8, F)
+        RdP = Rd.T @ P                                                          # (F, 2)
+        # the rate at the end from the last three samples, the command constant over them
+        M2 = np.array([[P[0, 1], Gam[0]], [P[0, 1] * P[1, 1], P[0, 1] * Gam[1] + Gam[0]]])
+        rhs = np.array([[0.0, 1.0, -P[0, 0]],                    # d_M, d_M-1, d_M-2
+                        [1.0, -P[0, 0], -P[0, 1] * P[1, 0]]])
+        vc = np.linalg.solve(M2, rhs)                            # (v_M-2, c) per sample
+        vm1 = np.array([0.0, 0.0, P[1, 0]]) + P[1, 1] * vc[0] + Gam[1] * vc[1]
+        vM = np.array([0.0, P[1, 0], 0.0]) + P[1, 1] * vm1 + Gam[1] * vc[1]
+        r = K / (dt * W) - 1.0
+        G = -(K / W) * E
+        G[0] += Rc[0] - K * z * Rd[0]                          # the start, at rest
+        aM = end * (K * RdP[:, 0] - Rc[0])
+        bM = end * (K * RdP[:, 1] - Rc[1])
+        G[4] += aM
+        G[4:7] += bM * vM[:, None]
+        index = np.r_[0:4, n - 1 - np.arange(4)]
+        return r, G, index
+
+    return _COURSE.get(key, build)
 
 
 def _opt_float(v):

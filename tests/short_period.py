@@ -42,3 +42,49 @@ def noisy_record(t, de, y, seed=0, **meta):
             "q": y[:, 1] + rng.normal(0, 1e-3, t.size)}
     return sid.Maneuver.from_arrays(t, cols, inputs=["de"], outputs=["alpha", "q"],
                                     units={"de": "rad", "alpha": "rad", "q": "rad/s"}, **meta)
+
+
+def held_states(A, B, h, c):
+    """States of ``x' = A x + B c`` from rest, ``c`` held over each step ``h`` [s]: (len(c), n)."""
+    from scipy import linalg
+    n = A.shape[0]
+    M = linalg.expm(np.block([[A, B], [np.zeros((1, n + 1))]]) * h)
+    return signal.dlsim((M[:n, :n], M[:n, n:], np.eye(n), np.zeros((n, 1)), h), c)[2]
+
+
+def _servo_A_B(servo):
+    w2, a1 = servo.coefficients
+    return np.array([[0.0, 1.0], [-w2, -a1]]), np.array([[0.0], [w2 * servo.gain]])
+
+
+def servo_course(servo, fs, cmd, k=64):
+    """The exact course of ``servo`` (a ``sidlib.actuator.Servo``) from rest for the command
+    ``cmd`` [rad] held between its samples at ``fs`` [Hz], on a grid ``k`` times finer:
+    ``(d, h)``, the deflection [rad] at the fine points and their step [s]."""
+    A, B = _servo_A_B(servo)
+    d = held_states(A, B, 1.0 / (fs * k), np.repeat(cmd, k)[:(cmd.size - 1) * k + 1])[:, 0]
+    return d, 1.0 / (fs * k)
+
+
+def servo_record(fs, servo, seed=0, duration_s=12.0):
+    """The short period through ``servo`` from a held command column ``de_cmd`` (a 3-2-1-1 of
+    0.4 s pulses of 2 deg from 1 s, sampled at ``fs`` [Hz]), servo and aircraft propagated
+    exactly with the command held, white noise as :func:`noisy_record`; the servo in the
+    sidecar.  Returns the Maneuver and :func:`servo_course` of the command."""
+    import sidlib as sid
+    n = int(round(duration_s * fs))
+    t = np.arange(n) / fs
+    cmd = np.deg2rad(2.0) * sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.4, start_s=1.0)
+    As, Bs = _servo_A_B(servo)
+    A = np.zeros((4, 4))
+    A[:2, :2] = As
+    A[2:, 2:] = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
+    A[2:, 0] = TRUTH["Zde"], TRUTH["Mde"]
+    X = held_states(A, np.vstack([Bs, np.zeros((2, 1))]), 1.0 / fs, cmd)
+    rng = np.random.default_rng(seed)
+    cols = {"de_cmd": cmd, "alpha": X[:, 2] + rng.normal(0, 5e-4, n),
+            "q": X[:, 3] + rng.normal(0, 1e-3, n)}
+    m = sid.Maneuver.from_arrays(t, cols, inputs=["de_cmd"], outputs=["alpha", "q"],
+                                 units={"de_cmd": "rad", "alpha": "rad", "q": "rad/s"},
+                                 input={"start_s": 1.0}, actuator=servo.to_metadata())
+    return m, servo_course(servo, fs, cmd)

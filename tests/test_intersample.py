@@ -6,27 +6,33 @@ the input did, and below about 20 Hz the two readings put a short period's Mde
 several standard errors apart.  The fit predicts the move by one Gauss-Newton
 step (``result.info["intersample_shift"]``, in standard errors, for the input
 read linear) and warns past ``INTERSAMPLE_SHIFT``.  An input computed from its
-command through an actuator model has a known course between samples and is left
-out.  ``benchmarks/intersample_montecarlo.py`` is the Monte Carlo.
+held command through a servo has a known course between samples, the servo's
+response: the cubic through its samples is checked against that course instead
+(``Servo.held_course_change``), which matters when the servo is fast against the
+sampling.  ``benchmarks/intersample_montecarlo.py`` and
+``benchmarks/servo_intersample_montecarlo.py`` are the Monte Carlos.
 
 A generic short period (``short_period.py``).
 """
 
 import dataclasses
 import pathlib
+import types
 import warnings
 
 import numpy as np
 import pytest
 
 import sidlib as sid
+from sidlib.actuator import PAPER_SERVO, Servo
 from sidlib.cli import main
 from sidlib.estimation import fdee, fdoe
-from sidlib.estimation.common import INTERSAMPLE_SHIFT, frequency_data, input_rule_change
+from sidlib.estimation.common import (INTERSAMPLE_SHIFT, frequency_data, input_rule_change,
+                                     warn_if_intersample_matters)
 from sidlib.exceptions import FitWarning
 from sidlib.io import write_maneuver
 from sidlib.transforms import FourierTransform
-from short_period import SP_TOML, noisy_record, response
+from short_period import SP_TOML, TRUTH, noisy_record, response, servo_course, servo_record
 
 NEW = "between its samples"
 DATA = pathlib.Path(__file__).resolve().parents[1] / "data"
@@ -124,12 +130,15 @@ def test_fdee_in_transfer_function_form_has_the_check_too():
     assert abs(_worst(r)[1]) > INTERSAMPLE_SHIFT and len(said) == 1
 
 
-def test_an_input_computed_from_its_command_through_a_servo_is_left_out():
-    m = sid.read_maneuver(DATA / "hawk" / "pitch_3211.csv")
+@pytest.mark.parametrize("method", ["fdoe", "fdee"])
+def test_a_record_through_a_slow_servo_is_checked_against_its_course_and_does_not_warn(method):
+    # the Hawk's servo: wn 22 rad/s at 100 Hz, wn*dt 0.22 (read linear, l_xi moved 1.37 s.e.)
+    m = sid.read_maneuver(DATA / "hawk" / "roll_doublet.csv")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = sid.estimate(m, "pitch")
-    assert "intersample_shift" not in r.info and "intersample" not in r.info
+        r = sid.estimate(m, "roll", method=method)
+    assert "intersample" not in r.info
+    assert 0 < abs(_worst(r)[1]) < 0.05
 
 
 def test_tdoe_carries_no_intersample_check():
@@ -165,7 +174,7 @@ def test_an_input_whose_course_is_known_keeps_its_transform():
     assert input_rule_change(data, known=[True]) is None
 
 
-def test_a_command_taken_for_the_deflection_is_checked_and_one_through_a_servo_is_not():
+def test_a_command_taken_for_the_deflection_is_read_linear_and_one_through_a_servo_by_its_course():
     rec = _3211_record(8.0)
     cols = {"de_cmd": rec["de"], "alpha": rec["alpha"], "q": rec["q"]}
     m = sid.Maneuver.from_arrays(rec.t, cols, inputs=["de_cmd"], outputs=["alpha", "q"],
@@ -175,5 +184,86 @@ def test_a_command_taken_for_the_deflection_is_checked_and_one_through_a_servo_i
         warnings.simplefilter("ignore")
         held = sid.estimate(m, _model(), servo="none")
         servo = sid.estimate(m, _model(), servo="paper")
+    data = frequency_data(*sid.estimation.prepare_maneuver(m, _model(), servo="paper"), _model())
+    course = PAPER_SERVO.held_course_change(data.transform, data.U[0], data.u[0])
     assert abs(_worst(held)[1]) > INTERSAMPLE_SHIFT
-    assert "intersample_shift" not in servo.info
+    assert np.array_equal(input_rule_change(data, [PAPER_SERVO])[0], course)
+    assert 0 < abs(_worst(servo)[1]) != abs(_worst(held)[1])
+
+
+# -- an input through a servo: the cubic of its samples against the servo's course -------
+
+ZETA = 0.7
+
+
+def test_held_course_change_is_the_exact_transform_of_the_servos_course_minus_the_cubic():
+    fs, servo = 25.0, Servo(50.0, 0.6, gain=1.3)          # wn*dt 2
+    t = np.arange(200) / fs
+    # from rest at a level, steps, the last two samples before the end: moving at the end
+    cmd = 0.01 + 0.03 * ((t > 1.0) & (t < 2.0)) - 0.02 * (t > t[-4])
+    d, h = servo_course(servo, fs, cmd - cmd[0])
+    d = d + servo.gain * cmd[0]
+    x = d[::64]
+    ft = FourierTransform(t.size, 1 / fs, band_hz=(0.2, 10.0))
+    exact = FourierTransform(d.size, h, f_hz=ft.f_hz)(d)
+    X = ft(x)
+    change = servo.held_course_change(ft, X, x)
+    assert np.abs(exact - X).max() > 1e-3 * np.abs(X).max()          # the cubic misses it
+    assert np.abs(X + change - exact).max() < 1e-7 * np.abs(X).max()
+
+
+def _fit_servo(m, method):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = sid.estimate(m, _model(), method=method)
+    return r, [str(w.message) for w in caught
+               if issubclass(w.category, FitWarning) and NEW in str(w.message)]
+
+
+@pytest.mark.parametrize("method", ["fdoe", "fdee"])
+def test_a_servo_fast_against_the_sampling_warns_that_the_cubic_misses_its_course(method):
+    m, _ = servo_record(25.0, Servo(100.0, ZETA))                   # wn*dt 4
+    r, said = _fit_servo(m, method)
+    assert abs(_worst(r)[1]) > INTERSAMPLE_SHIFT
+    assert len(said) == 1 and r.info["intersample"] == said[0]
+    assert "servo's course between its samples" in said[0] and "wn*dt 4" in said[0]
+    assert "log the command and the response faster" in said[0]
+    assert "instead of cubic" not in said[0] and "tdoe (which" not in said[0]
+
+
+@pytest.mark.parametrize("method", [fdoe, fdee])
+def test_the_predicted_move_of_a_servo_input_is_what_refitting_with_its_course_does(method):
+    servo = Servo(75.0, ZETA)                                          # wn*dt 3 at 25 Hz
+    m, (d, h) = servo_record(25.0, servo)
+    data = frequency_data(*sid.estimation.prepare_maneuver(m, _model()), _model())
+    # the course's exact transform, less the trim's mean prepare_maneuver took off (the
+    # record starts at rest at zero)
+    exact = FourierTransform(d.size, h, f_hz=data.f_hz)(d + data.u[0, 0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = method(data=data, model=_model(), time_response=False, servo_inputs=[servo])
+        r1 = method(data=dataclasses.replace(data, U=exact[None]), model=_model(),
+                    time_response=False)
+    measured = (r1.params - r.params) / r.std_errors
+    for k, v in r.info["intersample_shift"].items():
+        assert abs(v - measured[k]) < 0.1 + 0.15 * abs(measured[k]), k
+    k, v = _worst(r)
+    assert abs(measured[k]) > INTERSAMPLE_SHIFT
+    # the bias is the reading: with the servo's course the estimate is back at the truth
+    assert abs((r1.params[k] - TRUTH[k]) / r1.std_errors[k]) < 0.5 < abs(v) - 0.5
+
+
+@pytest.mark.parametrize("inputs, says, not_says", [
+    ([False], "sample the input faster", "servo's course"),
+    ([Servo(80.0, ZETA)], "log the command and the response faster", "instead of cubic"),
+    ([Servo(80.0, ZETA), False], "the measured ones linear instead of cubic", "tdoe (which"),
+])
+def test_the_warning_names_the_reading_each_kind_of_input_was_checked_against(inputs, says,
+                                                                              not_says):
+    res = types.SimpleNamespace(info={"intersample_shift": {"Mq": 1.5, "Mde": -0.2}})
+    with pytest.warns(FitWarning) as caught:
+        assert warn_if_intersample_matters(res, "fdoe", 0.04, inputs)
+    msg = str(caught[0].message)
+    assert res.info["intersample"] == msg and "Mq by 1.5 standard errors" in msg
+    assert says in msg and not_says not in msg
+    assert ("wn*dt 3.2 at 0.04 s" in msg) == any(isinstance(k, Servo) for k in inputs)

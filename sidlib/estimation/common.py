@@ -809,9 +809,14 @@ def end_term_shift(fit, G, se):
 #: -0.53/-0.53, -0.33/-0.33; 100 Hz -0.19, -0.12; fdee 2/3 to 3/5 of those
 #: (20 Hz smooth: -0.80/-0.81); the largest single miss 0.49 at a move of 4.6.
 #: Every record warns at 8-20 Hz (but fdee's at 20 Hz, smooth input) and none at
-#: 50-100 Hz.  The committed records' inputs come through the servo (not
-#: checked); ``data/examples``: at most 0.24.  ``benchmarks/intersample_montecarlo.py``
-#: repeats it.
+#: 50-100 Hz.  ``data/examples``: at most 0.24.  ``benchmarks/intersample_montecarlo.py``
+#: repeats it.  An input through a servo is checked against the servo's course
+#: (20 seeds, the short period through a servo of zeta 0.7 from a held command,
+#: the truth its exact course): fdoe's Mq 1.80 s.e. off at 25 Hz and wn*dt 3,
+#: 1.77 of it the reading, predicted 1.93 (miss at most 0.34; 3.18/3.12/3.43 at
+#: wn*dt 4), all warn; wn*dt 2: 0.54/0.58, none; read linear instead it would
+#: predict -0.41 (and -1.34 on Mde at wn*dt 0.5); the committed records (wn*dt
+#: 0.22): at most 0.003.  ``benchmarks/servo_intersample_montecarlo.py``.
 INTERSAMPLE_SHIFT = 1.0
 
 #: The reading of the input between samples that the check compares with the transform's.
@@ -819,47 +824,59 @@ INTERSAMPLE_RULE = "linear"
 
 
 def input_rule_change(data, known=None):
-    """How the input transforms change when the input is read linear between samples.
+    """How the input transforms change when each input is read by the other course between samples.
 
     The finite Fourier transform integrates the cubic interpolant of the
-    samples; a first-order hold (tdoe's reading) is as consistent with
-    them.  The change costs a few vector operations on ``data.U``
-    (:meth:`sidlib.transforms.FourierTransform.rule_change`).
+    samples.  For a measured input a first-order hold (tdoe's reading) is as
+    consistent with them: its change is the linear rule's
+    (:meth:`sidlib.transforms.FourierTransform.rule_change`).  For an input
+    that sidlib computes from a held command through a servo the course
+    between samples is the servo's response: its change is that course's
+    exact transform minus the cubic's
+    (:meth:`sidlib.actuator.Servo.held_course_change`).  Either costs a few
+    vector operations on ``data.U``.
 
     Parameters
     ----------
     data : FrequencyData
-    known : sequence of bool, optional
-        Per input, whether its course between samples is known (a
-        command's response through an actuator model, :func:`servo_inputs`):
-        such an input keeps its transform (its change is zero).
+    known : sequence, optional
+        Per input: False (or None) for a measured input; the
+        :class:`~sidlib.actuator.Servo` it was computed through
+        (:func:`servo_inputs`); True for an input whose course is known
+        otherwise (its change is zero).
 
     Returns
     -------
     complex ndarray (n_inputs, n_freq) or None
         Units of the input times s; None when ``data`` has no transform or
-        no time-domain input (the samples are needed), or when every
-        input's course is known.
+        no time-domain input (the samples are needed), or when no input
+        changes.
     """
     ft = data.transform
-    if ft is None or data.u is None or ft.end_correction == INTERSAMPLE_RULE:
+    if ft is None or data.u is None:
         return None
-    if known is not None and any(known):
-        if all(known):
-            return None
-        dU = ft.rule_change(data.U, data.u, INTERSAMPLE_RULE)
-        dU[np.asarray(known, bool)] = 0.0
-        return dU
-    return ft.rule_change(data.U, data.u, INTERSAMPLE_RULE)
+    other = ft.end_correction != INTERSAMPLE_RULE      # a measured input's other reading
+    if known is None or not any(known):
+        return ft.rule_change(data.U, data.u, INTERSAMPLE_RULE) if other else None
+    if not any(isinstance(k, Servo) for k in known) and (all(known) or not other):
+        return None
+    dU = np.zeros_like(data.U)
+    for i, k in enumerate(known):
+        if isinstance(k, Servo):
+            dU[i] = k.held_course_change(ft, data.U[i], data.u[i])
+        elif not k and other:
+            dU[i] = ft.rule_change(data.U[i], data.u[i], INTERSAMPLE_RULE)
+    return dU
 
 
 def servo_inputs(maneuver, model, servo=None):
-    """The model inputs that :func:`prepare_maneuver` computes from commands through a servo.
+    """The servo each model input was computed through by :func:`prepare_maneuver`, or False.
 
-    Their course between samples is the actuator model's response to the
-    held (or interpolated) command, not an assumption about the samples:
-    the frequency-domain methods' check of the input's reading leaves them
-    out (:func:`input_rule_change`).
+    Such an input's course between samples is the servo's response to the
+    held command (``hold="zoh"``, :func:`prepare_maneuver`'s default and
+    :func:`~sidlib.estimation.estimate`'s), not an assumption about the
+    samples: the frequency-domain methods check the cubic reading of its
+    samples against that course (:func:`input_rule_change`).
 
     Parameters
     ----------
@@ -869,18 +886,17 @@ def servo_inputs(maneuver, model, servo=None):
 
     Returns
     -------
-    list of bool
+    list of (sidlib.actuator.Servo or False)
         Per model input.
     """
     columns = maneuver.columns
-    need = {k for k in model.inputs if k not in columns and f"{k}_cmd" in columns}
-    # which of them _servo_of gives no servo (its errors were raised by prepare_maneuver):
-    # servo="none", or a dict's None; any other choice gives every command a servo
-    if isinstance(servo, str) and servo == "none":
-        need = set()
-    elif isinstance(servo, dict):
-        need = {k for k in need if servo.get(k) is not None}
-    return [k in need for k in model.inputs]
+    need = [k for k in model.inputs if k not in columns and f"{k}_cmd" in columns]
+    # servo="none" gives no servo, a dict's None neither (_servo_of's other errors were
+    # raised by prepare_maneuver already)
+    if not need or isinstance(servo, str) and servo == "none":
+        return [False] * len(model.inputs)
+    servos = _servo_of(maneuver, servo, need)
+    return [servos.get(k) or False for k in model.inputs]
 
 
 def intersample_shift(fit, change, se):
@@ -918,15 +934,20 @@ def intersample_shift(fit, change, se):
     return (-2.0 * (fit.cov[:n] @ g)) / se
 
 
-def warn_if_intersample_matters(res, method, dt_s):
+def warn_if_intersample_matters(res, method, dt_s, servo_inputs=None):
     """Warn (:class:`FitWarning`) when the input's reading between samples moves an estimate.
 
     Reads ``res.info["intersample_shift"]`` (:func:`intersample_shift`).  The
-    samples cannot tell whether the input was cubic or linear between them;
-    on a short period sampled at 8-10 Hz the two readings put ``Mde`` 3-4
-    standard errors apart.  Past :data:`INTERSAMPLE_SHIFT` the estimate is
-    not supported by the data alone: ``res.info["intersample"]`` says so
-    (``sidlib estimate`` prints it as a note) and a warning is issued.
+    samples of a measured input cannot tell whether it was cubic or linear
+    between them; on a short period sampled at 8-10 Hz the two readings put
+    ``Mde`` 3-4 standard errors apart.  An input computed through a servo
+    from a held command has a known course between samples, which the cubic
+    through its samples misses when the servo is fast against the sampling
+    (a short period through a servo of wn·dt 3 at 25 Hz: fdoe's ``Mq`` 1.8
+    standard errors off, all of it the reading).  Past
+    :data:`INTERSAMPLE_SHIFT` the estimate is not supported by the data
+    alone: ``res.info["intersample"]`` says so (``sidlib estimate`` prints
+    it as a note) and a warning is issued.
 
     Parameters
     ----------
@@ -934,6 +955,9 @@ def warn_if_intersample_matters(res, method, dt_s):
     method : {"fdoe", "fdee"}
     dt_s : float, s
         Sample interval (named in the message).
+    servo_inputs : sequence, optional
+        Per input, its :class:`~sidlib.actuator.Servo` or False
+        (:func:`servo_inputs`): says which message is true.
 
     Returns
     -------
@@ -943,12 +967,31 @@ def warn_if_intersample_matters(res, method, dt_s):
     worst, size = _largest_shift(res.info.get("intersample_shift"), INTERSAMPLE_SHIFT)
     if worst is None:
         return False
-    msg = (f"{method}: reading the input linear between its samples instead of cubic would "
-           f"move {worst} by {size:.1f} standard errors, and the samples (every {dt_s:.3g} s) "
-           "cannot tell which it was: the estimates rest on that assumption, not on the "
-           "data; sample the input faster, or fit with tdoe (which reads the input linear "
-           "between samples) or fem (hold='foh' or 'zoh', --hold) when you know how it was "
-           "held")
+    servos = [k for k in servo_inputs or () if isinstance(k, Servo)]
+    measured = not servos or not all(servo_inputs)
+    if servos:
+        wn = max(sv.wn_rad_s for sv in servos)
+        course = (f"the cubic through the samples of an input computed through its servo "
+                  f"(wn {wn:.3g} rad/s, wn*dt {wn * dt_s:.2g} at {dt_s:.3g} s: fast against "
+                  "the sampling) misses the servo's course between its samples (its response "
+                  "to the held command)")
+    if not measured:
+        msg = (f"{method}: {course}: integrating that course instead would move {worst} "
+               f"by {size:.1f} standard errors, and the estimates rest on the cubic's reading; "
+               "log the command and the response faster (tdoe and fem read the same samples, "
+               "linear or held, not the servo's course)")
+    elif servos:
+        msg = (f"{method}: reading the inputs by other courses between their samples (the "
+               f"measured ones linear instead of cubic, and {course}) would move {worst} by "
+               f"{size:.1f} standard errors: the estimates rest on the cubic's reading, not on "
+               "the data; sample the inputs faster")
+    else:
+        msg = (f"{method}: reading the input linear between its samples instead of cubic "
+               f"would move {worst} by {size:.1f} standard errors, and the samples (every "
+               f"{dt_s:.3g} s) cannot tell which it was: the estimates rest on that "
+               "assumption, not on the data; sample the input faster, or fit with tdoe (which "
+               "reads the input linear between samples) or fem (hold='foh' or 'zoh', --hold) "
+               "when you know how it was held")
     res.info["intersample"] = msg
     warnings.warn(msg, FitWarning, stacklevel=3)
     return True

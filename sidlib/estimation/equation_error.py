@@ -580,9 +580,9 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         Simulate the fitted model over the record for the result.
     warn : bool
         Warn when not converged.
-    servo_inputs : sequence of bool, optional
-        Per input, whether it is a command's response through an actuator
-        model (see :func:`~sidlib.estimation.output_error.fdoe`).
+    servo_inputs : sequence, optional
+        Per input, the servo it was computed through, or False (see
+        :func:`~sidlib.estimation.output_error.fdoe`).
 
     Returns
     -------
@@ -629,7 +629,8 @@ def fdee(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
     if warn and not warned:
         warn_if_end_terms_matter(res, "fdee")
     if warn:
-        warn_if_intersample_matters(res, "fdee", getattr(data.transform, "dt", float("nan")))
+        warn_if_intersample_matters(res, "fdee", getattr(data.transform, "dt", float("nan")),
+                                    servo_inputs)
     return res
 
 

@@ -451,12 +451,14 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
         ``outputs`` and ``residuals`` of the result (Figs. 10–11).
     warn : bool
         Warn when not converged.
-    servo_inputs : sequence of bool, optional
-        Per input, whether it is a command's response through an actuator
-        model (:func:`~sidlib.estimation.common.servo_inputs`, which
-        :func:`~sidlib.estimation.estimate` passes): its course between
-        samples is then known, and the check of the input's reading
-        (``info["intersample_shift"]``) leaves it out.
+    servo_inputs : sequence, optional
+        Per input, the :class:`~sidlib.actuator.Servo` it was computed
+        through from a held command, or False
+        (:func:`~sidlib.estimation.common.servo_inputs`, which
+        :func:`~sidlib.estimation.estimate` passes; True: its course is
+        known otherwise, left out): the check of the input's reading
+        (``info["intersample_shift"]``) reads such an input by the servo's
+        course between samples instead of linear.
 
     Returns
     -------
@@ -548,5 +550,6 @@ def fdoe(t_s=None, u=None, z=None, model=None, *, data=None, band_hz=None, df_hz
     if warn and not boundary and not warned:
         warn_if_end_terms_matter(res, "fdoe")
     if warn:
-        warn_if_intersample_matters(res, "fdoe", getattr(data.transform, "dt", float("nan")))
+        warn_if_intersample_matters(res, "fdoe", getattr(data.transform, "dt", float("nan")),
+                                    servo_inputs)
     return res
