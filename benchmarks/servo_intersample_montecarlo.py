@@ -21,11 +21,11 @@ per rate, wn·dt and method, for the parameter with the largest mean
 prediction: the mean error over the s.e. against the truth of the fit
 (``z fit``) and of the exact-course refit (``z ex``); the check of a measured
 input (cubic against linear between samples, ``info["intersample_shift"]``
-when the input is not left out: ``lin``); the measured move of the exact
+with the input passed as measured: ``lin``); the measured move of the exact
 course (refit minus fit over the s.e., ``meas``); the prediction sidlib
 makes for a servo input (``pred``, ``info["intersample_shift"]`` from
 ``sid.estimate``) and its largest miss over the seeds; the fraction that
-warns.  About two minutes for 20 seeds on one core.
+warns.  About eight minutes for 20 seeds on one (loaded) core.
 """
 
 import os

@@ -162,8 +162,22 @@ class Servo:
         ------
         ManeuverError
             If ``wn`` or ``zeta`` is missing or a value is not a number.
+
+        Notes
+        -----
+        The servo of the same entry is built once and shared (a Servo is
+        immutable; the estimators read a sidecar's servo twice a fit).
         """
         meta = dict(meta)
+        try:
+            key = (cls, tuple(sorted(meta.items())))
+            hash(key)
+        except TypeError:                     # a value that is not a plain number
+            return cls._from_metadata(meta)
+        return _FROM_METADATA.get(key, lambda: cls._from_metadata(meta))
+
+    @classmethod
+    def _from_metadata(cls, meta):
         wn = meta.get("wn", meta.get("wn_rad_s"))
         if wn is None or "zeta" not in meta:
             raise ManeuverError("actuator metadata needs 'wn' [rad/s] and 'zeta'",
@@ -416,6 +430,9 @@ class Servo:
             out[j + 1] = d
         return out
 
+
+#: The servos :meth:`Servo.from_metadata` built, by entry.
+_FROM_METADATA = BoundedCache(8)
 
 #: :meth:`Servo.held_course_change`'s constants per servo and grid.
 _COURSE = BoundedCache(8)
