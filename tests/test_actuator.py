@@ -358,3 +358,14 @@ def test_actuator_plots_return_figures(paper_bench):
     assert "[Hz]" in splt.plot_frequency_response(fr).axes[2].get_xlabel()
     with pytest.raises(TypeError, match="unexpected"):
         splt.plot_bench_runs(paper_bench, colour="r")
+
+
+def test_from_metadata_builds_an_entrys_servo_once_and_refuses_a_bad_entry_every_time():
+    meta = {"wn": 40.0, "zeta": 0.7, "rate_limit_dps": None}
+    one = Servo.from_metadata(meta)
+    assert Servo.from_metadata(dict(meta)) is one and one == Servo(40.0, 0.7)
+    assert Servo.from_metadata({**meta, "wn": 41.0}).wn_rad_s == 41.0
+    assert Servo.from_metadata({**meta, "note": ["bench 3"]}) == one     # unhashable: built
+    for _ in range(2):
+        with pytest.raises(ManeuverError, match="needs 'wn'"):
+            Servo.from_metadata({"zeta": 0.7})

@@ -267,3 +267,16 @@ def test_the_warning_names_the_reading_each_kind_of_input_was_checked_against(in
     assert res.info["intersample"] == msg and "Mq by 1.5 standard errors" in msg
     assert says in msg and not_says not in msg
     assert ("wn*dt 3.2 at 0.04 s" in msg) == any(isinstance(k, Servo) for k in inputs)
+
+
+def test_sidlib_estimate_prints_the_servo_note_for_a_record_through_a_fast_servo(tmp_path,
+                                                                                 capsys):
+    m, _ = servo_record(25.0, Servo(100.0, ZETA))                      # the sidecar's servo
+    rec = write_maneuver(m, tmp_path / "fast_servo.csv")[0]
+    model = tmp_path / "sp.toml"
+    model.write_text(SP_TOML)
+    assert main(["estimate", str(rec), "--model", str(model)]) == 0
+    out = capsys.readouterr()
+    assert any(line.startswith("note: fdoe: the cubic through the samples of an input "
+                               "computed through its servo") for line in out.out.splitlines())
+    assert "servo's course between its samples" in out.err
