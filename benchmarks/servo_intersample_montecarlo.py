@@ -2,7 +2,7 @@
 fast against the sampling, and what each intersample check predicts for it.
 
 Run:  ``python benchmarks/servo_intersample_montecarlo.py [--seeds 20] [--rates 25 50 100]
-[--wndt 0.1 0.22 0.5 1 2 3 4]``
+[--wndt 0.1 0.22 0.5 1 2 3 4] [--time-domain]``
 
 A generic short period (``tests/short_period.py``), 12 s, driven through a
 :class:`sidlib.actuator.Servo` (``zeta`` 0.7, ``wn`` = wn·dt / dt) from a held
@@ -25,7 +25,10 @@ with the input passed as measured: ``lin``); the measured move of the exact
 course (refit minus fit over the s.e., ``meas``); the prediction sidlib
 makes for a servo input (``pred``, ``info["intersample_shift"]`` from
 ``sid.estimate``) and its largest miss over the seeds; the fraction that
-warns.  About eight minutes for 20 seeds on one (loaded) core.
+warns.  About eight minutes for 20 seeds on one (loaded) core.  ``--time-domain``
+fits tdoe and fem (``hold`` zoh and foh) to the same records instead: the mean
+error over the s.e. per parameter (they read the same deflection samples,
+linear or held, not the servo's course).
 """
 
 import os
@@ -104,12 +107,42 @@ def exact_minus_cubic(data, d_fine, h):
     return ft(d_fine + data.u[0, 0])[None] - data.U
 
 
+def time_domain(fs, wndt, seeds):
+    """Mean error over the s.e. of tdoe and fem (``hold`` zoh and foh) per parameter, fitted
+    by ``sid.estimate`` to the same records: whether they cure the reading (they read the
+    same deflection samples, linear or held)."""
+    servo = sid.actuator.Servo(wndt * fs, ZETA)
+    names = list(TRUTH)
+    truth = np.array([TRUTH[k] for k in names])
+    out = {}
+    for seed in range(seeds):
+        m, _ = servo_record(fs, servo, seed)
+        for label, method, kw in (("tdoe", "tdoe", {}), ("fem zoh", "fem", {"hold": "zoh"}),
+                                  ("fem foh", "fem", {"hold": "foh"})):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = sid.estimate(m, SP, method=method, **kw)
+            out.setdefault(label, []).append((r.params[names].to_numpy() - truth)
+                                             / r.std_errors[names].to_numpy())
+    for label, z in out.items():
+        print(f"{fs:4g} {wndt:5g} {label:>7} " + " ".join(
+            f"{k}={v:+.2f}" for k, v in zip(names, np.mean(z, axis=0))), flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--rates", type=float, nargs="+", default=[25, 50, 100])
     ap.add_argument("--wndt", type=float, nargs="+", default=[0.1, 0.22, 0.5, 1, 2, 3, 4])
+    ap.add_argument("--time-domain", action="store_true",
+                    help="tdoe and fem instead (mean error over the s.e. per parameter)")
     args = ap.parse_args(argv)
+    if args.time_domain:
+        print(f"{args.seeds} seeds a row; zeta {ZETA}; mean (estimate - truth) / s.e.")
+        for fs in args.rates:
+            for wndt in args.wndt:
+                time_domain(fs, wndt, args.seeds)
+        return
     print(f"threshold {INTERSAMPLE_SHIFT:g} s.e.; {args.seeds} seeds a row; zeta {ZETA}")
     print(f"{'Hz':>4} {'wn*dt':>5} {'wn':>6} {'method':>6} {'param':>5} {'z fit':>6} "
           f"{'z ex':>6} {'lin':>6} {'meas':>6} {'pred':>6} {'|p-m|max':>8} {'warns':>5}")

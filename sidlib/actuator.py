@@ -260,7 +260,10 @@ class Servo:
         ``c`` from the first and last four samples, as
         :meth:`sidlib.transforms.FourierTransform.rule_change`: a few vector
         operations.  The limits are not modelled (where one binds the course
-        is not this response).
+        is not this response).  Written by hand: no library gives the Fourier
+        transform of a held command's response from its samples.  Exact to
+        rounding up to Nyquist (tests/test_intersample.py, against the course
+        on a 64x finer grid).
 
         Parameters
         ----------
