@@ -732,10 +732,16 @@ class _FilterProblem:
         Ca = np.concatenate([C, np.zeros((nb, C.shape[1], ng))], axis=2)
         return Aa, Ba, Ca, D
 
-    def filters(self, thetas):
-        """Innovations (nb, r, N) and the a-priori covariances P (nb, n, n)."""
-        nb = thetas.shape[0]
-        th_m = thetas[:, :self.n_model]
+    def _steady_state(self, thetas):
+        """The steady-state filter (nb, ...) at each parameter vector, without the record.
+
+        Returns ``(C, D, Phi, G0, G1, P, K, Af, stable)``: the augmented output
+        matrices, the discretised system, the a-priori covariance ``P`` of the
+        Riccati equation, the gain ``K``, the filter's state matrix
+        ``Af = Phi (I - K C)`` and which filters are stable.  Used alone where
+        only ``P`` is needed (:meth:`gain_and_c`, every step of the F–R
+        compensation): no pass over the record.
+        """
         f = thetas[:, self.n_model:self.n_model + self.n_f]
         A, B, C, D = self.matrices(thetas)
         Gf = self.G[None, :, :] * f[:, None, :]
@@ -748,7 +754,6 @@ class _FilterProblem:
         with scipy_expm():
             Phi, G0, G1 = discretise(A, B, self.dt, self.hold)
         Qd = _noise_covariances(A, Gf, self.dt)
-        r, N = self.Z.shape
         n = A.shape[1]
         Rm = np.diag(self.R)
         with np.errstate(all="ignore"):
@@ -759,6 +764,14 @@ class _FilterProblem:
             Af = Phi @ (np.eye(n) - K @ C)
             stable = np.all(np.isfinite(Af), axis=(1, 2))
             stable[stable] = np.max(np.abs(np.linalg.eigvals(Af[stable])), axis=1) < 1.0
+        return C, D, Phi, G0, G1, P, K, Af, stable
+
+    def filters(self, thetas):
+        """Innovations (nb, r, N) and the a-priori covariances P (nb, n, n)."""
+        nb = thetas.shape[0]
+        th_m = thetas[:, :self.n_model]
+        C, D, Phi, G0, G1, P, K, Af, stable = self._steady_state(thetas)
+        r, N = self.Z.shape
         Zb = np.repeat(self.Z[None], nb, axis=0)
         for i, o in enumerate(self.bias_idx):
             Zb[:, o] -= thetas[:, self.n_model + self.n_f + i, None]
@@ -782,9 +795,8 @@ class _FilterProblem:
 
     def gain_and_c(self, theta):
         """(C, P, K) of the filter at one parameter vector."""
-        C = self.matrices(theta[None, :])[2][0]
-        _, P = self.filters(theta[None, :])
-        P = P[0]
+        C, *_, P, _, _, stable = self._steady_state(theta[None, :])
+        C, P = C[0], np.where(stable[0], P[0], np.nan)   # as filters gives it
         Bk = C @ P @ C.T + np.diag(self.R)
         return C, P, np.linalg.solve(Bk, C @ P).T
 
