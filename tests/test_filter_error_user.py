@@ -8,6 +8,7 @@ the trim (the second before the input); under the gust that mean is off by
 the gust's response and fem sees a constant offset on the whole record.
 """
 
+import re
 import warnings
 
 import numpy as np
@@ -76,6 +77,47 @@ def _fit(record, model, **kw):
     return r, [str(w.message) for w in caught if issubclass(w.category, FitWarning)]
 
 
+# The records and fits that several tests read, made once per module (a record is
+# ~0.4 s of simulation, a fit 0.3-1.3 s); the tests only read them.
+
+@pytest.fixture(scope="module")
+def calm():
+    """White measurement noise only (no gust)."""
+    return gust_record(3, 0.0)
+
+
+@pytest.fixture(scope="module")
+def calm_fit(calm, model):
+    return _fit(calm, model)
+
+
+@pytest.fixture(scope="module")
+def gust():
+    """A moderate gust (0.02 rad/√s)."""
+    return gust_record(101, 0.02)
+
+
+@pytest.fixture(scope="module")
+def gust_fit(gust, model):
+    return _fit(gust, model)
+
+
+@pytest.fixture(scope="module")
+def gust_bias_fit(gust, model):
+    return _fit(gust, model, bias=["alpha", "q"])
+
+
+@pytest.fixture(scope="module")
+def gust_arrays_fem(gust, model):
+    """``fem`` on :func:`gust`'s arrays (no trim mask): the result and the warnings it gave."""
+    t, U, Z = gust.t, gust["de"][None], np.vstack([gust["alpha"], gust["q"]])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("error", category=DeprecationWarning, module="sidlib")
+        r = sid.estimation.fem(t, U, Z, model)
+    return r, caught
+
+
 def test_fem_warns_when_the_subtracted_trim_leaves_an_offset_that_moves_the_estimates(
         strong_gust, model):
     r, msgs = _fit(strong_gust, model)
@@ -93,27 +135,26 @@ def test_the_offset_is_the_trims_and_output_biases_remove_it(strong_gust, model)
         assert not [m for m in msgs if "constant offset" in m], kw
         err = (r.params[list(TRUTH)] - np.array(list(TRUTH.values()))) / r.std_errors[list(TRUTH)]
         assert (err.abs() < 3.5).all(), (kw, err.round(2).to_dict())
-    with_bias = _fit(strong_gust, model, bias=["alpha", "q"])[0]
+    with_bias = r                                       # the fit with output biases
     trim_mean = [strong_gust["alpha"][:49].mean(), strong_gust["q"][:49].mean()]
     np.testing.assert_allclose(with_bias.params[["bias_alpha", "bias_q"]], -np.array(trim_mean),
                                atol=2e-3)
 
 
-def test_a_record_without_process_noise_has_no_offset_warning(model):
+def test_a_record_without_process_noise_has_no_offset_warning(calm_fit):
     # white measurement noise only: the trim's mean (49 samples: the second before the input
     # starts at 1 s) is off by its noise, far too little
     # to move a parameter by a standard error
-    r, msgs = _fit(gust_record(3, 0.0), model)
+    r, msgs = calm_fit
     assert not [m for m in msgs if "constant offset" in m]
     assert "trim" not in r.info and r.info["trim_samples"] == 49
 
 
-def test_the_offset_test_predicts_the_shift_of_a_bias_fit(model):
+def test_the_offset_test_predicts_the_shift_of_a_bias_fit(gust_fit, gust_bias_fit):
     # the score test's Gauss-Newton step is the bias fit's change to first order (the
     # relaxation then moves the noise model too: measured -1.7 against -1.15)
-    rec = gust_record(101, 0.02)
-    r, _ = _fit(rec, model)
-    rb, _ = _fit(rec, model, bias=["alpha", "q"])
+    r, _ = gust_fit
+    rb, _ = gust_bias_fit
     got = r.info["trim"]
     moved = ((rb.params[list(TRUTH)] - r.params[list(TRUTH)]) / r.std_errors[list(TRUTH)])
     worst = moved.abs().idxmax()
@@ -122,10 +163,9 @@ def test_the_offset_test_predicts_the_shift_of_a_bias_fit(model):
     assert 0.5 < predicted / moved[worst] < 2.0
 
 
-def test_fem_without_a_trim_mask_does_no_offset_test(model):
-    rec = gust_record(101, 0.02)
-    t, U, Z = rec.t, rec["de"][None], np.vstack([rec["alpha"], rec["q"]])
-    r = sid.estimation.fem(t, U, Z, model)
+def test_fem_without_a_trim_mask_does_no_offset_test(gust, gust_arrays_fem, model):
+    t, U, Z = gust.t, gust["de"][None], np.vstack([gust["alpha"], gust["q"]])
+    r, _ = gust_arrays_fem
     assert "trim_offset_test" not in r.info
     with pytest.raises(EstimationError, match="boolean mask"):
         sid.estimation.fem(t, U, Z, model, trim=np.ones(3, bool))
@@ -165,9 +205,9 @@ def test_fem_refuses_a_barely_excited_unstable_record_with_a_reason(model):
             sid.estimate(rec, model, method="fem", hold="zoh")
 
 
-def test_a_fit_that_finds_no_process_noise_says_it_is_output_error(model, tmp_path, capsys):
-    calm = gust_record(3, 0.0)
-    r, _ = _fit(calm, model)
+def test_a_fit_that_finds_no_process_noise_says_it_is_output_error(calm, calm_fit, tmp_path,
+                                                                  capsys):
+    r, _ = calm_fit
     assert not any(k.startswith("f_") for k in r.params.index)
     assert "output-error fit" in r.info["no_process_noise"]
     assert "f_alpha" in r.info["no_process_noise"] and "f_q" in r.info["no_process_noise"]
@@ -178,18 +218,18 @@ def test_a_fit_that_finds_no_process_noise_says_it_is_output_error(model, tmp_pa
     assert "note: fem found no process noise" in capsys.readouterr().out
 
 
-def test_a_gust_record_has_no_output_error_note(model):
-    r, _ = _fit(gust_record(101, 0.02), model, bias=["alpha", "q"])
+def test_a_gust_record_has_no_output_error_note(gust_bias_fit):
+    r, _ = gust_bias_fit
     assert r.params["f_alpha"] > 0 and "no_process_noise" not in r.info
 
 
-def test_the_measurement_noise_floor_warning_names_both_causes(model):
+def test_the_measurement_noise_floor_warning_names_both_causes(gust_arrays_fem):
     # white sensors, R of alpha small against the gust's per-sample effect (2.5e-7 rad^2
     # against 8e-6): the relaxation floors it, which is not a filtered sensor
-    rec = gust_record(101, 0.02)
-    t, U, Z = rec.t, rec["de"][None], np.vstack([rec["alpha"], rec["q"]])
-    with pytest.warns(FitWarning, match=r"\['alpha'\].*too small against the process noise"):
-        sid.estimation.fem(t, U, Z, model)
+    _, caught = gust_arrays_fem
+    assert [w for w in caught if issubclass(w.category, FitWarning)
+            and re.search(r"\['alpha'\].*too small against the process noise", str(w.message))], \
+        [str(w.message) for w in caught]
 
 
 def test_with_output_biases_fems_bounds_hold_under_a_gust(model):
