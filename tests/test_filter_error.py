@@ -71,11 +71,15 @@ def simulate(truth, seed, *, f=(0.0, 0.0), sigma=(0.002, 0.005), feedback=(0.0, 
         pilot[k0:k1] = amplitude_rad * s
     x = np.zeros(n)
     X, Z, U = np.zeros((n, N)), np.zeros((2, N)), np.zeros(N)
+    # the draws in one call, the same numbers in the same order as two calls a step:
+    # the measurement noise (scaled as rng.normal(0.0, sigma) scales it), then the process noise
+    e = rng.standard_normal((N, 2 + n))
+    v = 0.0 + np.asarray(sigma, float) * e[:, :2]
     for k in range(N):
         X[:, k] = x
-        Z[:, k] = C @ x + rng.normal(0.0, sigma)
+        Z[:, k] = C @ x + v[k]
         U[k] = pilot[k] + feedback[0] * Z[0, k] + feedback[1] * Z[1, k]
-        x = Phi @ x + G[:, 0] * U[k] + Lq @ rng.normal(size=n)
+        x = Phi @ x + G[:, 0] * U[k] + Lq @ e[k, 2:]
     return t, U[None], Z
 
 
@@ -218,9 +222,11 @@ def simulate_gust(truth, seed, *, gust_rms=1.0, tau_s=TAU_G, sigma=(0.002, 0.005
         de[k0:k1] = amplitude_rad * s
     x = np.array([0.0, 0.0, gust_rms * rng.normal()])
     Z = np.zeros((2, N))
+    e = rng.standard_normal((N, 5))      # per step: measurement noise (2), then process noise (3)
+    v = 0.0 + np.asarray(sigma, float) * e[:, :2]
     for k in range(N):
-        Z[:, k] = C @ x[:2] + rng.normal(0.0, sigma)
-        x = Phi @ x + G0[:, 0] * de[k] + Lq @ rng.normal(size=3)
+        Z[:, k] = C @ x[:2] + v[k]
+        x = Phi @ x + G0[:, 0] * de[k] + Lq @ e[k, 2:]
     return t, de[None], Z
 
 

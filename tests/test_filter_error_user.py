@@ -47,6 +47,8 @@ def gust_record(seed, f, *, truth=TRUTH, duration_s=20.0, amplitude=0.03, feedba
     Phi, Gam = E[:2, :2], E[:2, 2]
     x = np.zeros(2)
     va, vq = rng.normal(0, 5e-4, t.size), rng.normal(0, 1e-3, t.size)
+    # the gust's draws in one call: the same numbers, in the same order, as one per sub-step
+    gust = (f * np.sqrt(h) * rng.normal(size=(t.size, sub))).tolist()
     alpha, q, de = np.zeros(t.size), np.zeros(t.size), np.zeros(t.size)
     for k in range(t.size):
         alpha[k], q[k] = x[0] + va[k], x[1] + vq[k]
@@ -55,7 +57,7 @@ def gust_record(seed, f, *, truth=TRUTH, duration_s=20.0, amplitude=0.03, feedba
         for j in range(sub):
             u = de[k] if feedback else de[k] + (nxt - de[k]) * (j + 0.5) / sub
             x = Phi @ x + Gam * u
-            x[0] += f * np.sqrt(h) * rng.normal()
+            x[0] += gust[k][j]
     return sid.Maneuver.from_arrays(t, {"de": de, "alpha": alpha, "q": q}, inputs=["de"],
                                     outputs=["alpha", "q"], units=UNITS, name=f"gust{seed}")
 
