@@ -531,7 +531,10 @@ def _cmd_validate(args):
     for o, why in v.flagged.items():
         print(f"flagged: {o}: {why}")
     if not v.flagged:
-        print("flagged: none" + (" (but no prediction: see the warning)" if v.warnings else ""))
+        own = any("not a prediction" in w for w in v.warnings)
+        print("flagged: none" + ((" (but no prediction: see the warning)" if own else
+                                  " (but the estimate is not to be trusted: see the warning)")
+                                 if v.warnings else ""))
     if out:
         _write_json(v.to_dict(), out)
         print(f"wrote {out}")

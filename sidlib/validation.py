@@ -47,7 +47,7 @@ from scipy.integrate import trapezoid
 
 from ._threads import single_blas_thread
 from .estimation import input_units, prepare_maneuver, record_digest
-from .exceptions import EstimationError, ManeuverError, RecordWarning
+from .exceptions import EstimationError, FitWarning, ManeuverError, RecordWarning
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
@@ -221,7 +221,8 @@ class ValidationResult(FitResult):
         ``"initial states"``); the model parameters never are.
     warnings : tuple of str
         What makes the metrics no prediction (the record is the one the
-        model was identified from).
+        model was identified from) or no validation (the estimate did not
+        converge, or warned when it was fitted).
     """
 
     metrics: pd.DataFrame = None
@@ -403,6 +404,10 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         The record is the one the model was identified from (the same file
         or the same samples): the metrics are no prediction (also in the
         result's ``warnings``).
+    FitWarning
+        The estimate did not converge or warned when it was fitted (its
+        ``info["warnings"]``, kept in its JSON): good metrics do not validate
+        it (also in the result's ``warnings``).
 
     Raises
     ------
@@ -430,6 +435,9 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     own = _own_record(result, model, maneuver)
     if own:
         warnings.warn(own, RecordWarning, stacklevel=2)
+    unfit = _unsupported_estimate(result)
+    if unfit:
+        warnings.warn(unfit, FitWarning, stacklevel=2)
     t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
                             estimate_x0=estimate_x0, detrend=detrend)
     outputs = list(model.outputs)
@@ -483,7 +491,7 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         model=getattr(result, "model", "") or getattr(model, "name", ""),
         record=getattr(maneuver, "name", ""),
         identification_record=getattr(result, "maneuver", ""), output_units=units,
-        estimated=estimated, warnings=(own,) if own else ())
+        estimated=estimated, warnings=tuple(w for w in (own, unfit) if w))
 
 
 def _check_units(result, model, maneuver):
@@ -534,6 +542,32 @@ def _own_record(result, model, maneuver):
         return None
     return (f"{where}: the record the model was identified from ({ident}): its metrics are "
             "the fit's, not a prediction; validate on another record")
+
+
+def _unsupported_estimate(result):
+    """Why the estimate is no identified model to validate, or None.
+
+    A fit that did not converge, or one that warned when it was made (the
+    messages ``info["warnings"]`` keeps, also in an estimate JSON: a model
+    that explains little of its record, a record not at rest at its start or
+    end ...): a prediction that matches a record, or an RMS no worse than
+    that of such a fit, does not make its model a trusted one.
+    """
+    info = getattr(result, "info", None) or {}
+    said = [str(w).splitlines()[0] for w in info.get("warnings") or () if str(w)]
+    why = []
+    if getattr(result, "converged", True) is False:
+        reason = str(getattr(result, "reason", "") or "").strip()
+        why.append("did not converge" + (f" ({reason})" if reason else ""))
+    if said:
+        why.append(f"warned when fitted ({len(said)} warning{'s' if len(said) > 1 else ''}, "
+                   f"the first: {said[0].rstrip('.')})")
+    if not why:
+        return None
+    ident = getattr(result, "maneuver", "") or info.get("record") or "its record"
+    return (f"the estimate of {getattr(result, 'model', '') or 'the model'} on {ident} "
+            f"{' and '.join(why)}: metrics that look good do not validate an estimate its "
+            "own record does not support; fix the fit first")
 
 
 def _si_unit(column, maneuver):

@@ -1,0 +1,103 @@
+"""Validation by prediction as a flight-test user runs it: their own short period, not the Hawk.
+
+An estimation 3-2-1-1 and separate 1-1-2 records of the generic short period
+(:mod:`short_period`), estimated and validated as a user would, in Python and
+on the command line.
+"""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import sidlib as sid
+from short_period import SP_TOML, TRUTH, noisy_record, response
+from sidlib.cli import main
+from sidlib.exceptions import FitWarning
+from sidlib.validation import validate
+
+
+def _record(name, shape, *, seed, x0=(0.0, 0.0), start_s=1.0, offset=(0.0, 0.0)):
+    """A 12 s, 50 Hz record of ``shape`` (0.03 rad, 0.5 s pulses) from ``start_s``.
+
+    ``x0`` is the state (alpha [rad], q [rad/s]) at t = 0 (a record still
+    moving at its start), ``offset`` a trim added to alpha and q [rad, rad/s].
+    """
+    t = np.arange(0, 12, 0.02)
+    de = sid.inputs.multistep(shape, t, pulse_width_s=0.5, amplitude=0.03, start_s=start_s)
+    A = [[TRUTH["Za"], 1.0], [TRUTH["Ma"], TRUTH["Mq"]]]
+    B = [[TRUTH["Zde"]], [TRUTH["Mde"]]]
+    y = (signal.lsim((A, B, np.eye(2), np.zeros((2, 1))), de, t, X0=x0)[1]
+         if any(x0) else response(t, de))
+    return noisy_record(t, de, y + np.asarray(offset), seed=seed, name=name,
+                        input={"start_s": start_s})
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sp_user") / "sp.toml"
+    path.write_text(SP_TOML)
+    return path
+
+
+@pytest.fixture(scope="module")
+def good(model_file):
+    """The estimate of a clean 3-2-1-1: converged, no warning."""
+    return sid.estimate(_record("ident", "3-2-1-1", seed=0), str(model_file), method="fdoe")
+
+
+@pytest.fixture(scope="module")
+def warned(model_file):
+    """The estimate of a record still moving at its start (it warns: R², not at rest)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return sid.estimate(_record("moving", "1-1-2", seed=9, x0=(0.02, 0.1), start_s=0.0),
+                            str(model_file), method="fdoe")
+
+
+@pytest.fixture(scope="module")
+def other():
+    """A separate 1-1-2 validation record of the same aircraft."""
+    return _record("val112", "1-1-2", seed=1)
+
+
+# -- an estimate its own record does not support --------------------------------
+
+def test_an_estimate_that_warned_when_fitted_is_not_validated_by_good_metrics(warned, other):
+    assert warned.info["warnings"]                # the premise: the fit warned
+    with pytest.warns(FitWarning, match="warned when fitted"):
+        v = validate(warned, other)
+    assert any("warned when fitted" in w for w in v.warnings)
+    assert any("warned when fitted" in w
+               for w in sid.validation.ValidationResult.from_dict(v.to_dict()).warnings)
+
+
+def test_an_estimate_that_did_not_converge_is_not_validated(good, other):
+    d = good.to_dict()
+    d.update(converged=False, reason="iteration limit reached")
+    stuck = sid.results.EstimationResult.from_dict(d)
+    with pytest.warns(FitWarning, match="did not converge .iteration limit reached."):
+        v = validate(stuck, other)
+    assert any("did not converge" in w for w in v.warnings)
+
+
+def test_a_converged_estimate_without_warnings_validates_without_a_fit_warning(good, other):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)
+        assert validate(good, other).warnings == ()
+
+
+def test_validate_command_says_a_warned_estimate_is_not_to_be_trusted(warned, other, tmp_path,
+                                                                      capsys):
+    est, rec, out = tmp_path / "est.json", tmp_path / "val112.csv", tmp_path / "val.json"
+    warned.to_json(est)
+    sid.io.write_maneuver(other, rec)
+    capsys.readouterr()
+    assert main(["validate", str(est), str(rec), "--json", str(out)]) == 0
+    captured = capsys.readouterr()
+    lines = [x for x in captured.err.splitlines() if "warned when fitted" in x]
+    assert len(lines) == 1 and lines[0].startswith("sidlib: warning:")
+    assert "not to be trusted" in captured.out
+    assert any("warned when fitted" in w for w in json.loads(out.read_text())["warnings"])
