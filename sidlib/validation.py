@@ -16,7 +16,8 @@ record (its residuals treated the same way):
 * coefficient of determination ``R² = 1 − Σv² / Σ(z − z̄)²``;
 * Theil inequality coefficient ``TIC = rms(v) / (rms(z) + rms(y))`` (0 is a
   perfect prediction, 1 no predictive value; below about 0.25–0.3 is taken
-  as good agreement, Jategaonkar 2015, sec. 11.3);
+  as good agreement, Jategaonkar 2015, sec. 11.3), of ``z`` and ``y`` less
+  the re-estimated output bias (a trim would make it small whatever ``v``);
 * residual power spectral density (:func:`scipy.signal.welch`) and the
   fraction of residual power inside the identification band;
 * the ratio of prediction to identification RMS (the paper: "of roughly the
@@ -444,7 +445,10 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     dt = float(t[1] - t[0])
     band = getattr(result, "band_hz", None)
     V = Z - Y
-    pred = fit_metrics(Z, Y)
+    # about the trim the biases re-estimate: Theil's coefficient (rms(z) + rms(y)
+    # below) is not offset-free, and a record's trim is no prediction
+    trim = np.array([nuis.get(f"bias_{o}", 0.0) for o in outputs])[:, None]
+    pred = fit_metrics(Z - trim, Y - trim)
     f, P, frac = residual_spectrum(V, dt, band_hz=band)
     ident, V_id, dt_id = _identification_metrics(result, outputs, biases)
     psd_id = None

@@ -101,3 +101,14 @@ def test_validate_command_says_a_warned_estimate_is_not_to_be_trusted(warned, ot
     assert len(lines) == 1 and lines[0].startswith("sidlib: warning:")
     assert "not to be trusted" in captured.out
     assert any("warned when fitted" in w for w in json.loads(out.read_text())["warnings"])
+
+
+# -- a number the data support ---------------------------------------------------
+
+def test_theil_coefficient_of_a_prediction_does_not_improve_with_the_record_trim(good):
+    """A 0.08 rad alpha trim kept (no detrend) is taken by the bias, not counted as fit."""
+    plain = validate(good, _record("val112", "1-1-2", seed=1)).metrics
+    trimmed = validate(good, _record("val112", "1-1-2", seed=1, offset=(0.08, 0.0)),
+                       detrend=False).metrics
+    assert trimmed.loc["alpha", "rms"] == pytest.approx(plain.loc["alpha", "rms"], rel=1e-3)
+    assert trimmed.loc["alpha", "tic"] == pytest.approx(plain.loc["alpha", "tic"], rel=0.05)
