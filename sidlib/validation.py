@@ -47,12 +47,13 @@ import pandas as pd
 from scipy.integrate import trapezoid
 
 from ._threads import single_blas_thread
-from .estimation import input_units, prepare_maneuver, record_digest
+from .estimation import input_units, prepare_maneuver, record_digest, unstable_eigenvalue
 from .exceptions import EstimationError, FitWarning, ManeuverError, RecordWarning
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
 __all__ = [
+    "DIVERGENCE_GROWTH",
     "R2_LIMIT",
     "RMS_RATIO_LIMIT",
     "ValidationResult",
@@ -223,7 +224,8 @@ class ValidationResult(FitResult):
     warnings : tuple of str
         What makes the metrics no prediction (the record is the one the
         model was identified from) or no validation (the estimate did not
-        converge, or warned when it was fitted).
+        converge, or warned when it was fitted; the model is unstable and
+        its prediction diverges).
     """
 
     metrics: pd.DataFrame = None
@@ -408,7 +410,9 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     FitWarning
         The estimate did not converge or warned when it was fitted (its
         ``info["warnings"]``, kept in its JSON): good metrics do not validate
-        it (also in the result's ``warnings``).
+        it (also in the result's ``warnings``).  Or the model is unstable
+        and grows more than :data:`DIVERGENCE_GROWTH` times over the record:
+        its open-loop prediction diverges, and the metrics measure that.
 
     Raises
     ------
@@ -441,6 +445,9 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         warnings.warn(unfit, FitWarning, stacklevel=2)
     t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
                             estimate_x0=estimate_x0, detrend=detrend)
+    diverges = _diverging_prediction(model, maneuver, float(t[-1] - t[0]))
+    if diverges:
+        warnings.warn(diverges, FitWarning, stacklevel=2)
     outputs = list(model.outputs)
     dt = float(t[1] - t[0])
     band = getattr(result, "band_hz", None)
@@ -495,7 +502,7 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         model=getattr(result, "model", "") or getattr(model, "name", ""),
         record=getattr(maneuver, "name", ""),
         identification_record=getattr(result, "maneuver", ""), output_units=units,
-        estimated=estimated, warnings=tuple(w for w in (own, unfit) if w))
+        estimated=estimated, warnings=tuple(w for w in (own, unfit, diverges) if w))
 
 
 def _check_units(result, model, maneuver):
@@ -571,7 +578,35 @@ def _unsupported_estimate(result):
     ident = getattr(result, "maneuver", "") or info.get("record") or "its record"
     return (f"the estimate of {getattr(result, 'model', '') or 'the model'} on {ident} "
             f"{' and '.join(why)}: metrics that look good do not validate an estimate its "
-            "own record does not support; fix the fit first")
+            "own record does not support (see the fit's warnings)")
+
+
+#: Growth over the record of an unstable model's open-loop response above which its
+#: prediction is said to diverge (the metrics then measure the divergence).
+DIVERGENCE_GROWTH = 10.0
+
+
+def _diverging_prediction(model, maneuver, duration_s):
+    """Why the open-loop prediction of an unstable model says nothing of it, or None.
+
+    A linear model with an eigenvalue of positive real part ``s`` grows by
+    ``exp(s T)`` over a record of ``T`` s: above :data:`DIVERGENCE_GROWTH`
+    any error in its start or input (the measured input of an aircraft flown
+    under feedback, noise) swamps the prediction, however right the model.
+    A mode that grows less over the record (a slow spiral) is no reason.
+    """
+    try:
+        worst = unstable_eigenvalue(model.matrices()[0])
+    except (AttributeError, TypeError, ValueError):   # not a state-space model
+        return None
+    if worst is None or worst.real * duration_s <= np.log(DIVERGENCE_GROWTH):
+        return None
+    lam = f"{worst.real:.3g}" if worst.imag == 0 else f"{worst:.3g}"
+    return (f"model {getattr(model, 'name', '') or ''} is unstable (eigenvalue {lam} 1/s): its "
+            f"open-loop response grows by {np.exp(min(worst.real * duration_s, 700)):.3g} times "
+            f"over the {duration_s:.3g} s of {maneuver.path or maneuver.name}, so the prediction "
+            "diverges whatever the model's accuracy and its metrics (and flags) measure the "
+            "divergence, not the model")
 
 
 def _si_unit(column, maneuver):

@@ -112,3 +112,30 @@ def test_theil_coefficient_of_a_prediction_does_not_improve_with_the_record_trim
                        detrend=False).metrics
     assert trimmed.loc["alpha", "rms"] == pytest.approx(plain.loc["alpha", "rms"], rel=1e-3)
     assert trimmed.loc["alpha", "tic"] == pytest.approx(plain.loc["alpha", "tic"], rel=0.05)
+
+
+# -- an unstable model ------------------------------------------------------------
+
+def _with_ma(result, ma):
+    """The estimate with Ma [1/s²] replaced (Ma > Za Mq makes the short period unstable)."""
+    d = result.to_dict()
+    d["params"]["Ma"]["estimate"] = ma
+    return sid.results.EstimationResult.from_dict(d)
+
+
+def test_an_unstable_model_whose_prediction_diverges_says_the_metrics_measure_that(good,
+                                                                                   other):
+    unstable = _with_ma(good, 5.0)                     # a real root of about +0.5 1/s
+    with pytest.warns(FitWarning, match="unstable .eigenvalue 0.4"):
+        v = validate(unstable, other)
+    assert any("diverges whatever the model's accuracy" in w for w in v.warnings)
+
+
+def test_a_mode_that_grows_little_over_the_record_is_no_divergence(good, other):
+    # s² + 3.7 s + 3.0 - Ma = 0 has the root +0.05 1/s: 1.8 times over the 12 s record
+    slow = _with_ma(good, 0.05 ** 2 + 3.7 * 0.05 + TRUTH["Za"] * TRUTH["Mq"])
+    assert sid.estimation.unstable_eigenvalue(slow.model_object.matrices()[0]) is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        v = validate(slow, other)
+    assert not any("unstable" in w for w in v.warnings)
