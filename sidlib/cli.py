@@ -533,8 +533,7 @@ def _cmd_validate(args):
     if not v.flagged:
         own = any("not a prediction" in w for w in v.warnings)
         print("flagged: none" + ((" (but no prediction: see the warning)" if own else
-                                  " (but the estimate is not to be trusted: see the warning)")
-                                 if v.warnings else ""))
+                                  " (but see the warning)") if v.warnings else ""))
     if out:
         _write_json(v.to_dict(), out)
         print(f"wrote {out}")

@@ -1085,7 +1085,9 @@ class EstimationResult(FitResult):
     ``input_units`` (of each model input's column, its command column for a
     command; absent in files of older versions), ``record_digest``
     (:func:`sidlib.estimation.common.record_digest` of the record: a
-    validation recognises a copy of it; absent in older files),
+    validation recognises a copy of it; absent in older files), ``compat``
+    (the gyro corrections ``lambda_<g>``, ``b_<g>`` [-, rad/s] applied to
+    the record, when any were: a validation corrects its record alike),
     ``warnings`` and ``sidlib_version``, and, for a time-domain fit with
     corrected bounds, ``corrected_bounds`` (which correction:
     ``"larger"``, ``"process-noise"``, ``"autoregressive"`` or
@@ -1214,6 +1216,8 @@ class EstimationResult(FitResult):
                    if self.info.get("input_units") is not None else {}),
                 **({"record_digest": str(self.info["record_digest"])}
                    if self.info.get("record_digest") else {}),
+                **({"compat": {str(k): json_number(v) for k, v in self.info["compat"].items()}}
+                   if self.info.get("compat") else {}),
                 "warnings": [str(w) for w in self.info.get("warnings") or ()],
                 "sidlib_version": str(self.info.get("sidlib_version") or __version__),
                 **({"corrected_bounds": str(self.info["corrected_bounds"])}
@@ -1252,6 +1256,14 @@ class EstimationResult(FitResult):
             info["input_units"] = {str(k): str(v) for k, v in iunits.items()}
         if d.get("record_digest"):
             info["record_digest"] = str(d["record_digest"])
+        compat = d.get("compat")
+        if compat is not None:
+            if not (isinstance(compat, dict) and all(isinstance(v, (int, float))
+                                                     and not isinstance(v, bool)
+                                                     for v in compat.values())):
+                raise InputError("result JSON: 'compat' must be an object NAME -> number "
+                                 "(the gyro corrections the estimate applied)")
+            info["compat"] = {str(k): float(v) for k, v in compat.items()}
         if d.get("corrected_bounds"):       # which coloured-residual correction (tdoe)
             info["corrected_bounds"] = str(d["corrected_bounds"])
         fixed = _series_from_dict(d.get("fixed") or {}, "fixed")

@@ -48,7 +48,8 @@ from scipy.integrate import trapezoid
 
 from ._threads import single_blas_thread
 from .estimation import input_units, prepare_maneuver, record_digest, unstable_eigenvalue
-from .exceptions import EstimationError, FitWarning, ManeuverError, RecordWarning
+from .exceptions import (CompatibilityWarning, EstimationError, FitWarning, ManeuverError,
+                         RecordWarning)
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
@@ -413,6 +414,10 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         it (also in the result's ``warnings``).  Or the model is unstable
         and grows more than :data:`DIVERGENCE_GROWTH` times over the record:
         its open-loop prediction diverges, and the metrics measure that.
+    CompatibilityWarning
+        The estimate corrected a gyro of the model's outputs (its
+        ``info["compat"]``) and ``compat`` is None: the record is predicted
+        uncorrected (also in the result's ``warnings``).
 
     Raises
     ------
@@ -443,6 +448,9 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     unfit = _unsupported_estimate(result)
     if unfit:
         warnings.warn(unfit, FitWarning, stacklevel=2)
+    uncorrected = None if compat is not None else _uncorrected_gyros(result, model, maneuver)
+    if uncorrected:
+        warnings.warn(uncorrected, CompatibilityWarning, stacklevel=2)
     t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
                             estimate_x0=estimate_x0, detrend=detrend)
     diverges = _diverging_prediction(model, maneuver, float(t[-1] - t[0]))
@@ -502,7 +510,8 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         model=getattr(result, "model", "") or getattr(model, "name", ""),
         record=getattr(maneuver, "name", ""),
         identification_record=getattr(result, "maneuver", ""), output_units=units,
-        estimated=estimated, warnings=tuple(w for w in (own, unfit, diverges) if w))
+        estimated=estimated,
+        warnings=tuple(w for w in (own, unfit, uncorrected, diverges) if w))
 
 
 def _check_units(result, model, maneuver):
@@ -579,6 +588,27 @@ def _unsupported_estimate(result):
     return (f"the estimate of {getattr(result, 'model', '') or 'the model'} on {ident} "
             f"{' and '.join(why)}: metrics that look good do not validate an estimate its "
             "own record does not support (see the fit's warnings)")
+
+
+def _uncorrected_gyros(result, model, maneuver):
+    """Why a record predicted without gyro corrections is not the estimate's case, or None.
+
+    The estimate corrected a gyro its model fits (``info["compat"]``, kept
+    in its JSON); predicted raw, the record's scale error and bias count as
+    the model's error.  Only called when the validation is given no
+    corrections (a correction given that leaves the gyro out warns in
+    :func:`~sidlib.estimation.common.prepare_maneuver`).
+    """
+    used = (getattr(result, "info", None) or {}).get("compat") or {}
+    gyros = [o for o in model.outputs if f"lambda_{o}" in used or f"b_{o}" in used]
+    if not gyros:
+        return None
+    values = ", ".join(f"{k} {used[k]:.4g}" for g in gyros for k in (f"lambda_{g}", f"b_{g}")
+                       if k in used)
+    return (f"{maneuver.path or maneuver.name}: the estimate corrected gyro "
+            f"{', '.join(gyros)} ({values}; b in rad/s), but the record is predicted with "
+            f"{', '.join(gyros)} uncorrected: its gyro's scale error and bias count as the "
+            "model's error; pass the record's corrections (--compat COMPAT.json, compat=...)")
 
 
 #: Growth over the record of an unstable model's open-loop response above which its

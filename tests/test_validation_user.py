@@ -99,7 +99,7 @@ def test_validate_command_says_a_warned_estimate_is_not_to_be_trusted(warned, ot
     captured = capsys.readouterr()
     lines = [x for x in captured.err.splitlines() if "warned when fitted" in x]
     assert len(lines) == 1 and lines[0].startswith("sidlib: warning:")
-    assert "not to be trusted" in captured.out
+    assert "flagged: none (but see the warning)" in captured.out
     assert any("warned when fitted" in w for w in json.loads(out.read_text())["warnings"])
 
 
@@ -139,3 +139,39 @@ def test_a_mode_that_grows_little_over_the_record_is_no_divergence(good, other):
         warnings.simplefilter("ignore")
         v = validate(slow, other)
     assert not any("unstable" in w for w in v.warnings)
+
+
+# -- the gyro corrections of the estimate -----------------------------------------
+
+@pytest.fixture(scope="module")
+def gyro_records():
+    """A 3-2-1-1 and a 1-1-2 whose q gyro reads 8 % high with a 0.004 rad/s bias."""
+    recs = []
+    for name, shape, seed in (("ident_g", "3-2-1-1", 21), ("val_g", "1-1-2", 22)):
+        m = _record(name, shape, seed=seed)
+        recs.append(m._with_columns({"q": m["q"] * 1.08 + 0.004}))
+    return recs
+
+
+def test_a_record_predicted_without_the_gyro_corrections_of_the_estimate_warns(
+        model_file, gyro_records, tmp_path):
+    ident, val = gyro_records
+    gyro = {"lambda_q": 0.08, "b_q": 0.004}
+    r = sid.estimate(ident, str(model_file), compat=gyro)
+    assert r.info["compat"] == gyro
+    back = sid.results.EstimationResult.from_json(r.to_json(tmp_path / "est.json"))
+    assert back.info["compat"] == gyro
+    for res in (r, back):
+        with pytest.warns(sid.exceptions.CompatibilityWarning, match="corrected gyro q"):
+            v = validate(res, val)
+        assert any("uncorrected" in w for w in v.warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sid.exceptions.CompatibilityWarning)
+        assert validate(back, val, compat=gyro).warnings == ()
+
+
+def test_a_result_json_with_malformed_gyro_corrections_is_refused(good):
+    d = good.to_dict()
+    d["compat"] = {"lambda_q": "eight percent"}
+    with pytest.raises(sid.InputError, match="'compat'"):
+        sid.results.EstimationResult.from_dict(d)

@@ -61,6 +61,7 @@ import numpy as np
 from .. import exceptions, hawk, modelfile, models, transforms
 from .._threads import single_blas_thread
 from ..exceptions import EstimationError, ModelError
+from ..compat import apply_compatibility
 from ..io import Maneuver, check_band, read_maneuver
 from .._lazy import lazy_module
 from ..mle import MLProblem, minimize_ml
@@ -592,6 +593,8 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
         res.info["output_units"] = {o: maneuver.data_units.get(o, "") for o in model.outputs}
         res.info["input_units"] = input_units(maneuver, model)
         res.info["record_digest"] = record_digest(maneuver, model)
+        if compat is not None:           # what a validation must correct alike
+            res.info["compat"] = dict(apply_compatibility(maneuver, compat).meta["compat"])
     return res
 
 
