@@ -155,11 +155,20 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
     nuisance : pandas.Series
         The re-estimated biases (``bias_<output>``) and initial states
         (``x0_<state>``), SI.
+
+    Raises
+    ------
+    EstimationError
+        The prediction (or an initial-state response) overflows, as an
+        unstable model's does over a long enough record: no metric of it is
+        a number.
     """
     if hasattr(model, "params") and hasattr(model, "std_errors"):
         model = _model_of(model)
     t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
-    Y = np.asarray(model.simulate(t, U), dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        Y = np.asarray(model.simulate(t, U), dtype=float)
+    _refuse_overflow(model, maneuver, t, Y)
     names, cols = [], []
     n_out = Y.shape[0]
     if estimate_x0:
@@ -169,7 +178,9 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
         for i, s in enumerate(model.states):
             e = np.zeros(len(model.states))
             e[i] = 1.0
-            cols.append(np.asarray(model.simulate(t, zero, x0=e)))
+            with np.errstate(over="ignore", invalid="ignore"):
+                cols.append(np.asarray(model.simulate(t, zero, x0=e), dtype=float))
+            _refuse_overflow(model, maneuver, t, cols[-1], f"initial-state response x0_{s}")
             names.append(f"x0_{s}")
     if biases:
         for o in range(n_out):
@@ -186,6 +197,28 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
         values = np.linalg.lstsq(X * w[:, None], r * w, rcond=None)[0]
         Y = Y + (X @ values).reshape(Y.shape)
     return t, Z, Y, pd.Series(values, index=names, dtype=float)
+
+
+def _refuse_overflow(model, maneuver, t, Y, what="prediction"):
+    """Refuse a prediction beyond floating point (its sums of squares overflow): no metric.
+
+    Raises
+    ------
+    EstimationError
+        Naming the record, from when, and the unstable eigenvalue if any.
+    """
+    # beyond this, sums of squares over the record overflow (RMS, R², covariances)
+    top = np.sqrt(np.finfo(float).max / (10.0 * max(Y.shape[-1], 1)))
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.abs(Y) < top).reshape(-1, Y.shape[-1]).all(axis=0)
+    if not bad.any():
+        return
+    worst = _unstable_mode(model)
+    raise EstimationError(
+        f"{maneuver.path or maneuver.name}: the {what} of model "
+        f"{getattr(model, 'name', '') or ''} overflows (from t = {t[np.argmax(bad)]:.4g} s"
+        + (f"; the model is unstable, eigenvalue {_eig_text(worst)} 1/s" if worst else "")
+        + "): there is nothing to compare with the record")
 
 
 @with_fit_fields_doc
@@ -425,7 +458,8 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         The record lacks a column the model needs, or an input or output is
         in another unit than on the identification record (naming both).
     EstimationError
-        The result carries no model.
+        The result carries no model, or its prediction overflows (see
+        :func:`predict`).
 
     Examples
     --------
@@ -616,6 +650,18 @@ def _uncorrected_gyros(result, model, maneuver):
 DIVERGENCE_GROWTH = 10.0
 
 
+def _unstable_mode(model):
+    """The eigenvalue [1/s] that makes a state-space model unstable, or None (stable, or no A)."""
+    try:
+        return unstable_eigenvalue(model.matrices()[0])
+    except (AttributeError, TypeError, ValueError):   # not a state-space model
+        return None
+
+
+def _eig_text(lam):
+    return f"{lam.real:.3g}" if lam.imag == 0 else f"{lam:.3g}"
+
+
 def _diverging_prediction(model, maneuver, duration_s):
     """Why the open-loop prediction of an unstable model says nothing of it, or None.
 
@@ -625,14 +671,11 @@ def _diverging_prediction(model, maneuver, duration_s):
     under feedback, noise) swamps the prediction, however right the model.
     A mode that grows less over the record (a slow spiral) is no reason.
     """
-    try:
-        worst = unstable_eigenvalue(model.matrices()[0])
-    except (AttributeError, TypeError, ValueError):   # not a state-space model
-        return None
+    worst = _unstable_mode(model)
     if worst is None or worst.real * duration_s <= np.log(DIVERGENCE_GROWTH):
         return None
-    lam = f"{worst.real:.3g}" if worst.imag == 0 else f"{worst:.3g}"
-    return (f"model {getattr(model, 'name', '') or ''} is unstable (eigenvalue {lam} 1/s): its "
+    return (f"model {getattr(model, 'name', '') or ''} is unstable (eigenvalue "
+            f"{_eig_text(worst)} 1/s): its "
             f"open-loop response grows by {np.exp(min(worst.real * duration_s, 700)):.3g} times "
             f"over the {duration_s:.3g} s of {maneuver.path or maneuver.name}, so the prediction "
             "diverges whatever the model's accuracy and its metrics (and flags) measure the "

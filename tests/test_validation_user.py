@@ -175,3 +175,25 @@ def test_a_result_json_with_malformed_gyro_corrections_is_refused(good):
     d["compat"] = {"lambda_q": "eight percent"}
     with pytest.raises(sid.InputError, match="'compat'"):
         sid.results.EstimationResult.from_dict(d)
+
+
+@pytest.mark.parametrize("ma", [2000.0, 5000.0])    # huge but finite; beyond floating point
+def test_a_prediction_that_overflows_is_refused_naming_the_record_and_the_eigenvalue(good,
+                                                                                   other, ma):
+    with pytest.raises(sid.EstimationError, match=r"val112: the prediction .* overflows "
+                                                  r".*unstable, eigenvalue"):
+        validate(_with_ma(good, ma), other)
+    with pytest.raises(sid.EstimationError, match="initial-state response|prediction"):
+        validate(_with_ma(good, ma), other, estimate_x0=True)
+
+
+def test_validate_command_refuses_an_overflowing_prediction_in_one_line(good, other, tmp_path,
+                                                                        capsys):
+    est, rec, out = tmp_path / "boom.json", tmp_path / "val112.csv", tmp_path / "val.json"
+    _with_ma(good, 5000.0).to_json(est)
+    sid.io.write_maneuver(other, rec)
+    capsys.readouterr()
+    assert main(["validate", str(est), str(rec), "--json", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sidlib validate: error:") and "overflows" in err[0]
+    assert not out.exists()
