@@ -16,7 +16,8 @@ record (its residuals treated the same way):
 * coefficient of determination ``R² = 1 − Σv² / Σ(z − z̄)²``;
 * Theil inequality coefficient ``TIC = rms(v) / (rms(z) + rms(y))`` (0 is a
   perfect prediction, 1 no predictive value; below about 0.25–0.3 is taken
-  as good agreement, Jategaonkar 2015, sec. 11.3);
+  as good agreement, Jategaonkar 2015, sec. 11.3), of ``z`` and ``y`` less
+  the re-estimated output bias (a trim would make it small whatever ``v``);
 * residual power spectral density (:func:`scipy.signal.welch`) and the
   fraction of residual power inside the identification band;
 * the ratio of prediction to identification RMS (the paper: "of roughly the
@@ -46,12 +47,14 @@ import pandas as pd
 from scipy.integrate import trapezoid
 
 from ._threads import single_blas_thread
-from .estimation import input_units, prepare_maneuver, record_digest
-from .exceptions import EstimationError, ManeuverError, RecordWarning
+from .estimation import input_units, prepare_maneuver, record_digest, unstable_eigenvalue
+from .exceptions import (CompatibilityWarning, EstimationError, FitWarning, ManeuverError,
+                         RecordWarning)
 from .mle import colored_residual_covariance
 from .results import FitResult, fit_metrics, json_number, with_fit_fields_doc
 
 __all__ = [
+    "DIVERGENCE_GROWTH",
     "R2_LIMIT",
     "RMS_RATIO_LIMIT",
     "ValidationResult",
@@ -152,11 +155,20 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
     nuisance : pandas.Series
         The re-estimated biases (``bias_<output>``) and initial states
         (``x0_<state>``), SI.
+
+    Raises
+    ------
+    EstimationError
+        The prediction (or an initial-state response) overflows, as an
+        unstable model's does over a long enough record: no metric of it is
+        a number.
     """
     if hasattr(model, "params") and hasattr(model, "std_errors"):
         model = _model_of(model)
     t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
-    Y = np.asarray(model.simulate(t, U), dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        Y = np.asarray(model.simulate(t, U), dtype=float)
+    _refuse_overflow(model, maneuver, t, Y)
     names, cols = [], []
     n_out = Y.shape[0]
     if estimate_x0:
@@ -166,7 +178,9 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
         for i, s in enumerate(model.states):
             e = np.zeros(len(model.states))
             e[i] = 1.0
-            cols.append(np.asarray(model.simulate(t, zero, x0=e)))
+            with np.errstate(over="ignore", invalid="ignore"):
+                cols.append(np.asarray(model.simulate(t, zero, x0=e), dtype=float))
+            _refuse_overflow(model, maneuver, t, cols[-1], f"initial-state response x0_{s}")
             names.append(f"x0_{s}")
     if biases:
         for o in range(n_out):
@@ -183,6 +197,28 @@ def predict(model, maneuver, *, compat=None, servo=None, biases=True, estimate_x
         values = np.linalg.lstsq(X * w[:, None], r * w, rcond=None)[0]
         Y = Y + (X @ values).reshape(Y.shape)
     return t, Z, Y, pd.Series(values, index=names, dtype=float)
+
+
+def _refuse_overflow(model, maneuver, t, Y, what="prediction"):
+    """Refuse a prediction beyond floating point (its sums of squares overflow): no metric.
+
+    Raises
+    ------
+    EstimationError
+        Naming the record, from when, and the unstable eigenvalue if any.
+    """
+    # beyond this, sums of squares over the record overflow (RMS, R², covariances)
+    top = np.sqrt(np.finfo(float).max / (10.0 * max(Y.shape[-1], 1)))
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.abs(Y) < top).reshape(-1, Y.shape[-1]).all(axis=0)
+    if not bad.any():
+        return
+    worst = _unstable_mode(model)
+    raise EstimationError(
+        f"{maneuver.path or maneuver.name}: the {what} of model "
+        f"{getattr(model, 'name', '') or ''} overflows (from t = {t[np.argmax(bad)]:.4g} s"
+        + (f"; the model is unstable, eigenvalue {_eig_text(worst)} 1/s" if worst else "")
+        + "): there is nothing to compare with the record")
 
 
 @with_fit_fields_doc
@@ -221,7 +257,9 @@ class ValidationResult(FitResult):
         ``"initial states"``); the model parameters never are.
     warnings : tuple of str
         What makes the metrics no prediction (the record is the one the
-        model was identified from).
+        model was identified from) or no validation (the estimate did not
+        converge, or warned when it was fitted; the model is unstable and
+        its prediction diverges).
     """
 
     metrics: pd.DataFrame = None
@@ -403,6 +441,16 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         The record is the one the model was identified from (the same file
         or the same samples): the metrics are no prediction (also in the
         result's ``warnings``).
+    FitWarning
+        The estimate did not converge or warned when it was fitted (its
+        ``info["warnings"]``, kept in its JSON): good metrics do not validate
+        it (also in the result's ``warnings``).  Or the model is unstable
+        and grows more than :data:`DIVERGENCE_GROWTH` times over the record:
+        its open-loop prediction diverges, and the metrics measure that.
+    CompatibilityWarning
+        The estimate corrected a gyro of the model's outputs (its
+        ``info["compat"]``) and ``compat`` is None: the record is predicted
+        uncorrected (also in the result's ``warnings``).
 
     Raises
     ------
@@ -410,7 +458,8 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         The record lacks a column the model needs, or an input or output is
         in another unit than on the identification record (naming both).
     EstimationError
-        The result carries no model.
+        The result carries no model, or its prediction overflows (see
+        :func:`predict`).
 
     Examples
     --------
@@ -430,13 +479,25 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
     own = _own_record(result, model, maneuver)
     if own:
         warnings.warn(own, RecordWarning, stacklevel=2)
+    unfit = _unsupported_estimate(result)
+    if unfit:
+        warnings.warn(unfit, FitWarning, stacklevel=2)
+    uncorrected = None if compat is not None else _uncorrected_gyros(result, model, maneuver)
+    if uncorrected:
+        warnings.warn(uncorrected, CompatibilityWarning, stacklevel=2)
     t, Z, Y, nuis = predict(model, maneuver, compat=compat, servo=servo, biases=biases,
                             estimate_x0=estimate_x0, detrend=detrend)
+    diverges = _diverging_prediction(model, maneuver, float(t[-1] - t[0]))
+    if diverges:
+        warnings.warn(diverges, FitWarning, stacklevel=2)
     outputs = list(model.outputs)
     dt = float(t[1] - t[0])
     band = getattr(result, "band_hz", None)
     V = Z - Y
-    pred = fit_metrics(Z, Y)
+    # about the trim the biases re-estimate: Theil's coefficient (rms(z) + rms(y)
+    # below) is not offset-free, and a record's trim is no prediction
+    trim = np.array([nuis.get(f"bias_{o}", 0.0) for o in outputs])[:, None]
+    pred = fit_metrics(Z - trim, Y - trim)
     f, P, frac = residual_spectrum(V, dt, band_hz=band)
     ident, V_id, dt_id = _identification_metrics(result, outputs, biases)
     psd_id = None
@@ -483,7 +544,8 @@ def validate(result, maneuver, *, compat=None, servo=None, biases=True, estimate
         model=getattr(result, "model", "") or getattr(model, "name", ""),
         record=getattr(maneuver, "name", ""),
         identification_record=getattr(result, "maneuver", ""), output_units=units,
-        estimated=estimated, warnings=(own,) if own else ())
+        estimated=estimated,
+        warnings=tuple(w for w in (own, unfit, uncorrected, diverges) if w))
 
 
 def _check_units(result, model, maneuver):
@@ -534,6 +596,90 @@ def _own_record(result, model, maneuver):
         return None
     return (f"{where}: the record the model was identified from ({ident}): its metrics are "
             "the fit's, not a prediction; validate on another record")
+
+
+def _unsupported_estimate(result):
+    """Why the estimate is no identified model to validate, or None.
+
+    A fit that did not converge, or one that warned when it was made (the
+    messages ``info["warnings"]`` keeps, also in an estimate JSON: a model
+    that explains little of its record, a record not at rest at its start or
+    end ...): a prediction that matches a record, or an RMS no worse than
+    that of such a fit, does not make its model a trusted one.
+    """
+    info = getattr(result, "info", None) or {}
+    said = [str(w).splitlines()[0] for w in info.get("warnings") or () if str(w)]
+    why = []
+    if getattr(result, "converged", True) is False:
+        reason = str(getattr(result, "reason", "") or "").strip()
+        why.append("did not converge" + (f" ({reason})" if reason else ""))
+    if said:
+        why.append(f"warned when fitted ({len(said)} warning{'s' if len(said) > 1 else ''}, "
+                   f"the first: {said[0].rstrip('.')})")
+    if not why:
+        return None
+    ident = getattr(result, "maneuver", "") or info.get("record") or "its record"
+    return (f"the estimate of {getattr(result, 'model', '') or 'the model'} on {ident} "
+            f"{' and '.join(why)}: metrics that look good do not validate an estimate its "
+            "own record does not support (see the fit's warnings)")
+
+
+def _uncorrected_gyros(result, model, maneuver):
+    """Why a record predicted without gyro corrections is not the estimate's case, or None.
+
+    The estimate corrected a gyro its model fits (``info["compat"]``, kept
+    in its JSON); predicted raw, the record's scale error and bias count as
+    the model's error.  Only called when the validation is given no
+    corrections (a correction given that leaves the gyro out warns in
+    :func:`~sidlib.estimation.common.prepare_maneuver`).
+    """
+    used = (getattr(result, "info", None) or {}).get("compat") or {}
+    gyros = [o for o in model.outputs if f"lambda_{o}" in used or f"b_{o}" in used]
+    if not gyros:
+        return None
+    values = ", ".join(f"{k} {used[k]:.4g}" for g in gyros for k in (f"lambda_{g}", f"b_{g}")
+                       if k in used)
+    return (f"{maneuver.path or maneuver.name}: the estimate corrected gyro "
+            f"{', '.join(gyros)} ({values}; b in rad/s), but the record is predicted with "
+            f"{', '.join(gyros)} uncorrected: its gyro's scale error and bias count as the "
+            "model's error; pass the record's corrections (--compat COMPAT.json, compat=...)")
+
+
+#: Growth over the record of an unstable model's open-loop response above which its
+#: prediction is said to diverge (the metrics then measure the divergence).
+DIVERGENCE_GROWTH = 10.0
+
+
+def _unstable_mode(model):
+    """The eigenvalue [1/s] that makes a state-space model unstable, or None (stable, or no A)."""
+    try:
+        return unstable_eigenvalue(model.matrices()[0])
+    except (AttributeError, TypeError, ValueError):   # not a state-space model
+        return None
+
+
+def _eig_text(lam):
+    return f"{lam.real:.3g}" if lam.imag == 0 else f"{lam:.3g}"
+
+
+def _diverging_prediction(model, maneuver, duration_s):
+    """Why the open-loop prediction of an unstable model says nothing of it, or None.
+
+    A linear model with an eigenvalue of positive real part ``s`` grows by
+    ``exp(s T)`` over a record of ``T`` s: above :data:`DIVERGENCE_GROWTH`
+    any error in its start or input (the measured input of an aircraft flown
+    under feedback, noise) swamps the prediction, however right the model.
+    A mode that grows less over the record (a slow spiral) is no reason.
+    """
+    worst = _unstable_mode(model)
+    if worst is None or worst.real * duration_s <= np.log(DIVERGENCE_GROWTH):
+        return None
+    return (f"model {getattr(model, 'name', '') or ''} is unstable (eigenvalue "
+            f"{_eig_text(worst)} 1/s): its "
+            f"open-loop response grows by {np.exp(min(worst.real * duration_s, 700)):.3g} times "
+            f"over the {duration_s:.3g} s of {maneuver.path or maneuver.name}, so the prediction "
+            "diverges whatever the model's accuracy and its metrics (and flags) measure the "
+            "divergence, not the model")
 
 
 def _si_unit(column, maneuver):
