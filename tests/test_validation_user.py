@@ -197,3 +197,18 @@ def test_validate_command_refuses_an_overflowing_prediction_in_one_line(good, ot
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("sidlib validate: error:") and "overflows" in err[0]
     assert not out.exists()
+
+
+def test_a_record_moving_at_its_start_is_told_the_flags_that_work_on_validate(good, tmp_path,
+                                                                              capsys):
+    # its warning named only sidlib estimate's --method tdoe --estimate-x0 STATE, which
+    # validate does not take (an argparse error); validate's own flags are named now, and work
+    est, rec = tmp_path / "good.json", tmp_path / "moving.csv"
+    good.to_json(est)
+    sid.io.write_maneuver(_record("moving", "1-1-2", seed=9, x0=(0.02, 0.1), start_s=0.0), rec)
+    capsys.readouterr()
+    assert main(["validate", str(est), str(rec)]) == 0
+    err = capsys.readouterr().err
+    assert "may not start at rest" in err and "sidlib validate --estimate-x0 --no-detrend" in err
+    assert main(["validate", str(est), str(rec), "--estimate-x0", "--no-detrend"]) == 0
+    assert "may not start at rest" not in capsys.readouterr().err

@@ -1079,8 +1079,10 @@ def _warn_unless_starts_at_rest(src, model, t, U, Z, trim):
             f"{src}: the record may not start at rest: {'; '.join(what)} (the trim "
             f"{t[0]:g}-{t[max(n, 1) - 1]:g} s is taken as the rest level): every method is "
             "then biased; give the sidecar's input.start_s after a steady trim, or fit the "
-            "initial state with method='tdoe', estimate_x0=[...], detrend=False (--method "
-            "tdoe --estimate-x0 STATE ... --no-detrend)",
+            "initial state with method='tdoe', estimate_x0=[...], detrend=False (sidlib "
+            "estimate --method tdoe --estimate-x0 STATE ... --no-detrend; a prediction: "
+            "validate(..., estimate_x0=True, detrend=False), sidlib validate --estimate-x0 "
+            "--no-detrend)",
             RecordWarning, stacklevel=4)
 
 
@@ -1177,7 +1179,8 @@ def _servo_of(m, servo, need):
             f"{src}: the model's input(s) {', '.join(need)} must come from the command(s) "
             f"{cols}, but the sidecar gives no actuator model; add an 'actuator' entry "
             "(wn, zeta, gain, limits), log the measured deflection, or choose one: "
-            "servo='paper' (--servo paper, Eq. 13 of the paper) or servo='none' "
+            "servo='paper' (--servo paper: the paper's Hawk servo, Eq. 13, for the Hawk's "
+            "own records) or servo='none' "
             "(--servo none, the command is the deflection)")
     if not isinstance(meta, dict):
         raise ManeuverError("actuator must be a JSON object", file=src, column="actuator")
