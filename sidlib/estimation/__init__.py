@@ -59,14 +59,14 @@ import warnings
 import numpy as np
 
 from .. import exceptions, hawk, modelfile, models, transforms
+from .._lazy import lazy_module
 from .._threads import single_blas_thread
 from ..exceptions import EstimationError, ModelError
-from ..compat import apply_compatibility
 from ..io import Maneuver, check_band, read_maneuver
-from .._lazy import lazy_module
 from ..mle import MLProblem, minimize_ml
-from .common import (FrequencyData, frequency_data, input_units, prepare_maneuver,
-                     record_digest, servo_inputs, trim_window, unstable_eigenvalue)
+from .common import (FrequencyData, corrected_maneuver, frequency_data, input_units,
+                     prepare_maneuver, record_digest, servo_inputs, trim_window,
+                     unstable_eigenvalue)
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -533,7 +533,11 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
         res.info["model_definition"] = definition
         return res
     if maneuver is not None:
-        t, U, Z = prepare_maneuver(maneuver, model, servo=servo, compat=compat, detrend=detrend)
+        # the gyros corrected once: the record to fit, and what a validation must correct alike
+        corrected = None if compat is None else corrected_maneuver(maneuver, model, compat,
+                                                                    stacklevel=5)
+        t, U, Z = prepare_maneuver(maneuver if corrected is None else corrected, model,
+                                   servo=servo, detrend=detrend)
         name = name or maneuver.name
         if method not in _TIME_DOMAIN:
             default = band_hz is None
@@ -593,8 +597,8 @@ def _estimate(maneuver_or_data, model, method, *, band_hz, df_hz, start, compat,
         res.info["output_units"] = {o: maneuver.data_units.get(o, "") for o in model.outputs}
         res.info["input_units"] = input_units(maneuver, model)
         res.info["record_digest"] = record_digest(maneuver, model)
-        if compat is not None:           # what a validation must correct alike
-            res.info["compat"] = dict(apply_compatibility(maneuver, compat).meta["compat"])
+        if corrected is not None:
+            res.info["compat"] = dict(corrected.meta["compat"])
     return res
 
 

@@ -59,6 +59,7 @@ __all__ = [
     "check_band_energy",
     "check_excitation",
     "coloured_residuals_note",
+    "corrected_maneuver",
     "end_phase",
     "end_term_shift",
     "fit_statistics",
@@ -1319,6 +1320,42 @@ def record_digest(maneuver, model):
     return h.hexdigest()
 
 
+def corrected_maneuver(maneuver, model, compat, *, stacklevel=3):
+    """The record with compat's gyro corrections applied (:func:`~sidlib.compat.apply_compatibility`).
+
+    Its ``meta["compat"]`` holds the values applied; :func:`prepare_maneuver`
+    does this for ``compat=``, and takes a record corrected already as it is.
+
+    Parameters
+    ----------
+    maneuver : sidlib.io.Maneuver
+    model : LinearModel or NonlinearModel
+        Its gyro outputs are the ones a correction should cover.
+    compat : CompatibilityResult, dict, JSON text or path
+    stacklevel : int
+        Of the warning.
+
+    Returns
+    -------
+    sidlib.io.Maneuver
+
+    Warns
+    -----
+    CompatibilityWarning
+        A gyro that the model fits and the correction leaves out.
+    """
+    m = apply_compatibility(maneuver, compat)
+    applied = m.meta.get("compat", {})
+    missed = [k for k in model.outputs if k in ("p", "q", "r") and f"lambda_{k}" not in applied]
+    if missed:
+        done = sorted({k.split("_", 1)[1] for k in applied}) or ["no gyro"]
+        warnings.warn(f"{maneuver.path or maneuver.name}: the compat correction covers "
+                      f"{', '.join(done)} but not {', '.join(missed)}, which model "
+                      f"{model.name} fits; {', '.join(missed)} used uncorrected",
+                      CompatibilityWarning, stacklevel=stacklevel)
+    return m
+
+
 def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, hold="zoh"):
     """Model inputs and outputs of a maneuver, in SI, about the initial trim.
 
@@ -1378,18 +1415,9 @@ def prepare_maneuver(maneuver, model, *, servo=None, compat=None, detrend=True, 
     m = maneuver
     src = m.path or m.name
     if compat is not None:
-        m = apply_compatibility(m, compat)
-        applied = m.meta.get("compat", {})
-        missed = [k for k in model.outputs if k in ("p", "q", "r")
-                  and f"lambda_{k}" not in applied]
-        if missed:
-            done = sorted({k.split("_", 1)[1] for k in applied}) or ["no gyro"]
-            warnings.warn(f"{src}: the compat correction covers {', '.join(done)} but not "
-                          f"{', '.join(missed)}, which model {model.name} fits; "
-                          f"{', '.join(missed)} used uncorrected", CompatibilityWarning,
-                          stacklevel=3)
+        m = corrected_maneuver(m, model, compat, stacklevel=4)
     else:
-        _warn_uncorrected_gyro(m, model, src)
+        _warn_uncorrected_gyro(m, model, src)      # skipped for a record corrected already
     columns = m.columns                   # arrays, not m.data: no pandas (issue 12)
     t = m.t
     inputs = []
