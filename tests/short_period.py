@@ -48,6 +48,22 @@ def noisy_record(t, de, y, seed=0, **meta):
 UNSTABLE_TRUTH = dict(TRUTH, Ma=5.0)
 
 
+def mirrored_3211(t, duration_s, amplitude):
+    """A 3-2-1-1 of 0.5 s pulses of ``amplitude`` [rad] at 1 s, and its mirror at half the
+    ``duration_s`` [s] record, on the times ``t`` [s]."""
+    import sidlib as sid
+    return (sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
+                                 start_s=1.0)
+            - sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
+                                   start_s=1.0 + duration_s / 2))
+
+
+def state_matrices(truth=TRUTH):
+    """``A`` (2, 2) and ``B`` (2,) of the short period with the values ``truth``."""
+    return (np.array([[truth["Za"], 1.0], [truth["Ma"], truth["Mq"]]]),
+            np.array([truth["Zde"], truth["Mde"]]))
+
+
 def feedback_record(seed, *, truth=UNSTABLE_TRUTH, gain=0.8, gust=0.02, duration_s=20.0,
                     amplitude=0.03):
     """A record of the short period flown under feedback, as an unstable aircraft is flown.
@@ -64,12 +80,8 @@ def feedback_record(seed, *, truth=UNSTABLE_TRUTH, gain=0.8, gust=0.02, duration
     rng = np.random.default_rng(seed)
     dt = 0.02
     t = np.arange(0, duration_s, dt)
-    cmd = (sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
-                                start_s=1.0)
-           - sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
-                                  start_s=1.0 + duration_s / 2))
-    A = np.array([[truth["Za"], 1.0], [truth["Ma"], truth["Mq"]]])
-    B = np.array([truth["Zde"], truth["Mde"]])
+    cmd = mirrored_3211(t, duration_s, amplitude)
+    A, B = state_matrices(truth)
     M = expm(np.block([[A, B[:, None]], [np.zeros((1, 3))]]) * dt)
     Phi, Gam = M[:2, :2], M[:2, 2]
     # the gust's exact discrete covariance over a sample (Van Loan 1978)

@@ -20,7 +20,7 @@ from sidlib import cli
 from sidlib.exceptions import EstimationError, FitWarning
 from sidlib.estimation import filter_error
 
-from short_period import SP_TOML, TRUTH
+from short_period import SP_TOML, TRUTH, mirrored_3211, state_matrices
 
 DT = 0.02
 UNITS = {"de": "rad", "alpha": "rad", "q": "rad/s"}
@@ -36,12 +36,8 @@ def gust_record(seed, f, *, truth=TRUTH, duration_s=20.0, amplitude=0.03, feedba
     """
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration_s, DT)
-    cmd = (sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
-                                start_s=1.0)
-           - sid.inputs.multistep("3-2-1-1", t, pulse_width_s=0.5, amplitude=amplitude,
-                                  start_s=1.0 + duration_s / 2))
-    A = np.array([[truth["Za"], 1.0], [truth["Ma"], truth["Mq"]]])
-    B = np.array([truth["Zde"], truth["Mde"]])
+    cmd = mirrored_3211(t, duration_s, amplitude)
+    A, B = state_matrices(truth)
     h = DT / sub
     E = expm(np.block([[A, B[:, None]], [np.zeros((1, 3))]]) * h)
     Phi, Gam = E[:2, :2], E[:2, 2]
