@@ -47,7 +47,8 @@ import pandas as pd
 from scipy.integrate import trapezoid
 
 from ._threads import single_blas_thread
-from .estimation import input_units, prepare_maneuver, record_digest, unstable_eigenvalue
+from .estimation.common import (eigenvalue_text, input_units, prepare_maneuver, record_digest,
+                                unstable_eigenvalue)
 from .exceptions import (CompatibilityWarning, EstimationError, FitWarning, ManeuverError,
                          RecordWarning)
 from .mle import colored_residual_covariance
@@ -217,7 +218,7 @@ def _refuse_overflow(model, maneuver, t, Y, what="prediction"):
     raise EstimationError(
         f"{maneuver.path or maneuver.name}: the {what} of model "
         f"{getattr(model, 'name', '') or ''} overflows (from t = {t[np.argmax(bad)]:.4g} s"
-        + (f"; the model is unstable, eigenvalue {_eig_text(worst)} 1/s" if worst else "")
+        + (f"; the model is unstable, eigenvalue {eigenvalue_text(worst)} 1/s" if worst else "")
         + "): there is nothing to compare with the record")
 
 
@@ -658,10 +659,6 @@ def _unstable_mode(model):
         return None
 
 
-def _eig_text(lam):
-    return f"{lam.real:.3g}" if lam.imag == 0 else f"{lam:.3g}"
-
-
 def _diverging_prediction(model, maneuver, duration_s):
     """Why the open-loop prediction of an unstable model says nothing of it, or None.
 
@@ -675,7 +672,7 @@ def _diverging_prediction(model, maneuver, duration_s):
     if worst is None or worst.real * duration_s <= np.log(DIVERGENCE_GROWTH):
         return None
     return (f"model {getattr(model, 'name', '') or ''} is unstable (eigenvalue "
-            f"{_eig_text(worst)} 1/s): its "
+            f"{eigenvalue_text(worst)} 1/s): its "
             f"open-loop response grows by {np.exp(min(worst.real * duration_s, 700)):.3g} times "
             f"over the {duration_s:.3g} s of {maneuver.path or maneuver.name}, so the prediction "
             "diverges whatever the model's accuracy and its metrics (and flags) measure the "

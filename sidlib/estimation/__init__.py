@@ -64,9 +64,9 @@ from .._threads import single_blas_thread
 from ..exceptions import EstimationError, ModelError
 from ..io import Maneuver, check_band, read_maneuver
 from ..mle import MLProblem, minimize_ml
-from .common import (FrequencyData, corrected_maneuver, frequency_data, input_units,
-                     prepare_maneuver, record_digest, servo_inputs, trim_window,
-                     unstable_eigenvalue)
+from .common import (FrequencyData, corrected_maneuver, eigenvalue_text, frequency_data,
+                     input_units, prepare_maneuver, record_digest, servo_inputs,
+                     trim_window, unstable_eigenvalue)
 from .equation_error import fdee
 from .filter_error import fem
 from .output_error import fdoe
@@ -428,8 +428,8 @@ def _unstable_start_note(first, model):
     except Exception:  # noqa: BLE001 - not a linear model
         return None
     if worst is not None:
-        w = f"{worst.real:.3g}" if worst.imag == 0 else f"{worst:.3g}"
-        return f"fdoe fits this record with an unstable model (eigenvalue {w} 1/s)"
+        return (f"fdoe fits this record with an unstable model (eigenvalue "
+                f"{eigenvalue_text(worst)} 1/s)")
     cov = first.cov.loc[list(params), list(params)].to_numpy(float)
     se = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
     tol = 1e-6 * max(1.0, abs(lam))                 # a pole on the axis (roll) is not one

@@ -60,6 +60,7 @@ __all__ = [
     "check_excitation",
     "coloured_residuals_note",
     "corrected_maneuver",
+    "eigenvalue_text",
     "end_phase",
     "end_term_shift",
     "fit_statistics",
@@ -451,8 +452,7 @@ def _unstable_fit_message(res, stats, band):
     6-7 standard errors off under 0.05, the feedback law's inverse
     under 0.1).
     """
-    re_, im = res.info["unstable_eigenvalue"]
-    lam = f"{re_:.3g}" if im == 0 else f"{re_:.3g} +- {abs(im):.3g}j"
+    lam = eigenvalue_text(complex(*res.info["unstable_eigenvalue"]))
     def r2(st):
         v = st["r_squared"]
         return "overflows" if not np.isfinite(v) else f"{v:.3f}" if abs(v) < 10 else f"{v:.3g}"
@@ -493,6 +493,26 @@ def unstable_eigenvalue(A):
         return None
     worst = lam[np.argmax(lam.real)]
     return complex(worst) if worst.real > 1e-6 * max(1.0, float(np.max(np.abs(lam)))) else None
+
+
+def eigenvalue_text(lam):
+    """An eigenvalue for a message: ``0.48``, or ``0.48 +- 1.2j`` for a complex pair.
+
+    Parameters
+    ----------
+    lam : complex, 1/s
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> eigenvalue_text(0.48), eigenvalue_text(-0.5 - 1.25j)
+    ('0.48', '-0.5 +- 1.25j')
+    """
+    lam = complex(lam)
+    return f"{lam.real:.3g}" if lam.imag == 0 else f"{lam.real:.3g} +- {abs(lam.imag):.3g}j"
 
 
 def _rest_levels(t, X, *, with_ptp=False):
